@@ -1,0 +1,40 @@
+"""exactmap's core: occupancy grids updated by the exact inverse sensor model.
+
+Kaufman, Lee, Ai, Moskowitz, "Bayesian Occupancy Grid Mapping via an Exact Inverse Sensor
+Model", ACC 2016. Imports numpy, scipy and numba only.
+"""
+
+from ism.approx import approx_update, logodds_update
+from ism.bruteforce import ray_posterior_bruteforce
+from ism.exact import ray_posterior, sequential_update, synergistic_update
+from ism.grid import OccupancyGrid, cell_entropy_bits, entropy_bits
+from ism.raycast import RayCells, cast_ranges, traverse_ray
+from ism.scan import ScanUpdate
+from ism.sensor import BeamModel, hokuyo, kinect, lidar, xtion
+from ism.update import METHODS, update_scan, update_scan_cells
+
+__all__ = [
+    "METHODS",
+    "BeamModel",
+    "OccupancyGrid",
+    "RayCells",
+    "ScanUpdate",
+    "approx_update",
+    "cast_ranges",
+    "cell_entropy_bits",
+    "entropy_bits",
+    "hokuyo",
+    "kinect",
+    "lidar",
+    "logodds_update",
+    "ray_posterior",
+    "ray_posterior_bruteforce",
+    "sequential_update",
+    "synergistic_update",
+    "traverse_ray",
+    "update_scan",
+    "update_scan_cells",
+    "xtion",
+]
+
+__version__ = "0.1.0"

@@ -1,0 +1,233 @@
+"""Baselines the exact model is compared with, behind the same scan interface.
+
+* :func:`logodds_update`: the textbook inverse sensor model of Thrun, Burgard & Fox (2005),
+  Table 9.2, as nearly every exploration environment uses it.
+* :func:`approx_update`: the paper's approximate depth-camera model (ACC 2016, Sec. IV, after
+  Andert 2009 / Pirker et al. 2011), with the conditions as in the JINT 2017 paper.
+
+Both use the range of a cell as Table 9.2 does: the distance from the sensor to the cell's
+centre. Cells entered before ``z_min`` (the blind zone) are left unchanged, as in the exact model.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ism._checks import check_finite_scalar, check_fraction
+from ism.grid import OccupancyGrid
+from ism.raycast import NO_STOP, max_cells_per_ray, traverse
+from ism.scan import ScanUpdate, finish_logodds, prepare_scan, result, touch
+from ism.sensor import BeamModel
+
+__all__ = ["logodds_update", "approx_update"]
+
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+
+
+@njit(cache=True, inline="always")
+def _centre_range(c: int, cols: int, gx: float, gy: float, res: float) -> float:
+    return res * math.hypot(c % cols + 0.5 - gx, c // cols + 0.5 - gy)
+
+
+@njit(cache=True)
+def logodds_scan(
+    prob_flat: np.ndarray,
+    geometry: tuple,
+    x_m: float,
+    y_m: float,
+    heading_rad: float,
+    angles_rad: np.ndarray,
+    ranges_m: np.ndarray,
+    z_min: float,
+    z_max: float,
+    l_occ: float,
+    l_free: float,
+    alpha_m: float,
+    p_min: float,
+    p_max: float,
+    delta: np.ndarray,
+    weight: np.ndarray,
+    mark: np.ndarray,
+    touched: np.ndarray,
+    before: np.ndarray,
+) -> tuple:
+    """Table 9.2 along the rays of one scan; every touched cell gets one increment per scan,
+    ``l_occ`` if any ray finds it within ``alpha/2`` of its return, else ``l_free``."""
+    rows, cols, ox, oy, res = geometry
+    gx = (x_m - ox) / res
+    gy = (y_m - oy) / res
+    m = max_cells_per_ray(rows, cols)
+    cells = np.empty(m, dtype=np.int64)
+    entry = np.empty(m, dtype=np.float64)
+    exit_ = np.empty(m, dtype=np.float64)
+    nt = 0
+    for r in range(angles_rad.size):
+        z = ranges_m[r]
+        if z < z_min:
+            continue
+        is_return = z < z_max
+        reach = min(z_max, z + 0.5 * alpha_m)
+        nc = traverse(
+            x_m, y_m, heading_rad + angles_rad[r], z_max, ox, oy, res, rows, cols, NO_STOP, False, cells, entry, exit_
+        )
+        for k in range(nc):
+            if entry[k] < z_min:
+                continue
+            c = cells[k]
+            dist = _centre_range(c, cols, gx, gy, res)
+            if dist > reach:
+                continue
+            if is_return and abs(dist - z) < 0.5 * alpha_m:
+                nt = touch(c, nt, prob_flat, mark, touched, before)
+                delta[c] = l_occ
+                weight[c] = 1.0  # occupied wins over free within one scan
+            elif dist <= z:
+                nt = touch(c, nt, prob_flat, mark, touched, before)
+                if weight[c] == 0.0:
+                    delta[c] = l_free
+    dh = finish_logodds(prob_flat, delta, weight, mark, touched, before, nt, False, p_min, p_max)
+    return nt, dh
+
+
+@njit(cache=True)
+def approx_scan(
+    prob_flat: np.ndarray,
+    geometry: tuple,
+    x_m: float,
+    y_m: float,
+    heading_rad: float,
+    angles_rad: np.ndarray,
+    ranges_m: np.ndarray,
+    z_min: float,
+    z_max: float,
+    k_m: float,
+    s_m: float,
+    p_min: float,
+    p_max: float,
+    delta: np.ndarray,
+    weight: np.ndarray,
+    mark: np.ndarray,
+    touched: np.ndarray,
+    before: np.ndarray,
+) -> tuple:
+    """The paper's approximate model; rays are fused into a cell by the mean of their log-odds
+    weighted by the length of each ray inside the cell, then added to the map's log-odds."""
+    rows, cols, ox, oy, res = geometry
+    gx = (x_m - ox) / res
+    gy = (y_m - oy) / res
+    peak = k_m * _INV_SQRT_2PI / s_m
+    m = max_cells_per_ray(rows, cols)
+    cells = np.empty(m, dtype=np.int64)
+    entry = np.empty(m, dtype=np.float64)
+    exit_ = np.empty(m, dtype=np.float64)
+    nt = 0
+    for r in range(angles_rad.size):
+        z = min(ranges_m[r], z_max)
+        if z < z_min:
+            continue
+        nc = traverse(
+            x_m, y_m, heading_rad + angles_rad[r], z_max, ox, oy, res, rows, cols, NO_STOP, False, cells, entry, exit_
+        )
+        for k in range(nc):
+            if entry[k] < z_min:
+                continue
+            c = cells[k]
+            zh = _centre_range(c, cols, gx, gy, res)
+            g = math.exp(-0.5 * ((zh - z) / s_m) ** 2)
+            if zh < z:
+                p = 0.3 + (peak + 0.2) * g
+            else:
+                p = 0.5 + peak * g
+            nt = touch(c, nt, prob_flat, mark, touched, before)
+            length = exit_[k] - entry[k]
+            delta[c] += length * math.log(p / (1.0 - p))
+            weight[c] += length
+    dh = finish_logodds(prob_flat, delta, weight, mark, touched, before, nt, True, p_min, p_max)
+    return nt, dh
+
+
+def _logit(p: float) -> float:
+    return math.log(p / (1.0 - p))
+
+
+def logodds_update(
+    grid: OccupancyGrid,
+    pose,
+    angles_rad,
+    ranges_m,
+    sensor: BeamModel,
+    p_hit: float = 0.7,
+    p_miss: float = 0.4,
+    alpha_m: float | None = None,
+) -> ScanUpdate:
+    """Update ``grid`` with one scan by the textbook log-odds model (Thrun et al. 2005, Table 9.2).
+
+    A cell whose centre lies within ``alpha/2`` of a ray's return gets ``logit(p_hit)``; a cell
+    before it gets ``logit(p_miss)``; a max reading frees every observable cell up to ``z_max``.
+    Each cell takes one increment per scan (occupied wins), added to its log-odds as in OctoMap,
+    so the increments do not depend on the map's prior; then it is clamped to the grid's limits.
+
+    :param p_hit: inverse-model probability of a hit cell, in (0.5, 1) (OctoMap's default 0.7).
+    :param p_miss: inverse-model probability of a traversed cell, in (0, 0.5) (OctoMap's 0.4).
+    :param alpha_m: obstacle thickness ``alpha`` of Table 9.2; default two cells, so that the cell
+        holding the return is always within ``alpha/2`` of it.
+    Other parameters as :func:`ism.exact.synergistic_update`.
+    """
+    p_hit = check_fraction(p_hit, "p_hit", open_low=True, open_high=True)
+    p_miss = check_fraction(p_miss, "p_miss", open_low=True, open_high=True)
+    if not p_miss < 0.5 < p_hit:
+        raise ValueError(f"p_hit must be > 0.5 and p_miss < 0.5, got p_hit={p_hit}, p_miss={p_miss}")
+    alpha = 2.0 * grid.resolution_m if alpha_m is None else check_finite_scalar(alpha_m, "alpha_m", positive=True)
+    inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
+    wk = inp.work
+    nt, dh = logodds_scan(
+        inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
+        float(sensor.z_min_m), float(sensor.z_max_m), _logit(p_hit), _logit(p_miss), alpha, grid.p_min, grid.p_max,
+        wk["delta"], wk["weight"], wk["mark"], wk["touched"], wk["before"],
+    )
+    return result(inp, nt, dh)
+
+
+def approx_update(
+    grid: OccupancyGrid,
+    pose,
+    angles_rad,
+    ranges_m,
+    sensor: BeamModel,
+    k: float = 0.6,
+    s: float = 0.6,
+    length_unit: str = "cell",
+) -> ScanUpdate:
+    """Update ``grid`` with one scan by the paper's approximate model (Sec. IV; ism.md section 7).
+
+    For a cell at range ``zh`` and a reading ``z``::
+
+        zh <  z:  P = 0.3 + (k / (s sqrt(2 pi)) + 0.2) exp(-((zh - z) / s)^2 / 2)
+        zh >= z:  P = 0.5 +  k / (s sqrt(2 pi))        exp(-((zh - z) / s)^2 / 2)
+
+    The paper gives ``k = s = 0.6`` without units. ``k / s`` is unit-free, so the unit only sets
+    the width of the peak; the default reads them in cells (``length_unit="cell"``), which keeps
+    the peak as sharp as the grid, and ``"m"`` reads them in metres. A max reading is taken at
+    ``z_max``. The rays through a cell are fused by the mean of their log-odds, weighted by the
+    length of each ray inside the cell, and added to the cell's log-odds.
+
+    Other parameters as :func:`ism.exact.synergistic_update`.
+    """
+    k = check_finite_scalar(k, "k", positive=True)
+    s = check_finite_scalar(s, "s", positive=True)
+    if length_unit not in ("cell", "m"):
+        raise ValueError(f"length_unit must be 'cell' or 'm', got {length_unit!r}")
+    if k * _INV_SQRT_2PI / s + 0.5 >= 1.0:
+        raise ValueError(f"k / (s sqrt(2 pi)) must be < 0.5 so that P < 1, got k={k}, s={s}")
+    scale = grid.resolution_m if length_unit == "cell" else 1.0
+    inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
+    wk = inp.work
+    nt, dh = approx_scan(
+        inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
+        float(sensor.z_min_m), float(sensor.z_max_m), k * scale, s * scale, grid.p_min, grid.p_max,
+        wk["delta"], wk["weight"], wk["mark"], wk["touched"], wk["before"],
+    )
+    return result(inp, nt, dh)

@@ -1,0 +1,197 @@
+"""The exact inverse sensor model (Kaufman et al., ACC 2016).
+
+* :func:`ray_posterior`: Proposition 1 for one ray in closed form, O(n) (ism.md section 2).
+* :func:`synergistic_update`: the scan ISM of eqs. 10-15, every ray against the map before the
+  scan, fused by multiplying the odds ratios (the default, order-independent).
+* :func:`sequential_update`: the scan ISM of eq. 9, ray after ray on the map the previous ray
+  left (depends on the ray order).
+
+Only the ray cells entered at ``z_min`` or beyond and before ``z_max`` form a ray's reduced map;
+cells in the blind zone are left unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ism._checks import check_probability_array, check_vector
+from ism.grid import OccupancyGrid, _check_clamps
+from ism.raycast import NO_STOP, max_cells_per_ray, traverse
+from ism.scan import ScanUpdate, clamp, finish_in_place, finish_logodds, prepare_scan, result, touch
+from ism.sensor import BeamModel, likelihood_into
+
+__all__ = ["ray_posterior", "synergistic_update", "sequential_update"]
+
+@njit(cache=True)
+def ray_posterior_odds(
+    prior: np.ndarray, likelihood: np.ndarray, n: int, w: np.ndarray, odds: np.ndarray, odds_min: float, odds_max: float
+) -> bool:
+    """Proposition 1 (eqs. 6-8): posterior odds of the ``n`` ray cells, clamped, into ``odds``.
+
+    ``w`` is scratch of ``n + 1`` entries. Returns False, writing nothing, when the evidence
+    ``Z`` is 0 (the reading is impossible under the model), in which case the prior stands.
+
+    With ``w_k = pi_k f_k`` and prefix ``a_k = sum_{i<k} w_i`` and suffix ``S_k = sum_{i>k} w_i``:
+    ``P(r_k = 1 | z) = (p_k a_k + w_k) / Z`` and ``P(r_k = 0 | z) = ((1 - p_k) a_k + S_k) / Z``.
+    """
+    b = 1.0
+    z_total = 0.0
+    for k in range(n):
+        odds[k] = z_total  # a_k, the prefix before cell k
+        w[k] = b * prior[k] * likelihood[k]
+        z_total += w[k]
+        b *= 1.0 - prior[k]
+    w[n] = b * likelihood[n]
+    z_total += w[n]
+    if not z_total > 0.0:
+        return False
+    suffix = w[n]
+    for k in range(n - 1, -1, -1):
+        a = odds[k]
+        p = prior[k]
+        occupied = p * a + w[k]
+        free = (1.0 - p) * a + suffix
+        if free > 0.0:
+            odds[k] = min(max(occupied / free, odds_min), odds_max)
+        else:
+            odds[k] = odds_max
+        suffix += w[k]
+    return True
+
+
+def ray_posterior(
+    prior: np.ndarray, likelihood: np.ndarray, p_min: float = 1e-4, p_max: float = 1.0 - 1e-4
+) -> np.ndarray:
+    """Posterior occupancy of one ray's cells given one reading (Proposition 1, eqs. 6-8).
+
+    :param prior: ``P(r_k = 1)`` of the ray cells in order of distance, shape ``(n,)``, in [0, 1].
+    :param likelihood: ``f_1(z) .. f_{n+1}(z)``, shape ``(n + 1,)``, finite and >= 0; the last entry
+        is the likelihood of the reading when no cell is occupied.
+    :param p_min: lower clamp of the posterior.
+    :param p_max: upper clamp of the posterior.
+    :return: ``P(r_k = 1 | z)`` clamped to ``[p_min, p_max]``; the (clamped) prior where the
+        evidence is 0.
+    """
+    p = check_probability_array(check_vector(prior, "prior"), "prior")
+    f = check_vector(likelihood, "likelihood", p.size + 1)
+    if np.any(f < 0.0):
+        raise ValueError(f"likelihood must be >= 0, found {f[f < 0.0][0]}")
+    p_min, p_max = _check_clamps(p_min, p_max)
+    n = p.size
+    odds = np.empty(n, dtype=np.float64)
+    w = np.empty(n + 1, dtype=np.float64)
+    if not ray_posterior_odds(p, f, n, w, odds, p_min / (1.0 - p_min), p_max / (1.0 - p_max)):
+        return np.clip(p, p_min, p_max)
+    return np.clip(odds / (1.0 + odds), p_min, p_max)
+
+
+@njit(cache=True)
+def exact_scan(
+    prob_flat: np.ndarray,
+    geometry: tuple,
+    x_m: float,
+    y_m: float,
+    heading_rad: float,
+    angles_rad: np.ndarray,
+    ranges_m: np.ndarray,
+    sensor_params: tuple,
+    p_min: float,
+    p_max: float,
+    sequential: bool,
+    delta: np.ndarray,
+    weight: np.ndarray,
+    mark: np.ndarray,
+    touched: np.ndarray,
+    before: np.ndarray,
+) -> tuple:
+    """One scan through the exact ray ISM; returns ``(cells touched, entropy change in bits)``.
+
+    Synergistic (eqs. 10-15): every ray reads the map before the scan and adds
+    ``logit P(r_k | z) - logit p_k`` to its cells' evidence, fused at the end.
+    Sequential (eq. 9): every ray reads and writes the map in turn.
+    """
+    rows, cols, ox, oy, res = geometry
+    z_min = sensor_params[0]
+    z_max = sensor_params[1]
+    m = max_cells_per_ray(rows, cols)
+    cells = np.empty(m, dtype=np.int64)
+    entry = np.empty(m, dtype=np.float64)
+    exit_ = np.empty(m, dtype=np.float64)
+    prior = np.empty(m, dtype=np.float64)
+    lik = np.empty(m + 1, dtype=np.float64)
+    w = np.empty(m + 1, dtype=np.float64)
+    odds = np.empty(m, dtype=np.float64)
+    odds_min = p_min / (1.0 - p_min)
+    odds_max = p_max / (1.0 - p_max)
+    nt = 0
+    for r in range(angles_rad.size):
+        z = ranges_m[r]
+        if z < z_min:
+            continue
+        nc = traverse(
+            x_m, y_m, heading_rad + angles_rad[r], z_max, ox, oy, res, rows, cols, NO_STOP, False, cells, entry, exit_
+        )
+        first = 0
+        while first < nc and entry[first] < z_min:
+            first += 1
+        n = nc - first
+        if n == 0:
+            continue
+        for k in range(n):
+            prior[k] = prob_flat[cells[first + k]]
+        likelihood_into(entry[first:], n, z, *sensor_params, lik)
+        if not ray_posterior_odds(prior, lik, n, w, odds, odds_min, odds_max):
+            continue
+        for k in range(n):
+            c = cells[first + k]
+            nt = touch(c, nt, prob_flat, mark, touched, before)
+            if sequential:
+                prob_flat[c] = clamp(odds[k] / (1.0 + odds[k]), p_min, p_max)
+            else:
+                p = prior[k]
+                delta[c] += math.log(odds[k] * (1.0 - p) / p)
+    if sequential:
+        dh = finish_in_place(prob_flat, mark, touched, before, nt)
+    else:
+        dh = finish_logodds(prob_flat, delta, weight, mark, touched, before, nt, False, p_min, p_max)
+    return nt, dh
+
+
+def _exact(grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: BeamModel, sequential: bool) -> ScanUpdate:
+    inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
+    wk = inp.work
+    nt, dh = exact_scan(
+        inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
+        sensor.kernel_params(), grid.p_min, grid.p_max, sequential,
+        wk["delta"], wk["weight"], wk["mark"], wk["touched"], wk["before"],
+    )
+    return result(inp, nt, dh)
+
+
+def synergistic_update(grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: BeamModel) -> ScanUpdate:
+    """Update ``grid`` in place with one scan by the synergistic exact scan ISM (eqs. 10-15).
+
+    Every ray's posterior comes from Proposition 1 against the map before the scan; a cell
+    crossed by rays ``L`` gets ``odds_post = odds_prior * prod_l odds(P(r_l | z_l)) / odds_prior``,
+    then is clamped to ``[grid.p_min, grid.p_max]``. Order-independent.
+
+    :param grid: the map, updated in place.
+    :param pose: sensor ``(x_m, y_m, heading_rad)``.
+    :param angles_rad: ray angles relative to the heading, shape ``(n_rays,)``.
+    :param ranges_m: one reading per ray (see :func:`ism.scan.prepare_scan` for max readings).
+    :param sensor: the beam model.
+    :return: the entropy change in bits and the cells touched.
+    """
+    return _exact(grid, pose, angles_rad, ranges_m, sensor, sequential=False)
+
+
+def sequential_update(grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: BeamModel) -> ScanUpdate:
+    """Update ``grid`` in place with one scan, ray after ray, by Proposition 1 (eq. 9).
+
+    Each ray starts from the map the previous ray left, so the result depends on the ray order
+    (this is what the first author's code does). Parameters as :func:`synergistic_update`.
+    """
+    return _exact(grid, pose, angles_rad, ranges_m, sensor, sequential=True)

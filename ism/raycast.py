@@ -1,0 +1,233 @@
+"""Exact grid traversal of rays (Amanatides & Woo 1987) and the ground-truth range cast.
+
+A ray starts at a world point and runs at a world angle up to a maximum range. The traversal
+lists the cells it crosses with a positive length, in order, with the distances (metres, from
+the ray's start) at which it enters and leaves each. A ray that starts outside the grid is
+clipped to the grid first; a ray that leaves the grid stops there.
+
+Cells are half-open (``[k, k+1)`` in cell units, see :mod:`ism.grid`). A ray that passes exactly
+through a cell corner steps diagonally: the two cells that touch the corner only in a point are
+not crossed. Pieces shorter than ``1e-9`` cells, which floating point creates next to corners,
+are dropped for the same reason.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ism._checks import check_finite_scalar, check_pose, check_vector
+from ism.grid import OccupancyGrid
+
+__all__ = ["RayCells", "traverse_ray", "cast_ranges", "max_cells_per_ray"]
+
+# Pieces shorter than this (in cells) are corner slivers of floating point, not crossings.
+_SLIVER = 1e-9
+NO_STOP = np.zeros(1, dtype=np.bool_)  # the stop mask of traversals that never stop early
+
+
+@njit(cache=True)
+def max_cells_per_ray(rows: int, cols: int) -> int:
+    """An upper bound on the cells a ray crosses in a ``rows x cols`` grid."""
+    return rows + cols + 1
+
+
+@njit(cache=True)
+def traverse(
+    x_m: float,
+    y_m: float,
+    angle_rad: float,
+    max_range_m: float,
+    origin_x: float,
+    origin_y: float,
+    resolution_m: float,
+    rows: int,
+    cols: int,
+    stop: np.ndarray,
+    use_stop: bool,
+    cells: np.ndarray,
+    entry_m: np.ndarray,
+    exit_m: np.ndarray,
+) -> int:
+    """Fill ``cells`` (flat indices ``row*cols + col``), ``entry_m`` and ``exit_m``; return the count.
+
+    With ``use_stop``, the traversal ends after the first cell whose ``stop`` flag (flat array of
+    the grid's size) is set. The buffers need :func:`max_cells_per_ray` entries.
+    """
+    dx = math.cos(angle_rad)
+    dy = math.sin(angle_rad)
+    gx = (x_m - origin_x) / resolution_m
+    gy = (y_m - origin_y) / resolution_m
+    t_lo = 0.0
+    t_hi = max_range_m / resolution_m
+    # Clip the parameter interval to the grid box [0, cols] x [0, rows] (slab method).
+    if dx == 0.0:
+        if gx < 0.0 or gx >= cols:
+            return 0
+    else:
+        ta = (0.0 - gx) / dx
+        tb = (cols - gx) / dx
+        if ta > tb:
+            ta, tb = tb, ta
+        t_lo = max(t_lo, ta)
+        t_hi = min(t_hi, tb)
+    if dy == 0.0:
+        if gy < 0.0 or gy >= rows:
+            return 0
+    else:
+        ta = (0.0 - gy) / dy
+        tb = (rows - gy) / dy
+        if ta > tb:
+            ta, tb = tb, ta
+        t_lo = max(t_lo, ta)
+        t_hi = min(t_hi, tb)
+    if not t_hi > t_lo:
+        return 0
+
+    px = gx + t_lo * dx if t_lo > 0.0 else gx
+    py = gy + t_lo * dy if t_lo > 0.0 else gy
+    col = int(math.floor(px))
+    row = int(math.floor(py))
+    # A start on a boundary, heading to lower indices, lies in the lower cell.
+    if dx < 0.0 and px == col:
+        col -= 1
+    if dy < 0.0 and py == row:
+        row -= 1
+    col = min(max(col, 0), cols - 1)
+    row = min(max(row, 0), rows - 1)
+
+    step_x = 1 if dx > 0.0 else -1
+    step_y = 1 if dy > 0.0 else -1
+    inv_dx = 1.0 / dx if dx != 0.0 else math.inf
+    inv_dy = 1.0 / dy if dy != 0.0 else math.inf
+    # Boundary crossings are computed from integer boundaries, never accumulated, so they do not drift.
+    t_x = ((col + 1 if dx > 0.0 else col) - gx) * inv_dx if dx != 0.0 else math.inf
+    t_y = ((row + 1 if dy > 0.0 else row) - gy) * inv_dy if dy != 0.0 else math.inf
+
+    n = 0
+    t = t_lo
+    while True:
+        t_next = min(t_x, t_y, t_hi)
+        if t_next - t > _SLIVER:
+            idx = row * cols + col
+            cells[n] = idx
+            entry_m[n] = t * resolution_m
+            exit_m[n] = t_next * resolution_m
+            n += 1
+            if use_stop and stop[idx]:
+                break
+        if t_next >= t_hi:
+            break
+        if t_x < t_y:
+            col += step_x
+            t_x = ((col + 1 if dx > 0.0 else col) - gx) * inv_dx
+        elif t_y < t_x:
+            row += step_y
+            t_y = ((row + 1 if dy > 0.0 else row) - gy) * inv_dy
+        else:
+            col += step_x
+            row += step_y
+            t_x = ((col + 1 if dx > 0.0 else col) - gx) * inv_dx
+            t_y = ((row + 1 if dy > 0.0 else row) - gy) * inv_dy
+        if col < 0 or col >= cols or row < 0 or row >= rows:
+            break
+        t = t_next
+    return n
+
+
+@njit(cache=True)
+def cast_scan(
+    occupied: np.ndarray,
+    rows: int,
+    cols: int,
+    origin_x: float,
+    origin_y: float,
+    resolution_m: float,
+    x_m: float,
+    y_m: float,
+    heading_rad: float,
+    angles_rad: np.ndarray,
+    max_range_m: float,
+    out: np.ndarray,
+) -> None:
+    """True first-hit range of every ray (entry distance of its first occupied cell), inf if none."""
+    m = max_cells_per_ray(rows, cols)
+    cells = np.empty(m, dtype=np.int64)
+    entry = np.empty(m, dtype=np.float64)
+    exit_ = np.empty(m, dtype=np.float64)
+    for r in range(angles_rad.size):
+        n = traverse(
+            x_m, y_m, heading_rad + angles_rad[r], max_range_m, origin_x, origin_y, resolution_m,
+            rows, cols, occupied, True, cells, entry, exit_,
+        )
+        out[r] = math.inf
+        if n > 0 and occupied[cells[n - 1]]:
+            out[r] = entry[n - 1]
+
+
+class RayCells:
+    """The cells a ray crosses: ``rows``, ``cols``, ``entry_m``, ``exit_m`` (arrays of equal length)."""
+
+    __slots__ = ("rows", "cols", "entry_m", "exit_m")
+
+    def __init__(self, rows: np.ndarray, cols: np.ndarray, entry_m: np.ndarray, exit_m: np.ndarray) -> None:
+        self.rows, self.cols, self.entry_m, self.exit_m = rows, cols, entry_m, exit_m
+
+    def __len__(self) -> int:
+        return int(self.rows.size)
+
+    def __repr__(self) -> str:
+        return f"RayCells(n={len(self)})"
+
+
+def _geometry(grid: OccupancyGrid) -> tuple[int, int, float, float, float]:
+    rows, cols = grid.shape
+    return rows, cols, grid.origin_m[0], grid.origin_m[1], grid.resolution_m
+
+
+def traverse_ray(grid: OccupancyGrid, x_m: float, y_m: float, angle_rad: float, max_range_m: float) -> RayCells:
+    """Cells of ``grid`` crossed by the ray from ``(x_m, y_m)`` at world ``angle_rad`` up to ``max_range_m``."""
+    x_m = check_finite_scalar(x_m, "x_m")
+    y_m = check_finite_scalar(y_m, "y_m")
+    angle_rad = check_finite_scalar(angle_rad, "angle_rad")
+    max_range_m = check_finite_scalar(max_range_m, "max_range_m", positive=True)
+    rows, cols, ox, oy, res = _geometry(grid)
+    m = max_cells_per_ray(rows, cols)
+    cells = np.empty(m, dtype=np.int64)
+    entry = np.empty(m, dtype=np.float64)
+    exit_ = np.empty(m, dtype=np.float64)
+    n = traverse(x_m, y_m, angle_rad, max_range_m, ox, oy, res, rows, cols, NO_STOP, False, cells, entry, exit_)
+    flat = cells[:n]
+    return RayCells(flat // cols, flat % cols, entry[:n].copy(), exit_[:n].copy())
+
+
+
+def cast_ranges(
+    occupied: np.ndarray,
+    grid: OccupancyGrid,
+    pose: tuple[float, float, float],
+    angles_rad: np.ndarray,
+    max_range_m: float,
+) -> np.ndarray:
+    """True first-hit range of each ray over a boolean ground-truth map (``np.inf`` where none).
+
+    :param occupied: boolean array of the grid's shape, True where a cell is occupied.
+    :param grid: supplies the geometry (shape, resolution, origin).
+    :param pose: sensor ``(x_m, y_m, heading_rad)``.
+    :param angles_rad: ray angles relative to the heading.
+    :param max_range_m: rays end here; a hit at or beyond it is reported as ``np.inf``.
+    """
+    occ = np.asarray(occupied)
+    if occ.dtype != np.bool_:
+        raise TypeError(f"occupied must be a boolean array, got dtype {occ.dtype}")
+    if occ.shape != grid.shape:
+        raise ValueError(f"occupied must have the grid's shape {grid.shape}, got {occ.shape}")
+    x, y, heading = check_pose(pose)
+    angles = check_vector(angles_rad, "angles_rad")
+    max_range_m = check_finite_scalar(max_range_m, "max_range_m", positive=True)
+    rows, cols, ox, oy, res = _geometry(grid)
+    out = np.empty(angles.size, dtype=np.float64)
+    cast_scan(np.ascontiguousarray(occ).ravel(), rows, cols, ox, oy, res, x, y, heading, angles, max_range_m, out)
+    return out

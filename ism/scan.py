@@ -1,0 +1,136 @@
+"""What every scan update shares: checked input, the result type and the final fusion pass.
+
+Each method's kernel walks the rays of one scan, records every cell it touches once (``mark``,
+``touched``, ``before``) and leaves per-cell evidence in the grid's scratch arrays. The finishing
+kernels here turn that evidence into clamped probabilities, reset the scratch arrays and return
+the entropy change, so that all methods clamp, fuse and count entropy the same way.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from ism._checks import check_pose, check_vector
+from ism.grid import OccupancyGrid, binary_entropy_bits
+from ism.sensor import BeamModel
+
+__all__ = ["ScanUpdate", "ScanInput", "prepare_scan"]
+
+
+class ScanUpdate(NamedTuple):
+    """Result of one scan update.
+
+    :param entropy_change_bits: map entropy after minus before (negative when information is gained).
+    :param cells: flat indices (``row * cols + col``) of the cells the scan changed or observed.
+    """
+
+    entropy_change_bits: float
+    cells: np.ndarray
+
+
+class ScanInput(NamedTuple):
+    """A scan after the boundary checks, ready for a kernel."""
+
+    prob_flat: np.ndarray
+    geometry: tuple[int, int, float, float, float]
+    x_m: float
+    y_m: float
+    heading_rad: float
+    angles_rad: np.ndarray
+    ranges_m: np.ndarray
+    work: dict[str, np.ndarray]
+
+
+def prepare_scan(grid: OccupancyGrid, pose: object, angles_rad: object, ranges_m: object, sensor: BeamModel) -> ScanInput:
+    """Check one scan's input once, at the boundary; nothing is modified on failure.
+
+    :param grid: the map, updated in place by the kernels.
+    :param pose: sensor ``(x_m, y_m, heading_rad)`` in world coordinates.
+    :param angles_rad: ray angles relative to the heading, finite, shape ``(n_rays,)``.
+    :param ranges_m: readings, shape ``(n_rays,)``; NaN, inf, values ``>= z_max`` and the sensor's
+        ``no_return`` code are max readings; negative values are rejected; returns closer than
+        ``z_min`` cannot come from the beam model and leave their ray out of the update.
+    :param sensor: the forward model used to interpret the readings.
+    """
+    if not isinstance(grid, OccupancyGrid):
+        raise TypeError(f"grid must be an ism.OccupancyGrid, got {type(grid).__name__}")
+    if not isinstance(sensor, BeamModel):
+        raise TypeError(f"sensor must be an ism.BeamModel, got {type(sensor).__name__}")
+    prob = grid.prob
+    if prob.dtype != np.float64 or prob.ndim != 2 or not prob.flags.c_contiguous:
+        raise ValueError("grid.prob must be a C-contiguous 2-D float64 array")
+    x, y, heading = check_pose(pose)
+    angles = check_vector(angles_rad, "angles_rad")
+    ranges = sensor.normalize_readings(ranges_m, angles.size)
+    rows, cols = grid.shape
+    geometry = (rows, cols, grid.origin_m[0], grid.origin_m[1], grid.resolution_m)
+    return ScanInput(prob.reshape(-1), geometry, x, y, heading, angles, ranges, grid._workspace())
+
+
+@njit(cache=True, inline="always")
+def clamp(p: float, p_min: float, p_max: float) -> float:
+    return min(max(p, p_min), p_max)
+
+
+@njit(cache=True, inline="always")
+def touch(c: int, nt: int, prob_flat: np.ndarray, mark: np.ndarray, touched: np.ndarray, before: np.ndarray) -> int:
+    """Record cell ``c`` and its probability before the scan on its first touch; return the new count."""
+    if mark[c] == 0:
+        mark[c] = 1
+        touched[nt] = c
+        before[nt] = prob_flat[c]
+        return nt + 1
+    return nt
+
+
+@njit(cache=True)
+def finish_logodds(
+    prob_flat: np.ndarray,
+    delta: np.ndarray,
+    weight: np.ndarray,
+    mark: np.ndarray,
+    touched: np.ndarray,
+    before: np.ndarray,
+    nt: int,
+    weighted_mean: bool,
+    p_min: float,
+    p_max: float,
+) -> float:
+    """``logit p <- logit p + delta`` (or ``+ delta / weight`` for a weighted mean) for every touched
+    cell, clamped; resets the scratch arrays and returns the entropy change in bits."""
+    dh = 0.0
+    for j in range(nt):
+        c = touched[j]
+        p = before[j]
+        add = delta[c] / weight[c] if weighted_mean else delta[c]
+        if weighted_mean and not weight[c] > 0.0:
+            add = 0.0
+        logit = math.log(p / (1.0 - p)) + add
+        # exp overflows to inf for very negative logits, which yields 0 and is clamped.
+        post = clamp(1.0 / (1.0 + math.exp(-logit)), p_min, p_max)
+        prob_flat[c] = post
+        delta[c] = 0.0
+        weight[c] = 0.0
+        mark[c] = 0
+        dh += binary_entropy_bits(post) - binary_entropy_bits(p)
+    return dh
+
+
+@njit(cache=True)
+def finish_in_place(prob_flat: np.ndarray, mark: np.ndarray, touched: np.ndarray, before: np.ndarray, nt: int) -> float:
+    """For methods that wrote the grid ray by ray: reset ``mark``, return the entropy change."""
+    dh = 0.0
+    for j in range(nt):
+        c = touched[j]
+        mark[c] = 0
+        dh += binary_entropy_bits(prob_flat[c]) - binary_entropy_bits(before[j])
+    return dh
+
+
+def result(inp: ScanInput, nt: int, dh: float) -> ScanUpdate:
+    """Package a kernel's output; the touched list is copied out of the reusable scratch array."""
+    return ScanUpdate(float(dh), inp.work["touched"][:nt].copy())

@@ -1,0 +1,353 @@
+"""Forward sensor models: the beam model of ism.md section 5 and its presets.
+
+For a return ``z`` in ``[z_min, z_max)`` and a first hit at distance ``d`` (the entry distance
+of the first occupied cell of the ray):
+
+    f(z | d)    = (1 - w_max) * [w_hit Nt(z; d, sigma(d)) + w_short Short(z; d) + w_rand U(z)]
+    f(z | none) = (1 - q_max) * U(z)
+
+with ``w_rand = 1 - w_hit - w_short``, ``Nt`` the Gaussian truncated to ``[z_min, z_max]``,
+``U`` uniform on ``[z_min, z_max)``, ``Short`` the exponential of Thrun et al. (2005, sec. 6.3)
+on ``[z_min, d)`` and ``sigma(d) = sigma_a_m + sigma_b_per_m * d**2``. A max reading (no
+return) has mass ``w_max`` given a hit and ``q_max`` given nothing in range. Returns and the
+max mass integrate to 1 for every ``d``.
+
+Readings: ``z >= z_max``, ``+inf``, ``NaN`` and the sensor's ``no_return`` code are max
+readings. A first hit closer than ``z_min`` (inside the blind zone) gives no return, as depth
+cameras and lidars report nothing closer than their minimum range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+from scipy.special import ndtr, ndtri
+
+from ism._checks import check_finite_scalar, check_fraction, check_vector
+
+__all__ = ["BeamModel", "lidar", "kinect", "xtion", "hokuyo"]
+
+_SQRT2 = math.sqrt(2.0)
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+# exp(-37) < 2**-53: a Gaussian term this far below the uniform floor cannot change a double.
+_BELOW_ROUNDING = 37.0
+
+
+@njit(cache=True, inline="always")
+def reading_density(
+    z: float,
+    d: float,
+    z_min: float,
+    z_max: float,
+    w_hit: float,
+    sigma_a: float,
+    sigma_b: float,
+    w_max: float,
+    q_max: float,
+    w_short: float,
+    lambda_short: float,
+    cut_x2: float,
+) -> float:
+    """Density of return ``z`` (mass of a max reading if ``z >= z_max``) given first hit ``d``.
+
+    ``d = inf`` (or ``d >= z_max``) means nothing in range. ``cut_x2`` skips the Gaussian where it
+    is below rounding against the uniform floor (``inf`` never skips).
+    """
+    nothing = not (d < z_max)
+    if z >= z_max:
+        if nothing:
+            return q_max
+        if d < z_min:
+            return 1.0
+        return w_max
+    if z < z_min:
+        return 0.0
+    uniform = 1.0 / (z_max - z_min)
+    if nothing:
+        return (1.0 - q_max) * uniform
+    if d < z_min:
+        return 0.0
+    s = sigma_a + sigma_b * d * d
+    x = (z - d) / s
+    value = (1.0 - w_hit - w_short) * uniform
+    if w_hit > 0.0 and x * x < cut_x2:
+        norm = 0.5 * (math.erf((z_max - d) / (s * _SQRT2)) - math.erf((z_min - d) / (s * _SQRT2)))
+        value += w_hit * math.exp(-0.5 * x * x) * _INV_SQRT_2PI / (s * norm)
+    if w_short > 0.0 and z < d:
+        value += w_short * lambda_short * math.exp(-lambda_short * (z - z_min)) / (
+            -math.expm1(-lambda_short * (d - z_min))
+        )
+    return (1.0 - w_max) * value
+
+
+@njit(cache=True)
+def likelihood_into(
+    entry_m: np.ndarray,
+    n: int,
+    z: float,
+    z_min: float,
+    z_max: float,
+    w_hit: float,
+    sigma_a: float,
+    sigma_b: float,
+    w_max: float,
+    q_max: float,
+    w_short: float,
+    lambda_short: float,
+    cut_x2: float,
+    out: np.ndarray,
+) -> None:
+    """``out[k] = f_{k+1}(z)`` for the ``n`` ray cells with entry distances ``entry_m[:n]``, and
+    ``out[n] = f_{n+1}(z)`` (nothing within range)."""
+    for k in range(n):
+        out[k] = reading_density(
+            z, entry_m[k], z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2
+        )
+    out[n] = reading_density(
+        z, math.inf, z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2
+    )
+
+
+@njit(cache=True)
+def _density_many(z: np.ndarray, d: np.ndarray, params: tuple, out: np.ndarray) -> None:
+    for i in range(z.size):
+        out[i] = reading_density(z[i], d[i], *params)
+
+
+@dataclass(frozen=True)
+class BeamModel:
+    """A range sensor: the beam model of ism.md section 5 plus its ray layout.
+
+    :param z_min_m: minimum range; cells entered closer than this are not observable.
+    :param z_max_m: maximum range; rays end here and readings at or beyond it are max readings.
+    :param w_hit: weight of the Gaussian hit term among the returns given an obstacle.
+    :param sigma_a_m: constant part of the hit noise ``sigma(d) = a + b d^2``, > 0 (the floor).
+    :param sigma_b_per_m: quadratic part of the hit noise, >= 0 (depth cameras).
+    :param w_max: probability of a max reading (no return) given an obstacle in range.
+    :param q_max: probability of a max reading given nothing in range (close to 1).
+    :param w_short: weight of the short-reading exponential term (0 disables it).
+    :param lambda_short: rate of the short-reading term, 1/m.
+    :param no_return: the code a device writes for "no return" (e.g. 0.0), or None.
+    :param n_rays: rays per scan.
+    :param fov_rad: field of view, in ``(0, 2 pi]``; rays are spread evenly over it.
+    :param name: a label for tables and plots.
+    """
+
+    z_min_m: float = 0.1
+    z_max_m: float = 10.0
+    w_hit: float = 0.9
+    sigma_a_m: float = 0.03
+    sigma_b_per_m: float = 0.0
+    w_max: float = 0.01
+    q_max: float = 0.99
+    w_short: float = 0.0
+    lambda_short: float = 1.0
+    no_return: float | None = None
+    n_rays: int = 360
+    fov_rad: float = 2.0 * math.pi
+    name: str = "beam"
+    _cut_x2: float = field(init=False, repr=False, compare=False, default=math.inf)
+
+    def __post_init__(self) -> None:
+        z_min = check_finite_scalar(self.z_min_m, "z_min_m", nonnegative=True)
+        z_max = check_finite_scalar(self.z_max_m, "z_max_m", positive=True)
+        if not z_max > z_min:
+            raise ValueError(f"z_max_m must be > z_min_m, got z_min_m={z_min}, z_max_m={z_max}")
+        w_hit = check_fraction(self.w_hit, "w_hit")
+        w_short = check_fraction(self.w_short, "w_short")
+        if w_hit + w_short > 1.0:
+            raise ValueError(f"w_hit + w_short must be <= 1, got {w_hit} + {w_short}")
+        check_finite_scalar(self.sigma_a_m, "sigma_a_m", positive=True)
+        check_finite_scalar(self.sigma_b_per_m, "sigma_b_per_m", nonnegative=True)
+        check_fraction(self.w_max, "w_max")
+        check_fraction(self.q_max, "q_max")
+        check_finite_scalar(self.lambda_short, "lambda_short", positive=True)
+        if self.no_return is not None:
+            check_finite_scalar(self.no_return, "no_return")
+        if isinstance(self.n_rays, bool) or not isinstance(self.n_rays, (int, np.integer)) or self.n_rays < 1:
+            raise ValueError(f"n_rays must be a positive integer, got {self.n_rays!r}")
+        fov = check_finite_scalar(self.fov_rad, "fov_rad")
+        if not 0.0 < fov <= 2.0 * math.pi + 1e-12:
+            raise ValueError(f"fov_rad must lie in (0, 2*pi], got {fov}")
+        floor = (1.0 - w_hit - w_short) / (z_max - z_min)
+        if w_hit > 0.0 and floor > 0.0:
+            # The truncated Gaussian's normaliser is >= 1/2 for a mean inside [z_min, z_max].
+            s_min = self.sigma_a_m + self.sigma_b_per_m * z_min * z_min
+            peak = 2.0 * w_hit * _INV_SQRT_2PI / s_min
+            object.__setattr__(self, "_cut_x2", 2.0 * (max(math.log(peak / floor), 0.0) + _BELOW_ROUNDING))
+
+    # --------------------------------------------------------------- layout
+    def angles(self) -> np.ndarray:
+        """Ray angles relative to the heading, evenly spread over the field of view (radians)."""
+        if self.fov_rad >= 2.0 * math.pi - 1e-12:
+            return -math.pi + np.arange(self.n_rays) * (2.0 * math.pi / self.n_rays)
+        if self.n_rays == 1:
+            return np.zeros(1)
+        return np.linspace(-0.5 * self.fov_rad, 0.5 * self.fov_rad, self.n_rays)
+
+    def sigma_m(self, d_m: np.ndarray | float) -> np.ndarray:
+        """Hit noise ``sigma(d) = sigma_a_m + sigma_b_per_m * d**2`` in metres."""
+        d = np.asarray(d_m, dtype=np.float64)
+        return self.sigma_a_m + self.sigma_b_per_m * d * d
+
+    def kernel_params(self) -> tuple[float, ...]:
+        """The scalars the numba kernels take, in :func:`reading_density`'s order after ``z, d``."""
+        return (
+            float(self.z_min_m), float(self.z_max_m), float(self.w_hit), float(self.sigma_a_m),
+            float(self.sigma_b_per_m), float(self.w_max), float(self.q_max), float(self.w_short),
+            float(self.lambda_short), float(self._cut_x2),
+        )
+
+    # ------------------------------------------------------------- readings
+    def is_max_reading(self, ranges_m: np.ndarray) -> np.ndarray:
+        """True where a reading is a max reading (``>= z_max``, inf, NaN or the no-return code)."""
+        z = np.asarray(ranges_m, dtype=np.float64)
+        out = ~(z < self.z_max_m)
+        if self.no_return is not None:
+            out |= z == self.no_return
+        return out
+
+    def normalize_readings(self, ranges_m: np.ndarray, n: int | None = None) -> np.ndarray:
+        """Readings as float64 with every max reading mapped to ``+inf``; rejects negatives."""
+        z = check_vector(ranges_m, "ranges_m", n, allow_nan=True)
+        z = np.where(self.is_max_reading(z), np.inf, z)
+        if np.any(z < 0.0):
+            raise ValueError(f"ranges_m must be >= 0 (or NaN/inf for no return), found {z[z < 0.0][0]}")
+        return z
+
+    def likelihood(self, entry_m: np.ndarray, z_m: float) -> np.ndarray:
+        """The likelihood vector ``f_1(z) .. f_{n+1}(z)`` for one reading (ism.md sections 1, 5).
+
+        :param entry_m: entry distances of the ray's ``n`` observable cells, increasing, each in
+            ``[z_min, z_max)``.
+        :param z_m: the reading; a max reading as defined in :meth:`is_max_reading`.
+        :return: shape ``(n+1,)``; the last entry is for "nothing in range".
+        """
+        d = check_vector(entry_m, "entry_m")
+        if d.size and (d[0] < self.z_min_m or d[-1] >= self.z_max_m or np.any(np.diff(d) < 0.0)):
+            raise ValueError(
+                f"entry_m must be increasing within [z_min_m, z_max_m) = [{self.z_min_m}, {self.z_max_m})"
+            )
+        z = float(self.normalize_readings(np.array([z_m], dtype=np.float64))[0])
+        out = np.empty(d.size + 1, dtype=np.float64)
+        likelihood_into(d, d.size, z, *self.kernel_params(), out)
+        return out
+
+    def pdf(self, z_m: np.ndarray | float, first_hit_m: np.ndarray | float) -> np.ndarray:
+        """Density of each return, or mass of each max reading, given the true first-hit distance.
+
+        ``first_hit_m`` is ``inf`` or NaN where nothing is in range. Arrays broadcast.
+        """
+        z, d = np.broadcast_arrays(np.asarray(z_m, dtype=np.float64), np.asarray(first_hit_m, dtype=np.float64))
+        z = self.normalize_readings(z.ravel())
+        d = np.where(np.isnan(d.ravel()), np.inf, d.ravel())
+        if np.any(d < 0.0):
+            raise ValueError("first_hit_m must be >= 0, inf or NaN")
+        out = np.empty(z.size, dtype=np.float64)
+        _density_many(z, np.ascontiguousarray(d), self.kernel_params(), out)
+        return out.reshape(np.broadcast(np.asarray(z_m), np.asarray(first_hit_m)).shape)
+
+    def sample(self, first_hit_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Draw one reading per ray given its true first-hit distance (inverse-transform sampling).
+
+        :param first_hit_m: true first-hit distances; ``inf`` or NaN where nothing is in range.
+        :param rng: the numpy Generator to draw from (two uniforms per ray).
+        :return: readings in metres; a max reading is reported as ``z_max_m``.
+        """
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        d = np.asarray(first_hit_m, dtype=np.float64).ravel()
+        if np.any(d < 0.0) or np.any(np.isneginf(d)):
+            raise ValueError("first_hit_m must be >= 0, inf or NaN")
+        z_min, z_max = self.z_min_m, self.z_max_m
+        u_pick = rng.random(d.size)
+        u = rng.random(d.size)
+        top = np.nextafter(z_max, -np.inf)
+        z = np.full(d.size, float(z_max))
+        uniform = z_min + u * (z_max - z_min)
+
+        nothing = ~(d < z_max)
+        spurious = nothing & (u_pick >= self.q_max)
+        z[spurious] = uniform[spurious]
+
+        hit = (d >= z_min) & (d < z_max) & (u_pick >= self.w_max)
+        v = (u_pick - self.w_max) / (1.0 - self.w_max) if self.w_max < 1.0 else u_pick
+        gauss = hit & (v < self.w_hit)
+        short = hit & ~gauss & (v < self.w_hit + self.w_short)
+        rand = hit & ~gauss & ~short
+        z[rand] = uniform[rand]
+        if np.any(gauss):
+            dg = d[gauss]
+            s = self.sigma_m(dg)
+            lo, hi = ndtr((z_min - dg) / s), ndtr((z_max - dg) / s)
+            z[gauss] = dg + s * ndtri(lo + u[gauss] * (hi - lo))
+        if np.any(short):
+            ds = d[short]
+            lam = self.lambda_short
+            z[short] = z_min - np.log1p(u[short] * np.expm1(-lam * (ds - z_min))) / lam
+        returns = spurious | gauss | short | rand
+        z[returns] = np.clip(z[returns], z_min, top)
+        return z.reshape(np.shape(first_hit_m))
+
+
+def lidar(n_rays: int = 360, fov_rad: float = 2.0 * math.pi, max_range_m: float = 10.0, **overrides) -> BeamModel:
+    """A 2-D laser scanner after the Hokuyo UTM-30LX data sheet (0.1-30 m, +-30 mm up to 10 m).
+
+    ``sigma`` is a constant 3 cm; ``w_hit = 0.9`` as in the first author's configurations
+    (evankaufman/ogm_ae, config/sensors.yaml); a max reading given an obstacle has probability
+    0.01 (dark or grazing surfaces), given nothing in range 0.99. ``overrides`` go to
+    :class:`BeamModel`.
+    """
+    params = dict(
+        z_min_m=0.1, z_max_m=max_range_m, w_hit=0.9, sigma_a_m=0.03, sigma_b_per_m=0.0,
+        w_max=0.01, q_max=0.99, n_rays=n_rays, fov_rad=fov_rad, name="lidar",
+    )
+    params.update(overrides)
+    return BeamModel(**params)
+
+
+def kinect(n_rays: int = 64, max_range_m: float = 4.5, **overrides) -> BeamModel:
+    """A Kinect-class depth camera, one row of its depth image as a planar scan.
+
+    57 deg horizontal field of view and 0.5-4.5 m (Microsoft Kinect v1); the depth noise grows
+    with the square of the range after Khoshelham & Elberink (2012, Sensors 12:1437), who report
+    about 4 cm at 5 m: ``sigma(d) = 1 mm + 1.4e-3 d^2``. The device writes 0 for "no depth"
+    (``no_return=0.0``). ``overrides`` go to :class:`BeamModel`.
+    """
+    params = dict(
+        z_min_m=0.5, z_max_m=max_range_m, w_hit=0.9, sigma_a_m=1e-3, sigma_b_per_m=1.4e-3,
+        w_max=0.01, q_max=0.99, no_return=0.0, n_rays=n_rays, fov_rad=math.radians(57.0), name="kinect",
+    )
+    params.update(overrides)
+    return BeamModel(**params)
+
+
+def xtion(n_rays: int = 64, **overrides) -> BeamModel:
+    """The first author's Asus Xtion settings (evankaufman/ogm_ae, config/sensors.yaml).
+
+    0.5-4.0 m, sigma 0.05 m, hit 0.9 / random 0.1, max reading 1e-6 given an obstacle and
+    0.999999 given nothing in range; 58 deg field of view (Xtion PRO data sheet).
+    """
+    params = dict(
+        z_min_m=0.5, z_max_m=4.0, w_hit=0.9, sigma_a_m=0.05, sigma_b_per_m=0.0, w_max=1e-6,
+        q_max=0.999999, no_return=0.0, n_rays=n_rays, fov_rad=math.radians(58.0), name="xtion",
+    )
+    params.update(overrides)
+    return BeamModel(**params)
+
+
+def hokuyo(n_rays: int = 270, **overrides) -> BeamModel:
+    """The first author's Hokuyo settings (evankaufman/ogm_ae, config/sensors.yaml).
+
+    0.5-4.0 m, sigma 0.1 m, hit 0.9 / random 0.1, max reading 1e-6 given an obstacle and
+    0.999999 given nothing in range; 270 deg field of view (URG/UTM series).
+    """
+    params = dict(
+        z_min_m=0.5, z_max_m=4.0, w_hit=0.9, sigma_a_m=0.1, sigma_b_per_m=0.0, w_max=1e-6,
+        q_max=0.999999, n_rays=n_rays, fov_rad=math.radians(270.0), name="hokuyo",
+    )
+    params.update(overrides)
+    return BeamModel(**params)
