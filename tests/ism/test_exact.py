@@ -1,0 +1,329 @@
+"""Proposition 1 and the scan ISM against enumeration, Table I, and the product formula."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import ism
+from ism import OccupancyGrid, ray_posterior, ray_posterior_bruteforce, traverse_ray, update_scan, update_scan_cells
+
+P_MIN, P_MAX = 1e-4, 1.0 - 1e-4
+
+
+def enumerate_python(prior: list[float], likelihood: list[float]) -> list[float] | None:
+    """Eq. 5 in plain Python, the oracle of the numba enumeration: ``None`` where ``Z == 0``."""
+    n = len(prior)
+    z = 0.0
+    marg = [0.0] * n
+    for config in itertools.product((0, 1), repeat=n):
+        joint = math.prod(p if m else 1.0 - p for p, m in zip(prior, config))
+        first = config.index(1) if 1 in config else n
+        joint *= likelihood[first]
+        z += joint
+        for k in range(n):
+            marg[k] += joint * config[k]
+    return None if z == 0.0 else [m / z for m in marg]
+
+
+priors = st.one_of(st.floats(0.0, 1.0), st.sampled_from([P_MIN, P_MAX, 0.0, 1.0, 0.5]))
+likelihood_values = st.one_of(st.just(0.0), st.floats(1e-6, 50.0), st.sampled_from([1e-100, 1e100]))
+
+
+@st.composite
+def rays(draw, n_min=1, n_max=12, open_priors=False):
+    n = draw(st.integers(n_min, n_max))
+    p_strategy = st.one_of(st.floats(1e-4, 1 - 1e-4), st.sampled_from([P_MIN, P_MAX])) if open_priors else priors
+    prior = draw(st.lists(p_strategy, min_size=n, max_size=n))
+    lik = draw(st.lists(likelihood_values, min_size=n + 1, max_size=n + 1))
+    return np.array(prior), np.array(lik)
+
+
+@given(rays(n_max=7))
+def test_numba_enumeration_equals_python_enumeration(ray):
+    prior, lik = ray
+    expected = enumerate_python(list(prior), list(lik))
+    got, z = ray_posterior_bruteforce(prior, lik)
+    if expected is None:
+        assert z == 0.0
+        np.testing.assert_array_equal(got, prior)
+    else:
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-13)
+
+
+@given(rays())
+def test_ray_posterior_equals_bruteforce(ray):
+    prior, lik = ray
+    brute, z = ray_posterior_bruteforce(prior, lik)
+    got = ray_posterior(prior, lik, P_MIN, P_MAX)
+    np.testing.assert_allclose(got, np.clip(brute, P_MIN, P_MAX), rtol=0, atol=1e-12)
+    assert np.all((got >= P_MIN) & (got <= P_MAX))
+
+
+@pytest.mark.parametrize("n", range(1, 13))
+def test_ray_posterior_equals_bruteforce_every_length(n):
+    rng = np.random.default_rng(n)
+    for _ in range(30):
+        prior = rng.uniform(0, 1, n)
+        prior[rng.random(n) < 0.2] = P_MIN
+        prior[rng.random(n) < 0.2] = P_MAX
+        lik = rng.exponential(1.0, n + 1) * (rng.random(n + 1) > 0.2)
+        brute, _ = ray_posterior_bruteforce(prior, lik)
+        np.testing.assert_allclose(ray_posterior(prior, lik), np.clip(brute, P_MIN, P_MAX), rtol=0, atol=1e-12)
+
+
+def table_one(prior: np.ndarray, lik: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The paper's a_k, b_k, c_k with the corrected c_k recursion (ism.md section 2)."""
+    n = prior.size
+    b = np.empty(n)
+    a = np.empty(n)
+    b[0], a[0] = 1.0, 0.0
+    for k in range(1, n):
+        b[k] = b[k - 1] * (1.0 - prior[k - 1])
+        a[k] = a[k - 1] + b[k - 1] * prior[k - 1] * lik[k - 1]
+    c = np.empty(n)
+    p_next = np.append(prior[1:], 1.0)  # p_{n+1} := 1
+    c_next = 0.0  # c_{n+1} = 0
+    for k in range(n - 1, -1, -1):
+        ratio = (1.0 - p_next[k]) / (1.0 - prior[k])
+        c[k] = ratio * c_next + b[k] * p_next[k] * lik[k + 1]
+        c_next = c[k]
+    return a, b, c
+
+
+@given(rays(open_priors=True))
+def test_corrected_table_one_equals_ray_posterior(ray):
+    prior, lik = ray
+    a, b, c = table_one(prior, lik)
+    occ = prior * (a + b * lik[:-1])
+    free = (1.0 - prior) * (a + c)
+    if not np.all(occ + free > 0):
+        return  # Z == 0: covered by test_zero_evidence_leaves_prior
+    expected = np.clip(occ / (occ + free), P_MIN, P_MAX)
+    np.testing.assert_allclose(ray_posterior(prior, lik), expected, rtol=0, atol=1e-12)
+
+
+def test_printed_table_one_is_wrong():
+    """The recursion as printed (without the (1-p_{k+1})/(1-p_k) factor) disagrees with enumeration."""
+    prior = np.array([0.3, 0.6, 0.2, 0.7])
+    lik = np.array([0.5, 2.0, 0.1, 1.5, 0.3])
+    a, b, _ = table_one(prior, lik)
+    c_printed = np.empty(4)
+    c_next, p_next = 0.0, np.append(prior[1:], 1.0)
+    for k in range(3, -1, -1):
+        c_printed[k] = c_next + b[k] * p_next[k] * lik[k + 1]
+        c_next = c_printed[k]
+    occ = prior * (a + b * lik[:-1])
+    printed = occ / (occ + (1 - prior) * (a + c_printed))
+    brute, _ = ray_posterior_bruteforce(prior, lik)
+    assert np.max(np.abs(printed - brute)) > 0.01
+    np.testing.assert_allclose(ray_posterior(prior, lik), brute, atol=1e-12)
+
+
+def test_zero_evidence_leaves_prior():
+    prior = np.array([0.2, 0.5, 0.9])
+    np.testing.assert_array_equal(ray_posterior(prior, np.zeros(4)), prior)
+    # A reading only "nothing in range" explains, with a certainly occupied first cell.
+    np.testing.assert_array_equal(ray_posterior(np.array([1.0, 0.5]), np.array([0.0, 1.0, 1.0])), [P_MAX, 0.5])
+
+
+@given(rays(n_max=30), st.floats(1e-6, 0.1))
+def test_posterior_in_range_never_nan(ray, p_min):
+    prior, lik = ray
+    post = ray_posterior(prior, lik, p_min, 1.0 - p_min)
+    assert np.all(np.isfinite(post))
+    assert np.all((post >= p_min) & (post <= 1.0 - p_min))
+
+
+# ----------------------------------------------------------------- scan updates on a grid
+def random_grid(seed: int, shape=(30, 30), res=0.1) -> OccupancyGrid:
+    rng = np.random.default_rng(seed)
+    return OccupancyGrid(shape, res, prior=rng.uniform(0.05, 0.95, shape))
+
+
+def ray_cells(grid: OccupancyGrid, pose, angle: float, sensor: ism.BeamModel):
+    ray = traverse_ray(grid, pose[0], pose[1], pose[2] + angle, sensor.z_max_m)
+    seen = ray.entry_m >= sensor.z_min_m
+    return ray.rows[seen] * grid.shape[1] + ray.cols[seen], ray.entry_m[seen]
+
+
+SENSOR = ism.lidar(n_rays=1, max_range_m=2.5, sigma_a_m=0.1, z_min_m=0.0)
+POSE = (1.52, 1.47, 0.3)
+
+
+@pytest.mark.parametrize("reading", [0.83, 1.4, np.inf, 2.1])
+@pytest.mark.parametrize("seed", range(3))
+def test_synergistic_one_ray_equals_ray_posterior(reading, seed):
+    grid = random_grid(seed)
+    before = grid.prob.copy()
+    angle = 0.7
+    cells, entry = ray_cells(grid, POSE, angle, SENSOR)
+    expected = ray_posterior(before.ravel()[cells], SENSOR.likelihood(entry, reading))
+    update = update_scan_cells(grid, POSE, [angle], [reading], SENSOR)
+    np.testing.assert_allclose(grid.prob.ravel()[cells], expected, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(np.sort(update.cells), np.sort(cells))
+    others = np.setdiff1d(np.arange(grid.prob.size), cells)
+    np.testing.assert_array_equal(grid.prob.ravel()[others], before.ravel()[others])
+    h = lambda p: -(p * np.log2(p) + (1 - p) * np.log2(1 - p))  # noqa: E731
+    assert update.entropy_change_bits == pytest.approx(np.sum(h(expected) - h(before.ravel()[cells])), abs=1e-9)
+
+
+def test_synergistic_two_rays_equals_product_formula():
+    grid = random_grid(7)
+    before = grid.prob.ravel().copy()
+    angles, readings = [0.0, 0.12], [1.9, 1.1]
+    ratio = np.ones_like(before)  # prod over rays of (a + b f) / (a + c), eq. 11-15
+    per_ray = []
+    for angle, z in zip(angles, readings):
+        cells, entry = ray_cells(grid, POSE, angle, SENSOR)
+        lik = SENSOR.likelihood(entry, z)
+        a, b, c = table_one(before[cells], lik)
+        ratio[cells] *= (a + b * lik[:-1]) / (a + c)
+        post = ray_posterior(before[cells], lik)
+        assert np.all((post > P_MIN) & (post < P_MAX)), "test needs per-ray posteriors inside the clamps"
+        per_ray.append(set(cells))
+    shared = per_ray[0] & per_ray[1]
+    assert len(shared) >= 3
+    odds = before / (1 - before) * ratio
+    expected = np.clip(odds / (1 + odds), P_MIN, P_MAX)
+    update_scan(grid, POSE, angles, readings, SENSOR, method="exact")
+    np.testing.assert_allclose(grid.prob.ravel(), expected, rtol=0, atol=1e-12)
+
+
+def test_synergistic_is_order_independent_sequential_is_not():
+    sensor = ism.lidar(n_rays=24, max_range_m=2.5, z_min_m=0.0, sigma_a_m=0.08)
+    angles = sensor.angles()
+    readings = np.random.default_rng(3).uniform(0.3, 3.0, angles.size)
+    order = np.random.default_rng(4).permutation(angles.size)
+    out = {}
+    for method in ("exact", "sequential"):
+        g1, g2 = random_grid(5), random_grid(5)
+        update_scan(g1, POSE, angles, readings, sensor, method=method)
+        update_scan(g2, POSE, angles[order], readings[order], sensor, method=method)
+        out[method] = np.max(np.abs(g1.prob - g2.prob))
+    assert out["exact"] < 1e-12
+    assert out["sequential"] > 1e-6
+
+
+def test_sequential_equals_ray_posterior_in_order():
+    grid = random_grid(11)
+    angles, readings = [0.0, 0.1, 0.2], [1.3, np.inf, 0.9]
+    expected = grid.prob.ravel().copy()
+    for angle, z in zip(angles, readings):
+        cells, entry = ray_cells(grid, POSE, angle, SENSOR)
+        expected[cells] = ray_posterior(expected[cells], SENSOR.likelihood(entry, z))
+    update_scan(grid, POSE, angles, readings, SENSOR, method="sequential")
+    np.testing.assert_allclose(grid.prob.ravel(), expected, rtol=0, atol=1e-12)
+
+
+BLIND_SENSOR = ism.lidar(n_rays=1, max_range_m=3.0, z_min_m=0.5, sigma_a_m=0.03)
+
+
+@pytest.mark.parametrize("method", ["exact", "sequential"])
+def test_max_reading_lowers_every_observable_cell(method):
+    grid = OccupancyGrid((40, 40), 0.1, prior=0.3)
+    pose = (2.03, 2.01, 0.0)
+    update_scan(grid, pose, [0.4], [np.nan], BLIND_SENSOR, method=method)
+    cells, _ = ray_cells(grid, pose, 0.4, BLIND_SENSOR)
+    assert cells.size > 10
+    assert np.all(grid.prob.ravel()[cells] < 0.3)
+
+
+@pytest.mark.parametrize("method", ["exact", "sequential"])
+def test_return_raises_hit_cell_lowers_cells_before_and_keeps_blind_zone(method):
+    grid = OccupancyGrid((40, 40), 0.1, prior=0.3)
+    pose = (2.03, 2.01, 0.0)
+    ray = traverse_ray(grid, pose[0], pose[1], 0.4, BLIND_SENSOR.z_max_m)
+    k_hit = int(np.flatnonzero(ray.entry_m > 1.5)[0])
+    z = float(ray.entry_m[k_hit]) + 0.01
+    update_scan(grid, pose, [0.4], [z], BLIND_SENSOR, method=method)
+    p = grid.prob[ray.rows, ray.cols]
+    assert p[k_hit] > 0.3
+    well_before = (ray.entry_m >= BLIND_SENSOR.z_min_m) & (ray.entry_m < z - 4 * BLIND_SENSOR.sigma_a_m)
+    assert well_before.sum() > 5 and np.all(p[well_before] < 0.3)
+    blind = ray.entry_m < BLIND_SENSOR.z_min_m
+    assert blind.sum() >= 3 and np.all(p[blind] == 0.3)
+    untouched = np.ones(grid.shape, bool)
+    untouched[ray.rows, ray.cols] = False
+    assert np.all(grid.prob[untouched] == 0.3)
+
+
+def test_scan_with_zero_evidence_leaves_grid_unchanged():
+    # No uniform floor, no spurious returns, and a return 50 sigma from every cell's entry.
+    sensor = ism.BeamModel(z_min_m=0.0, z_max_m=3.0, w_hit=1.0, sigma_a_m=0.001, q_max=1.0, n_rays=1)
+    grid = OccupancyGrid((10, 40), 0.1, prior=0.4)
+    before = grid.copy()
+    update = update_scan_cells(grid, (0.05, 0.55, 0.0), [0.0], [1.0], sensor)
+    assert grid == before and update.entropy_change_bits == 0.0 and update.cells.size == 0
+
+
+finite_or_special = st.one_of(st.floats(0.0, 20.0), st.sampled_from([np.nan, np.inf, 0.0, 1e300]))
+
+
+@given(
+    st.integers(0, 1000),
+    st.lists(finite_or_special, min_size=8, max_size=8),
+    st.sampled_from(sorted(ism.METHODS)),
+    st.sampled_from([0.5, P_MIN, P_MAX]),
+)
+def test_every_method_keeps_probabilities_in_range(seed, readings, method, extreme):
+    rng = np.random.default_rng(seed)
+    prior = rng.uniform(0, 1, (20, 20))
+    prior[rng.random((20, 20)) < 0.3] = extreme
+    grid = OccupancyGrid((20, 20), 0.1, prior=prior)
+    sensor = ism.lidar(n_rays=8, max_range_m=2.0, z_min_m=0.05)
+    for _ in range(3):
+        dh = update_scan(grid, (1.0, 1.0, rng.uniform(-3, 3)), sensor.angles(), readings, sensor, method=method)
+        assert math.isfinite(dh)
+    assert np.all(np.isfinite(grid.prob))
+    assert np.all((grid.prob >= P_MIN) & (grid.prob <= P_MAX))
+
+
+# ------------------------------------------------------------------------- calibration
+def test_exact_posterior_is_calibrated_and_logodds_is_not():
+    """Cells i.i.d. from the prior, readings from the sensor model: the exact posterior's binned
+    frequency of occupancy matches its mean within Monte Carlo error."""
+    n_cells, res, p0 = 30, 0.1, 0.12
+    sensor = ism.BeamModel(z_min_m=0.0, z_max_m=n_cells * res, sigma_a_m=0.05, w_hit=0.8, w_max=0.05, q_max=0.95, n_rays=1)
+    rng = np.random.default_rng(2016)
+    trials = 6000
+    occupied = rng.random((trials, n_cells)) < p0
+    first = np.where(occupied.any(axis=1), occupied.argmax(axis=1) * res, np.inf)
+    readings = sensor.sample(first, rng)
+    posts = {"exact": [], "logodds": []}
+    for method in posts:
+        for z in readings:
+            grid = OccupancyGrid((1, n_cells), res, prior=p0)
+            update_scan(grid, (0.0, 0.05, 0.0), [0.0], [z], sensor, method=method)
+            posts[method].append(grid.prob[0].copy())
+    truth = occupied.ravel()
+    bins = np.linspace(0, 1, 11)
+    report = {}
+    for method, values in posts.items():
+        p = np.concatenate(values)
+        which = np.clip(np.digitize(p, bins) - 1, 0, 9)
+        worst = 0.0
+        ece = 0.0
+        for b in range(10):
+            sel = which == b
+            if sel.sum() < 200:
+                continue
+            mean_p, freq = p[sel].mean(), truth[sel].mean()
+            se = math.sqrt(max(mean_p * (1 - mean_p), 1e-4) / sel.sum())
+            worst = max(worst, abs(freq - mean_p) / se)
+            ece += sel.mean() * abs(freq - mean_p)
+        report[method] = (worst, ece)
+    print(
+        f"\ncalibration, |frequency - mean posterior| in standard errors (worst bin) and ECE: "
+        f"exact {report['exact'][0]:.1f} se, ECE {report['exact'][1]:.4f}; "
+        f"logodds {report['logodds'][0]:.1f} se, ECE {report['logodds'][1]:.4f}"
+    )
+    # Cells of one ray are dependent, which widens the error a little past the binomial one.
+    assert report["exact"][0] < 5.0
+    assert report["exact"][1] < 0.01
+    assert report["logodds"][1] > 5 * report["exact"][1]
