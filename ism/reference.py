@@ -65,10 +65,14 @@ def likelihood_numpy(sensor: BeamModel, entry_m: np.ndarray, z: float) -> np.nda
     norm = 0.5 * (erf((s.z_max_m - d) / (sig * np.sqrt(2.0))) - erf((s.z_min_m - d) / (sig * np.sqrt(2.0))))
     gauss = np.exp(-0.5 * ((z - d) / sig) ** 2) / (sig * np.sqrt(2.0 * np.pi) * norm)
     short = np.zeros(n)
+    w_rand = np.full(n, 1.0 - s.w_hit - s.w_short)
     if s.w_short > 0.0:
         lam = s.lambda_short
-        short = np.where(z < d, lam * np.exp(-lam * (z - s.z_min_m)) / -np.expm1(-lam * (d - s.z_min_m)), 0.0)
-    f = (1.0 - s.w_max) * (s.w_hit * gauss + s.w_short * short + (1.0 - s.w_hit - s.w_short) * uniform)
+        room = d > s.z_min_m
+        with np.errstate(divide="ignore", invalid="ignore"):
+            short = np.where(room & (z < d), lam * np.exp(-lam * (z - s.z_min_m)) / -np.expm1(-lam * (d - s.z_min_m)), 0.0)
+        w_rand = np.where(room, w_rand, w_rand + s.w_short)
+    f = (1.0 - s.w_max) * (s.w_hit * gauss + s.w_short * short + w_rand * uniform)
     return np.concatenate([f, [(1.0 - s.q_max) * uniform]])
 
 

@@ -8,7 +8,7 @@ of the first occupied cell of the ray):
 
 with ``w_rand = 1 - w_hit - w_short``, ``Nt`` the Gaussian truncated to ``[z_min, z_max]``,
 ``U`` uniform on ``[z_min, z_max)``, ``Short`` the exponential of Thrun et al. (2005, sec. 6.3)
-on ``[z_min, d)`` and ``sigma(d) = sigma_a_m + sigma_b_per_m * d**2``. A max reading (no
+on ``[z_min, d)`` (its weight joins ``w_rand`` when ``d = z_min`` leaves it no room) and ``sigma(d) = sigma_a_m + sigma_b_per_m * d**2``. A max reading (no
 return) has mass ``w_max`` given a hit and ``q_max`` given nothing in range. Returns and the
 max mass integrate to 1 for every ``d``.
 
@@ -72,14 +72,20 @@ def reading_density(
         return 0.0
     s = sigma_a + sigma_b * d * d
     x = (z - d) / s
-    value = (1.0 - w_hit - w_short) * uniform
+    w_rand = 1.0 - w_hit - w_short
+    value = 0.0
+    if w_short > 0.0:
+        if d > z_min:
+            if z < d:
+                value = w_short * lambda_short * math.exp(-lambda_short * (z - z_min)) / (
+                    -math.expm1(-lambda_short * (d - z_min))
+                )
+        else:
+            w_rand += w_short  # no room for a short reading before an obstacle at z_min
+    value += w_rand * uniform
     if w_hit > 0.0 and x * x < cut_x2:
         norm = 0.5 * (math.erf((z_max - d) / (s * _SQRT2)) - math.erf((z_min - d) / (s * _SQRT2)))
         value += w_hit * math.exp(-0.5 * x * x) * _INV_SQRT_2PI / (s * norm)
-    if w_short > 0.0 and z < d:
-        value += w_short * lambda_short * math.exp(-lambda_short * (z - z_min)) / (
-            -math.expm1(-lambda_short * (d - z_min))
-        )
     return (1.0 - w_max) * value
 
 
@@ -113,8 +119,11 @@ def likelihood_into(
 
 @njit(cache=True)
 def _density_many(z: np.ndarray, d: np.ndarray, params: tuple, out: np.ndarray) -> None:
+    z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2 = params
     for i in range(z.size):
-        out[i] = reading_density(z[i], d[i], *params)
+        out[i] = reading_density(
+            z[i], d[i], z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2
+        )
 
 
 @dataclass(frozen=True)
@@ -276,7 +285,7 @@ class BeamModel:
         hit = (d >= z_min) & (d < z_max) & (u_pick >= self.w_max)
         v = (u_pick - self.w_max) / (1.0 - self.w_max) if self.w_max < 1.0 else u_pick
         gauss = hit & (v < self.w_hit)
-        short = hit & ~gauss & (v < self.w_hit + self.w_short)
+        short = hit & ~gauss & (v < self.w_hit + self.w_short) & (d > z_min)
         rand = hit & ~gauss & ~short
         z[rand] = uniform[rand]
         if np.any(gauss):
