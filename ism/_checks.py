@@ -6,11 +6,16 @@ import math
 from numbers import Real
 
 import numpy as np
+from numba import njit
 
 
 def check_finite_scalar(value: object, name: str, *, positive: bool = False, nonnegative: bool = False) -> float:
     """``value`` as a finite float; ``positive`` demands > 0, ``nonnegative`` demands >= 0."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.number)):
+    kind = type(value)
+    # The abstract-class check is slow; plain floats and ints skip it (scans call this per pose).
+    if kind is not float and kind is not int and (
+        isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.number))
+    ):
         raise TypeError(f"{name} must be a real number, got {value!r} of type {type(value).__name__}")
     v = float(value)
     if not math.isfinite(v):
@@ -43,18 +48,33 @@ def check_probability_array(value: object, name: str) -> np.ndarray:
     return arr
 
 
+@njit(cache=True)
+def first_bad(arr: np.ndarray, allow_nan: bool) -> int:
+    """Index of the first entry that is not finite (NaN and +inf pass if ``allow_nan``), or -1."""
+    for i in range(arr.size):
+        v = arr[i]
+        if allow_nan:
+            if v == -np.inf:
+                return i
+        elif not np.isfinite(v):
+            return i
+    return -1
+
+
 def check_vector(value: object, name: str, length: int | None = None, *, allow_nan: bool = False) -> np.ndarray:
-    """``value`` as a contiguous 1-D float64 array, of ``length`` if given; NaN only if allowed."""
+    """``value`` as a contiguous 1-D float64 array, of ``length`` if given.
+
+    Every entry must be finite; with ``allow_nan`` NaN and +inf are allowed too (never -inf).
+    """
     arr = np.ascontiguousarray(value, dtype=np.float64)
     if arr.ndim != 1:
         raise ValueError(f"{name} must be 1-D, got shape {arr.shape}")
     if length is not None and arr.shape[0] != length:
         raise ValueError(f"{name} must have length {length}, got {arr.shape[0]}")
-    if allow_nan:
-        if np.any(np.isneginf(arr)):
-            raise ValueError(f"{name} must not hold -inf")
-    elif not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, found {arr[~np.isfinite(arr)][0]}")
+    bad = first_bad(arr, allow_nan)
+    if bad >= 0:
+        allowed = "finite, NaN or +inf" if allow_nan else "finite"
+        raise ValueError(f"{name} must be {allowed}, found {arr[bad]} at index {bad}")
     return arr
 
 
@@ -66,5 +86,8 @@ def check_pose(pose: object) -> tuple[float, float, float]:
         raise ValueError(f"pose must be (x_m, y_m, heading_rad), got {pose!r}") from None
     if len(items) != 3:
         raise ValueError(f"pose must be (x_m, y_m, heading_rad), got {len(items)} values")
-    x, y, h = (check_finite_scalar(v, f"pose[{i}]") for i, v in enumerate(items))
-    return x, y, h
+    return (
+        check_finite_scalar(items[0], "pose[0] (x_m)"),
+        check_finite_scalar(items[1], "pose[1] (y_m)"),
+        check_finite_scalar(items[2], "pose[2] (heading_rad)"),
+    )

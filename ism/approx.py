@@ -19,7 +19,7 @@ from numba import njit
 from ism._checks import check_finite_scalar, check_fraction
 from ism.grid import OccupancyGrid
 from ism.raycast import NO_STOP, max_cells_per_ray, traverse
-from ism.scan import ScanUpdate, finish_logodds, prepare_scan, result, touch
+from ism.scan import ScanUpdate, finish_odds, finish_weighted_logodds, prepare_scan, result, touch
 from ism.sensor import BeamModel
 
 __all__ = ["logodds_update", "approx_update"]
@@ -43,19 +43,19 @@ def logodds_scan(
     ranges_m: np.ndarray,
     z_min: float,
     z_max: float,
-    l_occ: float,
-    l_free: float,
+    odds_hit: float,
+    odds_miss: float,
     alpha_m: float,
     p_min: float,
     p_max: float,
-    delta: np.ndarray,
-    weight: np.ndarray,
+    ratio: np.ndarray,
+    expo: np.ndarray,
     mark: np.ndarray,
     touched: np.ndarray,
-    before: np.ndarray,
 ) -> tuple:
     """Table 9.2 along the rays of one scan; every touched cell gets one increment per scan,
-    ``l_occ`` if any ray finds it within ``alpha/2`` of its return, else ``l_free``."""
+    ``l_occ`` if any ray finds it within ``alpha/2`` of its return, else ``l_free`` (applied as
+    the odds ratios ``odds_hit``, ``odds_miss``)."""
     rows, cols, ox, oy, res = geometry
     gx = (x_m - ox) / res
     gy = (y_m - oy) / res
@@ -81,14 +81,14 @@ def logodds_scan(
             if dist > reach:
                 continue
             if is_return and abs(dist - z) < 0.5 * alpha_m:
-                nt = touch(c, nt, prob_flat, mark, touched, before)
-                delta[c] = l_occ
-                weight[c] = 1.0  # occupied wins over free within one scan
+                nt = touch(c, nt, mark, touched)
+                mark[c] = 2  # occupied wins over free within one scan
+                ratio[c] = odds_hit
             elif dist <= z:
-                nt = touch(c, nt, prob_flat, mark, touched, before)
-                if weight[c] == 0.0:
-                    delta[c] = l_free
-    dh = finish_logodds(prob_flat, delta, weight, mark, touched, before, nt, False, p_min, p_max)
+                nt = touch(c, nt, mark, touched)
+                if mark[c] == 1:
+                    ratio[c] = odds_miss
+    dh = finish_odds(prob_flat, ratio, expo, mark, touched, nt, p_min, p_max)
     return nt, dh
 
 
@@ -111,7 +111,6 @@ def approx_scan(
     weight: np.ndarray,
     mark: np.ndarray,
     touched: np.ndarray,
-    before: np.ndarray,
 ) -> tuple:
     """The paper's approximate model; rays are fused into a cell by the mean of their log-odds
     weighted by the length of each ray inside the cell, then added to the map's log-odds."""
@@ -141,16 +140,12 @@ def approx_scan(
                 p = 0.3 + (peak + 0.2) * g
             else:
                 p = 0.5 + peak * g
-            nt = touch(c, nt, prob_flat, mark, touched, before)
+            nt = touch(c, nt, mark, touched)
             length = exit_[k] - entry[k]
             delta[c] += length * math.log(p / (1.0 - p))
             weight[c] += length
-    dh = finish_logodds(prob_flat, delta, weight, mark, touched, before, nt, True, p_min, p_max)
+    dh = finish_weighted_logodds(prob_flat, delta, weight, mark, touched, nt, p_min, p_max)
     return nt, dh
-
-
-def _logit(p: float) -> float:
-    return math.log(p / (1.0 - p))
 
 
 def logodds_update(
@@ -185,8 +180,8 @@ def logodds_update(
     wk = inp.work
     nt, dh = logodds_scan(
         inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
-        float(sensor.z_min_m), float(sensor.z_max_m), _logit(p_hit), _logit(p_miss), alpha, grid.p_min, grid.p_max,
-        wk["delta"], wk["weight"], wk["mark"], wk["touched"], wk["before"],
+        float(sensor.z_min_m), float(sensor.z_max_m), p_hit / (1.0 - p_hit), p_miss / (1.0 - p_miss), alpha,
+        grid.p_min, grid.p_max, wk["ratio"], wk["expo"], wk["mark"], wk["touched"],
     )
     return result(inp, nt, dh)
 
@@ -228,6 +223,6 @@ def approx_update(
     nt, dh = approx_scan(
         inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
         float(sensor.z_min_m), float(sensor.z_max_m), k * scale, s * scale, grid.p_min, grid.p_max,
-        wk["delta"], wk["weight"], wk["mark"], wk["touched"], wk["before"],
+        wk["delta"], wk["weight"], wk["mark"], wk["touched"],
     )
     return result(inp, nt, dh)

@@ -12,15 +12,13 @@ cells in the blind zone are left unchanged.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from ism._checks import check_probability_array, check_vector
 from ism.grid import OccupancyGrid, _check_clamps
 from ism.raycast import NO_STOP, max_cells_per_ray, traverse
-from ism.scan import ScanUpdate, clamp, finish_in_place, finish_logodds, prepare_scan, result, touch
+from ism.scan import ScanUpdate, clamp, finish_in_place, finish_odds, multiply_odds, prepare_scan, result, touch
 from ism.sensor import BeamModel, likelihood_into
 
 __all__ = ["ray_posterior", "synergistic_update", "sequential_update"]
@@ -101,16 +99,16 @@ def exact_scan(
     p_min: float,
     p_max: float,
     sequential: bool,
-    delta: np.ndarray,
-    weight: np.ndarray,
+    ratio: np.ndarray,
+    expo: np.ndarray,
     mark: np.ndarray,
     touched: np.ndarray,
     before: np.ndarray,
 ) -> tuple:
     """One scan through the exact ray ISM; returns ``(cells touched, entropy change in bits)``.
 
-    Synergistic (eqs. 10-15): every ray reads the map before the scan and adds
-    ``logit P(r_k | z) - logit p_k`` to its cells' evidence, fused at the end.
+    Synergistic (eqs. 10-15): every ray reads the map before the scan and multiplies its cells'
+    evidence by ``odds(P(r_k | z)) / odds(p_k)``, fused at the end.
     Sequential (eq. 9): every ray reads and writes the map in turn.
     """
     rows, cols, ox, oy, res = geometry
@@ -147,16 +145,18 @@ def exact_scan(
             continue
         for k in range(n):
             c = cells[first + k]
-            nt = touch(c, nt, prob_flat, mark, touched, before)
             if sequential:
+                if mark[c] == 0:
+                    before[nt] = prob_flat[c]
+                nt = touch(c, nt, mark, touched)
                 prob_flat[c] = clamp(odds[k] / (1.0 + odds[k]), p_min, p_max)
             else:
+                nt = touch(c, nt, mark, touched)
                 p = prior[k]
-                delta[c] += math.log(odds[k] * (1.0 - p) / p)
+                multiply_odds(c, odds[k] * (1.0 - p) / p, ratio, expo)
     if sequential:
-        dh = finish_in_place(prob_flat, mark, touched, before, nt)
-    else:
-        dh = finish_logodds(prob_flat, delta, weight, mark, touched, before, nt, False, p_min, p_max)
+        return nt, finish_in_place(prob_flat, mark, touched, before, nt)
+    return nt, finish_odds(prob_flat, ratio, expo, mark, touched, nt, p_min, p_max)
     return nt, dh
 
 
@@ -166,7 +166,7 @@ def _exact(grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: BeamModel, s
     nt, dh = exact_scan(
         inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
         sensor.kernel_params(), grid.p_min, grid.p_max, sequential,
-        wk["delta"], wk["weight"], wk["mark"], wk["touched"], wk["before"],
+        wk["ratio"], wk["expo"], wk["mark"], wk["touched"], wk["before"],
     )
     return result(inp, nt, dh)
 

@@ -211,10 +211,12 @@ class OccupancyGrid:
 
     # ------------------------------------------------------------- internals
     def _workspace(self) -> dict[str, np.ndarray]:
-        """Scratch arrays the scan kernels reuse between calls (zeroed after every scan)."""
-        if self._work is None or self._work["delta"].size != self.prob.size:
+        """Scratch arrays the scan kernels reuse between calls (reset after every scan)."""
+        if self._work is None or self._work["ratio"].size != self.prob.size:
             n = self.prob.size
             self._work = {
+                "ratio": np.ones(n, dtype=np.float64),
+                "expo": np.zeros(n, dtype=np.int64),
                 "delta": np.zeros(n, dtype=np.float64),
                 "weight": np.zeros(n, dtype=np.float64),
                 "mark": np.zeros(n, dtype=np.uint8),

@@ -1,9 +1,10 @@
 """What every scan update shares: checked input, the result type and the final fusion pass.
 
 Each method's kernel walks the rays of one scan, records every cell it touches once (``mark``,
-``touched``, ``before``) and leaves per-cell evidence in the grid's scratch arrays. The finishing
-kernels here turn that evidence into clamped probabilities, reset the scratch arrays and return
-the entropy change, so that all methods clamp, fuse and count entropy the same way.
+``touched``; ``before`` too where it writes the map ray by ray) and leaves per-cell evidence in the grid's scratch arrays: a product of
+odds ratios (``ratio``, ``expo``), or a weighted sum of log-odds (``delta``, ``weight``). The
+finishing kernels here turn that evidence into clamped probabilities, reset the scratch arrays
+and return the entropy change, so that all methods clamp, fuse and count entropy the same way.
 """
 
 from __future__ import annotations
@@ -77,38 +78,98 @@ def clamp(p: float, p_min: float, p_max: float) -> float:
 
 
 @njit(cache=True, inline="always")
-def touch(c: int, nt: int, prob_flat: np.ndarray, mark: np.ndarray, touched: np.ndarray, before: np.ndarray) -> int:
-    """Record cell ``c`` and its probability before the scan on its first touch; return the new count."""
+def touch(c: int, nt: int, mark: np.ndarray, touched: np.ndarray) -> int:
+    """Record cell ``c`` on its first touch in this scan; return the new count."""
     if mark[c] == 0:
         mark[c] = 1
         touched[nt] = c
-        before[nt] = prob_flat[c]
         return nt + 1
     return nt
 
 
+# Odds ratios are multiplied, not their logs added, to keep a log out of the per-ray-cell loop.
+# A product leaving [2^-256, 2^256] is rescaled by 2^512 into an exponent count, so it stays exact.
+_RESCALE_HI = 2.0**256
+_RESCALE_LO = 2.0**-256
+_RESCALE = 2.0**512
+_LN2 = math.log(2.0)
+
+
+@njit(cache=True, inline="always")
+def multiply_odds(c: int, factor: float, ratio: np.ndarray, expo: np.ndarray) -> None:
+    """``ratio[c] * 2^(512 expo[c]) *= factor`` without overflow."""
+    v = ratio[c] * factor
+    hi = v > _RESCALE_HI
+    lo = v < _RESCALE_LO
+    # Branch-free: a rarely taken branch with a store costs more here than the arithmetic.
+    ratio[c] = v * (1.0 / _RESCALE if hi else (_RESCALE if lo else 1.0))
+    expo[c] += np.int64(hi) - np.int64(lo)
+
+
 @njit(cache=True)
-def finish_logodds(
+def finish_odds(
+    prob_flat: np.ndarray,
+    ratio: np.ndarray,
+    expo: np.ndarray,
+    mark: np.ndarray,
+    touched: np.ndarray,
+    nt: int,
+    p_min: float,
+    p_max: float,
+) -> float:
+    """``odds <- odds * ratio`` for every touched cell, clamped to ``[p_min, p_max]``; resets the
+    scratch arrays and returns the entropy change in bits.
+
+    The change of a cell is ``H1 - H0`` with ``H = ln(1 + o) - p ln o`` for odds ``o``, which
+    needs three logs where two entropies need four: ``ln o1 = ln o0 + ln ratio``.
+    """
+    odds_min = p_min / (1.0 - p_min)
+    odds_max = p_max / (1.0 - p_max)
+    ln_min = math.log(odds_min)
+    ln_max = math.log(odds_max)
+    dh = 0.0
+    for j in range(nt):
+        c = touched[j]
+        p0 = prob_flat[c]
+        o0 = p0 / (1.0 - p0)
+        ln_o0 = math.log(o0)
+        e = expo[c]
+        o1 = o0 * ratio[c]
+        if e > 0 or o1 >= odds_max:  # e > 0: the product exceeds 2^200, far beyond any clamp
+            o1 = odds_max
+            ln_o1 = ln_max
+        elif e < 0 or o1 <= odds_min:
+            o1 = odds_min
+            ln_o1 = ln_min
+        else:
+            ln_o1 = ln_o0 + math.log(ratio[c])
+        p1 = clamp(o1 / (1.0 + o1), p_min, p_max)
+        prob_flat[c] = p1
+        dh += math.log((1.0 + o1) * (1.0 - p0)) - p1 * ln_o1 + p0 * ln_o0  # 1 / (1 + o0) = 1 - p0
+        ratio[c] = 1.0
+        expo[c] = 0
+        mark[c] = 0
+    return dh / _LN2
+
+
+@njit(cache=True)
+def finish_weighted_logodds(
     prob_flat: np.ndarray,
     delta: np.ndarray,
     weight: np.ndarray,
     mark: np.ndarray,
     touched: np.ndarray,
-    before: np.ndarray,
     nt: int,
-    weighted_mean: bool,
     p_min: float,
     p_max: float,
 ) -> float:
-    """``logit p <- logit p + delta`` (or ``+ delta / weight`` for a weighted mean) for every touched
-    cell, clamped; resets the scratch arrays and returns the entropy change in bits."""
+    """``logit p <- logit p + delta / weight`` (a weighted mean of the rays' log-odds) for every
+    touched cell, clamped; resets the scratch arrays and returns the entropy change in bits."""
     dh = 0.0
     for j in range(nt):
         c = touched[j]
-        p = before[j]
-        add = delta[c] / weight[c] if weighted_mean else delta[c]
-        if weighted_mean and not weight[c] > 0.0:
-            add = 0.0
+        p = prob_flat[c]
+        add = delta[c] / weight[c] if weight[c] > 0.0 else 0.0
         logit = math.log(p / (1.0 - p)) + add
         # exp overflows to inf for very negative logits, which yields 0 and is clamped.
         post = clamp(1.0 / (1.0 + math.exp(-logit)), p_min, p_max)

@@ -34,6 +34,8 @@ _SQRT2 = math.sqrt(2.0)
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 # exp(-37) < 2**-53: a Gaussian term this far below the uniform floor cannot change a double.
 _BELOW_ROUNDING = 37.0
+# Past 8.5 sigma from both bounds the truncated Gaussian's normaliser 1 - Phi(-8.5) is 1.0 in double.
+_UNIT_NORM = 8.5
 
 
 @njit(cache=True, inline="always")
@@ -84,7 +86,9 @@ def reading_density(
             w_rand += w_short  # no room for a short reading before an obstacle at z_min
     value += w_rand * uniform
     if w_hit > 0.0 and x * x < cut_x2:
-        norm = 0.5 * (math.erf((z_max - d) / (s * _SQRT2)) - math.erf((z_min - d) / (s * _SQRT2)))
+        norm = 1.0
+        if z_max - d < _UNIT_NORM * s or d - z_min < _UNIT_NORM * s:
+            norm = 0.5 * (math.erf((z_max - d) / (s * _SQRT2)) - math.erf((z_min - d) / (s * _SQRT2)))
         value += w_hit * math.exp(-0.5 * x * x) * _INV_SQRT_2PI / (s * norm)
     return (1.0 - w_max) * value
 
@@ -124,6 +128,20 @@ def _density_many(z: np.ndarray, d: np.ndarray, params: tuple, out: np.ndarray) 
         out[i] = reading_density(
             z[i], d[i], z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2
         )
+
+
+@njit(cache=True)
+def _normalize_readings(z: np.ndarray, z_max: float, no_return: float, out: np.ndarray) -> int:
+    """Max readings (``>= z_max``, NaN, the code) to inf into ``out``; index of a negative one or -1."""
+    for i in range(z.size):
+        v = z[i]
+        if not v < z_max or v == no_return:
+            out[i] = math.inf
+        elif v < 0.0:
+            return i
+        else:
+            out[i] = v
+    return -1
 
 
 @dataclass(frozen=True)
@@ -220,12 +238,17 @@ class BeamModel:
         return out
 
     def normalize_readings(self, ranges_m: np.ndarray, n: int | None = None) -> np.ndarray:
-        """Readings as float64 with every max reading mapped to ``+inf``; rejects negatives."""
+        """Readings as a new float64 array with every max reading mapped to ``+inf``.
+
+        Rejects negative readings (unless one is the ``no_return`` code) and -inf.
+        """
         z = check_vector(ranges_m, "ranges_m", n, allow_nan=True)
-        z = np.where(self.is_max_reading(z), np.inf, z)
-        if np.any(z < 0.0):
-            raise ValueError(f"ranges_m must be >= 0 (or NaN/inf for no return), found {z[z < 0.0][0]}")
-        return z
+        out = np.empty_like(z)
+        code = math.nan if self.no_return is None else float(self.no_return)
+        bad = _normalize_readings(z, float(self.z_max_m), code, out)
+        if bad >= 0:
+            raise ValueError(f"ranges_m must be >= 0 (or NaN/inf for no return), found {z[bad]} at index {bad}")
+        return out
 
     def likelihood(self, entry_m: np.ndarray, z_m: float) -> np.ndarray:
         """The likelihood vector ``f_1(z) .. f_{n+1}(z)`` for one reading (ism.md sections 1, 5).

@@ -1,0 +1,216 @@
+"""Measure the core kernels in one run: ns per ray-cell of every scan-update method, the plain
+NumPy version of the exact update, and brute-force enumeration against Proposition 1.
+
+    python scripts/benchmark.py [--json PATH] [--quick]
+
+Figures are ratios measured in the same process on the same inputs; absolute times depend on
+the machine. No test asserts on them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from numba import njit
+
+import ism
+from ism.bruteforce import enumerate_posterior
+from ism.exact import ray_posterior_odds
+from ism.reference import synergistic_update_numpy
+
+# The paper's 1-D example: 11 cells, 10 of them visible (ism.md section 8).
+PAPER_1D_CELLS = 10
+PAPER_BRUTE_OVER_PROP1 = 874.77
+
+
+def best_time(fn: Callable[[], object], min_seconds: float, repeats: int) -> float:
+    """Seconds per call: the best of ``repeats`` rounds, each at least ``min_seconds`` long."""
+    fn()  # compile and warm caches
+    calls = 1
+    while True:
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        elapsed = time.perf_counter() - t0
+        if elapsed >= min_seconds / repeats or calls > 1 << 20:
+            break
+        calls *= 2
+    best = elapsed / calls
+    for _ in range(repeats - 1):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / calls)
+    return best
+
+
+def rooms_truth(cells: int, seed: int) -> np.ndarray:
+    """A square map with outer walls and a few inner walls with doors, as a boolean array."""
+    rng = np.random.default_rng(seed)
+    occ = np.zeros((cells, cells), dtype=bool)
+    occ[[0, -1], :] = True
+    occ[:, [0, -1]] = True
+    for _ in range(4):
+        k = int(rng.integers(cells // 8, cells - cells // 8))
+        door = int(rng.integers(2, cells - cells // 6))
+        if rng.random() < 0.5:
+            occ[k, :] = True
+            occ[k, door : door + cells // 8] = False
+        else:
+            occ[:, k] = True
+            occ[door : door + cells // 8, k] = False
+    return occ
+
+
+def scan_case(cells: int, n_rays: int, seed: int = 0) -> dict:
+    """A grid, a sensor at its centre whose rays reach the walls, and one sampled scan."""
+    res = 0.05
+    side = cells * res
+    sensor = ism.lidar(n_rays=n_rays, max_range_m=0.5 * side * math.sqrt(2.0))
+    grid = ism.OccupancyGrid((cells, cells), res, prior=0.5)
+    truth = rooms_truth(cells, seed)
+    rng = np.random.default_rng(seed)
+    free = np.argwhere(~truth[cells // 4 : -cells // 4, cells // 4 : -cells // 4]) + cells // 4
+    r, c = free[rng.integers(len(free))]
+    pose = ((c + 0.37) * res, (r + 0.61) * res, 0.3)
+    angles = sensor.angles()
+    readings = sensor.sample(ism.cast_ranges(truth, grid, pose, angles, sensor.z_max_m), rng)
+    ray_cells = 0
+    for a in angles:
+        ray = ism.traverse_ray(grid, pose[0], pose[1], pose[2] + a, sensor.z_max_m)
+        ray_cells += int(np.count_nonzero(ray.entry_m >= sensor.z_min_m))
+    return dict(grid=grid, sensor=sensor, pose=pose, angles=angles, readings=readings, ray_cells=ray_cells)
+
+
+def time_scan(case: dict, method: str, min_seconds: float, repeats: int) -> float:
+    """Seconds per scan update; every call starts from the same map (restoring it is not counted)."""
+    grid = case["grid"].copy()
+    start = grid.prob.copy()
+    args = (case["pose"], case["angles"], case["readings"], case["sensor"])
+
+    def restore() -> None:
+        np.copyto(grid.prob, start)
+
+    def update() -> None:
+        restore()
+        if method == "numpy":
+            synergistic_update_numpy(grid, *args)
+        else:
+            ism.update_scan(grid, *args, method=method)
+
+    return best_time(update, min_seconds, repeats) - best_time(restore, min_seconds, repeats)
+
+
+@njit
+def _repeat_bruteforce(prior: np.ndarray, lik: np.ndarray, out: np.ndarray, reps: int) -> float:
+    acc = 0.0
+    for _ in range(reps):
+        enumerate_posterior(prior, lik, out)
+        acc += out[0]
+    return acc
+
+
+@njit
+def _repeat_prop1(prior: np.ndarray, lik: np.ndarray, w: np.ndarray, odds: np.ndarray, reps: int) -> float:
+    acc = 0.0
+    n = prior.size
+    for _ in range(reps):
+        ray_posterior_odds(prior, lik, n, w, odds, 1e-300, 1e300)
+        acc += odds[0]
+    return acc
+
+
+def time_1d(min_seconds: float, repeats: int) -> dict:
+    """Brute force (eq. 5) against Proposition 1 on one ray of ``PAPER_1D_CELLS`` cells.
+
+    Both are numba kernels called in a compiled loop, so the ratio compares the algorithms,
+    not the cost of calling from Python.
+    """
+    rng = np.random.default_rng(1)
+    n = PAPER_1D_CELLS
+    prior = rng.uniform(0.05, 0.95, n)
+    sensor = ism.lidar(n_rays=1, max_range_m=1.1, z_min_m=0.0, sigma_a_m=0.05)
+    lik = sensor.likelihood(np.arange(n) * 0.1, 0.43)
+    out, w, odds = np.empty(n), np.empty(n + 1), np.empty(n)
+    reps_brute, reps_prop1 = 2_000, 1_000_000
+    t_brute = best_time(lambda: _repeat_bruteforce(prior, lik, out, reps_brute), min_seconds, repeats) / reps_brute
+    t_prop1 = best_time(lambda: _repeat_prop1(prior, lik, w, odds, reps_prop1), min_seconds, repeats) / reps_prop1
+    brute, _ = ism.ray_posterior_bruteforce(prior, lik)
+    diff = float(np.max(np.abs(ism.ray_posterior(prior, lik, 1e-300, 1 - 1e-16) - brute)))
+    return dict(brute_s=t_brute, prop1_s=t_prop1, ratio=t_brute / t_prop1, theory=n * 2**n / (n + 1), max_abs_diff=diff)
+
+
+def run(quick: bool) -> dict:
+    min_seconds, repeats = (0.05, 2) if quick else (0.4, 5)
+    results: dict = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
+                     "numpy": np.__version__, "quick": quick, "methods": {}}
+    for cells, n_rays in ((128, 64), (512, 360)):
+        case = scan_case(cells, n_rays)
+        key = f"{cells}x{cells}_{n_rays}rays"
+        row = {"ray_cells": case["ray_cells"]}
+        for method in (*ism.METHODS, "numpy"):
+            if method == "numpy" and cells == 512 and quick:
+                continue
+            seconds = time_scan(case, method, min_seconds, repeats)
+            row[method] = {"us_per_scan": seconds * 1e6, "ns_per_ray_cell": seconds * 1e9 / case["ray_cells"]}
+            print(f"  {key:<18} {method:<11} {seconds * 1e6:>12.1f} us/scan {row[method]['ns_per_ray_cell']:>10.2f} ns/ray-cell",
+                  file=sys.stderr)
+        results["methods"][key] = row
+    one_d = time_1d(min_seconds, repeats)
+    results["paper_1d"] = one_d
+    m128, m512 = results["methods"]["128x128_64rays"], results["methods"]["512x512_360rays"]
+    results["exact_ns_per_ray_cell_128"] = m128["exact"]["ns_per_ray_cell"]
+    results["exact_ns_per_ray_cell_512"] = m512["exact"]["ns_per_ray_cell"]
+    results["numpy_over_exact_128"] = m128["numpy"]["ns_per_ray_cell"] / m128["exact"]["ns_per_ray_cell"]
+    if "numpy" in m512:
+        results["numpy_over_exact_512"] = m512["numpy"]["ns_per_ray_cell"] / m512["exact"]["ns_per_ray_cell"]
+    results["bruteforce_over_prop1_1d"] = one_d["ratio"]
+    return results
+
+
+def table(results: dict) -> str:
+    methods = [*ism.METHODS, "numpy"]
+    lines = ["| case | ray-cells | " + " | ".join(f"{m} ns/ray-cell" for m in methods) + " |",
+             "|---|---:|" + "---:|" * len(methods)]
+    for key, row in results["methods"].items():
+        cells = " | ".join(f"{row[m]['ns_per_ray_cell']:.1f}" if m in row else "-" for m in methods)
+        lines.append(f"| {key} | {row['ray_cells']} | {cells} |")
+    d = results["paper_1d"]
+    lines += [
+        "",
+        f"NumPy exact update / numba exact update (128x128, 64 rays): {results['numpy_over_exact_128']:.0f}x",
+        f"Paper 1-D case, {PAPER_1D_CELLS} visible cells: brute force {d['brute_s'] * 1e6:.2f} us, "
+        f"Proposition 1 {d['prop1_s'] * 1e9:.1f} ns: {d['ratio']:.0f}x "
+        f"(paper {PAPER_BRUTE_OVER_PROP1}x, theory n 2^n/(n+1) = {d['theory']:.0f}); "
+        f"largest difference {d['max_abs_diff']:.1e}",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    parser.add_argument("--quick", action="store_true", help="short timing rounds (for smoke tests)")
+    args = parser.parse_args(argv)
+    print("timing (best of several rounds per figure)...", file=sys.stderr)
+    results = run(args.quick)
+    print(table(results))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.json.with_name(args.json.name + ".tmp")
+        tmp.write_text(json.dumps(results, indent=2))
+        tmp.replace(args.json)
+        print(f"wrote {args.json}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
