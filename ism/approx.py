@@ -25,6 +25,9 @@ from ism.sensor import BeamModel
 __all__ = ["logodds_update", "approx_update"]
 
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+# exp(-x2 / 2) underflows to exactly 0.0 in double beyond this (exp(-745.2) is the last subnormal).
+_EXP_UNDERFLOW_X2 = 1500.0
+_LOGIT_FRONT = math.log(0.3 / 0.7)  # the model far in front of a return; far behind it is 0.5
 
 
 @njit(cache=True, inline="always")
@@ -135,14 +138,16 @@ def approx_scan(
                 continue
             c = cells[k]
             zh = _centre_range(c, cols, gx, gy, res)
-            g = math.exp(-0.5 * ((zh - z) / s_m) ** 2)
-            if zh < z:
-                p = 0.3 + (peak + 0.2) * g
+            x2 = ((zh - z) / s_m) ** 2
+            if x2 > _EXP_UNDERFLOW_X2:  # exp(-x2/2) is exactly 0: the constants, without exp and log
+                logit = _LOGIT_FRONT if zh < z else 0.0
             else:
-                p = 0.5 + peak * g
+                g = math.exp(-0.5 * x2)
+                p = 0.3 + (peak + 0.2) * g if zh < z else 0.5 + peak * g
+                logit = math.log(p / (1.0 - p))
             nt = touch(c, nt, mark, touched)
             length = exit_[k] - entry[k]
-            delta[c] += length * math.log(p / (1.0 - p))
+            delta[c] += length * logit
             weight[c] += length
     dh = finish_weighted_logodds(prob_flat, delta, weight, mark, touched, nt, p_min, p_max)
     return nt, dh

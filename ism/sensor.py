@@ -39,6 +39,45 @@ _UNIT_NORM = 8.5
 
 
 @njit(cache=True, inline="always")
+def _obstacle_terms(
+    z: float,
+    d: float,
+    z_min: float,
+    w_hit: float,
+    sigma_a: float,
+    sigma_b: float,
+    w_short: float,
+    lambda_short: float,
+    cut_x2: float,
+    z_max: float,
+    uniform: float,
+) -> float:
+    """``w_hit Nt(z; d) + w_short Short(z; d)`` for a return ``z`` and a hit at ``d`` in ``[z_min, z_max)``.
+
+    Where ``d = z_min`` leaves the short term no room, its weight goes to the uniform term.
+    ``cut_x2`` skips the Gaussian where it is below rounding against the uniform floor.
+    """
+    value = 0.0
+    if w_short > 0.0:
+        if d > z_min:
+            if z < d:
+                value = w_short * lambda_short * math.exp(-lambda_short * (z - z_min)) / (
+                    -math.expm1(-lambda_short * (d - z_min))
+                )
+        else:
+            value = w_short * uniform
+    if w_hit > 0.0:
+        s = sigma_a + sigma_b * d * d
+        x = (z - d) / s
+        if x * x < cut_x2:
+            norm = 1.0
+            if z_max - d < _UNIT_NORM * s or d - z_min < _UNIT_NORM * s:
+                norm = 0.5 * (math.erf((z_max - d) / (s * _SQRT2)) - math.erf((z_min - d) / (s * _SQRT2)))
+            value += w_hit * math.exp(-0.5 * x * x) * _INV_SQRT_2PI / (s * norm)
+    return value
+
+
+@njit(cache=True, inline="always")
 def reading_density(
     z: float,
     d: float,
@@ -55,8 +94,7 @@ def reading_density(
 ) -> float:
     """Density of return ``z`` (mass of a max reading if ``z >= z_max``) given first hit ``d``.
 
-    ``d = inf`` (or ``d >= z_max``) means nothing in range. ``cut_x2`` skips the Gaussian where it
-    is below rounding against the uniform floor (``inf`` never skips).
+    ``d = inf`` (or ``d >= z_max``) means nothing in range; ``d < z_min`` lies in the blind zone.
     """
     nothing = not (d < z_max)
     if z >= z_max:
@@ -72,25 +110,10 @@ def reading_density(
         return (1.0 - q_max) * uniform
     if d < z_min:
         return 0.0
-    s = sigma_a + sigma_b * d * d
-    x = (z - d) / s
-    w_rand = 1.0 - w_hit - w_short
-    value = 0.0
-    if w_short > 0.0:
-        if d > z_min:
-            if z < d:
-                value = w_short * lambda_short * math.exp(-lambda_short * (z - z_min)) / (
-                    -math.expm1(-lambda_short * (d - z_min))
-                )
-        else:
-            w_rand += w_short  # no room for a short reading before an obstacle at z_min
-    value += w_rand * uniform
-    if w_hit > 0.0 and x * x < cut_x2:
-        norm = 1.0
-        if z_max - d < _UNIT_NORM * s or d - z_min < _UNIT_NORM * s:
-            norm = 0.5 * (math.erf((z_max - d) / (s * _SQRT2)) - math.erf((z_min - d) / (s * _SQRT2)))
-        value += w_hit * math.exp(-0.5 * x * x) * _INV_SQRT_2PI / (s * norm)
-    return (1.0 - w_max) * value
+    floor = (1.0 - w_max) * ((1.0 - w_hit - w_short) * uniform)
+    return floor + (1.0 - w_max) * _obstacle_terms(
+        z, d, z_min, w_hit, sigma_a, sigma_b, w_short, lambda_short, cut_x2, z_max, uniform
+    )
 
 
 @njit(cache=True)
@@ -111,11 +134,26 @@ def likelihood_into(
     out: np.ndarray,
 ) -> None:
     """``out[k] = f_{k+1}(z)`` for the ``n`` ray cells with entry distances ``entry_m[:n]``, and
-    ``out[n] = f_{n+1}(z)`` (nothing within range)."""
-    for k in range(n):
-        out[k] = reading_density(
-            z, entry_m[k], z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2
-        )
+    ``out[n] = f_{n+1}(z)`` (nothing within range); equal to :func:`reading_density` cell by cell,
+    with the terms that depend only on ``z`` computed once."""
+    if not z < z_max or z < z_min:
+        for k in range(n):
+            out[k] = reading_density(
+                z, entry_m[k], z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2
+            )
+    else:
+        uniform = 1.0 / (z_max - z_min)
+        floor = (1.0 - w_max) * ((1.0 - w_hit - w_short) * uniform)
+        for k in range(n):
+            d = entry_m[k]
+            if d < z_min or not d < z_max:
+                out[k] = reading_density(
+                    z, d, z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2
+                )
+            else:
+                out[k] = floor + (1.0 - w_max) * _obstacle_terms(
+                    z, d, z_min, w_hit, sigma_a, sigma_b, w_short, lambda_short, cut_x2, z_max, uniform
+                )
     out[n] = reading_density(
         z, math.inf, z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2
     )

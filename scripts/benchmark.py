@@ -75,7 +75,7 @@ def scan_case(cells: int, n_rays: int, seed: int = 0) -> dict:
     res = 0.05
     side = cells * res
     sensor = ism.lidar(n_rays=n_rays, max_range_m=0.5 * side * math.sqrt(2.0))
-    grid = ism.OccupancyGrid((cells, cells), res, prior=0.5)
+    grid = ism.OccupancyGrid((cells, cells), res, prior=0.1)  # the first author's map prior
     truth = rooms_truth(cells, seed)
     rng = np.random.default_rng(seed)
     free = np.argwhere(~truth[cells // 4 : -cells // 4, cells // 4 : -cells // 4]) + cells // 4
