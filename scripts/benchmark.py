@@ -149,29 +149,34 @@ def time_1d(min_seconds: float, repeats: int) -> dict:
 
 
 def run(quick: bool) -> dict:
-    min_seconds, repeats = (0.05, 2) if quick else (0.4, 5)
+    # This machine has slow phases lasting seconds (a busy sibling hyperthread): every figure is
+    # the best over several passes that interleave the methods, so each sees the fast phases too.
+    min_seconds, passes = (0.03, 1) if quick else (0.15, 6)
     results: dict = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
                      "numpy": np.__version__, "quick": quick, "methods": {}}
     for cells, n_rays in ((128, 64), (512, 360)):
         case = scan_case(cells, n_rays)
         key = f"{cells}x{cells}_{n_rays}rays"
+        methods = [*ism.METHODS, "numpy"]
+        best = {m: math.inf for m in methods}
+        for _ in range(passes):
+            for method in methods:
+                best[method] = min(best[method], time_scan(case, method, min_seconds, 2))
         row = {"ray_cells": case["ray_cells"]}
-        for method in (*ism.METHODS, "numpy"):
-            if method == "numpy" and cells == 512 and quick:
-                continue
-            seconds = time_scan(case, method, min_seconds, repeats)
+        for method in methods:
+            seconds = best[method]
             row[method] = {"us_per_scan": seconds * 1e6, "ns_per_ray_cell": seconds * 1e9 / case["ray_cells"]}
             print(f"  {key:<18} {method:<11} {seconds * 1e6:>12.1f} us/scan {row[method]['ns_per_ray_cell']:>10.2f} ns/ray-cell",
                   file=sys.stderr)
         results["methods"][key] = row
+    repeats = 2 if quick else 5
     one_d = time_1d(min_seconds, repeats)
     results["paper_1d"] = one_d
     m128, m512 = results["methods"]["128x128_64rays"], results["methods"]["512x512_360rays"]
     results["exact_ns_per_ray_cell_128"] = m128["exact"]["ns_per_ray_cell"]
     results["exact_ns_per_ray_cell_512"] = m512["exact"]["ns_per_ray_cell"]
     results["numpy_over_exact_128"] = m128["numpy"]["ns_per_ray_cell"] / m128["exact"]["ns_per_ray_cell"]
-    if "numpy" in m512:
-        results["numpy_over_exact_512"] = m512["numpy"]["ns_per_ray_cell"] / m512["exact"]["ns_per_ray_cell"]
+    results["numpy_over_exact_512"] = m512["numpy"]["ns_per_ray_cell"] / m512["exact"]["ns_per_ray_cell"]
     results["bruteforce_over_prop1_1d"] = one_d["ratio"]
     return results
 

@@ -1,0 +1,28 @@
+"""scripts/benchmark.py runs end to end and writes the figures the README reports."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "benchmark.py"
+
+
+def load_script():
+    spec = importlib.util.spec_from_file_location("benchmark_script", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_benchmark_quick_writes_json(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert load_script().main(["--quick", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    for key in ("exact_ns_per_ray_cell_128", "exact_ns_per_ray_cell_512", "numpy_over_exact_128", "bruteforce_over_prop1_1d"):
+        assert data[key] > 0, key
+    assert data["paper_1d"]["max_abs_diff"] < 1e-12
+    assert set(data["methods"]["128x128_64rays"]) >= {"exact", "sequential", "logodds", "approx", "numpy"}
+    table = capsys.readouterr().out
+    assert "| 128x128_64rays |" in table and "Proposition 1" in table
