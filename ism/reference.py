@@ -21,6 +21,13 @@ def traverse_ray_numpy(
     grid: OccupancyGrid, x_m: float, y_m: float, angle_rad: float, max_range_m: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(rows, cols, entry_m, exit_m)`` of the cells the ray crosses, by merging crossings."""
+    with np.errstate(over="ignore", divide="ignore"):  # near-axis rays: crossings at +-inf are fine
+        return _traverse_ray_numpy(grid, x_m, y_m, angle_rad, max_range_m)
+
+
+def _traverse_ray_numpy(
+    grid: OccupancyGrid, x_m: float, y_m: float, angle_rad: float, max_range_m: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     rows, cols = grid.shape
     res = grid.resolution_m
     dx, dy = np.cos(angle_rad), np.sin(angle_rad)
