@@ -34,6 +34,20 @@ def max_cells_per_ray(rows: int, cols: int) -> int:
     return rows + cols + 1
 
 
+@njit(cache=True, inline="always")
+def _slab(g: float, d: float, size: int, t_lo: float, t_hi: float) -> tuple:
+    """``[t_lo, t_hi]`` cut to where ``g + t d`` lies in ``[0, size)``; empty (``t_hi <= t_lo``) if nowhere."""
+    if d == 0.0:
+        if g < 0.0 or g >= size:
+            return 0.0, -1.0
+        return t_lo, t_hi
+    ta = (0.0 - g) / d
+    tb = (size - g) / d
+    if ta > tb:
+        ta, tb = tb, ta
+    return max(t_lo, ta), min(t_hi, tb)
+
+
 @njit(cache=True)
 def traverse(
     x_m: float,
@@ -60,29 +74,9 @@ def traverse(
     dy = math.sin(angle_rad)
     gx = (x_m - origin_x) / resolution_m
     gy = (y_m - origin_y) / resolution_m
-    t_lo = 0.0
-    t_hi = max_range_m / resolution_m
     # Clip the parameter interval to the grid box [0, cols] x [0, rows] (slab method).
-    if dx == 0.0:
-        if gx < 0.0 or gx >= cols:
-            return 0
-    else:
-        ta = (0.0 - gx) / dx
-        tb = (cols - gx) / dx
-        if ta > tb:
-            ta, tb = tb, ta
-        t_lo = max(t_lo, ta)
-        t_hi = min(t_hi, tb)
-    if dy == 0.0:
-        if gy < 0.0 or gy >= rows:
-            return 0
-    else:
-        ta = (0.0 - gy) / dy
-        tb = (rows - gy) / dy
-        if ta > tb:
-            ta, tb = tb, ta
-        t_lo = max(t_lo, ta)
-        t_hi = min(t_hi, tb)
+    t_lo, t_hi = _slab(gx, dx, cols, 0.0, max_range_m / resolution_m)
+    t_lo, t_hi = _slab(gy, dy, rows, t_lo, t_hi)
     if not t_hi > t_lo:
         return 0
 
