@@ -39,13 +39,49 @@ def check_fraction(value: object, name: str, *, open_low: bool = False, open_hig
     return v
 
 
+def check_positive_int(value: object, name: str) -> int:
+    """``value`` as an int >= 1 (bools and floats are refused)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be a positive integer, got {value!r} of type {type(value).__name__}")
+    if value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value}")
+    return int(value)
+
+
+def check_clamps(p_min: object, p_max: object) -> tuple[float, float]:
+    """The probability clamps, with ``0 < p_min < p_max < 1``."""
+    lo = check_finite_scalar(p_min, "p_min")
+    hi = check_finite_scalar(p_max, "p_max")
+    if not 0.0 < lo < hi < 1.0:
+        raise ValueError(f"p_min and p_max must satisfy 0 < p_min < p_max < 1, got p_min={lo}, p_max={hi}")
+    return lo, hi
+
+
+def as_real_array(value: object, name: str) -> np.ndarray:
+    """``value`` as a float64 array; only real numbers (ints, floats) are accepted, not bools,
+    strings, complex numbers or None."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "fiu":
+        raise TypeError(f"{name} must hold real numbers, got an array of dtype {arr.dtype}")
+    return arr.astype(np.float64, copy=False)
+
+
 def check_probability_array(value: object, name: str) -> np.ndarray:
     """``value`` as a float64 array with every entry in ``[0, 1]`` (no NaN)."""
-    arr = np.asarray(value, dtype=np.float64)
+    arr = as_real_array(value, name)
     if arr.size and not (np.all(arr >= 0.0) and np.all(arr <= 1.0)):
         bad = arr[~((arr >= 0.0) & (arr <= 1.0))].ravel()[0]
         raise ValueError(f"{name} must hold probabilities in [0, 1] (no NaN), found {bad}")
     return arr
+
+
+@njit(cache=True)
+def first_outside(arr: np.ndarray, lo: float, hi: float) -> int:
+    """Index of the first entry outside ``[lo, hi]`` (NaN included), or -1."""
+    for i in range(arr.size):
+        if not (lo <= arr[i] <= hi):
+            return i
+    return -1
 
 
 @njit(cache=True)
@@ -66,7 +102,7 @@ def check_vector(value: object, name: str, length: int | None = None, *, allow_n
 
     Every entry must be finite; with ``allow_nan`` NaN and +inf are allowed too (never -inf).
     """
-    arr = np.ascontiguousarray(value, dtype=np.float64)
+    arr = np.ascontiguousarray(as_real_array(value, name))
     if arr.ndim != 1:
         raise ValueError(f"{name} must be 1-D, got shape {arr.shape}")
     if length is not None and arr.shape[0] != length:

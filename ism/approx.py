@@ -19,20 +19,23 @@ from numba import njit
 from ism._checks import check_finite_scalar, check_fraction
 from ism.grid import OccupancyGrid
 from ism.raycast import NO_STOP, max_cells_per_ray, traverse
-from ism.scan import ScanUpdate, finish_odds, finish_weighted_logodds, prepare_scan, result, touch
-from ism.sensor import BeamModel
+from ism.grid import cell_centre_world
+from ism.scan import ScanUpdate, finish_odds, finish_weighted_logodds, prepare_scan, result, scratch_guard, touch
+from ism.sensor import _INV_SQRT_2PI, BeamModel
 
 __all__ = ["logodds_update", "approx_update"]
 
-_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 # exp(-x2 / 2) underflows to exactly 0.0 in double beyond this (exp(-745.2) is the last subnormal).
 _EXP_UNDERFLOW_X2 = 1500.0
 _LOGIT_FRONT = math.log(0.3 / 0.7)  # the model far in front of a return; far behind it is 0.5
 
 
 @njit(cache=True, inline="always")
-def _centre_range(c: int, cols: int, gx: float, gy: float, res: float) -> float:
-    return res * math.hypot(c % cols + 0.5 - gx, c // cols + 0.5 - gy)
+def _centre_range(c: int, geometry: tuple, x_m: float, y_m: float) -> float:
+    """Distance from the sensor to the centre of flat cell ``c`` (the range of Table 9.2)."""
+    rows, cols, ox, oy, res = geometry
+    cx, cy = cell_centre_world(c // cols, c % cols, ox, oy, res)
+    return math.hypot(cx - x_m, cy - y_m)
 
 
 @njit(cache=True)
@@ -60,8 +63,6 @@ def logodds_scan(
     ``l_occ`` if any ray finds it within ``alpha/2`` of its return, else ``l_free`` (applied as
     the odds ratios ``odds_hit``, ``odds_miss``)."""
     rows, cols, ox, oy, res = geometry
-    gx = (x_m - ox) / res
-    gy = (y_m - oy) / res
     m = max_cells_per_ray(rows, cols)
     cells = np.empty(m, dtype=np.int64)
     entry = np.empty(m, dtype=np.float64)
@@ -80,7 +81,7 @@ def logodds_scan(
             if entry[k] < z_min:
                 continue
             c = cells[k]
-            dist = _centre_range(c, cols, gx, gy, res)
+            dist = _centre_range(c, geometry, x_m, y_m)
             if dist > reach:
                 continue
             if is_return and abs(dist - z) < 0.5 * alpha_m:
@@ -118,8 +119,6 @@ def approx_scan(
     """The paper's approximate model; rays are fused into a cell by the mean of their log-odds
     weighted by the length of each ray inside the cell, then added to the map's log-odds."""
     rows, cols, ox, oy, res = geometry
-    gx = (x_m - ox) / res
-    gy = (y_m - oy) / res
     peak = k_m * _INV_SQRT_2PI / s_m
     m = max_cells_per_ray(rows, cols)
     cells = np.empty(m, dtype=np.int64)
@@ -137,7 +136,7 @@ def approx_scan(
             if entry[k] < z_min:
                 continue
             c = cells[k]
-            zh = _centre_range(c, cols, gx, gy, res)
+            zh = _centre_range(c, geometry, x_m, y_m)
             x2 = ((zh - z) / s_m) ** 2
             if x2 > _EXP_UNDERFLOW_X2:  # exp(-x2/2) is exactly 0: the constants, without exp and log
                 logit = _LOGIT_FRONT if zh < z else 0.0
@@ -182,12 +181,12 @@ def logodds_update(
         raise ValueError(f"p_hit must be > 0.5 and p_miss < 0.5, got p_hit={p_hit}, p_miss={p_miss}")
     alpha = 2.0 * grid.resolution_m if alpha_m is None else check_finite_scalar(alpha_m, "alpha_m", positive=True)
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
-    wk = inp.work
-    nt, dh = logodds_scan(
-        inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
-        float(sensor.z_min_m), float(sensor.z_max_m), p_hit / (1.0 - p_hit), p_miss / (1.0 - p_miss), alpha,
-        grid.p_min, grid.p_max, wk["ratio"], wk["expo"], wk["mark"], wk["touched"],
-    )
+    with scratch_guard(grid):
+        nt, dh = logodds_scan(
+            inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
+            float(sensor.z_min_m), float(sensor.z_max_m), p_hit / (1.0 - p_hit), p_miss / (1.0 - p_miss), alpha,
+            grid.p_min, grid.p_max, grid._scratch("ratio"), grid._scratch("expo"), grid._scratch("mark"), inp.touched,
+        )
     return result(inp, nt, dh)
 
 
@@ -224,10 +223,10 @@ def approx_update(
         raise ValueError(f"k / (s sqrt(2 pi)) must be < 0.5 so that P < 1, got k={k}, s={s}")
     scale = grid.resolution_m if length_unit == "cell" else 1.0
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
-    wk = inp.work
-    nt, dh = approx_scan(
-        inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
-        float(sensor.z_min_m), float(sensor.z_max_m), k * scale, s * scale, grid.p_min, grid.p_max,
-        wk["delta"], wk["weight"], wk["mark"], wk["touched"],
-    )
+    with scratch_guard(grid):
+        nt, dh = approx_scan(
+            inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
+            float(sensor.z_min_m), float(sensor.z_max_m), k * scale, s * scale, grid.p_min, grid.p_max,
+            grid._scratch("delta"), grid._scratch("weight"), grid._scratch("mark"), inp.touched,
+        )
     return result(inp, nt, dh)

@@ -15,10 +15,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ism._checks import check_probability_array, check_vector
-from ism.grid import OccupancyGrid, _check_clamps
+from ism._checks import check_clamps, check_probability_array, check_vector
+from ism.grid import OccupancyGrid
 from ism.raycast import NO_STOP, max_cells_per_ray, traverse
-from ism.scan import ScanUpdate, clamp, finish_in_place, finish_odds, multiply_odds, prepare_scan, result, touch
+from ism.scan import (
+    ScanUpdate, clamp, finish_in_place, finish_odds, multiply_odds, prepare_scan, result, scratch_guard, touch,
+)
 from ism.sensor import BeamModel, likelihood_into
 
 __all__ = ["ray_posterior", "synergistic_update", "sequential_update"]
@@ -77,7 +79,7 @@ def ray_posterior(
     f = check_vector(likelihood, "likelihood", p.size + 1)
     if np.any(f < 0.0):
         raise ValueError(f"likelihood must be >= 0, found {f[f < 0.0][0]}")
-    p_min, p_max = _check_clamps(p_min, p_max)
+    p_min, p_max = check_clamps(p_min, p_max)
     n = p.size
     odds = np.empty(n, dtype=np.float64)
     w = np.empty(n + 1, dtype=np.float64)
@@ -162,12 +164,12 @@ def exact_scan(
 
 def _exact(grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: BeamModel, sequential: bool) -> ScanUpdate:
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
-    wk = inp.work
-    nt, dh = exact_scan(
-        inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
-        sensor.kernel_params(), grid.p_min, grid.p_max, sequential,
-        wk["ratio"], wk["expo"], wk["mark"], wk["touched"], wk["before"],
-    )
+    with scratch_guard(grid):
+        nt, dh = exact_scan(
+            inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
+            sensor.kernel_params(), grid.p_min, grid.p_max, sequential,
+            grid._scratch("ratio"), grid._scratch("expo"), grid._scratch("mark"), inp.touched, inp.before,
+        )
     return result(inp, nt, dh)
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from ism._checks import check_finite_scalar, check_probability_array
+from ism._checks import as_real_array, check_clamps, check_finite_scalar, check_positive_int, check_probability_array
 
 __all__ = ["OccupancyGrid", "cell_entropy_bits", "entropy_bits"]
 
@@ -84,12 +84,13 @@ class OccupancyGrid:
     ) -> None:
         rows, cols = _check_shape(shape)
         self.resolution_m = check_finite_scalar(resolution_m, "resolution_m", positive=True)
-        if len(tuple(origin_m)) != 2:
-            raise ValueError(f"origin_m must be a pair (x, y) in metres, got {origin_m!r}")
-        ox, oy = (check_finite_scalar(v, "origin_m") for v in origin_m)
+        try:
+            ox, oy = (check_finite_scalar(v, "origin_m") for v in origin_m)  # type: ignore[union-attr]
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"origin_m must be a pair (x, y) of finite numbers in metres, got {origin_m!r}") from err
         self.origin_m = (ox, oy)
-        self.p_min, self.p_max = _check_clamps(p_min, p_max)
-        prior_arr = check_probability_array(np.asarray(prior, dtype=np.float64), "prior")
+        self.p_min, self.p_max = check_clamps(p_min, p_max)
+        prior_arr = check_probability_array(prior, "prior")
         if prior_arr.ndim != 0 and prior_arr.shape != (rows, cols):
             raise ValueError(
                 f"prior must be a scalar or an array of shape {(rows, cols)}, got shape {prior_arr.shape}"
@@ -112,22 +113,36 @@ class OccupancyGrid:
         ox, oy = self.origin_m
         return (ox, ox + cols * self.resolution_m, oy, oy + rows * self.resolution_m)
 
+    def geometry(self) -> tuple[int, int, float, float, float]:
+        """``(rows, cols, origin_x, origin_y, resolution_m)``, the form the kernels take."""
+        rows, cols = self.shape
+        return rows, cols, self.origin_m[0], self.origin_m[1], self.resolution_m
+
     def world_to_cell(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-        """Cell ``(row, col)`` that contains world point(s) ``(x, y)``; may lie outside the grid."""
-        col = np.floor((np.asarray(x_m, dtype=np.float64) - self.origin_m[0]) / self.resolution_m)
-        row = np.floor((np.asarray(y_m, dtype=np.float64) - self.origin_m[1]) / self.resolution_m)
-        return row.astype(np.int64), col.astype(np.int64)
+        """Cell ``(row, col)`` that contains world point(s) ``(x, y)``; may lie outside the grid.
+
+        :param x_m: world x in metres, a scalar or an array; finite.
+        :param y_m: world y in metres, broadcastable with ``x_m``; finite.
+        :return: int64 ``(row, col)`` arrays of the broadcast shape.
+        """
+        x = as_real_array(x_m, "x_m")
+        y = as_real_array(y_m, "y_m")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            raise ValueError("x_m and y_m must be finite")
+        gx, gy = to_grid_units.py_func(x, y, self.origin_m[0], self.origin_m[1], self.resolution_m)
+        return np.floor(gy).astype(np.int64), np.floor(gx).astype(np.int64)
 
     def cell_to_world(self, row: np.ndarray | int, col: np.ndarray | int) -> tuple[np.ndarray, np.ndarray]:
-        """World ``(x, y)`` of the centre of cell(s) ``(row, col)``."""
-        x = self.origin_m[0] + (np.asarray(col, dtype=np.float64) + 0.5) * self.resolution_m
-        y = self.origin_m[1] + (np.asarray(row, dtype=np.float64) + 0.5) * self.resolution_m
-        return x, y
+        """World ``(x, y)`` in metres of the centre of cell(s) ``(row, col)``."""
+        return cell_centre_world.py_func(
+            as_real_array(row, "row"), as_real_array(col, "col"), self.origin_m[0], self.origin_m[1], self.resolution_m
+        )
 
-    def contains(self, x_m: float, y_m: float) -> bool:
-        """Whether world point ``(x, y)`` lies inside the grid."""
+    def contains(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> np.ndarray | bool:
+        """Whether world point(s) ``(x, y)`` lie inside the grid (a bool, or a bool array)."""
         row, col = self.world_to_cell(x_m, y_m)
-        return bool(0 <= row < self.shape[0] and 0 <= col < self.shape[1])
+        inside = (row >= 0) & (row < self.shape[0]) & (col >= 0) & (col < self.shape[1])
+        return bool(inside) if inside.ndim == 0 else inside
 
     # ------------------------------------------------------------------ entropy
     def entropy(self) -> float:
@@ -143,13 +158,15 @@ class OccupancyGrid:
     # ----------------------------------------------------------------- copy, io
     def copy(self) -> "OccupancyGrid":
         """An independent copy (probabilities, geometry and clamps)."""
-        new = OccupancyGrid.__new__(OccupancyGrid)
+        new = type(self).__new__(type(self))
         new.resolution_m = self.resolution_m
         new.origin_m = self.origin_m
         new.p_min, new.p_max = self.p_min, self.p_max
         new.prob = self.prob.copy()
         new._work = None
         return new
+
+    __copy__ = copy
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
@@ -176,10 +193,11 @@ class OccupancyGrid:
         )
 
     def save(self, path: str | Path) -> Path:
-        """Write the grid to an ``.npz`` file (no pickle), atomically; returns the path written."""
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
+        """Write the grid to an ``.npz`` file (no pickle), atomically; returns the path written.
+
+        ``.npz`` is appended to ``path`` unless it already ends so (in any case).
+        """
+        path = _npz_path(path)
         tmp = path.with_name(path.name + ".tmp.npz")
         np.savez_compressed(
             tmp,
@@ -194,8 +212,18 @@ class OccupancyGrid:
 
     @classmethod
     def load(cls, path: str | Path) -> "OccupancyGrid":
-        """Read a grid written by :meth:`save`; the file is checked like constructor input."""
-        with np.load(Path(path), allow_pickle=False) as data:
+        """Read a grid written by :meth:`save` (``.npz`` may be left off ``path``); the contents
+        are checked like constructor input."""
+        path = Path(path)
+        if not path.exists():
+            path = _npz_path(path)
+        try:
+            data = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as err:
+            raise ValueError(f"{path}: not a readable .npz grid file ({err})") from err
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError(f"{path}: not an .npz grid file (it holds a single array)")
+        with data:
             missing = {"format_version", "prob", "resolution_m", "origin_m", "clamps"} - set(data.files)
             if missing:
                 raise ValueError(f"{path}: not an exactmap grid file, missing arrays {sorted(missing)}")
@@ -203,42 +231,60 @@ class OccupancyGrid:
             if version != _FORMAT_VERSION:
                 raise ValueError(f"{path}: grid format_version {version}, this library reads {_FORMAT_VERSION}")
             prob = np.array(data["prob"], dtype=np.float64)
-            if prob.ndim != 2:
-                raise ValueError(f"{path}: prob must be 2-D, got shape {prob.shape}")
-            p_min, p_max = (float(v) for v in data["clamps"])
-            ox, oy = (float(v) for v in data["origin_m"])
-            return cls(prob.shape, float(data["resolution_m"]), (ox, oy), prob, p_min, p_max)
+            clamps = np.asarray(data["clamps"], dtype=np.float64).ravel()
+            origin = np.asarray(data["origin_m"], dtype=np.float64).ravel()
+            if prob.ndim != 2 or clamps.size != 2 or origin.size != 2 or data["resolution_m"].size != 1:
+                raise ValueError(
+                    f"{path}: malformed grid file (prob shape {prob.shape}, clamps {clamps.size}, origin {origin.size})"
+                )
+            return cls(prob.shape, float(data["resolution_m"]), (float(origin[0]), float(origin[1])), prob,
+                       float(clamps[0]), float(clamps[1]))
 
     # ------------------------------------------------------------- internals
-    def _workspace(self) -> dict[str, np.ndarray]:
-        """Scratch arrays the scan kernels reuse between calls (reset after every scan)."""
-        if self._work is None or self._work["ratio"].size != self.prob.size:
-            n = self.prob.size
-            self._work = {
-                "ratio": np.ones(n, dtype=np.float64),
-                "expo": np.zeros(n, dtype=np.int64),
-                "delta": np.zeros(n, dtype=np.float64),
-                "weight": np.zeros(n, dtype=np.float64),
-                "mark": np.zeros(n, dtype=np.uint8),
-                "touched": np.empty(n, dtype=np.int64),
-                "before": np.empty(n, dtype=np.float64),
-            }
-        return self._work
+    def _scratch(self, name: str) -> np.ndarray:
+        """A scratch array of the grid's size that the scan kernels reuse and reset after every
+        scan; made on first use, so each grid holds only what its methods need."""
+        if self._work is None or any(a.size != self.prob.size for a in self._work.values()):
+            self._work = {}
+        if name not in self._work:
+            dtype, fill = _SCRATCH[name]
+            self._work[name] = np.full(self.prob.size, fill, dtype=dtype)
+        return self._work[name]
 
 
-def _check_shape(shape: tuple[int, int]) -> tuple[int, int]:
+# Scratch arrays by name: dtype and the value every entry has between scans.
+_SCRATCH = {
+    "ratio": (np.float64, 1.0),
+    "expo": (np.int64, 0),
+    "delta": (np.float64, 0.0),
+    "weight": (np.float64, 0.0),
+    "mark": (np.uint8, 0),
+}
+
+
+def _npz_path(path: str | Path) -> Path:
+    path = Path(path)
+    return path if path.suffix.lower() == ".npz" else path.with_name(path.name + ".npz")
+
+
+@njit(cache=True)
+def to_grid_units(x_m, y_m, origin_x: float, origin_y: float, resolution_m: float):
+    """World metres to continuous cell units ``(gx, gy)``: cell ``(row, col)`` is
+    ``[col, col+1) x [row, row+1)``. Scalars or arrays; the one world-to-grid transform."""
+    return (x_m - origin_x) / resolution_m, (y_m - origin_y) / resolution_m
+
+
+@njit(cache=True)
+def cell_centre_world(row, col, origin_x: float, origin_y: float, resolution_m: float):
+    """World ``(x, y)`` of the centre of cell ``(row, col)``; scalars or arrays."""
+    return origin_x + (col + 0.5) * resolution_m, origin_y + (row + 0.5) * resolution_m
+
+
+def _check_shape(shape: object) -> tuple[int, int]:
     try:
-        rows, cols = (int(v) for v in shape)
-    except (TypeError, ValueError):
+        items = tuple(shape)  # type: ignore[arg-type]
+    except TypeError:
         raise ValueError(f"shape must be a pair (rows, cols) of positive integers, got {shape!r}") from None
-    if rows < 1 or cols < 1 or (rows, cols) != tuple(shape):
+    if len(items) != 2:
         raise ValueError(f"shape must be a pair (rows, cols) of positive integers, got {shape!r}")
-    return rows, cols
-
-
-def _check_clamps(p_min: float, p_max: float) -> tuple[float, float]:
-    p_min = check_finite_scalar(p_min, "p_min")
-    p_max = check_finite_scalar(p_max, "p_max")
-    if not 0.0 < p_min < p_max < 1.0:
-        raise ValueError(f"p_min and p_max must satisfy 0 < p_min < p_max < 1, got p_min={p_min}, p_max={p_max}")
-    return p_min, p_max
+    return check_positive_int(items[0], "shape[0] (rows)"), check_positive_int(items[1], "shape[1] (cols)")

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from ism._checks import check_finite_scalar, check_pose, check_vector
-from ism.grid import OccupancyGrid
+from ism.grid import OccupancyGrid, to_grid_units
 
 __all__ = ["RayCells", "traverse_ray", "cast_ranges", "max_cells_per_ray"]
 
@@ -72,8 +72,7 @@ def traverse(
     """
     dx = math.cos(angle_rad)
     dy = math.sin(angle_rad)
-    gx = (x_m - origin_x) / resolution_m
-    gy = (y_m - origin_y) / resolution_m
+    gx, gy = to_grid_units(x_m, y_m, origin_x, origin_y, resolution_m)
     # Clip the parameter interval to the grid box [0, cols] x [0, rows] (slab method).
     t_lo, t_hi = _slab(gx, dx, cols, 0.0, max_range_m / resolution_m)
     t_lo, t_hi = _slab(gy, dy, rows, t_lo, t_hi)
@@ -176,18 +175,20 @@ class RayCells:
         return f"RayCells(n={len(self)})"
 
 
-def _geometry(grid: OccupancyGrid) -> tuple[int, int, float, float, float]:
-    rows, cols = grid.shape
-    return rows, cols, grid.origin_m[0], grid.origin_m[1], grid.resolution_m
+def _check_grid(grid: object) -> OccupancyGrid:
+    if not isinstance(grid, OccupancyGrid):
+        raise TypeError(f"grid must be an ism.OccupancyGrid, got {type(grid).__name__}")
+    return grid
 
 
 def traverse_ray(grid: OccupancyGrid, x_m: float, y_m: float, angle_rad: float, max_range_m: float) -> RayCells:
     """Cells of ``grid`` crossed by the ray from ``(x_m, y_m)`` at world ``angle_rad`` up to ``max_range_m``."""
+    _check_grid(grid)
     x_m = check_finite_scalar(x_m, "x_m")
     y_m = check_finite_scalar(y_m, "y_m")
     angle_rad = check_finite_scalar(angle_rad, "angle_rad")
     max_range_m = check_finite_scalar(max_range_m, "max_range_m", positive=True)
-    rows, cols, ox, oy, res = _geometry(grid)
+    rows, cols, ox, oy, res = grid.geometry()
     m = max_cells_per_ray(rows, cols)
     cells = np.empty(m, dtype=np.int64)
     entry = np.empty(m, dtype=np.float64)
@@ -213,6 +214,7 @@ def cast_ranges(
     :param angles_rad: ray angles relative to the heading.
     :param max_range_m: rays end here; a hit at or beyond it is reported as ``np.inf``.
     """
+    _check_grid(grid)
     occ = np.asarray(occupied)
     if occ.dtype != np.bool_:
         raise TypeError(f"occupied must be a boolean array, got dtype {occ.dtype}")
@@ -221,7 +223,7 @@ def cast_ranges(
     x, y, heading = check_pose(pose)
     angles = check_vector(angles_rad, "angles_rad")
     max_range_m = check_finite_scalar(max_range_m, "max_range_m", positive=True)
-    rows, cols, ox, oy, res = _geometry(grid)
+    rows, cols, ox, oy, res = grid.geometry()
     out = np.empty(angles.size, dtype=np.float64)
     cast_scan(np.ascontiguousarray(occ).ravel(), rows, cols, ox, oy, res, x, y, heading, angles, max_range_m, out)
     return out

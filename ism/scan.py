@@ -1,8 +1,9 @@
 """What every scan update shares: checked input, the result type and the final fusion pass.
 
 Each method's kernel walks the rays of one scan, records every cell it touches once (``mark``,
-``touched``; ``before`` too where it writes the map ray by ray) and leaves per-cell evidence in the grid's scratch arrays: a product of
-odds ratios (``ratio``, ``expo``), or a weighted sum of log-odds (``delta``, ``weight``). The
+``touched``; ``before`` too where it writes the map ray by ray) and leaves per-cell evidence in
+the grid's scratch arrays: a product of odds ratios (``ratio``, ``expo``), or a weighted sum of
+log-odds (``delta``, ``weight``). The
 finishing kernels here turn that evidence into clamped probabilities, reset the scratch arrays
 and return the entropy change, so that all methods clamp, fuse and count entropy the same way.
 """
@@ -10,13 +11,15 @@ and return the entropy change, so that all methods clamp, fuse and count entropy
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from contextlib import contextmanager
+from typing import Iterator, NamedTuple
 
 import numpy as np
 from numba import njit
 
-from ism._checks import check_pose, check_vector
+from ism._checks import check_pose, check_vector, first_outside
 from ism.grid import OccupancyGrid, binary_entropy_bits
+from ism.raycast import max_cells_per_ray
 from ism.sensor import BeamModel
 
 __all__ = ["ScanUpdate", "ScanInput", "prepare_scan"]
@@ -26,15 +29,16 @@ class ScanUpdate(NamedTuple):
     """Result of one scan update.
 
     :param entropy_change_bits: map entropy after minus before (negative when information is gained).
-    :param cells: flat indices (``row * cols + col``) of the cells the scan changed or observed.
+    :param flat_cells: flat indices (``row * cols + col``, as in ``grid.prob.ravel()``) of the cells
+        the scan observed, each once.
     """
 
     entropy_change_bits: float
-    cells: np.ndarray
+    flat_cells: np.ndarray
 
 
 class ScanInput(NamedTuple):
-    """A scan after the boundary checks, ready for a kernel."""
+    """A scan after the boundary checks, ready for a kernel, with its per-call buffers."""
 
     prob_flat: np.ndarray
     geometry: tuple[int, int, float, float, float]
@@ -43,13 +47,15 @@ class ScanInput(NamedTuple):
     heading_rad: float
     angles_rad: np.ndarray
     ranges_m: np.ndarray
-    work: dict[str, np.ndarray]
+    touched: np.ndarray
+    before: np.ndarray
 
 
 def prepare_scan(grid: OccupancyGrid, pose: object, angles_rad: object, ranges_m: object, sensor: BeamModel) -> ScanInput:
     """Check one scan's input once, at the boundary; nothing is modified on failure.
 
-    :param grid: the map, updated in place by the kernels.
+    :param grid: the map, updated in place by the kernels; every probability must lie in
+        ``[grid.p_min, grid.p_max]`` (a map edited by hand is checked here, not repaired).
     :param pose: sensor ``(x_m, y_m, heading_rad)`` in world coordinates.
     :param angles_rad: ray angles relative to the heading, finite, shape ``(n_rays,)``.
     :param ranges_m: readings, shape ``(n_rays,)``; NaN, inf, values ``>= z_max`` and the sensor's
@@ -62,14 +68,33 @@ def prepare_scan(grid: OccupancyGrid, pose: object, angles_rad: object, ranges_m
     if not isinstance(sensor, BeamModel):
         raise TypeError(f"sensor must be an ism.BeamModel, got {type(sensor).__name__}")
     prob = grid.prob
-    if prob.dtype != np.float64 or prob.ndim != 2 or not prob.flags.c_contiguous:
-        raise ValueError("grid.prob must be a C-contiguous 2-D float64 array")
+    if not (isinstance(prob, np.ndarray) and prob.dtype == np.float64 and prob.shape == grid.shape
+            and prob.flags.c_contiguous and prob.flags.writeable):
+        raise ValueError("grid.prob must be a writeable C-contiguous 2-D float64 array")
+    prob_flat = prob.reshape(-1)
+    bad = first_outside(prob_flat, grid.p_min, grid.p_max)
+    if bad >= 0:
+        raise ValueError(
+            f"grid.prob must hold probabilities in [p_min, p_max] = [{grid.p_min}, {grid.p_max}], "
+            f"found {prob_flat[bad]} at flat index {bad}; clip the map after editing it"
+        )
     x, y, heading = check_pose(pose)
     angles = check_vector(angles_rad, "angles_rad")
     ranges = sensor.normalize_readings(ranges_m, angles.size)
     rows, cols = grid.shape
-    geometry = (rows, cols, grid.origin_m[0], grid.origin_m[1], grid.resolution_m)
-    return ScanInput(prob.reshape(-1), geometry, x, y, heading, angles, ranges, grid._workspace())
+    bound = min(prob.size, angles.size * max_cells_per_ray(rows, cols))
+    return ScanInput(prob_flat, grid.geometry(), x, y, heading, angles, ranges,
+                     np.empty(bound, dtype=np.int64), np.empty(bound, dtype=np.float64))
+
+
+@contextmanager
+def scratch_guard(grid: OccupancyGrid) -> Iterator[None]:
+    """Drop the grid's scratch arrays if a kernel fails, so that no half-reset state survives."""
+    try:
+        yield
+    except BaseException:
+        grid._work = None
+        raise
 
 
 @njit(cache=True, inline="always")
@@ -93,6 +118,7 @@ _RESCALE_HI = 2.0**256
 _RESCALE_LO = 2.0**-256
 _RESCALE = 2.0**512
 _LN2 = math.log(2.0)
+_LN_RESCALE = 512.0 * _LN2
 
 
 @njit(cache=True, inline="always")
@@ -134,15 +160,27 @@ def finish_odds(
         o0 = p0 / (1.0 - p0)
         ln_o0 = math.log(o0)
         e = expo[c]
-        o1 = o0 * ratio[c]
-        if e > 0 or o1 >= odds_max:  # e > 0: the product exceeds 2^200, far beyond any clamp
-            o1 = odds_max
-            ln_o1 = ln_max
-        elif e < 0 or o1 <= odds_min:
-            o1 = odds_min
-            ln_o1 = ln_min
+        if e == 0:
+            o1 = o0 * ratio[c]
+            if o1 >= odds_max:
+                o1 = odds_max
+                ln_o1 = ln_max
+            elif o1 <= odds_min:
+                o1 = odds_min
+                ln_o1 = ln_min
+            else:
+                ln_o1 = ln_o0 + math.log(ratio[c])
         else:
-            ln_o1 = ln_o0 + math.log(ratio[c])
+            # The product passed 2^+-256: compare in log space, where nothing overflows.
+            ln_o1 = ln_o0 + math.log(ratio[c]) + e * _LN_RESCALE
+            if ln_o1 >= ln_max:
+                o1 = odds_max
+                ln_o1 = ln_max
+            elif ln_o1 <= ln_min:
+                o1 = odds_min
+                ln_o1 = ln_min
+            else:
+                o1 = math.exp(ln_o1)
         p1 = clamp(o1 / (1.0 + o1), p_min, p_max)
         prob_flat[c] = p1
         dh += math.log((1.0 + o1) * (1.0 - p0)) - p1 * ln_o1 + p0 * ln_o0  # 1 / (1 + o0) = 1 - p0
@@ -193,5 +231,5 @@ def finish_in_place(prob_flat: np.ndarray, mark: np.ndarray, touched: np.ndarray
 
 
 def result(inp: ScanInput, nt: int, dh: float) -> ScanUpdate:
-    """Package a kernel's output; the touched list is copied out of the reusable scratch array."""
-    return ScanUpdate(float(dh), inp.work["touched"][:nt].copy())
+    """Package a kernel's output."""
+    return ScanUpdate(float(dh), inp.touched[:nt].copy())

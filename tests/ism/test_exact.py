@@ -166,7 +166,7 @@ def test_synergistic_one_ray_equals_ray_posterior(reading, seed):
     expected = ray_posterior(before.ravel()[cells], SENSOR.likelihood(entry, reading))
     update = update_scan_cells(grid, POSE, [angle], [reading], SENSOR)
     np.testing.assert_allclose(grid.prob.ravel()[cells], expected, rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(np.sort(update.cells), np.sort(cells))
+    np.testing.assert_array_equal(np.sort(update.flat_cells), np.sort(cells))
     others = np.setdiff1d(np.arange(grid.prob.size), cells)
     np.testing.assert_array_equal(grid.prob.ravel()[others], before.ravel()[others])
     h = lambda p: -(p * np.log2(p) + (1 - p) * np.log2(1 - p))  # noqa: E731
@@ -259,7 +259,7 @@ def test_scan_with_zero_evidence_leaves_grid_unchanged():
     grid = OccupancyGrid((10, 40), 0.1, prior=0.4)
     before = grid.copy()
     update = update_scan_cells(grid, (0.05, 0.55, 0.0), [0.0], [1.0], sensor)
-    assert grid == before and update.entropy_change_bits == 0.0 and update.cells.size == 0
+    assert grid == before and update.entropy_change_bits == 0.0 and update.flat_cells.size == 0
 
 
 finite_or_special = st.one_of(st.floats(0.0, 20.0), st.sampled_from([np.nan, np.inf, 0.0, 1e300]))

@@ -78,7 +78,11 @@ def test_load_rejects_foreign_files(tmp_path):
     "kwargs, exc, name",
     [
         (dict(shape=(0, 3), resolution_m=0.1), ValueError, "shape"),
-        (dict(shape=(2.5, 3), resolution_m=0.1), ValueError, "shape"),
+        (dict(shape=(2.5, 3), resolution_m=0.1), TypeError, "shape"),
+        (dict(shape=(True, 3), resolution_m=0.1), TypeError, "shape"),
+        (dict(shape=(2, 3, 4), resolution_m=0.1), ValueError, "shape"),
+        (dict(shape=(2, 3), resolution_m=0.1, prior="0.3"), TypeError, "prior"),
+        (dict(shape=(2, 3), resolution_m=0.1, origin_m=3), ValueError, "origin_m"),
         (dict(shape=(2, 3), resolution_m=0.0), ValueError, "resolution_m"),
         (dict(shape=(2, 3), resolution_m=-1.0), ValueError, "resolution_m"),
         (dict(shape=(2, 3), resolution_m=float("nan")), ValueError, "resolution_m"),
