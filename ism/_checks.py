@@ -78,6 +78,12 @@ def check_probability_array(value: object, name: str) -> np.ndarray:
 @njit(cache=True)
 def first_outside(arr: np.ndarray, lo: float, hi: float) -> int:
     """Index of the first entry outside ``[lo, hi]`` (NaN included), or -1."""
+    inside = 0
+    for i in range(arr.size):  # a branch-free count vectorises; the search runs only on failure
+        v = arr[i]
+        inside += (v >= lo) & (v <= hi)
+    if inside == arr.size:
+        return -1
     for i in range(arr.size):
         if not (lo <= arr[i] <= hi):
             return i

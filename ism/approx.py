@@ -63,7 +63,7 @@ def logodds_scan(
     ``l_occ`` if any ray finds it within ``alpha/2`` of its return, else ``l_free`` (applied as
     the odds ratios ``odds_hit``, ``odds_miss``)."""
     rows, cols, ox, oy, res = geometry
-    m = max_cells_per_ray(rows, cols)
+    m = max_cells_per_ray(rows, cols, z_max / res, False)
     cells = np.empty(m, dtype=np.int64)
     entry = np.empty(m, dtype=np.float64)
     exit_ = np.empty(m, dtype=np.float64)
@@ -75,7 +75,7 @@ def logodds_scan(
         is_return = z < z_max
         reach = min(z_max, z + 0.5 * alpha_m)
         nc = traverse(
-            x_m, y_m, heading_rad + angles_rad[r], z_max, ox, oy, res, rows, cols, NO_STOP, False, cells, entry, exit_
+            x_m, y_m, heading_rad + angles_rad[r], z_max, ox, oy, res, rows, cols, NO_STOP, False, False, cells, entry, exit_
         )
         for k in range(nc):
             if entry[k] < z_min:
@@ -120,26 +120,29 @@ def approx_scan(
     weighted by the length of each ray inside the cell, then added to the map's log-odds."""
     rows, cols, ox, oy, res = geometry
     peak = k_m * _INV_SQRT_2PI / s_m
-    m = max_cells_per_ray(rows, cols)
+    m = max_cells_per_ray(rows, cols, z_max / res, False)
     cells = np.empty(m, dtype=np.int64)
     entry = np.empty(m, dtype=np.float64)
     exit_ = np.empty(m, dtype=np.float64)
     nt = 0
     for r in range(angles_rad.size):
-        z = min(ranges_m[r], z_max)
+        z = ranges_m[r]
         if z < z_min:
             continue
+        is_return = z < z_max
         nc = traverse(
-            x_m, y_m, heading_rad + angles_rad[r], z_max, ox, oy, res, rows, cols, NO_STOP, False, cells, entry, exit_
+            x_m, y_m, heading_rad + angles_rad[r], z_max, ox, oy, res, rows, cols, NO_STOP, False, False, cells, entry, exit_
         )
         for k in range(nc):
             if entry[k] < z_min:
                 continue
             c = cells[k]
             zh = _centre_range(c, geometry, x_m, y_m)
-            x2 = ((zh - z) / s_m) ** 2
+            x2 = ((zh - z) / s_m) ** 2 if is_return else math.inf
             if x2 > _EXP_UNDERFLOW_X2:  # exp(-x2/2) is exactly 0: the constants, without exp and log
-                logit = _LOGIT_FRONT if zh < z else 0.0
+                if zh >= z:
+                    continue  # far behind the return the model says 0.5: not observed
+                logit = _LOGIT_FRONT
             else:
                 g = math.exp(-0.5 * x2)
                 p = 0.3 + (peak + 0.2) * g if zh < z else 0.5 + peak * g
@@ -200,7 +203,7 @@ def approx_update(
     s: float = 0.6,
     length_unit: str = "cell",
 ) -> ScanUpdate:
-    """Update ``grid`` with one scan by the paper's approximate model (Sec. IV; ism.md section 7).
+    """Update ``grid`` with one scan by the paper's approximate model (Sec. IV; README, The model).
 
     For a cell at range ``zh`` and a reading ``z``::
 
@@ -209,9 +212,12 @@ def approx_update(
 
     The paper gives ``k = s = 0.6`` without units. ``k / s`` is unit-free, so the unit only sets
     the width of the peak; the default reads them in cells (``length_unit="cell"``), which keeps
-    the peak as sharp as the grid, and ``"m"`` reads them in metres. A max reading is taken at
-    ``z_max``. The rays through a cell are fused by the mean of their log-odds, weighted by the
-    length of each ray inside the cell, and added to the cell's log-odds.
+    the peak as sharp as the grid, and ``"m"`` reads them in metres. A max reading puts every
+    cell up to ``z_max`` "in front" with no peak (0.3: the paper does not say, and a peak at
+    ``z_max`` would draw an obstacle where nothing returned). Cells so far behind a return that
+    the model gives exactly 0.5 are not observed and stay out of the fusion. The rays through a
+    cell are fused by the mean of their log-odds, weighted by the length of each ray inside the
+    cell, and added to the cell's log-odds.
 
     Other parameters as :func:`ism.exact.synergistic_update`.
     """

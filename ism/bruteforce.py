@@ -1,5 +1,5 @@
 """Enumeration of eq. 5 over all ``2^n`` configurations of a ray: the test oracle for
-Proposition 1 and the slow side of the paper's timing comparison (ism.md sections 2, 8)."""
+Proposition 1 and the slow side of the paper's timing comparison (README, The model)."""
 
 from __future__ import annotations
 

@@ -1,13 +1,15 @@
 """The exact inverse sensor model (Kaufman et al., ACC 2016).
 
-* :func:`ray_posterior`: Proposition 1 for one ray in closed form, O(n) (ism.md section 2).
+* :func:`ray_posterior`: Proposition 1 for one ray in closed form, O(n) (eqs. 6-8).
 * :func:`synergistic_update`: the scan ISM of eqs. 10-15, every ray against the map before the
   scan, fused by multiplying the odds ratios (the default, order-independent).
 * :func:`sequential_update`: the scan ISM of eq. 9, ray after ray on the map the previous ray
   left (depends on the ray order).
 
-Only the ray cells entered at ``z_min`` or beyond and before ``z_max`` form a ray's reduced map;
-cells in the blind zone are left unchanged.
+A ray's reduced map is every cell it crosses up to ``z_max``. Cells entered before ``z_min``
+(the blind zone) cannot be observed and are never written, but they still block the ray: an
+obstacle there gives no return, so a max reading is partly explained by them. Beyond the grid
+the ray continues through virtual cells at ``grid.outside_prior``, which are not written either.
 """
 
 from __future__ import annotations
@@ -24,6 +26,13 @@ from ism.scan import (
 from ism.sensor import BeamModel, likelihood_into
 
 __all__ = ["ray_posterior", "synergistic_update", "sequential_update"]
+
+# Numerical guards of the synergistic product, far beyond any clamp in use: one ray's posterior
+# odds stay within 2^+-240 and its odds ratio within 2^+-250 (about 1e+-75), so that a certain
+# ray (odds 0 or inf) cannot make an undefined product 0 * inf, and every factor fits one
+# rescaling step of the product (see ism.scan.multiply_odds).
+_RAY_ODDS_LO, _RAY_ODDS_HI = 2.0**-240, 2.0**240
+_FACTOR_LO, _FACTOR_HI = 2.0**-250, 2.0**250
 
 @njit(cache=True)
 def ray_posterior_odds(
@@ -54,10 +63,9 @@ def ray_posterior_odds(
         p = prior[k]
         occupied = p * a + w[k]
         free = (1.0 - p) * a + suffix
-        if free > 0.0:
-            odds[k] = min(max(occupied / free, odds_min), odds_max)
-        else:
-            odds[k] = odds_max
+        ratio = occupied / free if free > 0.0 else odds_max
+        # Written so that NaN (inf / inf from overflowing likelihoods) lands on a bound, never in the map.
+        odds[k] = ratio if odds_min <= ratio <= odds_max else (odds_min if not ratio > odds_min else odds_max)
         suffix += w[k]
     return True
 
@@ -80,6 +88,9 @@ def ray_posterior(
     if np.any(f < 0.0):
         raise ValueError(f"likelihood must be >= 0, found {f[f < 0.0][0]}")
     p_min, p_max = check_clamps(p_min, p_max)
+    top = float(f.max())
+    if top > 0.0:
+        f = f / top  # the posterior does not depend on the likelihood's scale; this keeps sums finite
     n = p.size
     odds = np.empty(n, dtype=np.float64)
     w = np.empty(n + 1, dtype=np.float64)
@@ -100,6 +111,7 @@ def exact_scan(
     sensor_params: tuple,
     p_min: float,
     p_max: float,
+    outside_prior: float,
     sequential: bool,
     ratio: np.ndarray,
     expo: np.ndarray,
@@ -110,13 +122,18 @@ def exact_scan(
     """One scan through the exact ray ISM; returns ``(cells touched, entropy change in bits)``.
 
     Synergistic (eqs. 10-15): every ray reads the map before the scan and multiplies its cells'
-    evidence by ``odds(P(r_k | z)) / odds(p_k)``, fused at the end.
-    Sequential (eq. 9): every ray reads and writes the map in turn.
+    evidence by ``odds(P(r_k | z)) / odds(p_k)``; the product is clamped once, at the end.
+    Sequential (eq. 9): every ray reads and writes the (clamped) map in turn.
+
+    A ray's reduced map holds every cell it crosses up to ``z_max``: blind-zone cells (entered
+    before ``z_min``) block it like any other, and so do cells beyond the grid at
+    ``outside_prior`` (skipped when it is 0). Only the observable grid cells are written.
     """
     rows, cols, ox, oy, res = geometry
     z_min = sensor_params[0]
     z_max = sensor_params[1]
-    m = max_cells_per_ray(rows, cols)
+    outside = outside_prior > 0.0
+    m = max_cells_per_ray(rows, cols, z_max / res, outside)
     cells = np.empty(m, dtype=np.int64)
     entry = np.empty(m, dtype=np.float64)
     exit_ = np.empty(m, dtype=np.float64)
@@ -124,29 +141,31 @@ def exact_scan(
     lik = np.empty(m + 1, dtype=np.float64)
     w = np.empty(m + 1, dtype=np.float64)
     odds = np.empty(m, dtype=np.float64)
-    odds_min = p_min / (1.0 - p_min)
-    odds_max = p_max / (1.0 - p_max)
+    if sequential:
+        odds_lo, odds_hi = p_min / (1.0 - p_min), p_max / (1.0 - p_max)
+    else:
+        odds_lo, odds_hi = _RAY_ODDS_LO, _RAY_ODDS_HI
     nt = 0
     for r in range(angles_rad.size):
         z = ranges_m[r]
         if z < z_min:
             continue
-        nc = traverse(
-            x_m, y_m, heading_rad + angles_rad[r], z_max, ox, oy, res, rows, cols, NO_STOP, False, cells, entry, exit_
+        n = traverse(
+            x_m, y_m, heading_rad + angles_rad[r], z_max, ox, oy, res, rows, cols, NO_STOP, False, outside,
+            cells, entry, exit_,
         )
-        first = 0
-        while first < nc and entry[first] < z_min:
-            first += 1
-        n = nc - first
         if n == 0:
             continue
         for k in range(n):
-            prior[k] = prob_flat[cells[first + k]]
-        likelihood_into(entry[first:], n, z, *sensor_params, lik)
-        if not ray_posterior_odds(prior, lik, n, w, odds, odds_min, odds_max):
+            c = cells[k]
+            prior[k] = prob_flat[c] if c >= 0 else outside_prior
+        likelihood_into(entry, n, z, *sensor_params, lik)
+        if not ray_posterior_odds(prior, lik, n, w, odds, odds_lo, odds_hi):
             continue
         for k in range(n):
-            c = cells[first + k]
+            c = cells[k]
+            if c < 0 or entry[k] < z_min:
+                continue
             if sequential:
                 if mark[c] == 0:
                     before[nt] = prob_flat[c]
@@ -155,11 +174,11 @@ def exact_scan(
             else:
                 nt = touch(c, nt, mark, touched)
                 p = prior[k]
-                multiply_odds(c, odds[k] * (1.0 - p) / p, ratio, expo)
+                factor = min(max(odds[k] * (1.0 - p) / p, _FACTOR_LO), _FACTOR_HI)
+                multiply_odds(c, factor, ratio, expo)
     if sequential:
         return nt, finish_in_place(prob_flat, mark, touched, before, nt)
     return nt, finish_odds(prob_flat, ratio, expo, mark, touched, nt, p_min, p_max)
-    return nt, dh
 
 
 def _exact(grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: BeamModel, sequential: bool) -> ScanUpdate:
@@ -167,7 +186,7 @@ def _exact(grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: BeamModel, s
     with scratch_guard(grid):
         nt, dh = exact_scan(
             inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
-            sensor.kernel_params(), grid.p_min, grid.p_max, sequential,
+            sensor.kernel_params(), grid.p_min, grid.p_max, grid.outside_prior, sequential,
             grid._scratch("ratio"), grid._scratch("expo"), grid._scratch("mark"), inp.touched, inp.before,
         )
     return result(inp, nt, dh)

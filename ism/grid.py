@@ -7,7 +7,7 @@ Conventions, written once here and used everywhere:
 * ``origin_m = (x0, y0)`` is the world position of the outer corner of cell ``(0, 0)``; cell
   ``(row, col)`` covers ``[x0 + col*res, x0 + (col+1)*res) x [y0 + row*res, y0 + (row+1)*res)``.
 * Probabilities live in ``[p_min, p_max]``: a cell at exactly 0 or 1 could never change again
-  (ism.md section 4).
+  (README, The model).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from ism._checks import as_real_array, check_clamps, check_finite_scalar, check_positive_int, check_probability_array
+from ism._checks import as_real_array, check_clamps, check_finite_scalar, check_fraction, check_positive_int, check_probability_array
 
 __all__ = ["OccupancyGrid", "cell_entropy_bits", "entropy_bits"]
 
@@ -27,7 +27,7 @@ _FORMAT_VERSION = 1
 
 @njit(cache=True, inline="always")
 def binary_entropy_bits(p: float) -> float:
-    """``H(p) = -p log2 p - (1-p) log2 (1-p)``; 0 at p in {0, 1} (ism.md section 6)."""
+    """``H(p) = -p log2 p - (1-p) log2 (1-p)``; 0 at p in {0, 1} (README, The model)."""
     if p <= 0.0 or p >= 1.0:
         return 0.0
     return -(p * math.log2(p) + (1.0 - p) * math.log2(1.0 - p))
@@ -71,6 +71,9 @@ class OccupancyGrid:
         clamped into ``[p_min, p_max]``.
     :param p_min: lower clamp of every probability, in ``(0, p_max)``.
     :param p_max: upper clamp of every probability, in ``(p_min, 1)``.
+    :param outside_prior: occupancy probability assumed for space beyond the grid, where a ray
+        may run before ``z_max``; ``None`` takes ``prior`` if it is a scalar, else 0.5. Use 0 when
+        the grid covers the whole world (nothing outside can block or return a beam).
     """
 
     def __init__(
@@ -81,6 +84,7 @@ class OccupancyGrid:
         prior: float | np.ndarray = 0.5,
         p_min: float = 1e-4,
         p_max: float = 1.0 - 1e-4,
+        outside_prior: float | None = None,
     ) -> None:
         rows, cols = _check_shape(shape)
         self.resolution_m = check_finite_scalar(resolution_m, "resolution_m", positive=True)
@@ -95,6 +99,9 @@ class OccupancyGrid:
             raise ValueError(
                 f"prior must be a scalar or an array of shape {(rows, cols)}, got shape {prior_arr.shape}"
             )
+        if outside_prior is None:
+            outside_prior = float(prior_arr) if prior_arr.ndim == 0 else 0.5
+        self.outside_prior = check_fraction(outside_prior, "outside_prior")
         self.prob = np.empty((rows, cols), dtype=np.float64)
         self.prob[...] = prior_arr
         np.clip(self.prob, self.p_min, self.p_max, out=self.prob)
@@ -146,7 +153,7 @@ class OccupancyGrid:
 
     # ------------------------------------------------------------------ entropy
     def entropy(self) -> float:
-        """Total map entropy in bits (ism.md section 6)."""
+        """Total map entropy in bits (README, The model)."""
         return float(_entropy_sum(self.prob.ravel()))
 
     def cell_entropy(self) -> np.ndarray:
@@ -162,6 +169,7 @@ class OccupancyGrid:
         new.resolution_m = self.resolution_m
         new.origin_m = self.origin_m
         new.p_min, new.p_max = self.p_min, self.p_max
+        new.outside_prior = self.outside_prior
         new.prob = self.prob.copy()
         new._work = None
         return new
@@ -181,6 +189,7 @@ class OccupancyGrid:
             and self.origin_m == other.origin_m
             and self.p_min == other.p_min
             and self.p_max == other.p_max
+            and self.outside_prior == other.outside_prior
             and np.array_equal(self.prob, other.prob)
         )
 
@@ -206,6 +215,7 @@ class OccupancyGrid:
             resolution_m=np.float64(self.resolution_m),
             origin_m=np.asarray(self.origin_m, dtype=np.float64),
             clamps=np.asarray((self.p_min, self.p_max), dtype=np.float64),
+            outside_prior=np.float64(self.outside_prior),
         )
         tmp.replace(path)
         return path
@@ -224,7 +234,7 @@ class OccupancyGrid:
         if not isinstance(data, np.lib.npyio.NpzFile):
             raise ValueError(f"{path}: not an .npz grid file (it holds a single array)")
         with data:
-            missing = {"format_version", "prob", "resolution_m", "origin_m", "clamps"} - set(data.files)
+            missing = {"format_version", "prob", "resolution_m", "origin_m", "clamps", "outside_prior"} - set(data.files)
             if missing:
                 raise ValueError(f"{path}: not an exactmap grid file, missing arrays {sorted(missing)}")
             version = int(data["format_version"])
@@ -238,7 +248,7 @@ class OccupancyGrid:
                     f"{path}: malformed grid file (prob shape {prob.shape}, clamps {clamps.size}, origin {origin.size})"
                 )
             return cls(prob.shape, float(data["resolution_m"]), (float(origin[0]), float(origin[1])), prob,
-                       float(clamps[0]), float(clamps[1]))
+                       float(clamps[0]), float(clamps[1]), float(data["outside_prior"]))
 
     # ------------------------------------------------------------- internals
     def _scratch(self, name: str) -> np.ndarray:

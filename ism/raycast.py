@@ -3,12 +3,15 @@
 A ray starts at a world point and runs at a world angle up to a maximum range. The traversal
 lists the cells it crosses with a positive length, in order, with the distances (metres, from
 the ray's start) at which it enters and leaves each. A ray that starts outside the grid is
-clipped to the grid first; a ray that leaves the grid stops there.
+clipped to the grid first; a ray that leaves the grid stops there. (The scan updates can also
+run a ray through the grid's continuation, see :func:`traverse`.)
 
 Cells are half-open (``[k, k+1)`` in cell units, see :mod:`ism.grid`). A ray that passes exactly
 through a cell corner steps diagonally: the two cells that touch the corner only in a point are
 not crossed. Pieces shorter than ``1e-9`` cells, which floating point creates next to corners,
-are dropped for the same reason.
+are dropped for the same reason. Direction components below ``1e-15`` (the rounding residue of
+``cos(3 pi / 2)``, say) are taken as exactly 0, so that axis rays are exact however the angle
+was written.
 """
 
 from __future__ import annotations
@@ -28,10 +31,17 @@ _SLIVER = 1e-9
 NO_STOP = np.zeros(1, dtype=np.bool_)  # the stop mask of traversals that never stop early
 
 
+# Direction components this small are rounding residues of axis angles (cos(3 pi / 2) is
+# -1.8e-16); they are set to 0 so that an axis ray does not depend on how its angle was written.
+_AXIS_SNAP = 1e-15
+
+
 @njit(cache=True)
-def max_cells_per_ray(rows: int, cols: int) -> int:
-    """An upper bound on the cells a ray crosses in a ``rows x cols`` grid."""
-    return rows + cols + 1
+def max_cells_per_ray(rows: int, cols: int, max_range_cells: float, outside: bool) -> int:
+    """An upper bound on the cells a ray of ``max_range_cells`` crosses (inside the grid, or
+    with ``outside`` also beyond it)."""
+    bound = int(math.sqrt(2.0) * max_range_cells) + 3
+    return bound if outside else min(bound, rows + cols + 1)
 
 
 @njit(cache=True, inline="always")
@@ -48,6 +58,18 @@ def _slab(g: float, d: float, size: int, t_lo: float, t_hi: float) -> tuple:
     return max(t_lo, ta), min(t_hi, tb)
 
 
+@njit(cache=True, inline="always")
+def ray_direction(angle_rad: float) -> tuple:
+    """``(cos, sin)`` of the angle, with rounding residues of axis directions set to 0."""
+    dx = math.cos(angle_rad)
+    dy = math.sin(angle_rad)
+    if abs(dx) < _AXIS_SNAP:
+        return 0.0, 1.0 if dy > 0.0 else -1.0
+    if abs(dy) < _AXIS_SNAP:
+        return 1.0 if dx > 0.0 else -1.0, 0.0
+    return dx, dy
+
+
 @njit(cache=True)
 def traverse(
     x_m: float,
@@ -61,23 +83,28 @@ def traverse(
     cols: int,
     stop: np.ndarray,
     use_stop: bool,
+    outside: bool,
     cells: np.ndarray,
     entry_m: np.ndarray,
     exit_m: np.ndarray,
 ) -> int:
     """Fill ``cells`` (flat indices ``row*cols + col``), ``entry_m`` and ``exit_m``; return the count.
 
+    Without ``outside`` the ray is clipped to the grid. With it, the ray runs its whole length
+    through the grid's infinite continuation, and cells beyond the grid get index -1.
     With ``use_stop``, the traversal ends after the first cell whose ``stop`` flag (flat array of
     the grid's size) is set. The buffers need :func:`max_cells_per_ray` entries.
     """
-    dx = math.cos(angle_rad)
-    dy = math.sin(angle_rad)
+    dx, dy = ray_direction(angle_rad)
     gx, gy = to_grid_units(x_m, y_m, origin_x, origin_y, resolution_m)
-    # Clip the parameter interval to the grid box [0, cols] x [0, rows] (slab method).
-    t_lo, t_hi = _slab(gx, dx, cols, 0.0, max_range_m / resolution_m)
-    t_lo, t_hi = _slab(gy, dy, rows, t_lo, t_hi)
-    if not t_hi > t_lo:
-        return 0
+    t_lo = 0.0
+    t_hi = max_range_m / resolution_m
+    if not outside:
+        # Clip the parameter interval to the grid box [0, cols] x [0, rows] (slab method).
+        t_lo, t_hi = _slab(gx, dx, cols, t_lo, t_hi)
+        t_lo, t_hi = _slab(gy, dy, rows, t_lo, t_hi)
+        if not t_hi > t_lo:
+            return 0
 
     px = gx + t_lo * dx if t_lo > 0.0 else gx
     py = gy + t_lo * dy if t_lo > 0.0 else gy
@@ -88,8 +115,9 @@ def traverse(
         col -= 1
     if dy < 0.0 and py == row:
         row -= 1
-    col = min(max(col, 0), cols - 1)
-    row = min(max(row, 0), rows - 1)
+    if not outside:
+        col = min(max(col, 0), cols - 1)
+        row = min(max(row, 0), rows - 1)
 
     step_x = 1 if dx > 0.0 else -1
     step_y = 1 if dy > 0.0 else -1
@@ -104,12 +132,13 @@ def traverse(
     while True:
         t_next = min(t_x, t_y, t_hi)
         if t_next - t > _SLIVER:
-            idx = row * cols + col
+            inside = 0 <= col < cols and 0 <= row < rows
+            idx = row * cols + col if inside else -1
             cells[n] = idx
             entry_m[n] = t * resolution_m
             exit_m[n] = t_next * resolution_m
             n += 1
-            if use_stop and stop[idx]:
+            if use_stop and inside and stop[idx]:
                 break
         if t_next >= t_hi:
             break
@@ -124,7 +153,7 @@ def traverse(
             row += step_y
             t_x = ((col + 1 if dx > 0.0 else col) - gx) * inv_dx
             t_y = ((row + 1 if dy > 0.0 else row) - gy) * inv_dy
-        if col < 0 or col >= cols or row < 0 or row >= rows:
+        if not outside and (col < 0 or col >= cols or row < 0 or row >= rows):
             break
         t = t_next
     return n
@@ -146,14 +175,14 @@ def cast_scan(
     out: np.ndarray,
 ) -> None:
     """True first-hit range of every ray (entry distance of its first occupied cell), inf if none."""
-    m = max_cells_per_ray(rows, cols)
+    m = max_cells_per_ray(rows, cols, max_range_m / resolution_m, False)
     cells = np.empty(m, dtype=np.int64)
     entry = np.empty(m, dtype=np.float64)
     exit_ = np.empty(m, dtype=np.float64)
     for r in range(angles_rad.size):
         n = traverse(
             x_m, y_m, heading_rad + angles_rad[r], max_range_m, origin_x, origin_y, resolution_m,
-            rows, cols, occupied, True, cells, entry, exit_,
+            rows, cols, occupied, True, False, cells, entry, exit_,
         )
         out[r] = math.inf
         if n > 0 and occupied[cells[n - 1]]:
@@ -189,11 +218,11 @@ def traverse_ray(grid: OccupancyGrid, x_m: float, y_m: float, angle_rad: float, 
     angle_rad = check_finite_scalar(angle_rad, "angle_rad")
     max_range_m = check_finite_scalar(max_range_m, "max_range_m", positive=True)
     rows, cols, ox, oy, res = grid.geometry()
-    m = max_cells_per_ray(rows, cols)
+    m = max_cells_per_ray(rows, cols, max_range_m / res, False)
     cells = np.empty(m, dtype=np.int64)
     entry = np.empty(m, dtype=np.float64)
     exit_ = np.empty(m, dtype=np.float64)
-    n = traverse(x_m, y_m, angle_rad, max_range_m, ox, oy, res, rows, cols, NO_STOP, False, cells, entry, exit_)
+    n = traverse(x_m, y_m, angle_rad, max_range_m, ox, oy, res, rows, cols, NO_STOP, False, False, cells, entry, exit_)
     flat = cells[:n]
     return RayCells(flat // cols, flat % cols, entry[:n].copy(), exit_[:n].copy())
 

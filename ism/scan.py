@@ -82,7 +82,7 @@ def prepare_scan(grid: OccupancyGrid, pose: object, angles_rad: object, ranges_m
     angles = check_vector(angles_rad, "angles_rad")
     ranges = sensor.normalize_readings(ranges_m, angles.size)
     rows, cols = grid.shape
-    bound = min(prob.size, angles.size * max_cells_per_ray(rows, cols))
+    bound = min(prob.size, angles.size * max_cells_per_ray(rows, cols, sensor.z_max_m / grid.resolution_m, False))
     return ScanInput(prob_flat, grid.geometry(), x, y, heading, angles, ranges,
                      np.empty(bound, dtype=np.int64), np.empty(bound, dtype=np.float64))
 

@@ -1,4 +1,4 @@
-"""Forward sensor models: the beam model of ism.md section 5 and its presets.
+"""Forward sensor models: the beam model (README, The model) and its presets.
 
 For a return ``z`` in ``[z_min, z_max)`` and a first hit at distance ``d`` (the entry distance
 of the first occupied cell of the ray):
@@ -26,14 +26,16 @@ import numpy as np
 from numba import njit
 from scipy.special import ndtr, ndtri
 
-from ism._checks import check_finite_scalar, check_fraction, check_vector
+from ism._checks import check_finite_scalar, check_fraction, check_positive_int, check_vector
 
 __all__ = ["BeamModel", "lidar", "kinect", "xtion", "hokuyo"]
 
 _SQRT2 = math.sqrt(2.0)
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
-# exp(-37) < 2**-53: a Gaussian term this far below the uniform floor cannot change a double.
-_BELOW_ROUNDING = 37.0
+# exp(-40) < 2**-57: a Gaussian term this far below the uniform floor is under 1/16 ulp of it.
+_BELOW_ROUNDING = 40.0
+# Below this the Gaussian's peak density leaves double range (and no range sensor is this exact).
+_SIGMA_FLOOR_M = 1e-9
 # Past 8.5 sigma from both bounds the truncated Gaussian's normaliser 1 - Phi(-8.5) is 1.0 in double.
 _UNIT_NORM = 8.5
 
@@ -47,7 +49,7 @@ def _obstacle_terms(
     sigma_a: float,
     sigma_b: float,
     w_short: float,
-    lambda_short: float,
+    lambda_short_per_m: float,
     cut_x2: float,
     z_max: float,
     uniform: float,
@@ -61,8 +63,8 @@ def _obstacle_terms(
     if w_short > 0.0:
         if d > z_min:
             if z < d:
-                value = w_short * lambda_short * math.exp(-lambda_short * (z - z_min)) / (
-                    -math.expm1(-lambda_short * (d - z_min))
+                value = w_short * lambda_short_per_m * math.exp(-lambda_short_per_m * (z - z_min)) / (
+                    -math.expm1(-lambda_short_per_m * (d - z_min))
                 )
         else:
             value = w_short * uniform
@@ -89,7 +91,7 @@ def reading_density(
     w_max: float,
     q_max: float,
     w_short: float,
-    lambda_short: float,
+    lambda_short_per_m: float,
     cut_x2: float,
 ) -> float:
     """Density of return ``z`` (mass of a max reading if ``z >= z_max``) given first hit ``d``.
@@ -112,7 +114,7 @@ def reading_density(
         return 0.0
     floor = (1.0 - w_max) * ((1.0 - w_hit - w_short) * uniform)
     return floor + (1.0 - w_max) * _obstacle_terms(
-        z, d, z_min, w_hit, sigma_a, sigma_b, w_short, lambda_short, cut_x2, z_max, uniform
+        z, d, z_min, w_hit, sigma_a, sigma_b, w_short, lambda_short_per_m, cut_x2, z_max, uniform
     )
 
 
@@ -129,7 +131,7 @@ def likelihood_into(
     w_max: float,
     q_max: float,
     w_short: float,
-    lambda_short: float,
+    lambda_short_per_m: float,
     cut_x2: float,
     out: np.ndarray,
 ) -> None:
@@ -139,7 +141,7 @@ def likelihood_into(
     if not z < z_max or z < z_min:
         for k in range(n):
             out[k] = reading_density(
-                z, entry_m[k], z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2
+                z, entry_m[k], z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short_per_m, cut_x2
             )
     else:
         uniform = 1.0 / (z_max - z_min)
@@ -148,23 +150,23 @@ def likelihood_into(
             d = entry_m[k]
             if d < z_min or not d < z_max:
                 out[k] = reading_density(
-                    z, d, z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2
+                    z, d, z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short_per_m, cut_x2
                 )
             else:
                 out[k] = floor + (1.0 - w_max) * _obstacle_terms(
-                    z, d, z_min, w_hit, sigma_a, sigma_b, w_short, lambda_short, cut_x2, z_max, uniform
+                    z, d, z_min, w_hit, sigma_a, sigma_b, w_short, lambda_short_per_m, cut_x2, z_max, uniform
                 )
     out[n] = reading_density(
-        z, math.inf, z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2
+        z, math.inf, z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short_per_m, cut_x2
     )
 
 
 @njit(cache=True)
 def _density_many(z: np.ndarray, d: np.ndarray, params: tuple, out: np.ndarray) -> None:
-    z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2 = params
+    z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short_per_m, cut_x2 = params
     for i in range(z.size):
         out[i] = reading_density(
-            z[i], d[i], z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, cut_x2
+            z[i], d[i], z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short_per_m, cut_x2
         )
 
 
@@ -182,9 +184,15 @@ def _normalize_readings(z: np.ndarray, z_max: float, no_return: float, out: np.n
     return -1
 
 
+_FLOAT_FIELDS = (
+    "z_min_m", "z_max_m", "w_hit", "sigma_a_m", "sigma_b_per_m", "w_max", "q_max", "w_short",
+    "lambda_short_per_m", "fov_rad",
+)
+
+
 @dataclass(frozen=True)
 class BeamModel:
-    """A range sensor: the beam model of ism.md section 5 plus its ray layout.
+    """A range sensor: the beam model (README, The model) plus its ray layout.
 
     :param z_min_m: minimum range; cells entered closer than this are not observable.
     :param z_max_m: maximum range; rays end here and readings at or beyond it are max readings.
@@ -194,7 +202,7 @@ class BeamModel:
     :param w_max: probability of a max reading (no return) given an obstacle in range.
     :param q_max: probability of a max reading given nothing in range (close to 1).
     :param w_short: weight of the short-reading exponential term (0 disables it).
-    :param lambda_short: rate of the short-reading term, 1/m.
+    :param lambda_short_per_m: rate of the short-reading term, 1/m.
     :param no_return: the code a device writes for "no return" (e.g. 0.0), or None.
     :param n_rays: rays per scan.
     :param fov_rad: field of view, in ``(0, 2 pi]``; rays are spread evenly over it.
@@ -209,7 +217,7 @@ class BeamModel:
     w_max: float = 0.01
     q_max: float = 0.99
     w_short: float = 0.0
-    lambda_short: float = 1.0
+    lambda_short_per_m: float = 1.0
     no_return: float | None = None
     n_rays: int = 360
     fov_rad: float = 2.0 * math.pi
@@ -225,15 +233,21 @@ class BeamModel:
         w_short = check_fraction(self.w_short, "w_short")
         if w_hit + w_short > 1.0:
             raise ValueError(f"w_hit + w_short must be <= 1, got {w_hit} + {w_short}")
-        check_finite_scalar(self.sigma_a_m, "sigma_a_m", positive=True)
+        if check_finite_scalar(self.sigma_a_m, "sigma_a_m") < _SIGMA_FLOOR_M:
+            raise ValueError(f"sigma_a_m must be >= {_SIGMA_FLOOR_M} m (a nanometre), got {self.sigma_a_m}")
         check_finite_scalar(self.sigma_b_per_m, "sigma_b_per_m", nonnegative=True)
         check_fraction(self.w_max, "w_max")
         check_fraction(self.q_max, "q_max")
-        check_finite_scalar(self.lambda_short, "lambda_short", positive=True)
+        check_finite_scalar(self.lambda_short_per_m, "lambda_short_per_m", positive=True)
         if self.no_return is not None:
             check_finite_scalar(self.no_return, "no_return")
-        if isinstance(self.n_rays, bool) or not isinstance(self.n_rays, (int, np.integer)) or self.n_rays < 1:
-            raise ValueError(f"n_rays must be a positive integer, got {self.n_rays!r}")
+        object.__setattr__(self, "n_rays", check_positive_int(self.n_rays, "n_rays"))
+        if not isinstance(self.name, str):
+            raise TypeError(f"name must be a string, got {type(self.name).__name__}")
+        for field_name in _FLOAT_FIELDS:  # numpy scalars are stored as plain floats
+            object.__setattr__(self, field_name, float(getattr(self, field_name)))
+        if self.no_return is not None:
+            object.__setattr__(self, "no_return", float(self.no_return))
         fov = check_finite_scalar(self.fov_rad, "fov_rad")
         if not 0.0 < fov <= 2.0 * math.pi + 1e-12:
             raise ValueError(f"fov_rad must lie in (0, 2*pi], got {fov}")
@@ -261,47 +275,43 @@ class BeamModel:
     def kernel_params(self) -> tuple[float, ...]:
         """The scalars the numba kernels take, in :func:`reading_density`'s order after ``z, d``."""
         return (
-            float(self.z_min_m), float(self.z_max_m), float(self.w_hit), float(self.sigma_a_m),
-            float(self.sigma_b_per_m), float(self.w_max), float(self.q_max), float(self.w_short),
-            float(self.lambda_short), float(self._cut_x2),
+            self.z_min_m, self.z_max_m, self.w_hit, self.sigma_a_m, self.sigma_b_per_m, self.w_max,
+            self.q_max, self.w_short, self.lambda_short_per_m, self._cut_x2,
         )
 
     # ------------------------------------------------------------- readings
     def is_max_reading(self, ranges_m: np.ndarray) -> np.ndarray:
         """True where a reading is a max reading (``>= z_max``, inf, NaN or the no-return code)."""
-        z = np.asarray(ranges_m, dtype=np.float64)
-        out = ~(z < self.z_max_m)
-        if self.no_return is not None:
-            out |= z == self.no_return
-        return out
+        z = np.asarray(ranges_m)
+        return np.isinf(self.normalize_readings(z.ravel(), name="ranges_m")).reshape(z.shape)
 
-    def normalize_readings(self, ranges_m: np.ndarray, n: int | None = None) -> np.ndarray:
+    def normalize_readings(self, ranges_m: np.ndarray, n: int | None = None, name: str = "ranges_m") -> np.ndarray:
         """Readings as a new float64 array with every max reading mapped to ``+inf``.
 
-        Rejects negative readings (unless one is the ``no_return`` code) and -inf.
+        Rejects negative readings (unless one is the ``no_return`` code) and -inf. float32
+        readings are compared with ``z_max`` in float32, so that a device's own max value counts.
         """
-        z = check_vector(ranges_m, "ranges_m", n, allow_nan=True)
+        z = check_vector(ranges_m, name, n, allow_nan=True)
+        z_max = float(np.float32(self.z_max_m)) if np.asarray(ranges_m).dtype == np.float32 else float(self.z_max_m)
         out = np.empty_like(z)
         code = math.nan if self.no_return is None else float(self.no_return)
-        bad = _normalize_readings(z, float(self.z_max_m), code, out)
+        bad = _normalize_readings(z, min(z_max, float(self.z_max_m)), code, out)
         if bad >= 0:
-            raise ValueError(f"ranges_m must be >= 0 (or NaN/inf for no return), found {z[bad]} at index {bad}")
+            raise ValueError(f"{name} must be >= 0 (or NaN/inf for no return), found {z[bad]} at index {bad}")
         return out
 
     def likelihood(self, entry_m: np.ndarray, z_m: float) -> np.ndarray:
-        """The likelihood vector ``f_1(z) .. f_{n+1}(z)`` for one reading (ism.md sections 1, 5).
+        """The likelihood vector ``f_1(z) .. f_{n+1}(z)`` for one reading (Sec. II of the paper).
 
-        :param entry_m: entry distances of the ray's ``n`` observable cells, increasing, each in
-            ``[z_min, z_max)``.
+        :param entry_m: entry distances of the ray's ``n`` cells, increasing, in ``[0, z_max)``;
+            cells entered before ``z_min`` are in the blind zone (an obstacle there gives no return).
         :param z_m: the reading; a max reading as defined in :meth:`is_max_reading`.
         :return: shape ``(n+1,)``; the last entry is for "nothing in range".
         """
         d = check_vector(entry_m, "entry_m")
-        if d.size and (d[0] < self.z_min_m or d[-1] >= self.z_max_m or np.any(np.diff(d) < 0.0)):
-            raise ValueError(
-                f"entry_m must be increasing within [z_min_m, z_max_m) = [{self.z_min_m}, {self.z_max_m})"
-            )
-        z = float(self.normalize_readings(np.array([z_m], dtype=np.float64))[0])
+        if d.size and (d[0] < 0.0 or d[-1] >= self.z_max_m or np.any(np.diff(d) < 0.0)):
+            raise ValueError(f"entry_m must be increasing within [0, z_max_m) = [0, {self.z_max_m})")
+        z = float(self.normalize_readings(np.array([z_m], dtype=np.float64), name="z_m")[0])
         out = np.empty(d.size + 1, dtype=np.float64)
         likelihood_into(d, d.size, z, *self.kernel_params(), out)
         return out
@@ -312,7 +322,7 @@ class BeamModel:
         ``first_hit_m`` is ``inf`` or NaN where nothing is in range. Arrays broadcast.
         """
         z, d = np.broadcast_arrays(np.asarray(z_m, dtype=np.float64), np.asarray(first_hit_m, dtype=np.float64))
-        z = self.normalize_readings(z.ravel())
+        z = self.normalize_readings(z.ravel(), name="z_m")
         d = np.where(np.isnan(d.ravel()), np.inf, d.ravel())
         if np.any(d < 0.0):
             raise ValueError("first_hit_m must be >= 0, inf or NaN")
@@ -356,7 +366,7 @@ class BeamModel:
             z[gauss] = dg + s * ndtri(lo + u[gauss] * (hi - lo))
         if np.any(short):
             ds = d[short]
-            lam = self.lambda_short
+            lam = self.lambda_short_per_m
             z[short] = z_min - np.log1p(u[short] * np.expm1(-lam * (ds - z_min))) / lam
         returns = spurious | gauss | short | rand
         z[returns] = np.clip(z[returns], z_min, top)
@@ -395,28 +405,28 @@ def kinect(n_rays: int = 64, max_range_m: float = 4.5, **overrides) -> BeamModel
     return BeamModel(**params)
 
 
-def xtion(n_rays: int = 64, **overrides) -> BeamModel:
+def xtion(n_rays: int = 64, max_range_m: float = 4.0, **overrides) -> BeamModel:
     """The first author's Asus Xtion settings (evankaufman/ogm_ae, config/sensors.yaml).
 
     0.5-4.0 m, sigma 0.05 m, hit 0.9 / random 0.1, max reading 1e-6 given an obstacle and
     0.999999 given nothing in range; 58 deg field of view (Xtion PRO data sheet).
     """
     params = dict(
-        z_min_m=0.5, z_max_m=4.0, w_hit=0.9, sigma_a_m=0.05, sigma_b_per_m=0.0, w_max=1e-6,
+        z_min_m=0.5, z_max_m=max_range_m, w_hit=0.9, sigma_a_m=0.05, sigma_b_per_m=0.0, w_max=1e-6,
         q_max=0.999999, no_return=0.0, n_rays=n_rays, fov_rad=math.radians(58.0), name="xtion",
     )
     params.update(overrides)
     return BeamModel(**params)
 
 
-def hokuyo(n_rays: int = 270, **overrides) -> BeamModel:
+def hokuyo(n_rays: int = 270, max_range_m: float = 4.0, **overrides) -> BeamModel:
     """The first author's Hokuyo settings (evankaufman/ogm_ae, config/sensors.yaml).
 
     0.5-4.0 m, sigma 0.1 m, hit 0.9 / random 0.1, max reading 1e-6 given an obstacle and
     0.999999 given nothing in range; 270 deg field of view (URG/UTM series).
     """
     params = dict(
-        z_min_m=0.5, z_max_m=4.0, w_hit=0.9, sigma_a_m=0.1, sigma_b_per_m=0.0, w_max=1e-6,
+        z_min_m=0.5, z_max_m=max_range_m, w_hit=0.9, sigma_a_m=0.1, sigma_b_per_m=0.0, w_max=1e-6,
         q_max=0.999999, n_rays=n_rays, fov_rad=math.radians(270.0), name="hokuyo",
     )
     params.update(overrides)

@@ -26,7 +26,7 @@ from ism.bruteforce import enumerate_posterior
 from ism.exact import ray_posterior_odds
 from ism.reference import synergistic_update_numpy
 
-# The paper's 1-D example: 11 cells, 10 of them visible (ism.md section 8).
+# The paper's 1-D example: 11 cells, 10 of them visible, one reading.
 PAPER_1D_CELLS = 10
 PAPER_BRUTE_OVER_PROP1 = 874.77
 
@@ -75,7 +75,8 @@ def scan_case(cells: int, n_rays: int, seed: int = 0) -> dict:
     res = 0.05
     side = cells * res
     sensor = ism.lidar(n_rays=n_rays, max_range_m=0.5 * side * math.sqrt(2.0))
-    grid = ism.OccupancyGrid((cells, cells), res, prior=0.1)  # the first author's map prior
+    # The first author's map prior; the outer walls close the world, so nothing lies outside the grid.
+    grid = ism.OccupancyGrid((cells, cells), res, prior=0.1, outside_prior=0.0)
     truth = rooms_truth(cells, seed)
     rng = np.random.default_rng(seed)
     free = np.argwhere(~truth[cells // 4 : -cells // 4, cells // 4 : -cells // 4]) + cells // 4

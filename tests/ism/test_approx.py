@@ -106,3 +106,20 @@ def test_baselines_leave_blind_zone_and_other_cells_unchanged(method):
 def test_approx_rejects_parameters_that_leave_probability_range():
     with pytest.raises(ValueError, match="k / \\(s sqrt\\(2 pi\\)\\)"):
         update_scan(row_grid(), POSE, [0.0], [1.0], SENSOR, method="approx", k=2.0, s=0.6)
+
+
+def test_approx_max_reading_frees_and_draws_no_obstacle():
+    grid = row_grid()
+    update_scan(grid, POSE, [0.0], [np.inf], SENSOR, method="approx")
+    seen = (np.arange(30) * RES >= SENSOR.z_min_m) & (np.arange(30) * RES < SENSOR.z_max_m)
+    np.testing.assert_allclose(grid.prob[0][seen], sigmoid(logit(0.2) + logit(0.3)), atol=1e-15)
+    np.testing.assert_array_equal(grid.prob[0][~seen], 0.2)
+
+
+def test_approx_leaves_cells_far_behind_the_return_unobserved():
+    grid = row_grid()
+    update = ism.update_scan_cells(grid, POSE, [0.0], [0.8], SENSOR, method="approx", k=0.1, s=0.1)
+    behind = (CENTRES > 0.8 + 40 * 0.1 * RES) & (CENTRES < SENSOR.z_max_m)
+    assert behind.any()
+    np.testing.assert_array_equal(grid.prob[0][behind], 0.2)
+    assert not set(np.flatnonzero(behind)) & set(update.flat_cells)

@@ -78,7 +78,7 @@ def test_ray_posterior_equals_bruteforce_every_length(n):
 
 
 def table_one(prior: np.ndarray, lik: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The paper's a_k, b_k, c_k with the corrected c_k recursion (ism.md section 2)."""
+    """The paper's a_k, b_k, c_k with the corrected c_k recursion (README, The model)."""
     n = prior.size
     b = np.empty(n)
     a = np.empty(n)
@@ -142,11 +142,13 @@ def test_posterior_in_range_never_nan(ray, p_min):
 
 # ----------------------------------------------------------------- scan updates on a grid
 def random_grid(seed: int, shape=(30, 30), res=0.1) -> OccupancyGrid:
+    """Random priors; nothing outside the grid (outside_prior=0), so a ray is its grid cells."""
     rng = np.random.default_rng(seed)
-    return OccupancyGrid(shape, res, prior=rng.uniform(0.05, 0.95, shape))
+    return OccupancyGrid(shape, res, prior=rng.uniform(0.05, 0.95, shape), outside_prior=0.0)
 
 
 def ray_cells(grid: OccupancyGrid, pose, angle: float, sensor: ism.BeamModel):
+    """Flat indices and entry distances of the grid cells a ray crosses (those the update writes)."""
     ray = traverse_ray(grid, pose[0], pose[1], pose[2] + angle, sensor.z_max_m)
     seen = ray.entry_m >= sensor.z_min_m
     return ray.rows[seen] * grid.shape[1] + ray.cols[seen], ray.entry_m[seen]
@@ -287,20 +289,24 @@ def test_every_method_keeps_probabilities_in_range(seed, readings, method, extre
 # ------------------------------------------------------------------------- calibration
 def test_exact_posterior_is_calibrated_and_logodds_is_not():
     """Cells i.i.d. from the prior, readings from the sensor model: the exact posterior's binned
-    frequency of occupancy matches its mean within Monte Carlo error."""
-    n_cells, res, p0 = 30, 0.1, 0.12
-    sensor = ism.BeamModel(z_min_m=0.0, z_max_m=n_cells * res, sigma_a_m=0.05, w_hit=0.8, w_max=0.05, q_max=0.95, n_rays=1)
+    frequency of occupancy matches its mean within Monte Carlo error. The ray runs past the grid's
+    end (cells there at ``outside_prior``), and its first cells lie in the blind zone."""
+    n_world, n_grid, res, p0 = 40, 12, 0.1, 0.12
+    sensor = ism.BeamModel(z_min_m=0.25, z_max_m=n_world * res, sigma_a_m=0.05, w_hit=0.8, w_max=0.05,
+                           q_max=0.95, n_rays=1)
     rng = np.random.default_rng(2016)
-    trials = 6000
-    occupied = rng.random((trials, n_cells)) < p0
+    trials = 10000
+    occupied = rng.random((trials, n_world)) < p0
     first = np.where(occupied.any(axis=1), occupied.argmax(axis=1) * res, np.inf)
     readings = sensor.sample(first, rng)
+    seen = np.arange(n_grid) * res >= sensor.z_min_m
     posts = {"exact": [], "logodds": []}
     for method in posts:
         for z in readings:
-            grid = OccupancyGrid((1, n_cells), res, prior=p0)
+            grid = OccupancyGrid((1, n_grid), res, prior=p0, outside_prior=p0)
             update_scan(grid, (0.0, 0.05, 0.0), [0.0], [z], sensor, method=method)
-            posts[method].append(grid.prob[0].copy())
+            posts[method].append(grid.prob[0][seen].copy())
+    occupied = occupied[:, :n_grid][:, seen]
     truth = occupied.ravel()
     bins = np.linspace(0, 1, 11)
     report = {}
@@ -326,4 +332,113 @@ def test_exact_posterior_is_calibrated_and_logodds_is_not():
     # Cells of one ray are dependent, which widens the error a little past the binomial one.
     assert report["exact"][0] < 5.0
     assert report["exact"][1] < 0.01
-    assert report["logodds"][1] > 5 * report["exact"][1]
+    assert report["logodds"][0] > 10.0
+
+
+# ------------------------------------------------- blind zone, outside the grid, clamps
+def full_ray(grid: OccupancyGrid, pose, angle: float, sensor: ism.BeamModel, extra: int = 0):
+    """Prior and entry distance of every cell of a ray along +x from the left edge of a one-row
+    grid, continued for ``extra`` virtual cells at ``grid.outside_prior``."""
+    n = grid.shape[1]
+    res = grid.resolution_m
+    entry = np.arange(n + extra) * res
+    keep = entry < sensor.z_max_m
+    prior = np.concatenate([grid.prob[0], np.full(extra, grid.outside_prior)])
+    return prior[keep], entry[keep]
+
+
+@pytest.mark.parametrize("method", ["exact", "sequential"])
+@pytest.mark.parametrize("reading", [np.inf, 1.23])
+def test_blind_cells_block_the_ray_but_stay_unchanged(method, reading):
+    sensor = ism.BeamModel(z_min_m=0.45, z_max_m=2.0, sigma_a_m=0.05, n_rays=1)
+    grid = OccupancyGrid((1, 20), 0.1, prior=0.2, outside_prior=0.0)
+    prior, entry = full_ray(grid, (0.0, 0.05, 0.0), 0.0, sensor)
+    expected = ray_posterior(prior, sensor.likelihood(entry, reading))
+    update_scan(grid, (0.0, 0.05, 0.0), [0.0], [reading], sensor, method=method)
+    blind = entry < sensor.z_min_m
+    assert blind.sum() == 5
+    np.testing.assert_array_equal(grid.prob[0][blind], 0.2)
+    np.testing.assert_allclose(grid.prob[0][~blind], expected[~blind], rtol=0, atol=1e-12)
+    if not np.isfinite(reading):
+        # A blind obstacle explains a max reading: the visible cells are freed less than they
+        # would be without a blind zone.
+        without = ray_posterior(prior[~blind], ism.BeamModel(z_min_m=0.45, z_max_m=2.0, sigma_a_m=0.05)
+                                .likelihood(entry[~blind], reading))
+        assert np.all(grid.prob[0][~blind] > without)
+
+
+@pytest.mark.parametrize("outside_prior", [0.0, 0.1, 0.6])
+def test_ray_past_the_grid_runs_through_outside_cells(outside_prior):
+    sensor = ism.lidar(n_rays=1, max_range_m=10.0, z_min_m=0.0)
+    grid = OccupancyGrid((1, 20), 0.1, prior=0.1, outside_prior=outside_prior)
+    prior, entry = full_ray(grid, (0.0, 0.05, 0.0), 0.0, sensor, extra=80)
+    expected = ray_posterior(prior, sensor.likelihood(entry, 5.0))
+    update_scan(grid, (0.0, 0.05, 0.0), [0.0], [5.0], sensor)
+    np.testing.assert_allclose(grid.prob[0], expected[:20], rtol=0, atol=1e-12)
+    if outside_prior == 0.1:
+        assert np.all(grid.prob[0] < 0.1)  # the beam passed them on its way to an obstacle outside
+
+
+def test_synergistic_clamps_only_at_the_end():
+    """Two sharp, conflicting rays through one cell: the product of eqs. 11-15 over unclamped
+    per-ray odds, clamped once, not the product of clamped per-ray posteriors."""
+    sensor = ism.BeamModel(z_min_m=0.0, z_max_m=3.0, sigma_a_m=0.01, w_hit=0.99999, n_rays=2)
+    grid = OccupancyGrid((1, 30), 0.1, prior=0.3, outside_prior=0.0)
+    prior, entry = full_ray(grid, (0.0, 0.05, 0.0), 0.0, sensor)
+    readings = [1.0, 1.5]  # the first says cell 10 holds the obstacle, the second that it is free
+    ratio = np.ones(30)
+    per_ray = []
+    for z in readings:
+        lik = sensor.likelihood(entry, z)
+        a, b, c = table_one(prior, lik)
+        ratio *= (a + b * lik[:-1]) / (a + c)
+        per_ray.append(ray_posterior(prior, lik, 1e-300, 1 - 1e-16))
+    assert per_ray[0][10] > P_MAX and per_ray[1][10] < P_MIN, "the test needs per-ray posteriors past the clamps"
+    odds = prior / (1 - prior) * ratio
+    expected = np.clip(odds / (1 + odds), P_MIN, P_MAX)
+    update_scan(grid, (0.0, 0.05, 0.0), [0.0, 0.0], readings, sensor)
+    np.testing.assert_allclose(grid.prob[0], expected, rtol=0, atol=1e-12)
+    assert P_MIN < grid.prob[0, 10] < P_MAX
+
+
+def test_tiny_clamps_and_many_rays_through_one_cell():
+    """With p_min = 1e-200 the odds product leaves 2^+-256 and is rescaled; the result is exact."""
+    sensor = ism.BeamModel(z_min_m=0.0, z_max_m=3.0, sigma_a_m=0.01, w_hit=1 - 1e-9, n_rays=20)
+    grid = OccupancyGrid((1, 30), 0.1, prior=0.3, p_min=1e-200, p_max=1 - 1e-12, outside_prior=0.0)
+    prior, entry = full_ray(grid, (0.0, 0.05, 0.0), 0.0, sensor)
+    readings = [2.5] * 20
+    log_ratio = np.zeros(30)
+    for z in readings:
+        post = ray_posterior(prior, sensor.likelihood(entry, z), 1e-300, 1 - 1e-16)
+        log_ratio += np.log(post / (1 - post)) - np.log(prior / (1 - prior))
+    logit = np.clip(np.log(prior / (1 - prior)) + log_ratio, np.log(1e-200), np.log((1 - 1e-12) / 1e-12))
+    expected = 1 / (1 + np.exp(-logit))
+    assert expected.min() < 1e-100, "the test needs a product beyond 2^-256"
+    update = update_scan_cells(grid, (0.0, 0.05, 0.0), np.zeros(20), readings, sensor)
+    np.testing.assert_allclose(grid.prob[0], expected, rtol=1e-9, atol=1e-15)
+    h = lambda p: -(p * np.log2(p) + (1 - p) * np.log2(1 - p))  # noqa: E731
+    assert update.entropy_change_bits == pytest.approx(np.sum(h(expected) - h(prior)), abs=1e-9)
+
+
+@pytest.mark.parametrize("method", sorted(ism.METHODS))
+@pytest.mark.parametrize("bad", [0.0, 1.0, np.nan, 1.5])
+def test_map_values_outside_the_clamps_are_rejected(method, bad):
+    grid = OccupancyGrid((10, 10), 0.1, prior=0.3)
+    grid.prob[3, 4] = bad
+    before = grid.prob.copy()
+    sensor = ism.lidar(n_rays=8, max_range_m=1.0)
+    with pytest.raises(ValueError, match="grid.prob"):
+        update_scan(grid, (0.5, 0.5, 0.0), sensor.angles(), np.full(8, 0.7), sensor, method=method)
+    np.testing.assert_array_equal(grid.prob, before)
+    grid.prob[3, 4] = 0.3  # repaired, the next scan is exact again
+    twin = OccupancyGrid((10, 10), 0.1, prior=0.3)
+    update_scan(grid, (0.5, 0.5, 0.0), sensor.angles(), np.full(8, 0.7), sensor, method=method)
+    update_scan(twin, (0.5, 0.5, 0.0), sensor.angles(), np.full(8, 0.7), sensor, method=method)
+    assert grid == twin
+
+
+def test_read_only_map_is_rejected():
+    grid = OccupancyGrid((10, 10), 0.1, prior=0.3)
+    grid.prob.setflags(write=False)
+    with pytest.raises(ValueError, match="writeable"):
+        update_scan(grid, (0.5, 0.5, 0.0), [0.0], [0.7], SENSOR)

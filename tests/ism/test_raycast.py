@@ -159,3 +159,18 @@ def test_cast_ranges_rejects_bad_input():
         cast_ranges(occ, grid, (1, 1, 0), [0.0], -1.0)
     with pytest.raises(ValueError, match="max_range_m"):
         traverse_ray(grid, 1, 1, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("a, b", [(3 * math.pi / 2, -math.pi / 2), (math.pi, -math.pi), (math.pi / 2, -3 * math.pi / 2),
+                                  (2 * math.pi, 0.0)])
+def test_axis_ray_does_not_depend_on_how_the_angle_is_written(a, b):
+    grid = OccupancyGrid((6, 6), 1.0)
+    for start in [(2.0, 3.5), (3.5, 2.0), (2.0, 2.0)]:
+        ra, rb = traverse_ray(grid, *start, a, 5.0), traverse_ray(grid, *start, b, 5.0)
+        np.testing.assert_array_equal(ra.rows, rb.rows)
+        np.testing.assert_array_equal(ra.cols, rb.cols)
+        np.testing.assert_array_equal(ra.entry_m, rb.entry_m)
+    wall = np.zeros((6, 6), bool)
+    wall[:, 1] = True
+    ranges = cast_ranges(wall, grid, (2.0, 3.5, 0.0), [3 * math.pi / 2, -math.pi / 2], 5.0)
+    assert ranges[0] == ranges[1]

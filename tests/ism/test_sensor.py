@@ -13,7 +13,7 @@ from ism.reference import likelihood_numpy
 
 MODELS = {
     "lidar": ism.lidar(),
-    "lidar_short": ism.lidar(w_short=0.05, lambda_short=0.8, w_hit=0.8),
+    "lidar_short": ism.lidar(w_short=0.05, lambda_short_per_m=0.8, w_hit=0.8),
     "kinect": ism.kinect(),
     "xtion": ism.xtion(),
     "hokuyo": ism.hokuyo(),
@@ -143,7 +143,7 @@ def test_presets_carry_cited_parameters():
         (dict(sigma_b_per_m=-1.0), "sigma_b_per_m"),
         (dict(q_max=float("nan")), "q_max"),
         (dict(n_rays=0), "n_rays"),
-        (dict(lambda_short=0.0), "lambda_short"),
+        (dict(lambda_short_per_m=0.0), "lambda_short_per_m"),
     ],
 )
 def test_bad_sensor_parameters_are_rejected(kwargs, name):
@@ -159,5 +159,27 @@ def test_bad_sampler_and_likelihood_input():
         sensor.sample(np.array([-1.0]), np.random.default_rng(0))
     with pytest.raises(ValueError, match="entry_m"):
         sensor.likelihood(np.array([2.0, 1.0]), 1.5)
-    with pytest.raises(ValueError, match="ranges_m"):
+    with pytest.raises(ValueError, match="z_m"):
         sensor.likelihood(np.array([1.0]), -0.5)
+    with pytest.raises(ValueError, match="z_m"):
+        sensor.pdf(-0.5, 1.0)
+    with pytest.raises(TypeError, match="ranges_m"):
+        sensor.normalize_readings(np.array([None, 1.0]))
+    with pytest.raises(ValueError, match="sigma_a_m"):
+        ism.BeamModel(sigma_a_m=1e-310)
+    with pytest.raises(TypeError, match="n_rays"):
+        ism.BeamModel(n_rays="4")
+    with pytest.raises(TypeError, match="name"):
+        ism.BeamModel(name=3)
+
+
+def test_float32_readings_at_max_range_are_max_readings():
+    sensor = ism.lidar(max_range_m=5.6)
+    z = np.array([5.6, 3.0, np.inf], dtype=np.float32)
+    assert float(z[0]) < 5.6  # float32 cannot hold 5.6
+    np.testing.assert_array_equal(sensor.is_max_reading(z), [True, False, True])
+
+
+def test_numpy_scalar_parameters_are_stored_as_floats():
+    sensor = ism.BeamModel(z_max_m=np.float32(4.0), n_rays=np.int64(8))
+    assert type(sensor.z_max_m) is float and type(sensor.n_rays) is int
