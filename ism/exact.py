@@ -187,7 +187,7 @@ def _exact(grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: BeamModel, s
         nt, dh = exact_scan(
             inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
             sensor.kernel_params(), grid.p_min, grid.p_max, grid.outside_prior, sequential,
-            grid._scratch("ratio"), grid._scratch("expo"), grid._scratch("mark"), inp.touched, inp.before,
+            grid._scratch("ratio"), grid._scratch("expo"), grid._scratch("mark"), inp.touched, grid._scratch("before"),
         )
     return result(inp, nt, dh)
 

@@ -269,6 +269,8 @@ _SCRATCH = {
     "delta": (np.float64, 0.0),
     "weight": (np.float64, 0.0),
     "mark": (np.uint8, 0),
+    "touched": (np.int64, 0),  # the flat indices a scan touched, in order (only its prefix is used)
+    "before": (np.float64, 0.0),  # their probabilities before the scan, for ray-by-ray methods
 }
 
 

@@ -132,13 +132,14 @@ def traverse(
     while True:
         t_next = min(t_x, t_y, t_hi)
         if t_next - t > _SLIVER:
-            inside = 0 <= col < cols and 0 <= row < rows
-            idx = row * cols + col if inside else -1
+            idx = row * cols + col
+            if outside and not (0 <= col < cols and 0 <= row < rows):
+                idx = -1
             cells[n] = idx
             entry_m[n] = t * resolution_m
             exit_m[n] = t_next * resolution_m
             n += 1
-            if use_stop and inside and stop[idx]:
+            if use_stop and idx >= 0 and stop[idx]:
                 break
         if t_next >= t_hi:
             break

@@ -19,7 +19,6 @@ from numba import njit
 
 from ism._checks import check_pose, check_vector, first_outside
 from ism.grid import OccupancyGrid, binary_entropy_bits
-from ism.raycast import max_cells_per_ray
 from ism.sensor import BeamModel
 
 __all__ = ["ScanUpdate", "ScanInput", "prepare_scan"]
@@ -38,7 +37,7 @@ class ScanUpdate(NamedTuple):
 
 
 class ScanInput(NamedTuple):
-    """A scan after the boundary checks, ready for a kernel, with its per-call buffers."""
+    """A scan after the boundary checks, ready for a kernel, with the list of touched cells."""
 
     prob_flat: np.ndarray
     geometry: tuple[int, int, float, float, float]
@@ -48,7 +47,6 @@ class ScanInput(NamedTuple):
     angles_rad: np.ndarray
     ranges_m: np.ndarray
     touched: np.ndarray
-    before: np.ndarray
 
 
 def prepare_scan(grid: OccupancyGrid, pose: object, angles_rad: object, ranges_m: object, sensor: BeamModel) -> ScanInput:
@@ -81,10 +79,7 @@ def prepare_scan(grid: OccupancyGrid, pose: object, angles_rad: object, ranges_m
     x, y, heading = check_pose(pose)
     angles = check_vector(angles_rad, "angles_rad")
     ranges = sensor.normalize_readings(ranges_m, angles.size)
-    rows, cols = grid.shape
-    bound = min(prob.size, angles.size * max_cells_per_ray(rows, cols, sensor.z_max_m / grid.resolution_m, False))
-    return ScanInput(prob_flat, grid.geometry(), x, y, heading, angles, ranges,
-                     np.empty(bound, dtype=np.int64), np.empty(bound, dtype=np.float64))
+    return ScanInput(prob_flat, grid.geometry(), x, y, heading, angles, ranges, grid._scratch("touched"))
 
 
 @contextmanager
