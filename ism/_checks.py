@@ -13,8 +13,10 @@ def check_finite_scalar(value: object, name: str, *, positive: bool = False, non
     """``value`` as a finite float; ``positive`` demands > 0, ``nonnegative`` demands >= 0."""
     kind = type(value)
     # The abstract-class check is slow; plain floats and ints skip it (scans call this per pose).
-    if kind is not float and kind is not int and (
-        isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.number))
+    if (
+        kind is not float
+        and kind is not int
+        and (isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.number)))
     ):
         raise TypeError(f"{name} must be a real number, got {value!r} of type {type(value).__name__}")
     v = float(value)

@@ -14,13 +14,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 
 from ism._checks import check_finite_scalar, check_fraction
-from ism.grid import OccupancyGrid
+from ism.grid import OccupancyGrid, cell_centre_world
 from ism.raycast import NO_STOP, max_cells_per_ray, traverse
-from ism.grid import cell_centre_world
-from ism.scan import ScanUpdate, finish_odds, finish_weighted_logodds, prepare_scan, result, scratch_guard, touch
+from ism.scan import Pose, ScanUpdate, finish_odds, finish_weighted_logodds, prepare_scan, result, scratch_guard, touch
 from ism.sensor import _INV_SQRT_2PI, BeamModel
 
 __all__ = ["logodds_update", "approx_update"]
@@ -75,7 +75,21 @@ def logodds_scan(
         is_return = z < z_max
         reach = min(z_max, z + 0.5 * alpha_m)
         nc = traverse(
-            x_m, y_m, heading_rad + angles_rad[r], z_max, ox, oy, res, rows, cols, NO_STOP, False, False, cells, entry, exit_
+            x_m,
+            y_m,
+            heading_rad + angles_rad[r],
+            z_max,
+            ox,
+            oy,
+            res,
+            rows,
+            cols,
+            NO_STOP,
+            False,
+            False,
+            cells,
+            entry,
+            exit_,
         )
         for k in range(nc):
             if entry[k] < z_min:
@@ -131,7 +145,21 @@ def approx_scan(
             continue
         is_return = z < z_max
         nc = traverse(
-            x_m, y_m, heading_rad + angles_rad[r], z_max, ox, oy, res, rows, cols, NO_STOP, False, False, cells, entry, exit_
+            x_m,
+            y_m,
+            heading_rad + angles_rad[r],
+            z_max,
+            ox,
+            oy,
+            res,
+            rows,
+            cols,
+            NO_STOP,
+            False,
+            False,
+            cells,
+            entry,
+            exit_,
         )
         for k in range(nc):
             if entry[k] < z_min:
@@ -157,9 +185,9 @@ def approx_scan(
 
 def logodds_update(
     grid: OccupancyGrid,
-    pose,
-    angles_rad,
-    ranges_m,
+    pose: Pose,
+    angles_rad: npt.ArrayLike,
+    ranges_m: npt.ArrayLike,
     sensor: BeamModel,
     p_hit: float = 0.7,
     p_miss: float = 0.4,
@@ -186,18 +214,33 @@ def logodds_update(
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
     with scratch_guard(grid):
         nt, dh = logodds_scan(
-            inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
-            float(sensor.z_min_m), float(sensor.z_max_m), p_hit / (1.0 - p_hit), p_miss / (1.0 - p_miss), alpha,
-            grid.p_min, grid.p_max, grid._scratch("ratio"), grid._scratch("expo"), grid._scratch("mark"), inp.touched,
+            inp.prob_flat,
+            inp.geometry,
+            inp.x_m,
+            inp.y_m,
+            inp.heading_rad,
+            inp.angles_rad,
+            inp.ranges_m,
+            float(sensor.z_min_m),
+            float(sensor.z_max_m),
+            p_hit / (1.0 - p_hit),
+            p_miss / (1.0 - p_miss),
+            alpha,
+            grid.p_min,
+            grid.p_max,
+            grid._scratch("ratio"),
+            grid._scratch("expo"),
+            grid._scratch("mark"),
+            inp.touched,
         )
     return result(inp, nt, dh)
 
 
 def approx_update(
     grid: OccupancyGrid,
-    pose,
-    angles_rad,
-    ranges_m,
+    pose: Pose,
+    angles_rad: npt.ArrayLike,
+    ranges_m: npt.ArrayLike,
     sensor: BeamModel,
     k: float = 0.6,
     s: float = 0.6,
@@ -231,8 +274,22 @@ def approx_update(
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
     with scratch_guard(grid):
         nt, dh = approx_scan(
-            inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
-            float(sensor.z_min_m), float(sensor.z_max_m), k * scale, s * scale, grid.p_min, grid.p_max,
-            grid._scratch("delta"), grid._scratch("weight"), grid._scratch("mark"), inp.touched,
+            inp.prob_flat,
+            inp.geometry,
+            inp.x_m,
+            inp.y_m,
+            inp.heading_rad,
+            inp.angles_rad,
+            inp.ranges_m,
+            float(sensor.z_min_m),
+            float(sensor.z_max_m),
+            k * scale,
+            s * scale,
+            grid.p_min,
+            grid.p_max,
+            grid._scratch("delta"),
+            grid._scratch("weight"),
+            grid._scratch("mark"),
+            inp.touched,
         )
     return result(inp, nt, dh)

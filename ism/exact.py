@@ -15,13 +15,23 @@ the ray continues through virtual cells at ``grid.outside_prior``, which are not
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 
 from ism._checks import check_clamps, check_probability_array, check_vector
 from ism.grid import OccupancyGrid
 from ism.raycast import NO_STOP, max_cells_per_ray, traverse
 from ism.scan import (
-    ScanUpdate, clamp, finish_in_place, finish_odds, multiply_odds, prepare_scan, result, scratch_guard, touch,
+    Pose,
+    ScanUpdate,
+    clamp,
+    finish_in_place,
+    finish_odds,
+    multiply_odds,
+    prepare_scan,
+    result,
+    scratch_guard,
+    touch,
 )
 from ism.sensor import BeamModel, likelihood_into
 
@@ -33,6 +43,7 @@ __all__ = ["ray_posterior", "synergistic_update", "sequential_update"]
 # rescaling step of the product (see ism.scan.multiply_odds).
 _RAY_ODDS_LO, _RAY_ODDS_HI = 2.0**-240, 2.0**240
 _FACTOR_LO, _FACTOR_HI = 2.0**-250, 2.0**250
+
 
 @njit(cache=True)
 def ray_posterior_odds(
@@ -64,8 +75,9 @@ def ray_posterior_odds(
         occupied = p * a + w[k]
         free = (1.0 - p) * a + suffix
         ratio = occupied / free if free > 0.0 else odds_max
-        # Written so that NaN (inf / inf from overflowing likelihoods) lands on a bound, never in the map.
-        odds[k] = ratio if odds_min <= ratio <= odds_max else (odds_min if not ratio > odds_min else odds_max)
+        # max(bound, NaN) is the bound (Python's and numba's max keep the first argument unless a
+        # later one is greater), so inf / inf from overflowing likelihoods never reaches the map.
+        odds[k] = min(max(odds_min, ratio), odds_max)
         suffix += w[k]
     return True
 
@@ -151,8 +163,21 @@ def exact_scan(
         if z < z_min:
             continue
         n = traverse(
-            x_m, y_m, heading_rad + angles_rad[r], z_max, ox, oy, res, rows, cols, NO_STOP, False, outside,
-            cells, entry, exit_,
+            x_m,
+            y_m,
+            heading_rad + angles_rad[r],
+            z_max,
+            ox,
+            oy,
+            res,
+            rows,
+            cols,
+            NO_STOP,
+            False,
+            outside,
+            cells,
+            entry,
+            exit_,
         )
         if n == 0:
             continue
@@ -181,18 +206,41 @@ def exact_scan(
     return nt, finish_odds(prob_flat, ratio, expo, mark, touched, nt, p_min, p_max)
 
 
-def _exact(grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: BeamModel, sequential: bool) -> ScanUpdate:
+def _exact(
+    grid: OccupancyGrid,
+    pose: Pose,
+    angles_rad: npt.ArrayLike,
+    ranges_m: npt.ArrayLike,
+    sensor: BeamModel,
+    sequential: bool,
+) -> ScanUpdate:
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
     with scratch_guard(grid):
         nt, dh = exact_scan(
-            inp.prob_flat, inp.geometry, inp.x_m, inp.y_m, inp.heading_rad, inp.angles_rad, inp.ranges_m,
-            sensor.kernel_params(), grid.p_min, grid.p_max, grid.outside_prior, sequential,
-            grid._scratch("ratio"), grid._scratch("expo"), grid._scratch("mark"), inp.touched, grid._scratch("before"),
+            inp.prob_flat,
+            inp.geometry,
+            inp.x_m,
+            inp.y_m,
+            inp.heading_rad,
+            inp.angles_rad,
+            inp.ranges_m,
+            sensor.kernel_params(),
+            grid.p_min,
+            grid.p_max,
+            grid.outside_prior,
+            sequential,
+            grid._scratch("ratio"),
+            grid._scratch("expo"),
+            grid._scratch("mark"),
+            inp.touched,
+            grid._scratch("before"),
         )
     return result(inp, nt, dh)
 
 
-def synergistic_update(grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: BeamModel) -> ScanUpdate:
+def synergistic_update(
+    grid: OccupancyGrid, pose: Pose, angles_rad: npt.ArrayLike, ranges_m: npt.ArrayLike, sensor: BeamModel
+) -> ScanUpdate:
     """Update ``grid`` in place with one scan by the synergistic exact scan ISM (eqs. 10-15).
 
     Every ray's posterior comes from Proposition 1 against the map before the scan; a cell
@@ -209,7 +257,9 @@ def synergistic_update(grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: 
     return _exact(grid, pose, angles_rad, ranges_m, sensor, sequential=False)
 
 
-def sequential_update(grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: BeamModel) -> ScanUpdate:
+def sequential_update(
+    grid: OccupancyGrid, pose: Pose, angles_rad: npt.ArrayLike, ranges_m: npt.ArrayLike, sensor: BeamModel
+) -> ScanUpdate:
     """Update ``grid`` in place with one scan, ray after ray, by Proposition 1 (eq. 9).
 
     Each ray starts from the map the previous ray left, so the result depends on the ray order

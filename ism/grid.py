@@ -18,7 +18,14 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from ism._checks import as_real_array, check_clamps, check_finite_scalar, check_fraction, check_positive_int, check_probability_array
+from ism._checks import (
+    as_real_array,
+    check_clamps,
+    check_finite_scalar,
+    check_fraction,
+    check_positive_int,
+    check_probability_array,
+)
 
 __all__ = ["OccupancyGrid", "cell_entropy_bits", "entropy_bits"]
 
@@ -96,9 +103,7 @@ class OccupancyGrid:
         self.p_min, self.p_max = check_clamps(p_min, p_max)
         prior_arr = check_probability_array(prior, "prior")
         if prior_arr.ndim != 0 and prior_arr.shape != (rows, cols):
-            raise ValueError(
-                f"prior must be a scalar or an array of shape {(rows, cols)}, got shape {prior_arr.shape}"
-            )
+            raise ValueError(f"prior must be a scalar or an array of shape {(rows, cols)}, got shape {prior_arr.shape}")
         if outside_prior is None:
             outside_prior = float(prior_arr) if prior_arr.ndim == 0 else 0.5
         self.outside_prior = check_fraction(outside_prior, "outside_prior")
@@ -163,7 +168,7 @@ class OccupancyGrid:
         return out.reshape(self.shape)
 
     # ----------------------------------------------------------------- copy, io
-    def copy(self) -> "OccupancyGrid":
+    def copy(self) -> OccupancyGrid:
         """An independent copy (probabilities, geometry and clamps)."""
         new = type(self).__new__(type(self))
         new.resolution_m = self.resolution_m
@@ -221,7 +226,7 @@ class OccupancyGrid:
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> "OccupancyGrid":
+    def load(cls, path: str | Path) -> OccupancyGrid:
         """Read a grid written by :meth:`save` (``.npz`` may be left off ``path``); the contents
         are checked like constructor input."""
         path = Path(path)
@@ -234,7 +239,9 @@ class OccupancyGrid:
         if not isinstance(data, np.lib.npyio.NpzFile):
             raise ValueError(f"{path}: not an .npz grid file (it holds a single array)")
         with data:
-            missing = {"format_version", "prob", "resolution_m", "origin_m", "clamps", "outside_prior"} - set(data.files)
+            missing = {"format_version", "prob", "resolution_m", "origin_m", "clamps", "outside_prior"} - set(
+                data.files
+            )
             if missing:
                 raise ValueError(f"{path}: not an exactmap grid file, missing arrays {sorted(missing)}")
             version = int(data["format_version"])
@@ -247,8 +254,15 @@ class OccupancyGrid:
                 raise ValueError(
                     f"{path}: malformed grid file (prob shape {prob.shape}, clamps {clamps.size}, origin {origin.size})"
                 )
-            return cls(prob.shape, float(data["resolution_m"]), (float(origin[0]), float(origin[1])), prob,
-                       float(clamps[0]), float(clamps[1]), float(data["outside_prior"]))
+            return cls(
+                prob.shape,
+                float(data["resolution_m"]),
+                (float(origin[0]), float(origin[1])),
+                prob,
+                float(clamps[0]),
+                float(clamps[1]),
+                float(data["outside_prior"]),
+            )
 
     # ------------------------------------------------------------- internals
     def _scratch(self, name: str) -> np.ndarray:

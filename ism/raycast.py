@@ -182,8 +182,21 @@ def cast_scan(
     exit_ = np.empty(m, dtype=np.float64)
     for r in range(angles_rad.size):
         n = traverse(
-            x_m, y_m, heading_rad + angles_rad[r], max_range_m, origin_x, origin_y, resolution_m,
-            rows, cols, occupied, True, False, cells, entry, exit_,
+            x_m,
+            y_m,
+            heading_rad + angles_rad[r],
+            max_range_m,
+            origin_x,
+            origin_y,
+            resolution_m,
+            rows,
+            cols,
+            occupied,
+            True,
+            False,
+            cells,
+            entry,
+            exit_,
         )
         out[r] = math.inf
         if n > 0 and occupied[cells[n - 1]]:
@@ -226,7 +239,6 @@ def traverse_ray(grid: OccupancyGrid, x_m: float, y_m: float, angle_rad: float, 
     n = traverse(x_m, y_m, angle_rad, max_range_m, ox, oy, res, rows, cols, NO_STOP, False, False, cells, entry, exit_)
     flat = cells[:n]
     return RayCells(flat // cols, flat % cols, entry[:n].copy(), exit_[:n].copy())
-
 
 
 def cast_ranges(

@@ -93,7 +93,9 @@ def likelihood_numpy(sensor: BeamModel, entry_m: np.ndarray, z: float) -> np.nda
         lam = s.lambda_short_per_m
         room = d > s.z_min_m
         with np.errstate(divide="ignore", invalid="ignore"):
-            short = np.where(room & (z < d), lam * np.exp(-lam * (z - s.z_min_m)) / -np.expm1(-lam * (d - s.z_min_m)), 0.0)
+            short = np.where(
+                room & (z < d), lam * np.exp(-lam * (z - s.z_min_m)) / -np.expm1(-lam * (d - s.z_min_m)), 0.0
+            )
         w_rand = np.where(room, w_rand, w_rand + s.w_short)
     with np.errstate(invalid="ignore"):
         f = np.where(blind, 0.0, (1.0 - s.w_max) * (s.w_hit * gauss + s.w_short * short + w_rand * uniform))
@@ -101,7 +103,10 @@ def likelihood_numpy(sensor: BeamModel, entry_m: np.ndarray, z: float) -> np.nda
 
 
 def synergistic_update_numpy(
-    grid: OccupancyGrid, pose: tuple[float, float, float], angles_rad: np.ndarray, ranges_m: np.ndarray,
+    grid: OccupancyGrid,
+    pose: tuple[float, float, float],
+    angles_rad: np.ndarray,
+    ranges_m: np.ndarray,
     sensor: BeamModel,
 ) -> float:
     """The synergistic exact scan update (eqs. 10-15) in NumPy; updates ``grid``, returns the entropy change.
@@ -136,7 +141,9 @@ def synergistic_update_numpy(
         suffix = np.cumsum(w[::-1])[::-1][1:]
         occupied, free = p * a + w[:-1], (1.0 - p) * a + suffix
         with np.errstate(divide="ignore", invalid="ignore"):
-            odds = np.clip(np.where(free > 0.0, occupied / np.where(free > 0.0, free, 1.0), np.inf), 2.0**-240, 2.0**240)
+            odds = np.clip(
+                np.where(free > 0.0, occupied / np.where(free > 0.0, free, 1.0), np.inf), 2.0**-240, 2.0**240
+            )
             factor = np.clip(odds * (1.0 - p) / p, 2.0**-250, 2.0**250)
         write = inside & (entry >= sensor.z_min_m)
         np.add.at(log_ratio, cells[write], np.log(factor[write]))

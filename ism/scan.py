@@ -11,17 +11,22 @@ and return the entropy change, so that all methods clamp, fuse and count entropy
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from typing import Iterator, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 
 from ism._checks import check_pose, check_vector, first_outside
 from ism.grid import OccupancyGrid, binary_entropy_bits
 from ism.sensor import BeamModel
 
-__all__ = ["ScanUpdate", "ScanInput", "prepare_scan"]
+__all__ = ["Pose", "ScanUpdate", "ScanInput", "prepare_scan"]
+
+#: A sensor pose ``(x_m, y_m, heading_rad)``: any sequence of three finite numbers.
+Pose = tuple[float, float, float] | Sequence[float] | np.ndarray
 
 
 class ScanUpdate(NamedTuple):
@@ -49,7 +54,9 @@ class ScanInput(NamedTuple):
     touched: np.ndarray
 
 
-def prepare_scan(grid: OccupancyGrid, pose: object, angles_rad: object, ranges_m: object, sensor: BeamModel) -> ScanInput:
+def prepare_scan(
+    grid: OccupancyGrid, pose: Pose, angles_rad: npt.ArrayLike, ranges_m: npt.ArrayLike, sensor: BeamModel
+) -> ScanInput:
     """Check one scan's input once, at the boundary; nothing is modified on failure.
 
     :param grid: the map, updated in place by the kernels; every probability must lie in
@@ -66,8 +73,13 @@ def prepare_scan(grid: OccupancyGrid, pose: object, angles_rad: object, ranges_m
     if not isinstance(sensor, BeamModel):
         raise TypeError(f"sensor must be an ism.BeamModel, got {type(sensor).__name__}")
     prob = grid.prob
-    if not (isinstance(prob, np.ndarray) and prob.dtype == np.float64 and prob.shape == grid.shape
-            and prob.flags.c_contiguous and prob.flags.writeable):
+    if not (
+        isinstance(prob, np.ndarray)
+        and prob.dtype == np.float64
+        and prob.shape == grid.shape
+        and prob.flags.c_contiguous
+        and prob.flags.writeable
+    ):
         raise ValueError("grid.prob must be a writeable C-contiguous 2-D float64 array")
     prob_flat = prob.reshape(-1)
     bad = first_outside(prob_flat, grid.p_min, grid.p_max)
@@ -141,14 +153,19 @@ def finish_odds(
     """``odds <- odds * ratio`` for every touched cell, clamped to ``[p_min, p_max]``; resets the
     scratch arrays and returns the entropy change in bits.
 
-    The change of a cell is ``H1 - H0`` with ``H = ln(1 + o) - p ln o`` for odds ``o``, which
-    needs three logs where two entropies need four: ``ln o1 = ln o0 + ln ratio``.
+    The change of a cell is ``H1 - H0`` with ``H = ln(1 + o) - p ln o`` for odds ``o``:
+    ``ln o1 = ln o0 + ln ratio``, and the ``ln((1 + o1) / (1 + o0))`` of 16 cells share one log,
+    so a cell costs two logs where two entropies cost four.
     """
     odds_min = p_min / (1.0 - p_min)
     odds_max = p_max / (1.0 - p_max)
     ln_min = math.log(odds_min)
     ln_max = math.log(odds_max)
     dh = 0.0
+    # sum ln((1 + o1)(1 - p0)) is taken as the log of products of 16 terms: each term lies in
+    # [1 - p_max, 1 + odds_max], within 1e+-16, so a product of 16 cannot overflow.
+    product = 1.0
+    terms = 0
     for j in range(nt):
         c = touched[j]
         p0 = prob_flat[c]
@@ -178,11 +195,17 @@ def finish_odds(
                 o1 = math.exp(ln_o1)
         p1 = clamp(o1 / (1.0 + o1), p_min, p_max)
         prob_flat[c] = p1
-        dh += math.log((1.0 + o1) * (1.0 - p0)) - p1 * ln_o1 + p0 * ln_o0  # 1 / (1 + o0) = 1 - p0
+        dh += p0 * ln_o0 - p1 * ln_o1
+        product *= (1.0 + o1) * (1.0 - p0)  # (1 + o1) / (1 + o0), as 1 / (1 + o0) = 1 - p0
+        terms += 1
+        if terms == 16:
+            dh += math.log(product)
+            product = 1.0
+            terms = 0
         ratio[c] = 1.0
         expo[c] = 0
         mark[c] = 0
-    return dh / _LN2
+    return (dh + math.log(product)) / _LN2
 
 
 @njit(cache=True)

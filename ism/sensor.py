@@ -8,9 +8,10 @@ of the first occupied cell of the ray):
 
 with ``w_rand = 1 - w_hit - w_short``, ``Nt`` the Gaussian truncated to ``[z_min, z_max]``,
 ``U`` uniform on ``[z_min, z_max)``, ``Short`` the exponential of Thrun et al. (2005, sec. 6.3)
-on ``[z_min, d)`` (its weight joins ``w_rand`` when ``d = z_min`` leaves it no room) and ``sigma(d) = sigma_a_m + sigma_b_per_m * d**2``. A max reading (no
-return) has mass ``w_max`` given a hit and ``q_max`` given nothing in range. Returns and the
-max mass integrate to 1 for every ``d``.
+on ``[z_min, d)`` (its weight joins ``w_rand`` when ``d = z_min`` leaves it no room) and
+``sigma(d) = sigma_a_m + sigma_b_per_m * d**2``. A max reading (no return) has mass ``w_max``
+given a hit and ``q_max`` given nothing in range. Returns and the max mass integrate to 1 for
+every ``d``.
 
 Readings: ``z >= z_max``, ``+inf``, ``NaN`` and the sensor's ``no_return`` code are max
 readings. A first hit closer than ``z_min`` (inside the blind zone) gives no return, as depth
@@ -63,8 +64,11 @@ def _obstacle_terms(
     if w_short > 0.0:
         if d > z_min:
             if z < d:
-                value = w_short * lambda_short_per_m * math.exp(-lambda_short_per_m * (z - z_min)) / (
-                    -math.expm1(-lambda_short_per_m * (d - z_min))
+                value = (
+                    w_short
+                    * lambda_short_per_m
+                    * math.exp(-lambda_short_per_m * (z - z_min))
+                    / (-math.expm1(-lambda_short_per_m * (d - z_min)))
                 )
         else:
             value = w_short * uniform
@@ -185,8 +189,16 @@ def _normalize_readings(z: np.ndarray, z_max: float, no_return: float, out: np.n
 
 
 _FLOAT_FIELDS = (
-    "z_min_m", "z_max_m", "w_hit", "sigma_a_m", "sigma_b_per_m", "w_max", "q_max", "w_short",
-    "lambda_short_per_m", "fov_rad",
+    "z_min_m",
+    "z_max_m",
+    "w_hit",
+    "sigma_a_m",
+    "sigma_b_per_m",
+    "w_max",
+    "q_max",
+    "w_short",
+    "lambda_short_per_m",
+    "fov_rad",
 )
 
 
@@ -275,8 +287,16 @@ class BeamModel:
     def kernel_params(self) -> tuple[float, ...]:
         """The scalars the numba kernels take, in :func:`reading_density`'s order after ``z, d``."""
         return (
-            self.z_min_m, self.z_max_m, self.w_hit, self.sigma_a_m, self.sigma_b_per_m, self.w_max,
-            self.q_max, self.w_short, self.lambda_short_per_m, self._cut_x2,
+            self.z_min_m,
+            self.z_max_m,
+            self.w_hit,
+            self.sigma_a_m,
+            self.sigma_b_per_m,
+            self.w_max,
+            self.q_max,
+            self.w_short,
+            self.lambda_short_per_m,
+            self._cut_x2,
         )
 
     # ------------------------------------------------------------- readings
@@ -382,8 +402,16 @@ def lidar(n_rays: int = 360, fov_rad: float = 2.0 * math.pi, max_range_m: float 
     :class:`BeamModel`.
     """
     params = dict(
-        z_min_m=0.1, z_max_m=max_range_m, w_hit=0.9, sigma_a_m=0.03, sigma_b_per_m=0.0,
-        w_max=0.01, q_max=0.99, n_rays=n_rays, fov_rad=fov_rad, name="lidar",
+        z_min_m=0.1,
+        z_max_m=max_range_m,
+        w_hit=0.9,
+        sigma_a_m=0.03,
+        sigma_b_per_m=0.0,
+        w_max=0.01,
+        q_max=0.99,
+        n_rays=n_rays,
+        fov_rad=fov_rad,
+        name="lidar",
     )
     params.update(overrides)
     return BeamModel(**params)
@@ -398,8 +426,17 @@ def kinect(n_rays: int = 64, max_range_m: float = 4.5, **overrides) -> BeamModel
     (``no_return=0.0``). ``overrides`` go to :class:`BeamModel`.
     """
     params = dict(
-        z_min_m=0.5, z_max_m=max_range_m, w_hit=0.9, sigma_a_m=1e-3, sigma_b_per_m=1.4e-3,
-        w_max=0.01, q_max=0.99, no_return=0.0, n_rays=n_rays, fov_rad=math.radians(57.0), name="kinect",
+        z_min_m=0.5,
+        z_max_m=max_range_m,
+        w_hit=0.9,
+        sigma_a_m=1e-3,
+        sigma_b_per_m=1.4e-3,
+        w_max=0.01,
+        q_max=0.99,
+        no_return=0.0,
+        n_rays=n_rays,
+        fov_rad=math.radians(57.0),
+        name="kinect",
     )
     params.update(overrides)
     return BeamModel(**params)
@@ -412,8 +449,17 @@ def xtion(n_rays: int = 64, max_range_m: float = 4.0, **overrides) -> BeamModel:
     0.999999 given nothing in range; 58 deg field of view (Xtion PRO data sheet).
     """
     params = dict(
-        z_min_m=0.5, z_max_m=max_range_m, w_hit=0.9, sigma_a_m=0.05, sigma_b_per_m=0.0, w_max=1e-6,
-        q_max=0.999999, no_return=0.0, n_rays=n_rays, fov_rad=math.radians(58.0), name="xtion",
+        z_min_m=0.5,
+        z_max_m=max_range_m,
+        w_hit=0.9,
+        sigma_a_m=0.05,
+        sigma_b_per_m=0.0,
+        w_max=1e-6,
+        q_max=0.999999,
+        no_return=0.0,
+        n_rays=n_rays,
+        fov_rad=math.radians(58.0),
+        name="xtion",
     )
     params.update(overrides)
     return BeamModel(**params)
@@ -426,8 +472,16 @@ def hokuyo(n_rays: int = 270, max_range_m: float = 4.0, **overrides) -> BeamMode
     0.999999 given nothing in range; 270 deg field of view (URG/UTM series).
     """
     params = dict(
-        z_min_m=0.5, z_max_m=max_range_m, w_hit=0.9, sigma_a_m=0.1, sigma_b_per_m=0.0, w_max=1e-6,
-        q_max=0.999999, n_rays=n_rays, fov_rad=math.radians(270.0), name="hokuyo",
+        z_min_m=0.5,
+        z_max_m=max_range_m,
+        w_hit=0.9,
+        sigma_a_m=0.1,
+        sigma_b_per_m=0.0,
+        w_max=1e-6,
+        q_max=0.999999,
+        n_rays=n_rays,
+        fov_rad=math.radians(270.0),
+        name="hokuyo",
     )
     params.update(overrides)
     return BeamModel(**params)

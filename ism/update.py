@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
+
+import numpy.typing as npt
 
 from ism.approx import approx_update, logodds_update
 from ism.exact import sequential_update, synergistic_update
 from ism.grid import OccupancyGrid
-from ism.scan import ScanUpdate
+from ism.scan import Pose, ScanUpdate
 from ism.sensor import BeamModel
 
 __all__ = ["METHODS", "update_scan", "update_scan_cells"]
@@ -22,7 +24,13 @@ METHODS: dict[str, Callable[..., ScanUpdate]] = {
 
 
 def update_scan_cells(
-    grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: BeamModel, method: str = "exact", **options
+    grid: OccupancyGrid,
+    pose: Pose,
+    angles_rad: npt.ArrayLike,
+    ranges_m: npt.ArrayLike,
+    sensor: BeamModel,
+    method: str = "exact",
+    **options,
 ) -> ScanUpdate:
     """Like :func:`update_scan`, returning the entropy change and the flat indices of the touched cells."""
     try:
@@ -33,7 +41,13 @@ def update_scan_cells(
 
 
 def update_scan(
-    grid: OccupancyGrid, pose, angles_rad, ranges_m, sensor: BeamModel, method: str = "exact", **options
+    grid: OccupancyGrid,
+    pose: Pose,
+    angles_rad: npt.ArrayLike,
+    ranges_m: npt.ArrayLike,
+    sensor: BeamModel,
+    method: str = "exact",
+    **options,
 ) -> float:
     """Update ``grid`` in place with one scan; return the entropy change in bits.
 

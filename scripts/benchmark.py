@@ -15,8 +15,8 @@ import math
 import platform
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from numba import njit
@@ -153,8 +153,13 @@ def run(quick: bool) -> dict:
     # This machine has slow phases lasting seconds (a busy sibling hyperthread): every figure is
     # the best over several passes that interleave the methods, so each sees the fast phases too.
     min_seconds, passes = (0.03, 1) if quick else (0.15, 6)
-    results: dict = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
-                     "numpy": np.__version__, "quick": quick, "methods": {}}
+    results: dict = {
+        "machine": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "quick": quick,
+        "methods": {},
+    }
     for cells, n_rays in ((128, 64), (512, 360)):
         case = scan_case(cells, n_rays)
         key = f"{cells}x{cells}_{n_rays}rays"
@@ -167,8 +172,11 @@ def run(quick: bool) -> dict:
         for method in methods:
             seconds = best[method]
             row[method] = {"us_per_scan": seconds * 1e6, "ns_per_ray_cell": seconds * 1e9 / case["ray_cells"]}
-            print(f"  {key:<18} {method:<11} {seconds * 1e6:>12.1f} us/scan {row[method]['ns_per_ray_cell']:>10.2f} ns/ray-cell",
-                  file=sys.stderr)
+            print(
+                f"  {key:<18} {method:<11} {seconds * 1e6:>12.1f} us/scan "
+                f"{row[method]['ns_per_ray_cell']:>10.2f} ns/ray-cell",
+                file=sys.stderr,
+            )
         results["methods"][key] = row
     repeats = 2 if quick else 5
     one_d = time_1d(min_seconds, repeats)
@@ -184,8 +192,10 @@ def run(quick: bool) -> dict:
 
 def table(results: dict) -> str:
     methods = [*ism.METHODS, "numpy"]
-    lines = ["| case | ray-cells | " + " | ".join(f"{m} ns/ray-cell" for m in methods) + " |",
-             "|---|---:|" + "---:|" * len(methods)]
+    lines = [
+        "| case | ray-cells | " + " | ".join(f"{m} ns/ray-cell" for m in methods) + " |",
+        "|---|---:|" + "---:|" * len(methods),
+    ]
     for key, row in results["methods"].items():
         cells = " | ".join(f"{row[m]['ns_per_ray_cell']:.1f}" if m in row else "-" for m in methods)
         lines.append(f"| {key} | {row['ray_cells']} | {cells} |")
@@ -202,7 +212,9 @@ def table(results: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     parser.add_argument("--quick", action="store_true", help="short timing rounds (for smoke tests)")
     args = parser.parse_args(argv)

@@ -63,7 +63,9 @@ def test_logodds_one_increment_per_scan_and_occupied_wins():
 
 def approx_p(zh, z, k=0.6, s=0.6):
     g = np.exp(-0.5 * ((zh - z) / s) ** 2)
-    return np.where(zh < z, 0.3 + (k / (s * math.sqrt(2 * math.pi)) + 0.2) * g, 0.5 + k / (s * math.sqrt(2 * math.pi)) * g)
+    return np.where(
+        zh < z, 0.3 + (k / (s * math.sqrt(2 * math.pi)) + 0.2) * g, 0.5 + k / (s * math.sqrt(2 * math.pi)) * g
+    )
 
 
 @pytest.mark.parametrize("unit, scale", [("cell", RES), ("m", 1.0)])

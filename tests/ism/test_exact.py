@@ -132,6 +132,20 @@ def test_zero_evidence_leaves_prior():
     np.testing.assert_array_equal(ray_posterior(np.array([1.0, 0.5]), np.array([0.0, 1.0, 1.0])), [P_MAX, 0.5])
 
 
+def test_kernel_never_returns_nan_for_overflowing_likelihoods():
+    from ism.exact import ray_posterior_odds
+
+    prior = np.array([0.5, 0.5, 0.5])
+    lik = np.array([np.inf, np.inf, 1.0, 1.0])  # inf / inf inside the kernel
+    odds = np.empty(3)
+    assert ray_posterior_odds(prior, lik, 3, np.empty(4), odds, 1e-4, 1e4)
+    assert np.all((odds >= 1e-4) & (odds <= 1e4))
+    lik = np.array([1e308, 1e308, 1e308, 1.0])
+    ray_posterior_odds(prior, lik, 3, np.empty(4), odds, 1e-4, 1e4)
+    assert np.all((odds >= 1e-4) & (odds <= 1e4))
+    np.testing.assert_allclose(ray_posterior(prior, lik), ray_posterior_bruteforce(prior, lik / 1e308)[0], atol=1e-12)
+
+
 @given(rays(n_max=30), st.floats(1e-6, 0.1))
 def test_posterior_in_range_never_nan(ray, p_min):
     prior, lik = ray
@@ -292,8 +306,9 @@ def test_exact_posterior_is_calibrated_and_logodds_is_not():
     frequency of occupancy matches its mean within Monte Carlo error. The ray runs past the grid's
     end (cells there at ``outside_prior``), and its first cells lie in the blind zone."""
     n_world, n_grid, res, p0 = 40, 12, 0.1, 0.12
-    sensor = ism.BeamModel(z_min_m=0.25, z_max_m=n_world * res, sigma_a_m=0.05, w_hit=0.8, w_max=0.05,
-                           q_max=0.95, n_rays=1)
+    sensor = ism.BeamModel(
+        z_min_m=0.25, z_max_m=n_world * res, sigma_a_m=0.05, w_hit=0.8, w_max=0.05, q_max=0.95, n_rays=1
+    )
     rng = np.random.default_rng(2016)
     trials = 10000
     occupied = rng.random((trials, n_world)) < p0
@@ -362,8 +377,9 @@ def test_blind_cells_block_the_ray_but_stay_unchanged(method, reading):
     if not np.isfinite(reading):
         # A blind obstacle explains a max reading: the visible cells are freed less than they
         # would be without a blind zone.
-        without = ray_posterior(prior[~blind], ism.BeamModel(z_min_m=0.45, z_max_m=2.0, sigma_a_m=0.05)
-                                .likelihood(entry[~blind], reading))
+        without = ray_posterior(
+            prior[~blind], ism.BeamModel(z_min_m=0.45, z_max_m=2.0, sigma_a_m=0.05).likelihood(entry[~blind], reading)
+        )
         assert np.all(grid.prob[0][~blind] > without)
 
 

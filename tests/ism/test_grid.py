@@ -68,8 +68,14 @@ def test_load_rejects_foreign_files(tmp_path):
     np.savez(tmp_path / "other.npz", x=np.zeros(3))
     with pytest.raises(ValueError, match="missing arrays"):
         OccupancyGrid.load(tmp_path / "other.npz")
-    np.savez(tmp_path / "bad.npz", format_version=1, prob=np.full((2, 2), 2.0), resolution_m=0.1,
-             origin_m=np.zeros(2), clamps=np.array([1e-4, 0.9999]))
+    np.savez(
+        tmp_path / "bad.npz",
+        format_version=1,
+        prob=np.full((2, 2), 2.0),
+        resolution_m=0.1,
+        origin_m=np.zeros(2),
+        clamps=np.array([1e-4, 0.9999]),
+    )
     with pytest.raises(ValueError, match="prior"):
         OccupancyGrid.load(tmp_path / "bad.npz")
 

@@ -50,8 +50,11 @@ def dense_check(grid: OccupancyGrid, x: float, y: float, angle: float, max_range
 
 grids = st.builds(
     lambda rows, cols, res, ox, oy: OccupancyGrid((rows, cols), res, (ox, oy)),
-    st.integers(1, 40), st.integers(1, 40), st.sampled_from([0.05, 0.1, 0.25, 1.0]),
-    st.floats(-3, 3), st.floats(-3, 3),
+    st.integers(1, 40),
+    st.integers(1, 40),
+    st.sampled_from([0.05, 0.1, 0.25, 1.0]),
+    st.floats(-3, 3),
+    st.floats(-3, 3),
 )
 
 
@@ -161,8 +164,9 @@ def test_cast_ranges_rejects_bad_input():
         traverse_ray(grid, 1, 1, 0.0, 0.0)
 
 
-@pytest.mark.parametrize("a, b", [(3 * math.pi / 2, -math.pi / 2), (math.pi, -math.pi), (math.pi / 2, -3 * math.pi / 2),
-                                  (2 * math.pi, 0.0)])
+@pytest.mark.parametrize(
+    "a, b", [(3 * math.pi / 2, -math.pi / 2), (math.pi, -math.pi), (math.pi / 2, -3 * math.pi / 2), (2 * math.pi, 0.0)]
+)
 def test_axis_ray_does_not_depend_on_how_the_angle_is_written(a, b):
     grid = OccupancyGrid((6, 6), 1.0)
     for start in [(2.0, 3.5), (3.5, 2.0), (2.0, 2.0)]:

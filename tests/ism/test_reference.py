@@ -11,15 +11,26 @@ from ism.reference import synergistic_update_numpy
 
 
 @pytest.mark.parametrize("seed", range(8))
-@pytest.mark.parametrize("sensor", [ism.lidar(n_rays=48, max_range_m=4.0), ism.kinect(n_rays=32),
-                                    ism.lidar(n_rays=16, max_range_m=3.0, w_short=0.1, z_min_m=0.0)],
-                         ids=["lidar", "kinect", "lidar_short"])
+@pytest.mark.parametrize(
+    "sensor",
+    [
+        ism.lidar(n_rays=48, max_range_m=4.0),
+        ism.kinect(n_rays=32),
+        ism.lidar(n_rays=16, max_range_m=3.0, w_short=0.1, z_min_m=0.0),
+    ],
+    ids=["lidar", "kinect", "lidar_short"],
+)
 def test_numba_scan_equals_numpy_reference(seed, sensor):
     rng = np.random.default_rng(seed)
     shape = (48, 64)
     # Random priors inside; outside the grid a prior of its own, so rays run on past the edge.
-    grid = OccupancyGrid(shape, 0.07, origin_m=(-1.0, -0.5), prior=rng.uniform(0.02, 0.98, shape),
-                         outside_prior=float(rng.uniform(0.0, 0.3)))
+    grid = OccupancyGrid(
+        shape,
+        0.07,
+        origin_m=(-1.0, -0.5),
+        prior=rng.uniform(0.02, 0.98, shape),
+        outside_prior=float(rng.uniform(0.0, 0.3)),
+    )
     truth = rng.random(shape) < 0.05
     for _ in range(3):
         pose = (rng.uniform(-1.0, 3.4), rng.uniform(-0.5, 2.8), rng.uniform(-np.pi, np.pi))

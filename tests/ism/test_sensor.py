@@ -78,10 +78,18 @@ def histogram_check(sensor: ism.BeamModel, d: float, n: int = 200_000, seed: int
         return
     # Bins: fine near the hit, coarse elsewhere; expected counts from the integrated density.
     sig = float(sensor.sigma_m(d)) if np.isfinite(d) else 1.0
-    edges = np.unique(np.clip(np.concatenate([
-        np.linspace(sensor.z_min_m, sensor.z_max_m, 16),
-        d + sig * np.linspace(-3, 3, 13) if np.isfinite(d) else [],
-    ]), sensor.z_min_m, sensor.z_max_m))
+    edges = np.unique(
+        np.clip(
+            np.concatenate(
+                [
+                    np.linspace(sensor.z_min_m, sensor.z_max_m, 16),
+                    d + sig * np.linspace(-3, 3, 13) if np.isfinite(d) else [],
+                ]
+            ),
+            sensor.z_min_m,
+            sensor.z_max_m,
+        )
+    )
     mass = np.array([integrate_pdf(sensor, d, a, b) for a, b in zip(edges[:-1], edges[1:])])
     observed, _ = np.histogram(returns, edges)
     expected = mass * n

@@ -20,7 +20,12 @@ def test_benchmark_quick_writes_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert load_script().main(["--quick", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
-    for key in ("exact_ns_per_ray_cell_128", "exact_ns_per_ray_cell_512", "numpy_over_exact_128", "bruteforce_over_prop1_1d"):
+    for key in (
+        "exact_ns_per_ray_cell_128",
+        "exact_ns_per_ray_cell_512",
+        "numpy_over_exact_128",
+        "bruteforce_over_prop1_1d",
+    ):
         assert data[key] > 0, key
     assert data["paper_1d"]["max_abs_diff"] < 1e-12
     assert set(data["methods"]["128x128_64rays"]) >= {"exact", "sequential", "logodds", "approx", "numpy"}
