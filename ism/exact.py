@@ -100,9 +100,9 @@ def ray_posterior(
     if np.any(f < 0.0):
         raise ValueError(f"likelihood must be >= 0, found {f[f < 0.0][0]}")
     p_min, p_max = check_clamps(p_min, p_max)
-    top = float(f.max())
-    if top > 0.0:
-        f = f / top  # the posterior does not depend on the likelihood's scale; this keeps sums finite
+    top = float(f.max()) if f.size else 0.0
+    if top > 1e300 / (p.size + 1):
+        f = f / top  # the posterior does not depend on the likelihood's scale; this keeps the sums finite
     n = p.size
     odds = np.empty(n, dtype=np.float64)
     w = np.empty(n + 1, dtype=np.float64)

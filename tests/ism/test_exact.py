@@ -132,6 +132,18 @@ def test_zero_evidence_leaves_prior():
     np.testing.assert_array_equal(ray_posterior(np.array([1.0, 0.5]), np.array([0.0, 1.0, 1.0])), [P_MAX, 0.5])
 
 
+def test_ray_posterior_keeps_tiny_evidence():
+    """Only cell 1 (prior 1.6e-233) can explain the reading: no rescaling may underflow it away."""
+    prior = np.zeros(11)
+    prior[1], prior[10] = 1.63734477e-233, 1.0
+    lik = np.zeros(12)
+    lik[1], lik[11] = 1.0, 1e100
+    brute, z = ray_posterior_bruteforce(prior, lik)
+    assert z > 0
+    np.testing.assert_allclose(ray_posterior(prior, lik), np.clip(brute, P_MIN, P_MAX), atol=1e-12)
+    assert ray_posterior(prior, lik)[1] == P_MAX
+
+
 def test_kernel_never_returns_nan_for_overflowing_likelihoods():
     from ism.exact import ray_posterior_odds
 
