@@ -75,21 +75,7 @@ def logodds_scan(
         is_return = z < z_max
         reach = min(z_max, z + 0.5 * alpha_m)
         nc = traverse(
-            x_m,
-            y_m,
-            heading_rad + angles_rad[r],
-            z_max,
-            ox,
-            oy,
-            res,
-            rows,
-            cols,
-            NO_STOP,
-            False,
-            False,
-            cells,
-            entry,
-            exit_,
+            x_m, y_m, heading_rad + angles_rad[r], z_max, geometry, NO_STOP, False, False, cells, entry, exit_
         )
         for k in range(nc):
             if entry[k] < z_min:
@@ -145,21 +131,7 @@ def approx_scan(
             continue
         is_return = z < z_max
         nc = traverse(
-            x_m,
-            y_m,
-            heading_rad + angles_rad[r],
-            z_max,
-            ox,
-            oy,
-            res,
-            rows,
-            cols,
-            NO_STOP,
-            False,
-            False,
-            cells,
-            entry,
-            exit_,
+            x_m, y_m, heading_rad + angles_rad[r], z_max, geometry, NO_STOP, False, False, cells, entry, exit_
         )
         for k in range(nc):
             if entry[k] < z_min:
@@ -214,13 +186,7 @@ def logodds_update(
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
     with scratch_guard(grid):
         nt, dh = logodds_scan(
-            inp.prob_flat,
-            inp.geometry,
-            inp.x_m,
-            inp.y_m,
-            inp.heading_rad,
-            inp.angles_rad,
-            inp.ranges_m,
+            *inp.scan_args(),
             float(sensor.z_min_m),
             float(sensor.z_max_m),
             p_hit / (1.0 - p_hit),
@@ -274,13 +240,7 @@ def approx_update(
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
     with scratch_guard(grid):
         nt, dh = approx_scan(
-            inp.prob_flat,
-            inp.geometry,
-            inp.x_m,
-            inp.y_m,
-            inp.heading_rad,
-            inp.angles_rad,
-            inp.ranges_m,
+            *inp.scan_args(),
             float(sensor.z_min_m),
             float(sensor.z_max_m),
             k * scale,

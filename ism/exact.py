@@ -163,21 +163,7 @@ def exact_scan(
         if z < z_min:
             continue
         n = traverse(
-            x_m,
-            y_m,
-            heading_rad + angles_rad[r],
-            z_max,
-            ox,
-            oy,
-            res,
-            rows,
-            cols,
-            NO_STOP,
-            False,
-            outside,
-            cells,
-            entry,
-            exit_,
+            x_m, y_m, heading_rad + angles_rad[r], z_max, geometry, NO_STOP, False, outside, cells, entry, exit_
         )
         if n == 0:
             continue
@@ -217,13 +203,7 @@ def _exact(
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
     with scratch_guard(grid):
         nt, dh = exact_scan(
-            inp.prob_flat,
-            inp.geometry,
-            inp.x_m,
-            inp.y_m,
-            inp.heading_rad,
-            inp.angles_rad,
-            inp.ranges_m,
+            *inp.scan_args(),
             sensor.kernel_params(),
             grid.p_min,
             grid.p_max,

@@ -76,11 +76,7 @@ def traverse(
     y_m: float,
     angle_rad: float,
     max_range_m: float,
-    origin_x: float,
-    origin_y: float,
-    resolution_m: float,
-    rows: int,
-    cols: int,
+    geometry: tuple,
     stop: np.ndarray,
     use_stop: bool,
     outside: bool,
@@ -93,8 +89,10 @@ def traverse(
     Without ``outside`` the ray is clipped to the grid. With it, the ray runs its whole length
     through the grid's infinite continuation, and cells beyond the grid get index -1.
     With ``use_stop``, the traversal ends after the first cell whose ``stop`` flag (flat array of
-    the grid's size) is set. The buffers need :func:`max_cells_per_ray` entries.
+    the grid's size) is set. ``geometry`` is :meth:`ism.OccupancyGrid.geometry`. The buffers need
+    :func:`max_cells_per_ray` entries.
     """
+    rows, cols, origin_x, origin_y, resolution_m = geometry
     dx, dy = ray_direction(angle_rad)
     gx, gy = to_grid_units(x_m, y_m, origin_x, origin_y, resolution_m)
     t_lo = 0.0
@@ -163,11 +161,7 @@ def traverse(
 @njit(cache=True)
 def cast_scan(
     occupied: np.ndarray,
-    rows: int,
-    cols: int,
-    origin_x: float,
-    origin_y: float,
-    resolution_m: float,
+    geometry: tuple,
     x_m: float,
     y_m: float,
     heading_rad: float,
@@ -176,27 +170,14 @@ def cast_scan(
     out: np.ndarray,
 ) -> None:
     """True first-hit range of every ray (entry distance of its first occupied cell), inf if none."""
+    rows, cols, _, _, resolution_m = geometry
     m = max_cells_per_ray(rows, cols, max_range_m / resolution_m, False)
     cells = np.empty(m, dtype=np.int64)
     entry = np.empty(m, dtype=np.float64)
     exit_ = np.empty(m, dtype=np.float64)
     for r in range(angles_rad.size):
         n = traverse(
-            x_m,
-            y_m,
-            heading_rad + angles_rad[r],
-            max_range_m,
-            origin_x,
-            origin_y,
-            resolution_m,
-            rows,
-            cols,
-            occupied,
-            True,
-            False,
-            cells,
-            entry,
-            exit_,
+            x_m, y_m, heading_rad + angles_rad[r], max_range_m, geometry, occupied, True, False, cells, entry, exit_
         )
         out[r] = math.inf
         if n > 0 and occupied[cells[n - 1]]:
@@ -231,12 +212,12 @@ def traverse_ray(grid: OccupancyGrid, x_m: float, y_m: float, angle_rad: float, 
     y_m = check_finite_scalar(y_m, "y_m")
     angle_rad = check_finite_scalar(angle_rad, "angle_rad")
     max_range_m = check_finite_scalar(max_range_m, "max_range_m", positive=True)
-    rows, cols, ox, oy, res = grid.geometry()
+    rows, cols, _, _, res = grid.geometry()
     m = max_cells_per_ray(rows, cols, max_range_m / res, False)
     cells = np.empty(m, dtype=np.int64)
     entry = np.empty(m, dtype=np.float64)
     exit_ = np.empty(m, dtype=np.float64)
-    n = traverse(x_m, y_m, angle_rad, max_range_m, ox, oy, res, rows, cols, NO_STOP, False, False, cells, entry, exit_)
+    n = traverse(x_m, y_m, angle_rad, max_range_m, grid.geometry(), NO_STOP, False, False, cells, entry, exit_)
     flat = cells[:n]
     return RayCells(flat // cols, flat % cols, entry[:n].copy(), exit_[:n].copy())
 
@@ -265,7 +246,6 @@ def cast_ranges(
     x, y, heading = check_pose(pose)
     angles = check_vector(angles_rad, "angles_rad")
     max_range_m = check_finite_scalar(max_range_m, "max_range_m", positive=True)
-    rows, cols, ox, oy, res = grid.geometry()
     out = np.empty(angles.size, dtype=np.float64)
-    cast_scan(np.ascontiguousarray(occ).ravel(), rows, cols, ox, oy, res, x, y, heading, angles, max_range_m, out)
+    cast_scan(np.ascontiguousarray(occ).ravel(), grid.geometry(), x, y, heading, angles, max_range_m, out)
     return out

@@ -53,6 +53,10 @@ class ScanInput(NamedTuple):
     ranges_m: np.ndarray
     touched: np.ndarray
 
+    def scan_args(self) -> tuple:
+        """The arguments every scan kernel starts with: map, geometry, pose, angles, readings."""
+        return self.prob_flat, self.geometry, self.x_m, self.y_m, self.heading_rad, self.angles_rad, self.ranges_m
+
 
 def prepare_scan(
     grid: OccupancyGrid, pose: Pose, angles_rad: npt.ArrayLike, ranges_m: npt.ArrayLike, sensor: BeamModel

@@ -401,7 +401,7 @@ def lidar(n_rays: int = 360, fov_rad: float = 2.0 * math.pi, max_range_m: float 
     0.01 (dark or grazing surfaces), given nothing in range 0.99. ``overrides`` go to
     :class:`BeamModel`.
     """
-    params = dict(
+    defaults = dict(
         z_min_m=0.1,
         z_max_m=max_range_m,
         w_hit=0.9,
@@ -413,8 +413,7 @@ def lidar(n_rays: int = 360, fov_rad: float = 2.0 * math.pi, max_range_m: float 
         fov_rad=fov_rad,
         name="lidar",
     )
-    params.update(overrides)
-    return BeamModel(**params)
+    return BeamModel(**{**defaults, **overrides})
 
 
 def kinect(n_rays: int = 64, max_range_m: float = 4.5, **overrides) -> BeamModel:
@@ -425,7 +424,7 @@ def kinect(n_rays: int = 64, max_range_m: float = 4.5, **overrides) -> BeamModel
     about 4 cm at 5 m: ``sigma(d) = 1 mm + 1.4e-3 d^2``. The device writes 0 for "no depth"
     (``no_return=0.0``). ``overrides`` go to :class:`BeamModel`.
     """
-    params = dict(
+    defaults = dict(
         z_min_m=0.5,
         z_max_m=max_range_m,
         w_hit=0.9,
@@ -438,8 +437,7 @@ def kinect(n_rays: int = 64, max_range_m: float = 4.5, **overrides) -> BeamModel
         fov_rad=math.radians(57.0),
         name="kinect",
     )
-    params.update(overrides)
-    return BeamModel(**params)
+    return BeamModel(**{**defaults, **overrides})
 
 
 def xtion(n_rays: int = 64, max_range_m: float = 4.0, **overrides) -> BeamModel:
@@ -448,7 +446,7 @@ def xtion(n_rays: int = 64, max_range_m: float = 4.0, **overrides) -> BeamModel:
     0.5-4.0 m, sigma 0.05 m, hit 0.9 / random 0.1, max reading 1e-6 given an obstacle and
     0.999999 given nothing in range; 58 deg field of view (Xtion PRO data sheet).
     """
-    params = dict(
+    defaults = dict(
         z_min_m=0.5,
         z_max_m=max_range_m,
         w_hit=0.9,
@@ -461,8 +459,7 @@ def xtion(n_rays: int = 64, max_range_m: float = 4.0, **overrides) -> BeamModel:
         fov_rad=math.radians(58.0),
         name="xtion",
     )
-    params.update(overrides)
-    return BeamModel(**params)
+    return BeamModel(**{**defaults, **overrides})
 
 
 def hokuyo(n_rays: int = 270, max_range_m: float = 4.0, **overrides) -> BeamModel:
@@ -471,7 +468,7 @@ def hokuyo(n_rays: int = 270, max_range_m: float = 4.0, **overrides) -> BeamMode
     0.5-4.0 m, sigma 0.1 m, hit 0.9 / random 0.1, max reading 1e-6 given an obstacle and
     0.999999 given nothing in range; 270 deg field of view (URG/UTM series).
     """
-    params = dict(
+    defaults = dict(
         z_min_m=0.5,
         z_max_m=max_range_m,
         w_hit=0.9,
@@ -483,5 +480,4 @@ def hokuyo(n_rays: int = 270, max_range_m: float = 4.0, **overrides) -> BeamMode
         fov_rad=math.radians(270.0),
         name="hokuyo",
     )
-    params.update(overrides)
-    return BeamModel(**params)
+    return BeamModel(**{**defaults, **overrides})
