@@ -37,31 +37,42 @@ from ism.sensor import BeamModel, likelihood_into
 
 __all__ = ["ray_posterior", "synergistic_update", "sequential_update"]
 
-# Numerical guards of the synergistic product, far beyond any clamp in use: one ray's posterior
-# odds stay within 2^+-240 and its odds ratio within 2^+-250 (about 1e+-75), so that a certain
-# ray (odds 0 or inf) cannot make an undefined product 0 * inf, and every factor fits one
-# rescaling step of the product (see ism.scan.multiply_odds).
-_RAY_ODDS_LO, _RAY_ODDS_HI = 2.0**-240, 2.0**240
+# Numerical guard of the synergistic product: one ray's odds ratio stays within 2^+-250 (about
+# 1e+-75), so that a certain ray (ratio 0 or inf) cannot make an undefined 0 * inf, and every
+# factor fits one rescaling step of the product (see ism.scan.multiply_odds).
 _FACTOR_LO, _FACTOR_HI = 2.0**-250, 2.0**250
 
 
 @njit(cache=True)
 def ray_posterior_odds(
-    prior: np.ndarray, likelihood: np.ndarray, n: int, w: np.ndarray, odds: np.ndarray, odds_min: float, odds_max: float
+    prior: np.ndarray,
+    likelihood: np.ndarray,
+    n: int,
+    w: np.ndarray,
+    bf: np.ndarray,
+    out: np.ndarray,
+    lo: float,
+    hi: float,
+    as_ratio: bool,
 ) -> bool:
-    """Proposition 1 (eqs. 6-8): posterior odds of the ``n`` ray cells, clamped, into ``odds``.
+    """Proposition 1 (eqs. 6-8) for the ``n`` ray cells, into ``out``, clamped to ``[lo, hi]``.
 
-    ``w`` is scratch of ``n + 1`` entries. Returns False, writing nothing, when the evidence
-    ``Z`` is 0 (the reading is impossible under the model), in which case the prior stands.
+    ``as_ratio=False`` gives the posterior odds ``P(r_k = 1 | z) / P(r_k = 0 | z)``;
+    ``as_ratio=True`` gives the odds ratio ``odds_post / odds_prior = (a_k + b_k f_k) / (a_k + c_k)``
+    of eqs. 11-15, computed without the prior odds so that it stays exact for tiny priors (1 where
+    the prior is 0 or 1). ``w`` and ``bf`` are scratch of ``n + 1`` entries. Returns False,
+    writing nothing, when the evidence ``Z`` is 0 (the reading is impossible under the model).
 
-    With ``w_k = pi_k f_k`` and prefix ``a_k = sum_{i<k} w_i`` and suffix ``S_k = sum_{i>k} w_i``:
-    ``P(r_k = 1 | z) = (p_k a_k + w_k) / Z`` and ``P(r_k = 0 | z) = ((1 - p_k) a_k + S_k) / Z``.
+    With ``w_k = b_k p_k f_k``, prefix ``a_k = sum_{i<k} w_i`` and suffix ``S_k = sum_{i>k} w_i``:
+    ``P(r_k = 1 | z) = p_k (a_k + b_k f_k) / Z``, ``P(r_k = 0 | z) = ((1 - p_k) a_k + S_k) / Z``
+    and ``c_k = S_k / (1 - p_k)``.
     """
     b = 1.0
     z_total = 0.0
     for k in range(n):
-        odds[k] = z_total  # a_k, the prefix before cell k
-        w[k] = b * prior[k] * likelihood[k]
+        out[k] = z_total  # a_k, the prefix before cell k
+        bf[k] = b * likelihood[k]
+        w[k] = prior[k] * bf[k]
         z_total += w[k]
         b *= 1.0 - prior[k]
     w[n] = b * likelihood[n]
@@ -70,14 +81,20 @@ def ray_posterior_odds(
         return False
     suffix = w[n]
     for k in range(n - 1, -1, -1):
-        a = odds[k]
+        a = out[k]
         p = prior[k]
-        occupied = p * a + w[k]
-        free = (1.0 - p) * a + suffix
-        ratio = occupied / free if free > 0.0 else odds_max
+        if as_ratio:
+            if 0.0 < p < 1.0:
+                free = a + suffix / (1.0 - p)
+                value = (a + bf[k]) / free if free > 0.0 else hi
+            else:
+                value = 1.0
+        else:
+            free = (1.0 - p) * a + suffix
+            value = p * (a + bf[k]) / free if free > 0.0 else hi
         # max(bound, NaN) is the bound (Python's and numba's max keep the first argument unless a
         # later one is greater), so inf / inf from overflowing likelihoods never reaches the map.
-        odds[k] = min(max(odds_min, ratio), odds_max)
+        out[k] = min(max(lo, value), hi)
         suffix += w[k]
     return True
 
@@ -106,7 +123,8 @@ def ray_posterior(
     n = p.size
     odds = np.empty(n, dtype=np.float64)
     w = np.empty(n + 1, dtype=np.float64)
-    if not ray_posterior_odds(p, f, n, w, odds, p_min / (1.0 - p_min), p_max / (1.0 - p_max)):
+    bf = np.empty(n + 1, dtype=np.float64)
+    if not ray_posterior_odds(p, f, n, w, bf, odds, p_min / (1.0 - p_min), p_max / (1.0 - p_max), False):
         return np.clip(p, p_min, p_max)
     return np.clip(odds / (1.0 + odds), p_min, p_max)
 
@@ -152,11 +170,12 @@ def exact_scan(
     prior = np.empty(m, dtype=np.float64)
     lik = np.empty(m + 1, dtype=np.float64)
     w = np.empty(m + 1, dtype=np.float64)
-    odds = np.empty(m, dtype=np.float64)
+    bf = np.empty(m + 1, dtype=np.float64)
+    out = np.empty(m, dtype=np.float64)
     if sequential:
-        odds_lo, odds_hi = p_min / (1.0 - p_min), p_max / (1.0 - p_max)
+        lo, hi = p_min / (1.0 - p_min), p_max / (1.0 - p_max)
     else:
-        odds_lo, odds_hi = _RAY_ODDS_LO, _RAY_ODDS_HI
+        lo, hi = _FACTOR_LO, _FACTOR_HI
     nt = 0
     for r in range(angles_rad.size):
         z = ranges_m[r]
@@ -171,7 +190,7 @@ def exact_scan(
             c = cells[k]
             prior[k] = prob_flat[c] if c >= 0 else outside_prior
         likelihood_into(entry, n, z, *sensor_params, lik)
-        if not ray_posterior_odds(prior, lik, n, w, odds, odds_lo, odds_hi):
+        if not ray_posterior_odds(prior, lik, n, w, bf, out, lo, hi, not sequential):
             continue
         for k in range(n):
             c = cells[k]
@@ -181,12 +200,10 @@ def exact_scan(
                 if mark[c] == 0:
                     before[nt] = prob_flat[c]
                 nt = touch(c, nt, mark, touched)
-                prob_flat[c] = clamp(odds[k] / (1.0 + odds[k]), p_min, p_max)
+                prob_flat[c] = clamp(out[k] / (1.0 + out[k]), p_min, p_max)
             else:
                 nt = touch(c, nt, mark, touched)
-                p = prior[k]
-                factor = min(max(odds[k] * (1.0 - p) / p, _FACTOR_LO), _FACTOR_HI)
-                multiply_odds(c, factor, ratio, expo)
+                multiply_odds(c, out[k], ratio, expo)
     if sequential:
         return nt, finish_in_place(prob_flat, mark, touched, before, nt)
     return nt, finish_odds(prob_flat, ratio, expo, mark, touched, nt, p_min, p_max)

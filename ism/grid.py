@@ -29,7 +29,7 @@ from ism._checks import (
 
 __all__ = ["OccupancyGrid", "cell_entropy_bits", "entropy_bits"]
 
-_FORMAT_VERSION = 1
+_FORMAT_VERSION = 2  # 2 added outside_prior; version 1 files load with outside_prior = 0
 
 
 @njit(cache=True, inline="always")
@@ -79,8 +79,11 @@ class OccupancyGrid:
     :param p_min: lower clamp of every probability, in ``(0, p_max)``.
     :param p_max: upper clamp of every probability, in ``(p_min, 1)``.
     :param outside_prior: occupancy probability assumed for space beyond the grid, where a ray
-        may run before ``z_max``; ``None`` takes ``prior`` if it is a scalar, else 0.5. Use 0 when
-        the grid covers the whole world (nothing outside can block or return a beam).
+        may run on before ``z_max``. The default 0 says the grid is the whole world (nothing
+        outside can block or return a beam), as :func:`ism.cast_ranges` simulates it. When the
+        grid may be smaller than what the sensor sees, pass the prior: the exact methods then run
+        rays on through virtual cells at this probability, at a cost that grows with
+        ``z_max / resolution_m``.
     """
 
     def __init__(
@@ -91,7 +94,7 @@ class OccupancyGrid:
         prior: float | np.ndarray = 0.5,
         p_min: float = 1e-4,
         p_max: float = 1.0 - 1e-4,
-        outside_prior: float | None = None,
+        outside_prior: float = 0.0,
     ) -> None:
         rows, cols = _check_shape(shape)
         self.resolution_m = check_finite_scalar(resolution_m, "resolution_m", positive=True)
@@ -104,8 +107,6 @@ class OccupancyGrid:
         prior_arr = check_probability_array(prior, "prior")
         if prior_arr.ndim != 0 and prior_arr.shape != (rows, cols):
             raise ValueError(f"prior must be a scalar or an array of shape {(rows, cols)}, got shape {prior_arr.shape}")
-        if outside_prior is None:
-            outside_prior = float(prior_arr) if prior_arr.ndim == 0 else 0.5
         self.outside_prior = check_fraction(outside_prior, "outside_prior")
         self.prob = np.empty((rows, cols), dtype=np.float64)
         self.prob[...] = prior_arr
@@ -239,14 +240,16 @@ class OccupancyGrid:
         if not isinstance(data, np.lib.npyio.NpzFile):
             raise ValueError(f"{path}: not an .npz grid file (it holds a single array)")
         with data:
-            missing = {"format_version", "prob", "resolution_m", "origin_m", "clamps", "outside_prior"} - set(
-                data.files
-            )
+            if "format_version" not in data.files:
+                raise ValueError(f"{path}: not an exactmap grid file, missing arrays ['format_version']")
+            version = int(data["format_version"])
+            if version not in (1, _FORMAT_VERSION):
+                raise ValueError(f"{path}: grid format_version {version}, this library reads 1 and {_FORMAT_VERSION}")
+            needed = {"prob", "resolution_m", "origin_m", "clamps"} | ({"outside_prior"} if version >= 2 else set())
+            missing = needed - set(data.files)
             if missing:
                 raise ValueError(f"{path}: not an exactmap grid file, missing arrays {sorted(missing)}")
-            version = int(data["format_version"])
-            if version != _FORMAT_VERSION:
-                raise ValueError(f"{path}: grid format_version {version}, this library reads {_FORMAT_VERSION}")
+            outside = float(data["outside_prior"]) if version >= 2 else 0.0
             prob = np.array(data["prob"], dtype=np.float64)
             clamps = np.asarray(data["clamps"], dtype=np.float64).ravel()
             origin = np.asarray(data["origin_m"], dtype=np.float64).ravel()
@@ -261,7 +264,7 @@ class OccupancyGrid:
                 prob,
                 float(clamps[0]),
                 float(clamps[1]),
-                float(data["outside_prior"]),
+                outside,
             )
 
     # ------------------------------------------------------------- internals

@@ -9,9 +9,9 @@ run a ray through the grid's continuation, see :func:`traverse`.)
 Cells are half-open (``[k, k+1)`` in cell units, see :mod:`ism.grid`). A ray that passes exactly
 through a cell corner steps diagonally: the two cells that touch the corner only in a point are
 not crossed. Pieces shorter than ``1e-9`` cells, which floating point creates next to corners,
-are dropped for the same reason. Direction components below ``1e-15`` (the rounding residue of
-``cos(3 pi / 2)``, say) are taken as exactly 0, so that axis rays are exact however the angle
-was written.
+are dropped for the same reason. Direction components within a few ulps of the angle of 0 (the
+rounding residue of ``cos(3 pi / 2)``, say) are taken as exactly 0, so that axis rays are exact
+however the angle was written.
 """
 
 from __future__ import annotations
@@ -31,17 +31,20 @@ _SLIVER = 1e-9
 NO_STOP = np.zeros(1, dtype=np.bool_)  # the stop mask of traversals that never stop early
 
 
-# Direction components this small are rounding residues of axis angles (cos(3 pi / 2) is
-# -1.8e-16); they are set to 0 so that an axis ray does not depend on how its angle was written.
-_AXIS_SNAP = 1e-15
+# Direction components below this many ulps of the angle are rounding residues of axis angles
+# (cos(3 pi / 2) is -1.8e-16, cos(-pi / 2 + 20 pi) is -4.2e-15); they are set to 0 so that an
+# axis ray does not depend on how its angle was written.
+_AXIS_SNAP_ULPS = 8.0 * 2.220446049250313e-16
 
 
 @njit(cache=True)
 def max_cells_per_ray(rows: int, cols: int, max_range_cells: float, outside: bool) -> int:
     """An upper bound on the cells a ray of ``max_range_cells`` crosses (inside the grid, or
     with ``outside`` also beyond it)."""
-    bound = int(math.sqrt(2.0) * max_range_cells) + 3
-    return bound if outside else min(bound, rows + cols + 1)
+    bound = math.sqrt(2.0) * max_range_cells + 3.0  # in float: a huge range must not overflow an int
+    if not outside:
+        bound = min(bound, rows + cols + 1.0)
+    return int(bound)
 
 
 @njit(cache=True, inline="always")
@@ -63,9 +66,10 @@ def ray_direction(angle_rad: float) -> tuple:
     """``(cos, sin)`` of the angle, with rounding residues of axis directions set to 0."""
     dx = math.cos(angle_rad)
     dy = math.sin(angle_rad)
-    if abs(dx) < _AXIS_SNAP:
+    snap = _AXIS_SNAP_ULPS * max(1.0, abs(angle_rad))
+    if abs(dx) < snap:
         return 0.0, 1.0 if dy > 0.0 else -1.0
-    if abs(dy) < _AXIS_SNAP:
+    if abs(dy) < snap:
         return 1.0 if dx > 0.0 else -1.0, 0.0
     return dx, dy
 
@@ -97,12 +101,14 @@ def traverse(
     gx, gy = to_grid_units(x_m, y_m, origin_x, origin_y, resolution_m)
     t_lo = 0.0
     t_hi = max_range_m / resolution_m
+    # The part of the ray inside the grid box [0, cols] x [0, rows] (slab method). A ray that
+    # never meets the grid has no cell to report, even through the grid's continuation.
+    in_lo, in_hi = _slab(gx, dx, cols, t_lo, t_hi)
+    in_lo, in_hi = _slab(gy, dy, rows, in_lo, in_hi)
+    if not in_hi > in_lo:
+        return 0
     if not outside:
-        # Clip the parameter interval to the grid box [0, cols] x [0, rows] (slab method).
-        t_lo, t_hi = _slab(gx, dx, cols, t_lo, t_hi)
-        t_lo, t_hi = _slab(gy, dy, rows, t_lo, t_hi)
-        if not t_hi > t_lo:
-            return 0
+        t_lo, t_hi = in_lo, in_hi
 
     px = gx + t_lo * dx if t_lo > 0.0 else gx
     py = gy + t_lo * dy if t_lo > 0.0 else gy

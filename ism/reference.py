@@ -36,22 +36,25 @@ def _traverse_ray_numpy(
     res = grid.resolution_m
     dx, dy = np.cos(angle_rad), np.sin(angle_rad)
     # The same convention as ism.raycast: rounding residues of axis directions are 0.
-    if abs(dx) < 1e-15:
+    snap = 8.0 * np.finfo(float).eps * max(1.0, abs(angle_rad))
+    if abs(dx) < snap:
         dx, dy = 0.0, float(np.sign(dy))
-    elif abs(dy) < 1e-15:
+    elif abs(dy) < snap:
         dx, dy = float(np.sign(dx)), 0.0
     gx, gy = (x_m - grid.origin_m[0]) / res, (y_m - grid.origin_m[1]) / res
     t_lo, t_hi = 0.0, max_range_m / res
+    in_lo, in_hi = t_lo, t_hi
+    for g, d, size in ((gx, dx, cols), (gy, dy, rows)):
+        if d == 0.0:
+            if not 0.0 <= g < size:
+                return _empty()
+            continue
+        ta, tb = sorted(((0.0 - g) / d, (size - g) / d))
+        in_lo, in_hi = max(in_lo, ta), min(in_hi, tb)
+    if not in_hi > in_lo:
+        return _empty()  # the ray never meets the grid
     if not outside:
-        for g, d, size in ((gx, dx, cols), (gy, dy, rows)):
-            if d == 0.0:
-                if not 0.0 <= g < size:
-                    return _empty()
-                continue
-            ta, tb = sorted(((0.0 - g) / d, (size - g) / d))
-            t_lo, t_hi = max(t_lo, ta), min(t_hi, tb)
-        if not t_hi > t_lo:
-            return _empty()
+        t_lo, t_hi = in_lo, in_hi
     crossings = [np.array([t_lo, t_hi])]
     for g, d in ((gx, dx), (gy, dy)):
         if d != 0.0:
@@ -113,7 +116,7 @@ def synergistic_update_numpy(
 
     Same model as :func:`ism.synergistic_update`: blind-zone cells and cells beyond the grid (at
     ``grid.outside_prior``) take part in each ray's posterior but are not written; each ray's odds
-    ratio is summed in log space and the cell is clamped once, at the end.
+    ratio (kept within ``2^+-250``) is summed in log space and the cell is clamped once, at the end.
     """
     x, y, heading = pose
     z_all = sensor.normalize_readings(ranges_m, len(angles_rad))
@@ -139,12 +142,12 @@ def synergistic_update_numpy(
             continue
         a = np.concatenate([[0.0], np.cumsum(w[:-2])])
         suffix = np.cumsum(w[::-1])[::-1][1:]
-        occupied, free = p * a + w[:-1], (1.0 - p) * a + suffix
+        bf = b[:-1] * f[:-1]
+        # The paper's odds ratio (a + b f) / (a + c) of eqs. 11-15, with c = S / (1 - p).
         with np.errstate(divide="ignore", invalid="ignore"):
-            odds = np.clip(
-                np.where(free > 0.0, occupied / np.where(free > 0.0, free, 1.0), np.inf), 2.0**-240, 2.0**240
-            )
-            factor = np.clip(odds * (1.0 - p) / p, 2.0**-250, 2.0**250)
+            c = suffix / (1.0 - p)
+            factor = np.where(a + c > 0.0, (a + bf) / np.where(a + c > 0.0, a + c, 1.0), np.inf)
+        factor = np.clip(factor, 2.0**-250, 2.0**250)
         write = inside & (entry >= sensor.z_min_m)
         np.add.at(log_ratio, cells[write], np.log(factor[write]))
         touched[cells[write]] = True

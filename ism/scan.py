@@ -25,6 +25,9 @@ from ism.sensor import BeamModel
 
 __all__ = ["Pose", "ScanUpdate", "ScanInput", "prepare_scan"]
 
+#: Longest ray, in cells, that may run on past the grid (its buffers are that long).
+MAX_OUTSIDE_RAY_CELLS = 1e7
+
 #: A sensor pose ``(x_m, y_m, heading_rad)``: any sequence of three finite numbers.
 Pose = tuple[float, float, float] | Sequence[float] | np.ndarray
 
@@ -91,6 +94,13 @@ def prepare_scan(
         raise ValueError(
             f"grid.prob must hold probabilities in [p_min, p_max] = [{grid.p_min}, {grid.p_max}], "
             f"found {prob_flat[bad]} at flat index {bad}; clip the map after editing it"
+        )
+    if not 0.0 <= grid.outside_prior <= 1.0:
+        raise ValueError(f"grid.outside_prior must lie in [0, 1], got {grid.outside_prior}")
+    if grid.outside_prior > 0.0 and sensor.z_max_m / grid.resolution_m > MAX_OUTSIDE_RAY_CELLS:
+        raise ValueError(
+            f"sensor.z_max_m / grid.resolution_m must be at most {MAX_OUTSIDE_RAY_CELLS:.0e} cells when "
+            f"grid.outside_prior > 0 (rays run on past the grid), got {sensor.z_max_m / grid.resolution_m:.3g}"
         )
     x, y, heading = check_pose(pose)
     angles = check_vector(angles_rad, "angles_rad")

@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 from scipy.special import ndtr, ndtri
 
-from ism._checks import check_finite_scalar, check_fraction, check_positive_int, check_vector
+from ism._checks import as_real_array, check_finite_scalar, check_fraction, check_positive_int, check_vector
 
 __all__ = ["BeamModel", "lidar", "kinect", "xtion", "hokuyo"]
 
@@ -37,6 +37,8 @@ _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 _BELOW_ROUNDING = 40.0
 # Below this the Gaussian's peak density leaves double range (and no range sensor is this exact).
 _SIGMA_FLOOR_M = 1e-9
+# Above this the noise is meaningless and its square overflows.
+_SIGMA_CEILING_M = 1e100
 # Past 8.5 sigma from both bounds the truncated Gaussian's normaliser 1 - Phi(-8.5) is 1.0 in double.
 _UNIT_NORM = 8.5
 
@@ -247,7 +249,11 @@ class BeamModel:
             raise ValueError(f"w_hit + w_short must be <= 1, got {w_hit} + {w_short}")
         if check_finite_scalar(self.sigma_a_m, "sigma_a_m") < _SIGMA_FLOOR_M:
             raise ValueError(f"sigma_a_m must be >= {_SIGMA_FLOOR_M} m (a nanometre), got {self.sigma_a_m}")
-        check_finite_scalar(self.sigma_b_per_m, "sigma_b_per_m", nonnegative=True)
+        sigma_b = check_finite_scalar(self.sigma_b_per_m, "sigma_b_per_m", nonnegative=True)
+        if not sigma_b * z_max * z_max < _SIGMA_CEILING_M:
+            raise ValueError(
+                f"sigma_b_per_m * z_max_m**2 must be < {_SIGMA_CEILING_M:.0e} m, got {sigma_b * z_max * z_max}"
+            )
         check_fraction(self.w_max, "w_max")
         check_fraction(self.q_max, "q_max")
         check_finite_scalar(self.lambda_short_per_m, "lambda_short_per_m", positive=True)
@@ -331,7 +337,7 @@ class BeamModel:
         d = check_vector(entry_m, "entry_m")
         if d.size and (d[0] < 0.0 or d[-1] >= self.z_max_m or np.any(np.diff(d) < 0.0)):
             raise ValueError(f"entry_m must be increasing within [0, z_max_m) = [0, {self.z_max_m})")
-        z = float(self.normalize_readings(np.array([z_m], dtype=np.float64), name="z_m")[0])
+        z = float(self.normalize_readings(np.asarray([z_m]), name="z_m")[0])  # keeps float32 as float32
         out = np.empty(d.size + 1, dtype=np.float64)
         likelihood_into(d, d.size, z, *self.kernel_params(), out)
         return out
@@ -341,8 +347,9 @@ class BeamModel:
 
         ``first_hit_m`` is ``inf`` or NaN where nothing is in range. Arrays broadcast.
         """
-        z, d = np.broadcast_arrays(np.asarray(z_m, dtype=np.float64), np.asarray(first_hit_m, dtype=np.float64))
-        z = self.normalize_readings(z.ravel(), name="z_m")
+        z, d = np.broadcast_arrays(as_real_array(z_m, "z_m"), as_real_array(first_hit_m, "first_hit_m"))
+        z = z.ravel().astype(np.float32) if np.asarray(z_m).dtype == np.float32 else z.ravel()
+        z = self.normalize_readings(z, name="z_m")
         d = np.where(np.isnan(d.ravel()), np.inf, d.ravel())
         if np.any(d < 0.0):
             raise ValueError("first_hit_m must be >= 0, inf or NaN")

@@ -120,11 +120,13 @@ def _repeat_bruteforce(prior: np.ndarray, lik: np.ndarray, out: np.ndarray, reps
 
 
 @njit
-def _repeat_prop1(prior: np.ndarray, lik: np.ndarray, w: np.ndarray, odds: np.ndarray, reps: int) -> float:
+def _repeat_prop1(
+    prior: np.ndarray, lik: np.ndarray, w: np.ndarray, bf: np.ndarray, odds: np.ndarray, reps: int
+) -> float:
     acc = 0.0
     n = prior.size
     for _ in range(reps):
-        ray_posterior_odds(prior, lik, n, w, odds, 1e-300, 1e300)
+        ray_posterior_odds(prior, lik, n, w, bf, odds, 1e-300, 1e300, False)
         acc += odds[0]
     return acc
 
@@ -140,10 +142,10 @@ def time_1d(min_seconds: float, repeats: int) -> dict:
     prior = rng.uniform(0.05, 0.95, n)
     sensor = ism.lidar(n_rays=1, max_range_m=1.1, z_min_m=0.0, sigma_a_m=0.05)
     lik = sensor.likelihood(np.arange(n) * 0.1, 0.43)
-    out, w, odds = np.empty(n), np.empty(n + 1), np.empty(n)
+    out, w, bf, odds = np.empty(n), np.empty(n + 1), np.empty(n + 1), np.empty(n)
     reps_brute, reps_prop1 = 2_000, 1_000_000
     t_brute = best_time(lambda: _repeat_bruteforce(prior, lik, out, reps_brute), min_seconds, repeats) / reps_brute
-    t_prop1 = best_time(lambda: _repeat_prop1(prior, lik, w, odds, reps_prop1), min_seconds, repeats) / reps_prop1
+    t_prop1 = best_time(lambda: _repeat_prop1(prior, lik, w, bf, odds, reps_prop1), min_seconds, repeats) / reps_prop1
     brute, _ = ism.ray_posterior_bruteforce(prior, lik)
     diff = float(np.max(np.abs(ism.ray_posterior(prior, lik, 1e-300, 1 - 1e-16) - brute)))
     return dict(brute_s=t_brute, prop1_s=t_prop1, ratio=t_brute / t_prop1, theory=n * 2**n / (n + 1), max_abs_diff=diff)

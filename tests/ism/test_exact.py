@@ -150,10 +150,11 @@ def test_kernel_never_returns_nan_for_overflowing_likelihoods():
     prior = np.array([0.5, 0.5, 0.5])
     lik = np.array([np.inf, np.inf, 1.0, 1.0])  # inf / inf inside the kernel
     odds = np.empty(3)
-    assert ray_posterior_odds(prior, lik, 3, np.empty(4), odds, 1e-4, 1e4)
-    assert np.all((odds >= 1e-4) & (odds <= 1e4))
+    for as_ratio in (False, True):
+        assert ray_posterior_odds(prior, lik, 3, np.empty(4), np.empty(4), odds, 1e-4, 1e4, as_ratio)
+        assert np.all((odds >= 1e-4) & (odds <= 1e4))
     lik = np.array([1e308, 1e308, 1e308, 1.0])
-    ray_posterior_odds(prior, lik, 3, np.empty(4), odds, 1e-4, 1e4)
+    ray_posterior_odds(prior, lik, 3, np.empty(4), np.empty(4), odds, 1e-4, 1e4, False)
     assert np.all((odds >= 1e-4) & (odds <= 1e4))
     np.testing.assert_allclose(ray_posterior(prior, lik), ray_posterior_bruteforce(prior, lik / 1e308)[0], atol=1e-12)
 
@@ -443,7 +444,7 @@ def test_tiny_clamps_and_many_rays_through_one_cell():
     expected = 1 / (1 + np.exp(-logit))
     assert expected.min() < 1e-100, "the test needs a product beyond 2^-256"
     update = update_scan_cells(grid, (0.0, 0.05, 0.0), np.zeros(20), readings, sensor)
-    np.testing.assert_allclose(grid.prob[0], expected, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(grid.prob[0], expected, rtol=1e-9, atol=0)  # relative: strict at 1e-130 too
     h = lambda p: -(p * np.log2(p) + (1 - p) * np.log2(1 - p))  # noqa: E731
     assert update.entropy_change_bits == pytest.approx(np.sum(h(expected) - h(prior)), abs=1e-9)
 
@@ -470,3 +471,85 @@ def test_read_only_map_is_rejected():
     grid.prob.setflags(write=False)
     with pytest.raises(ValueError, match="writeable"):
         update_scan(grid, (0.5, 0.5, 0.0), [0.0], [0.7], SENSOR)
+
+
+def logit(p):
+    return np.log(p) - np.log1p(-p)
+
+
+def test_tiny_prior_cells_keep_their_odds_exactly():
+    """A map at p_min = 1e-200: a max reading frees the visible cells by Proposition 1's odds
+    ratio, and cells hidden behind a certain obstacle keep exactly their prior."""
+    sensor = ism.BeamModel(z_min_m=0.0, z_max_m=3.0, sigma_a_m=0.01, n_rays=1)
+    prior = np.full((1, 30), 1e-200)
+    prior[0, 12] = 1 - 1e-12  # a wall hides cells 13..29
+    grid = OccupancyGrid((1, 30), 0.1, prior=prior, p_min=1e-200, p_max=1 - 1e-12)
+    before = grid.prob[0].copy()
+    expected = ray_posterior(before, sensor.likelihood(np.arange(30) * 0.1, np.inf), 1e-300, 1 - 1e-16)
+    update_scan(grid, (0.0, 0.05, 0.0), [0.0], [np.inf], sensor)
+    np.testing.assert_array_equal(grid.prob[0, 13:], 1e-200)
+    np.testing.assert_allclose(logit(grid.prob[0]), logit(np.clip(expected, 1e-200, 1 - 1e-12)), rtol=1e-12)
+    assert np.all(grid.prob[0, :12] == 1e-200)  # already at the clamp, a max reading cannot raise them
+
+
+def test_odds_product_rescaling_keeps_conflicting_evidence_exact():
+    """Six factors of 2^-250 then six of 2^250 on one cell: without the rescaling the product would
+    underflow to 0 and the cell would end at p_min instead of its prior."""
+    from ism.scan import finish_odds, multiply_odds
+
+    prob = np.array([0.3])
+    ratio, expo, mark = np.ones(1), np.zeros(1, np.int64), np.ones(1, np.uint8)
+    for f in [2.0**-250] * 6 + [2.0**250] * 6:
+        multiply_odds(0, f, ratio, expo)
+    dh = finish_odds(prob, ratio, expo, mark, np.zeros(1, np.int64), 1, 1e-4, 1 - 1e-4)
+    assert prob[0] == pytest.approx(0.3, rel=1e-12) and abs(dh) < 1e-12
+    assert ratio[0] == 1.0 and expo[0] == 0 and mark[0] == 0
+
+
+@pytest.mark.parametrize("pose", [(1e19, 5.0, 0.0), (1e300, 5.0, 3.1), (-1e12, -1e12, 0.7)])
+@pytest.mark.parametrize("outside_prior", [0.0, 0.2])
+def test_sensor_far_outside_the_grid_updates_nothing(pose, outside_prior):
+    grid = OccupancyGrid((10, 10), 1.0, prior=0.2, outside_prior=outside_prior)
+    before = grid.copy()
+    sensor = ism.lidar(n_rays=16, max_range_m=30.0)
+    assert update_scan(grid, pose, sensor.angles(), np.full(16, 5.0), sensor) == 0.0
+    assert grid == before
+
+
+def test_huge_ranges_do_not_crash():
+    grid = OccupancyGrid((10, 10), 1.0, prior=0.2)
+    assert len(traverse_ray(grid, 0.5, 0.5, 0.3, 1e19)) == len(traverse_ray(grid, 0.5, 0.5, 0.3, 100.0))
+    far = ism.BeamModel(z_min_m=0.0, z_max_m=1e300, n_rays=1)
+    update_scan(grid, (0.5, 0.5, 0.3), [0.0], [5.0], far)  # clipped to the grid: fine
+    grid.outside_prior = 0.2
+    with pytest.raises(ValueError, match="z_max_m / grid.resolution_m"):
+        update_scan(grid, (0.5, 0.5, 0.3), [0.0], [5.0], far)
+    grid.outside_prior = float("nan")
+    with pytest.raises(ValueError, match="outside_prior"):
+        update_scan(grid, (0.5, 0.5, 0.3), [0.0], [5.0], SENSOR)
+
+
+def test_failing_kernel_drops_the_scratch_arrays(monkeypatch):
+    import ism.exact as exact_module
+
+    grid = OccupancyGrid((10, 10), 0.1, prior=0.3)
+    sensor = ism.lidar(n_rays=8, max_range_m=1.0)
+    args = ((0.5, 0.5, 0.0), sensor.angles(), np.full(8, 0.7), sensor)
+    update_scan(grid, *args)
+    assert grid._work
+
+    def broken(*a):
+        a[-4][:] = 7.0  # dirty the ratio scratch array, then fail
+        raise RuntimeError("kernel failed")
+
+    monkeypatch.setattr(exact_module, "exact_scan", broken)
+    with pytest.raises(RuntimeError):
+        update_scan(grid, *args)
+    assert grid._work is None
+    monkeypatch.undo()
+    fresh = OccupancyGrid((10, 10), 0.1, prior=0.3)
+    update_scan(fresh, *args)
+    twin = fresh.copy()
+    update_scan(grid, *args)
+    update_scan(twin, *args)
+    assert grid == twin

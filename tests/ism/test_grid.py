@@ -103,3 +103,22 @@ def test_load_rejects_foreign_files(tmp_path):
 def test_bad_grid_arguments(kwargs, exc, name):
     with pytest.raises(exc, match=name):
         OccupancyGrid(**kwargs)
+
+
+def test_version_1_files_load_with_nothing_outside(tmp_path):
+    np.savez(
+        tmp_path / "v1.npz",
+        format_version=1,
+        prob=np.full((2, 3), 0.25),
+        resolution_m=0.1,
+        origin_m=np.array([1.0, 2.0]),
+        clamps=np.array([1e-4, 0.9999]),
+    )
+    grid = OccupancyGrid.load(tmp_path / "v1")
+    assert grid.outside_prior == 0.0 and grid.shape == (2, 3) and grid.origin_m == (1.0, 2.0)
+
+
+def test_outside_prior_round_trips(tmp_path):
+    grid = OccupancyGrid((2, 2), 0.5, prior=0.2, outside_prior=0.37)
+    assert OccupancyGrid.load(grid.save(tmp_path / "g")).outside_prior == 0.37
+    assert grid.copy().outside_prior == 0.37

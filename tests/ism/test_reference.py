@@ -59,3 +59,17 @@ def test_numba_scan_equals_numpy_reference_with_tiny_clamps():
         synergistic_update_numpy(twin, pose, sensor.angles(), readings, sensor)
         np.testing.assert_allclose(grid.prob, twin.prob, rtol=1e-9, atol=1e-12)
     assert grid.prob.min() < 1e-100
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_numba_scan_equals_numpy_reference_from_outside_the_grid(seed):
+    rng = np.random.default_rng(100 + seed)
+    sensor = ism.lidar(n_rays=60, max_range_m=5.0)
+    grid = OccupancyGrid((30, 30), 0.1, prior=rng.uniform(0.05, 0.6, (30, 30)), outside_prior=0.15)
+    pose = (rng.choice([-1.0, 4.0]), rng.uniform(-1.0, 4.0), rng.uniform(-np.pi, np.pi))
+    readings = sensor.sample(np.full(60, rng.uniform(0.5, 4.5)), rng)
+    twin = grid.copy()
+    dh = update_scan(grid, pose, sensor.angles(), readings, sensor)
+    dh_ref = synergistic_update_numpy(twin, pose, sensor.angles(), readings, sensor)
+    np.testing.assert_allclose(grid.prob, twin.prob, rtol=0, atol=1e-12)
+    assert dh == pytest.approx(dh_ref, abs=1e-8)

@@ -186,6 +186,8 @@ def test_float32_readings_at_max_range_are_max_readings():
     z = np.array([5.6, 3.0, np.inf], dtype=np.float32)
     assert float(z[0]) < 5.6  # float32 cannot hold 5.6
     np.testing.assert_array_equal(sensor.is_max_reading(z), [True, False, True])
+    assert sensor.pdf(z[0], 1.0) == sensor.w_max  # pdf and likelihood read float32 the same way
+    assert sensor.likelihood(np.array([1.0]), z[0])[0] == sensor.w_max
 
 
 def test_numpy_scalar_parameters_are_stored_as_floats():
