@@ -152,7 +152,8 @@ def exact_scan(
     """One scan through the exact ray ISM; returns ``(cells touched, entropy change in bits)``.
 
     Synergistic (eqs. 10-15): every ray reads the map before the scan and multiplies its cells'
-    evidence by ``odds(P(r_k | z)) / odds(p_k)``; the product is clamped once, at the end.
+    evidence by the odds ratio ``(a_k + b_k f_k) / (a_k + c_k)``; the product is clamped once,
+    at the end.
     Sequential (eq. 9): every ray reads and writes the (clamped) map in turn.
 
     A ray's reduced map holds every cell it crosses up to ``z_max``: blind-zone cells (entered
@@ -241,8 +242,9 @@ def synergistic_update(
     """Update ``grid`` in place with one scan by the synergistic exact scan ISM (eqs. 10-15).
 
     Every ray's posterior comes from Proposition 1 against the map before the scan; a cell
-    crossed by rays ``L`` gets ``odds_post = odds_prior * prod_l odds(P(r_l | z_l)) / odds_prior``,
-    then is clamped to ``[grid.p_min, grid.p_max]``. Order-independent.
+    crossed by rays ``L`` gets ``odds_post = odds_prior * prod_{l in L} [odds(P(r_l | z_l)) /
+    odds_prior]``, each ratio computed as the paper's ``(a + b f) / (a + c)`` and kept within
+    ``2^+-250``, then is clamped once to ``[grid.p_min, grid.p_max]``. Order-independent.
 
     :param grid: the map, updated in place.
     :param pose: sensor ``(x_m, y_m, heading_rad)``.

@@ -3,9 +3,9 @@
 Each method's kernel walks the rays of one scan, records every cell it touches once (``mark``,
 ``touched``; ``before`` too where it writes the map ray by ray) and leaves per-cell evidence in
 the grid's scratch arrays: a product of odds ratios (``ratio``, ``expo``), or a weighted sum of
-log-odds (``delta``, ``weight``). The
-finishing kernels here turn that evidence into clamped probabilities, reset the scratch arrays
-and return the entropy change, so that all methods clamp, fuse and count entropy the same way.
+log-odds (``delta``, ``weight``). The finishing kernels here turn that evidence into clamped
+probabilities, reset the scratch arrays and return the entropy change, so that all methods
+clamp, fuse and count entropy the same way.
 """
 
 from __future__ import annotations
