@@ -1,4 +1,4 @@
-"""Shared fixtures and settings for the test suite."""
+"""Settings shared by the test suite."""
 
 from __future__ import annotations
 
