@@ -92,9 +92,7 @@ def ray_posterior_odds(
         else:
             free = (1.0 - p) * a + suffix
             value = p * (a + bf[k]) / free if free > 0.0 else hi
-        # max(bound, NaN) is the bound (Python's and numba's max keep the first argument unless a
-        # later one is greater), so inf / inf from overflowing likelihoods never reaches the map.
-        out[k] = min(max(lo, value), hi)
+        out[k] = clamp(value, lo, hi)  # inf / inf from overflowing likelihoods lands on lo
         suffix += w[k]
     return True
 
@@ -197,13 +195,12 @@ def exact_scan(
             c = cells[k]
             if c < 0 or entry[k] < z_min:
                 continue
+            if sequential and mark[c] == 0:
+                before[nt] = prob_flat[c]
+            nt = touch(c, nt, mark, touched)
             if sequential:
-                if mark[c] == 0:
-                    before[nt] = prob_flat[c]
-                nt = touch(c, nt, mark, touched)
                 prob_flat[c] = clamp(out[k] / (1.0 + out[k]), p_min, p_max)
             else:
-                nt = touch(c, nt, mark, touched)
                 multiply_odds(c, out[k], ratio, expo)
     if sequential:
         return nt, finish_in_place(prob_flat, mark, touched, before, nt)

@@ -120,7 +120,9 @@ def scratch_guard(grid: OccupancyGrid) -> Iterator[None]:
 
 @njit(cache=True, inline="always")
 def clamp(p: float, p_min: float, p_max: float) -> float:
-    return min(max(p, p_min), p_max)
+    """``p`` within ``[p_min, p_max]``; NaN gives ``p_min`` (Python's and numba's ``max`` keep
+    the first argument unless a later one is greater), so NaN never reaches a map."""
+    return min(max(p_min, p), p_max)
 
 
 @njit(cache=True, inline="always")
