@@ -1,6 +1,37 @@
 """exactmap's Gymnasium active-mapping environments (built on :mod:`ism`).
 
-The environments, wrappers and their registration under the ``exactmap/`` namespace arrive
-with the envs issue; this package exists so that the layering scripts -> agents -> envs -> ism
-is fixed from the start.
+Importing this package registers the ``exactmap/`` ids (:data:`envs.registration.VARIANTS`), so both
+``gymnasium.make("envs:exactmap/Explore-v0")`` and ``import envs; gymnasium.make("exactmap/Explore-v0")``
+work.
 """
+
+from envs.config import EnvConfig
+from envs.env import ActiveMappingEnv
+from envs.generators import GENERATORS, hall_map, maze_map, paper_map, rooms_map
+from envs.loaders import MapFolder, load_image_map, load_ros_map, save_image_map, save_ros_map
+from envs.maps import GridMap, ReachableRegion, reachable_region
+from envs.registration import VARIANTS, register_envs
+from envs.wrappers import EgocentricCrop
+
+__all__ = [
+    "GENERATORS",
+    "VARIANTS",
+    "ActiveMappingEnv",
+    "EgocentricCrop",
+    "EnvConfig",
+    "GridMap",
+    "MapFolder",
+    "ReachableRegion",
+    "hall_map",
+    "load_image_map",
+    "load_ros_map",
+    "maze_map",
+    "paper_map",
+    "reachable_region",
+    "register_envs",
+    "rooms_map",
+    "save_image_map",
+    "save_ros_map",
+]
+
+ENV_IDS = register_envs()

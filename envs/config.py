@@ -1,0 +1,175 @@
+"""Every setting of :class:`envs.ActiveMappingEnv`, with its documented default, in one frozen dataclass."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from envs.generators import GENERATORS
+from envs.maps import GridMap
+from ism import METHODS, BeamModel, hokuyo, kinect, lidar, xtion
+from ism._checks import check_finite_scalar, check_fraction, check_positive_int
+
+__all__ = ["SENSORS", "EnvConfig", "make_sensor"]
+
+#: Sensor preset name -> factory (:mod:`ism.sensor`); keyword arguments go to the factory.
+SENSORS = {"lidar": lidar, "kinect": kinect, "xtion": xtion, "hokuyo": hokuyo}
+
+
+def make_sensor(spec: BeamModel | str | dict, name: str = "sensor") -> BeamModel:
+    """A :class:`ism.BeamModel` from a model, a preset name, or ``{"preset": name, **kwargs}``."""
+    if isinstance(spec, BeamModel):
+        return spec
+    if isinstance(spec, str):
+        spec = {"preset": spec}
+    if isinstance(spec, dict) and spec.get("preset") in SENSORS:
+        kwargs = {k: v for k, v in spec.items() if k != "preset"}
+        return SENSORS[spec["preset"]](**kwargs)
+    raise ValueError(
+        f"{name} must be an ism.BeamModel, one of {sorted(SENSORS)} or a dict with 'preset' set to one of them, "
+        f"got {spec!r}"
+    )
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Settings of the active-mapping env. Pass any of them to ``gymnasium.make(id, **settings)``.
+
+    Map
+        :param map_source: a generator name from :data:`envs.generators.GENERATORS` (``"rooms"``,
+            ``"hall"``, ``"maze"``, ``"paper"``) or a fixed :class:`envs.GridMap`.
+        :param map_kwargs: keyword arguments of the generator, e.g. ``{"shape": (96, 96)}``.
+        :param map_dir: a folder of map images; when set, each reset draws one of its maps (this
+            overrides ``map_source``).
+        :param map_dir_kwargs: keyword arguments of :class:`envs.MapFolder` (``pixel_m``,
+            ``resolution_m``, ``threshold``, ``marker_rgb``).
+
+    Belief map
+        :param prior: prior occupancy of every cell, in ``(0, 1)``. 0.1 suits fine cells: with 0.5
+            the exact model explains most returns as spurious (README, The model).
+        :param p_min: lower clamp of the belief.
+        :param p_max: upper clamp of the belief.
+        :param ism: the update method: ``"exact"`` (synergistic exact ISM), ``"sequential"``,
+            ``"logodds"`` or ``"approx"``.
+        :param ism_options: keyword arguments of the method (e.g. ``{"p_hit": 0.7}`` for logodds).
+
+    Sensor
+        :param sensor: the beam model the map is updated with: an :class:`ism.BeamModel`, a preset
+            name (``"lidar"``, ``"kinect"``, ``"xtion"``, ``"hokuyo"``) or ``{"preset": ..., **kwargs}``.
+            Default: a 90-ray 360 deg lidar with 3 m range.
+        :param sim_sensor: the beam model that simulates readings (None: the same as ``sensor``).
+            Its ray angles are used for both.
+
+    Robot
+        :param robot_radius_m: radius of the disk robot (the sensor sits at its centre).
+        :param continuous: False for ``Discrete(3)`` actions (0 forward, 1 turn left, 2 turn right),
+            True for ``Box([-1, 1]^2)``: linear velocity ``v_min + (a0 + 1) / 2 (v_max - v_min)`` and
+            angular velocity ``a1 * omega_max`` held for ``dt_s``.
+        :param step_m: forward step of the discrete action.
+        :param turn_rad: turn of the discrete actions.
+        :param v_min_mps: lowest linear velocity of the continuous action (negative drives backwards).
+        :param v_max_mps: highest linear velocity of the continuous action.
+        :param omega_max_radps: largest angular velocity of the continuous action.
+        :param dt_s: duration of one continuous step.
+
+    Episode and reward
+        :param max_steps: truncation after this many steps (the env truncates itself, so the
+            registered ids leave ``max_episode_steps`` unset).
+        :param reward_scale: reward per bit of entropy removed.
+        :param collision_penalty: subtracted from the reward (after scaling) for a blocked move.
+        :param free_threshold: a cell counts as explored-free below this probability; must be
+            below ``prior``.
+        :param coverage_goal: terminate when this fraction of the reachable free cells is explored.
+        :param entropy_goal_fraction: terminate when the entropy of the reachable region falls below
+            this fraction of its prior entropy.
+
+    Rendering
+        :param render_truth: draw the ground truth beside the belief.
+        :param render_cell_px: pixels per cell (None: enough for about 384 pixels across).
+    """
+
+    map_source: str | GridMap = "rooms"
+    map_kwargs: dict[str, Any] = field(default_factory=dict)
+    map_dir: str | None = None
+    map_dir_kwargs: dict[str, Any] = field(default_factory=dict)
+    prior: float = 0.1
+    p_min: float = 1e-4
+    p_max: float = 1.0 - 1e-4
+    ism: str = "exact"
+    ism_options: dict[str, Any] = field(default_factory=dict)
+    sensor: BeamModel | str | dict = field(default_factory=lambda: lidar(n_rays=90, max_range_m=3.0))
+    sim_sensor: BeamModel | str | dict | None = None
+    robot_radius_m: float = 0.15
+    continuous: bool = False
+    step_m: float = 0.2
+    turn_rad: float = math.pi / 6
+    v_min_mps: float = 0.0
+    v_max_mps: float = 0.4
+    omega_max_radps: float = 1.0
+    dt_s: float = 0.5
+    max_steps: int = 400
+    reward_scale: float = 0.01
+    collision_penalty: float = 0.1
+    free_threshold: float = 0.05
+    coverage_goal: float = 0.95
+    entropy_goal_fraction: float = 0.05
+    render_truth: bool = True
+    render_cell_px: int | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.map_source, str) and self.map_source not in GENERATORS:
+            raise ValueError(f"map_source must be one of {sorted(GENERATORS)} or a GridMap, got {self.map_source!r}")
+        if not isinstance(self.map_source, (str, GridMap)):
+            raise TypeError(f"map_source must be a generator name or a GridMap, got {type(self.map_source).__name__}")
+        for name in ("map_kwargs", "map_dir_kwargs", "ism_options"):
+            if not isinstance(getattr(self, name), dict):
+                raise TypeError(f"{name} must be a dict, got {type(getattr(self, name)).__name__}")
+        prior = check_fraction(self.prior, "prior", open_low=True, open_high=True)
+        if self.ism not in METHODS:
+            raise ValueError(f"ism must be one of {sorted(METHODS)}, got {self.ism!r}")
+        object.__setattr__(self, "sensor", make_sensor(self.sensor, "sensor"))
+        if self.sim_sensor is not None:
+            object.__setattr__(self, "sim_sensor", make_sensor(self.sim_sensor, "sim_sensor"))
+        for name in ("robot_radius_m", "step_m", "dt_s"):
+            check_finite_scalar(getattr(self, name), name, positive=True)
+        for name in ("turn_rad", "omega_max_radps", "reward_scale", "collision_penalty"):
+            check_finite_scalar(getattr(self, name), name, nonnegative=True)
+        v_min = check_finite_scalar(self.v_min_mps, "v_min_mps")
+        if not check_finite_scalar(self.v_max_mps, "v_max_mps") >= v_min:
+            raise ValueError(f"v_max_mps must be >= v_min_mps, got v_min_mps={v_min}, v_max_mps={self.v_max_mps}")
+        check_positive_int(self.max_steps, "max_steps")
+        free = check_fraction(self.free_threshold, "free_threshold", open_low=True)
+        if not free < prior:
+            raise ValueError(
+                f"free_threshold must be below prior (else unexplored cells count as explored), "
+                f"got free_threshold={free}, prior={prior}"
+            )
+        check_fraction(self.coverage_goal, "coverage_goal", open_low=True)
+        check_fraction(self.entropy_goal_fraction, "entropy_goal_fraction")
+        if not isinstance(self.continuous, bool) or not isinstance(self.render_truth, bool):
+            raise TypeError("continuous and render_truth must be bools")
+        if self.render_cell_px is not None:
+            check_positive_int(self.render_cell_px, "render_cell_px")
+
+    @property
+    def sim(self) -> BeamModel:
+        """The beam model that simulates readings."""
+        return self.sensor if self.sim_sensor is None else self.sim_sensor  # type: ignore[return-value]
+
+    @classmethod
+    def from_kwargs(cls, config: EnvConfig | dict | None = None, **overrides: Any) -> EnvConfig:
+        """A config from a base (a config, a dict or None for the defaults) and keyword overrides."""
+        base: dict[str, Any] = {}
+        if isinstance(config, EnvConfig):
+            base = {f.name: getattr(config, f.name) for f in fields(cls)}
+        elif isinstance(config, dict):
+            base = dict(config)
+        elif config is not None:
+            raise TypeError(f"config must be an EnvConfig, a dict or None, got {type(config).__name__}")
+        merged = {**base, **overrides}
+        allowed = {f.name for f in fields(cls)}
+        unknown = sorted(set(merged) - allowed)
+        if unknown:
+            raise TypeError(f"unknown env setting(s) {unknown}; allowed: {sorted(allowed)}")
+        return cls(**merged)

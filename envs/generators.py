@@ -1,0 +1,212 @@
+"""Seeded map generators: rooms joined by doors and corridors, an open hall with obstacles, a maze,
+and the paper's 2-D scenario.
+
+Every generator takes a :class:`numpy.random.Generator` and returns a :class:`envs.maps.GridMap`
+whose border is wall, so the grid is the whole world.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from envs.maps import GridMap
+from ism._checks import check_finite_scalar, check_positive_int
+
+__all__ = ["GENERATORS", "hall_map", "maze_map", "paper_map", "rooms_map"]
+
+
+def _check_shape(shape: object, minimum: int) -> tuple[int, int]:
+    try:
+        rows, cols = (check_positive_int(v, "shape") for v in shape)  # type: ignore[union-attr]
+    except TypeError as err:
+        raise TypeError(f"shape must be a pair (rows, cols) of integers, got {shape!r}") from err
+    if rows < minimum or cols < minimum:
+        raise ValueError(f"shape must be at least ({minimum}, {minimum}) cells, got {(rows, cols)}")
+    return rows, cols
+
+
+def _walled(rows: int, cols: int) -> np.ndarray:
+    occ = np.zeros((rows, cols), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    return occ
+
+
+def _cells(length_m: float, resolution_m: float, name: str) -> int:
+    return max(1, round(check_finite_scalar(length_m, name, positive=True) / resolution_m))
+
+
+def rooms_map(
+    rng: np.random.Generator,
+    shape: tuple[int, int] = (64, 64),
+    resolution_m: float = 0.1,
+    min_room_m: float = 1.6,
+    door_m: float = 0.8,
+    corridor_m: float = 0.9,
+    corridor_prob: float = 0.3,
+    extra_door_prob: float = 0.3,
+) -> GridMap:
+    """Rooms from a binary space partition, each wall with a door; some splits are corridors.
+
+    Every split draws a one-cell wall with a door, so all rooms are connected. With probability
+    ``corridor_prob`` a split is a corridor of width ``corridor_m`` between two walls, each with a
+    door. With probability ``extra_door_prob`` a wall gets a second door, which makes loops.
+
+    :param shape: ``(rows, cols)`` in cells, at least 16 each.
+    :param resolution_m: cell side in metres.
+    :param min_room_m: no room is split below twice this side.
+    :param door_m: door width (the robot's diameter plus a margin).
+    """
+    rows, cols = _check_shape(shape, 16)
+    res = check_finite_scalar(resolution_m, "resolution_m", positive=True)
+    min_room = _cells(min_room_m, res, "min_room_m")
+    door = _cells(door_m, res, "door_m")
+    corridor = _cells(corridor_m, res, "corridor_m")
+    occ = _walled(rows, cols)
+
+    def wall(horizontal: bool, at: int, lo: int, hi: int) -> None:
+        if horizontal:
+            occ[at, lo:hi] = True
+        else:
+            occ[lo:hi, at] = True
+        for _ in range(2 if rng.random() < extra_door_prob else 1):
+            start = int(rng.integers(lo, max(lo + 1, hi - door + 1)))
+            if horizontal:
+                occ[at, start : start + door] = False
+            else:
+                occ[start : start + door, at] = False
+
+    # Each box is (r0, r1, c0, c1), the free interior between walls, half-open.
+    boxes = [(1, rows - 1, 1, cols - 1)]
+    while boxes:
+        r0, r1, c0, c1 = boxes.pop()
+        h, w = r1 - r0, c1 - c0
+        horizontal = h > w if h != w else bool(rng.random() < 0.5)
+        span = h if horizontal else w
+        use_corridor = rng.random() < corridor_prob and span >= 2 * min_room + corridor + 2
+        gap = corridor + 1 if use_corridor else 0
+        if span < 2 * min_room + 1 + gap:
+            continue
+        at = int(rng.integers(min_room, span - min_room - gap)) + (r0 if horizontal else c0)
+        lo, hi = (c0, c1) if horizontal else (r0, r1)
+        wall(horizontal, at, lo, hi)
+        if use_corridor:
+            wall(horizontal, at + gap, lo, hi)
+        far = at + gap + 1
+        boxes += [(r0, at, c0, c1), (far, r1, c0, c1)] if horizontal else [(r0, r1, c0, at), (r0, r1, far, c1)]
+    return GridMap(occ, res, name="rooms")
+
+
+def hall_map(
+    rng: np.random.Generator,
+    shape: tuple[int, int] = (64, 64),
+    resolution_m: float = 0.1,
+    n_obstacles: int = 12,
+    size_m: tuple[float, float] = (0.3, 1.2),
+) -> GridMap:
+    """An open hall with ``n_obstacles`` random boxes and discs of side or diameter in ``size_m``."""
+    rows, cols = _check_shape(shape, 8)
+    res = check_finite_scalar(resolution_m, "resolution_m", positive=True)
+    n = int(n_obstacles)
+    if n < 0 or n != n_obstacles:
+        raise ValueError(f"n_obstacles must be an integer >= 0, got {n_obstacles!r}")
+    lo_m, hi_m = (check_finite_scalar(v, "size_m", positive=True) for v in size_m)
+    if lo_m > hi_m:
+        raise ValueError(f"size_m must be (smallest, largest), got {size_m!r}")
+    occ = _walled(rows, cols)
+    yy, xx = np.mgrid[0:rows, 0:cols] + 0.5
+    for _ in range(n):
+        size = rng.uniform(lo_m, hi_m) / res
+        cy, cx = rng.uniform(1, rows - 1), rng.uniform(1, cols - 1)
+        if rng.random() < 0.5:
+            occ |= (np.abs(yy - cy) <= size / 2) & (np.abs(xx - cx) <= rng.uniform(0.3, 1.0) * size)
+        else:
+            occ |= (yy - cy) ** 2 + (xx - cx) ** 2 <= (size / 2) ** 2
+    return GridMap(occ, res, name="hall")
+
+
+def maze_map(
+    rng: np.random.Generator, shape: tuple[int, int] = (64, 64), resolution_m: float = 0.1, corridor_m: float = 0.7
+) -> GridMap:
+    """A perfect maze (depth-first backtracker) of corridors ``corridor_m`` wide and one-cell walls."""
+    rows, cols = _check_shape(shape, 8)
+    res = check_finite_scalar(resolution_m, "resolution_m", positive=True)
+    pitch = _cells(corridor_m, res, "corridor_m") + 1
+    n_r, n_c = (rows - 1) // pitch, (cols - 1) // pitch
+    if n_r < 1 or n_c < 1:
+        raise ValueError(f"shape {shape} is too small for corridors of {corridor_m} m at {res} m per cell")
+    occ = np.ones((rows, cols), dtype=bool)
+    visited = np.zeros((n_r, n_c), dtype=bool)
+
+    def carve(i: int, j: int) -> None:
+        occ[1 + i * pitch : (i + 1) * pitch, 1 + j * pitch : (j + 1) * pitch] = False
+
+    stack = [(int(rng.integers(n_r)), int(rng.integers(n_c)))]
+    visited[stack[0]] = True
+    carve(*stack[0])
+    while stack:
+        i, j = stack[-1]
+        nbrs = [(i + di, j + dj) for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1))]
+        nbrs = [(a, b) for a, b in nbrs if 0 <= a < n_r and 0 <= b < n_c and not visited[a, b]]
+        if not nbrs:
+            stack.pop()
+            continue
+        a, b = nbrs[int(rng.integers(len(nbrs)))]
+        visited[a, b] = True
+        carve(a, b)
+        # Open the wall between the two corridor cells.
+        r_lo, r_hi = 1 + min(i, a) * pitch, (max(i, a) + 1) * pitch
+        c_lo, c_hi = 1 + min(j, b) * pitch, (max(j, b) + 1) * pitch
+        occ[r_lo:r_hi, c_lo:c_hi] = False
+        stack.append((a, b))
+    return GridMap(occ, res, name="maze")
+
+
+#: The paper scenario's wall edges as ((x0, y0), (x1, y1)) in metres for a 5 m x 5 m room: the
+#: four sides of the room and two triangles, one inside each loop of the figure-eight.
+PAPER_WALLS_M = (
+    ((0.0, 0.0), (5.0, 0.0)),
+    ((5.0, 0.0), (5.0, 5.0)),
+    ((5.0, 5.0), (0.0, 5.0)),
+    ((0.0, 5.0), (0.0, 0.0)),
+    ((1.1, 2.2), (1.9, 2.2)),
+    ((1.9, 2.2), (1.5, 2.9)),
+    ((1.5, 2.9), (1.1, 2.2)),
+    ((3.1, 2.8), (3.9, 2.8)),
+    ((3.9, 2.8), (3.5, 2.1)),
+    ((3.5, 2.1), (3.1, 2.8)),
+)
+
+
+def paper_map(rng: np.random.Generator | None = None, resolution_m: float = 0.05) -> GridMap:
+    """The paper's 2-D scenario: 100 x 100 cells with ten wall edges (ism.md section 8).
+
+    The paper's cells are 1 cm, which makes the room 1 m across, less than a Kinect's 0.5 m
+    minimum range on two sides. We keep the 100 x 100 cells and the ten edges and scale the cell
+    to ``resolution_m`` (5 cm: a 5 m x 5 m room). The edges are :data:`PAPER_WALLS_M` scaled by
+    ``resolution_m / 0.05``; a cell is a wall when its centre lies within half a cell of an edge.
+    The figure-eight of the paper loops around the two triangles, centred at (1.5, 2.5) m and
+    (3.5, 2.5) m. ``rng`` is accepted for a uniform generator signature and not used.
+    """
+    res = check_finite_scalar(resolution_m, "resolution_m", positive=True)
+    scale = res / 0.05
+    n = 100
+    yy, xx = (np.mgrid[0:n, 0:n] + 0.5) * res
+    occ = np.zeros((n, n), dtype=bool)
+    for (x0, y0), (x1, y1) in PAPER_WALLS_M:
+        ax, ay, bx, by = x0 * scale, y0 * scale, x1 * scale, y1 * scale
+        vx, vy = bx - ax, by - ay
+        t = np.clip(((xx - ax) * vx + (yy - ay) * vy) / (vx * vx + vy * vy), 0.0, 1.0)
+        occ |= np.hypot(ax + t * vx - xx, ay + t * vy - yy) <= 0.5 * res * math.sqrt(2.0)
+    return GridMap(occ, res, start_pose=(2.5 * scale, 2.5 * scale, math.pi / 4), name="paper")
+
+
+#: Generator name -> function(rng, **kwargs) -> GridMap, for ``ActiveMappingEnv(map_source=...)``.
+GENERATORS: dict[str, Callable[..., GridMap]] = {
+    "rooms": rooms_map,
+    "hall": hall_map,
+    "maze": maze_map,
+    "paper": paper_map,
+}

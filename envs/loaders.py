@@ -1,0 +1,241 @@
+"""Map files: PNG / PGM images, ROS ``map_server`` YAML + image, and folders of images.
+
+An image's top row is the map's largest ``y`` (as image viewers and ``map_server`` show it), so
+rows are flipped on load and on save.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import yaml
+from PIL import Image
+
+from envs.maps import GridMap
+from ism._checks import check_finite_scalar, check_fraction
+
+__all__ = ["MapFolder", "load_image_map", "load_ros_map", "save_image_map", "save_ros_map"]
+
+#: The start marker of the DungeonMaps floor plans (a yellow square).
+DUNGEON_MARKER_RGB = (255, 216, 0)
+IMAGE_SUFFIXES = (".png", ".pgm", ".ppm", ".bmp", ".tif", ".tiff")
+
+
+def _read_rgb(path: Path) -> np.ndarray:
+    try:
+        with Image.open(path) as im:
+            return np.asarray(im.convert("RGB"))
+    except (OSError, ValueError) as err:
+        raise ValueError(f"cannot read map image {str(path)!r}: {err}") from err
+
+
+def _resample(occupied: np.ndarray, factor: float) -> np.ndarray:
+    """Obstacle mask at ``factor`` image pixels per cell; a cell is an obstacle if any obstacle pixel covers it."""
+    if factor == 1.0:
+        return occupied
+    rows = max(1, round(occupied.shape[0] / factor))
+    cols = max(1, round(occupied.shape[1] / factor))
+    covered = Image.fromarray(occupied.astype(np.float32), mode="F").resize((cols, rows), Image.Resampling.BOX)
+    # Any overlap keeps thin walls: a 1-pixel wall must not vanish when the cell is coarser.
+    return np.asarray(covered) > 1e-6
+
+
+def _marker_start(rgb: np.ndarray, marker_rgb: tuple[int, int, int] | None, pixel_m: float, origin_m) -> tuple | None:
+    """``(start pose, marker mask)`` from the marker's pixels, or None where there is no marker."""
+    if marker_rgb is None:
+        return None
+    hit = np.all(rgb == np.asarray(marker_rgb, dtype=rgb.dtype), axis=-1)
+    if not hit.any():
+        return None
+    r, c = np.argwhere(hit).mean(axis=0)
+    height = rgb.shape[0]
+    # Pixel centres; image row r sits at y = (height - r - 0.5) * pixel.
+    return (origin_m[0] + (c + 0.5) * pixel_m, origin_m[1] + (height - r - 0.5) * pixel_m, 0.0), hit
+
+
+def load_image_map(
+    path: str | os.PathLike,
+    pixel_m: float,
+    resolution_m: float | None = None,
+    threshold: float = 128.0,
+    origin_m: tuple[float, float] = (0.0, 0.0),
+    marker_rgb: tuple[int, int, int] | None = DUNGEON_MARKER_RGB,
+) -> GridMap:
+    """A map from a PNG / PGM (or any Pillow) image: pixels darker than ``threshold`` are obstacles.
+
+    :param path: the image file.
+    :param pixel_m: side of one image pixel in metres.
+    :param resolution_m: the cell side of the map (None keeps one cell per pixel); the image is
+        resampled and a cell is an obstacle when any obstacle pixel covers it.
+    :param threshold: grey level in ``(0, 255]``; luminance below it is an obstacle.
+    :param origin_m: world ``(x, y)`` of the image's bottom-left corner.
+    :param marker_rgb: colour of a start marker: its pixels are free and their centroid is the
+        start (heading 0; the env draws a heading); None, or a colour that is absent, means no start.
+    """
+    path = Path(path)
+    pixel_m = check_finite_scalar(pixel_m, "pixel_m", positive=True)
+    res = pixel_m if resolution_m is None else check_finite_scalar(resolution_m, "resolution_m", positive=True)
+    threshold = check_finite_scalar(threshold, "threshold")
+    if not 0.0 < threshold <= 255.0:
+        raise ValueError(f"threshold must lie in (0, 255], got {threshold}")
+    rgb = _read_rgb(path)
+    grey = rgb.astype(np.float64) @ np.array([0.299, 0.587, 0.114])
+    occupied = grey < threshold
+    found = _marker_start(rgb, marker_rgb, pixel_m, origin_m)
+    start = None
+    if found is not None:
+        start, marker = found
+        occupied &= ~marker
+    occ = _resample(occupied[::-1], res / pixel_m)
+    return GridMap(occ, res, origin_m, start, name=path.stem)
+
+
+def save_image_map(grid_map: GridMap, path: str | os.PathLike) -> Path:
+    """Write the map as an 8-bit grey image (obstacles 0, free 255), top row = largest ``y``.
+
+    The format follows the suffix (``.png`` or ``.pgm``). Written to a temporary file, then renamed.
+    """
+    path = Path(path)
+    img = np.where(grid_map.occupied[::-1], 0, 255).astype(np.uint8)
+    tmp = path.with_name(path.name + ".tmp")
+    Image.fromarray(img, mode="L").save(tmp, format=Image.registered_extensions().get(path.suffix.lower(), "PNG"))
+    os.replace(tmp, path)
+    return path
+
+
+def load_ros_map(path: str | os.PathLike, unknown_is_obstacle: bool = True) -> GridMap:
+    """A map from a ROS ``map_server`` YAML file and the image it names.
+
+    Reads ``image``, ``resolution``, ``origin`` ([x, y, yaw]; a yaw other than 0 is refused),
+    ``negate``, ``occupied_thresh`` and ``free_thresh`` with map_server's rule: a pixel's
+    occupancy is ``(255 - v) / 255`` (``v / 255`` when negated); above ``occupied_thresh`` is an
+    obstacle, below ``free_thresh`` is free, and between is unknown, taken as an obstacle unless
+    ``unknown_is_obstacle`` is False. ``mode`` ``trinary`` and ``scale`` read the same way here;
+    ``raw`` is refused.
+    """
+    path = Path(path)
+    try:
+        meta = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as err:
+        raise ValueError(f"cannot read ROS map file {str(path)!r}: {err}") from err
+    if not isinstance(meta, dict):
+        raise ValueError(f"ROS map file {str(path)!r} must hold a mapping, got {type(meta).__name__}")
+    for key in ("image", "resolution", "origin"):
+        if key not in meta:
+            raise ValueError(f"ROS map file {str(path)!r} lacks the key {key!r}")
+    if meta.get("mode", "trinary") not in ("trinary", "scale"):
+        raise ValueError(f"mode must be 'trinary' or 'scale' in {str(path)!r}, got {meta['mode']!r}")
+    res = check_finite_scalar(meta["resolution"], "resolution")
+    origin = meta["origin"]
+    if not (isinstance(origin, list) and len(origin) == 3):
+        raise ValueError(f"origin must be [x, y, yaw] in {str(path)!r}, got {origin!r}")
+    ox, oy, yaw = (check_finite_scalar(v, "origin") for v in origin)
+    if abs(yaw) > 1e-12:
+        raise ValueError(f"origin yaw must be 0 (rotated maps are not supported), got {yaw} in {str(path)!r}")
+    occ_t = check_fraction(meta.get("occupied_thresh", 0.65), "occupied_thresh")
+    free_t = check_fraction(meta.get("free_thresh", 0.196), "free_thresh")
+    if free_t > occ_t:
+        raise ValueError(f"free_thresh must be <= occupied_thresh, got {free_t} > {occ_t} in {str(path)!r}")
+    image = Path(meta["image"])
+    image = image if image.is_absolute() else path.parent / image
+    with Image.open(image) as im:
+        grey = np.asarray(im.convert("L"), dtype=np.float64)
+    occupancy = grey / 255.0 if meta.get("negate", 0) else (255.0 - grey) / 255.0
+    occupied = occupancy > occ_t
+    if unknown_is_obstacle:
+        occupied |= occupancy >= free_t
+    return GridMap(occupied[::-1], res, (ox, oy), name=path.stem)
+
+
+def save_ros_map(grid_map: GridMap, path: str | os.PathLike) -> Path:
+    """Write ``path`` (YAML) and a PGM beside it in map_server's format (trinary, not negated)."""
+    path = Path(path)
+    image = save_image_map(grid_map, path.with_suffix(".pgm"))
+    meta = {
+        "image": image.name,
+        "resolution": float(grid_map.resolution_m),
+        "origin": [float(grid_map.origin_m[0]), float(grid_map.origin_m[1]), 0.0],
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+        "mode": "trinary",
+    }
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(yaml.safe_dump(meta, sort_keys=False))
+    os.replace(tmp, path)
+    return path
+
+
+def _natural_key(path: Path) -> list:
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", path.name)]
+
+
+class MapFolder:
+    """The image maps of a folder, loaded on demand and padded to one common shape.
+
+    :param path: a folder of images (suffixes in :data:`IMAGE_SUFFIXES`), sorted in natural order.
+    :param pixel_m: side of one image pixel in metres.
+    :param resolution_m: cell side of the maps (resampled as in :func:`load_image_map`).
+    :param threshold: grey level below which a pixel is an obstacle.
+    :param marker_rgb: start-marker colour, or None.
+    :raises ValueError: when the folder holds no image.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        pixel_m: float = 0.05,
+        resolution_m: float = 0.1,
+        threshold: float = 128.0,
+        marker_rgb: tuple[int, int, int] | None = DUNGEON_MARKER_RGB,
+    ) -> None:
+        self.path = Path(path)
+        if not self.path.is_dir():
+            raise ValueError(f"map_dir must be a folder of map images, got {str(self.path)!r}")
+        self.files = sorted((p for p in self.path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES), key=_natural_key)
+        if not self.files:
+            raise ValueError(f"map_dir {str(self.path)!r} holds no image with a suffix in {IMAGE_SUFFIXES}")
+        self.pixel_m = check_finite_scalar(pixel_m, "pixel_m", positive=True)
+        self.resolution_m = check_finite_scalar(resolution_m, "resolution_m", positive=True)
+        self.threshold = threshold
+        self.marker_rgb = marker_rgb
+        factor = self.resolution_m / self.pixel_m
+        sizes = []
+        for f in self.files:
+            try:
+                with Image.open(f) as im:  # reads the header only
+                    sizes.append(im.size)
+            except OSError as err:
+                raise ValueError(f"cannot read map image {str(f)!r}: {err}") from err
+        #: ``(rows, cols)`` every map is padded to: the largest resampled image.
+        self.shape = (
+            max(max(1, round(h / factor)) for _, h in sizes),
+            max(max(1, round(w / factor)) for w, _ in sizes),
+        )
+        self._cache: dict[int, GridMap] = {}
+
+    def __len__(self) -> int:
+        return len(self.files)
+
+    def __getitem__(self, index: int) -> GridMap:
+        """Map ``index`` (in natural file order), padded with obstacles to :attr:`shape`."""
+        if not isinstance(index, (int, np.integer)) or not -len(self) <= index < len(self):
+            raise IndexError(f"map index must be an integer in [0, {len(self)}), got {index!r}")
+        index = int(index) % len(self)
+        if index not in self._cache:
+            m = load_image_map(
+                self.files[index], self.pixel_m, self.resolution_m, self.threshold, (0.0, 0.0), self.marker_rgb
+            )
+            self._cache[index] = m.padded(self.shape)
+        return self._cache[index]
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_cache"] = {}  # maps reload from their files
+        return state
+
+    def __repr__(self) -> str:
+        return f"MapFolder({str(self.path)!r}, {len(self)} maps, shape={self.shape}, resolution_m={self.resolution_m})"

@@ -1,0 +1,185 @@
+"""Ground-truth maps: a boolean obstacle grid, its geometry, an optional start, and what a robot can reach.
+
+Arrays are indexed ``[row, col] = [y, x]`` with row 0 at the lowest ``y`` (the convention of
+:class:`ism.OccupancyGrid`); image files are stored the other way up and are flipped on load.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from ism import OccupancyGrid
+from ism._checks import check_finite_scalar, check_pose
+
+__all__ = ["GridMap", "ReachableRegion", "reachable_region"]
+
+
+@dataclass(frozen=True, eq=False)
+class GridMap:
+    """A ground-truth map.
+
+    :param occupied: boolean array ``(rows, cols)``, True where a cell is an obstacle.
+    :param resolution_m: side of a cell in metres, > 0.
+    :param origin_m: world ``(x, y)`` of the outer corner of cell ``(0, 0)``.
+    :param start_pose: ``(x_m, y_m, heading_rad)`` to start from, or None to draw one.
+    :param name: a label for plots and tables.
+    """
+
+    occupied: np.ndarray
+    resolution_m: float
+    origin_m: tuple[float, float] = (0.0, 0.0)
+    start_pose: tuple[float, float, float] | None = None
+    name: str = "map"
+    _free_cells: int = field(init=False, repr=False, default=0)
+
+    def __post_init__(self) -> None:
+        occ = np.asarray(self.occupied)
+        if occ.dtype != np.bool_:
+            raise TypeError(f"occupied must be a boolean array, got dtype {occ.dtype}")
+        if occ.ndim != 2 or occ.shape[0] < 1 or occ.shape[1] < 1:
+            raise ValueError(f"occupied must be a 2-D array with at least one cell, got shape {occ.shape}")
+        occ = np.ascontiguousarray(occ).copy()
+        occ.setflags(write=False)  # a map is shared by resets; nobody may edit it in place
+        object.__setattr__(self, "occupied", occ)
+        object.__setattr__(self, "resolution_m", check_finite_scalar(self.resolution_m, "resolution_m", positive=True))
+        try:
+            ox, oy = (check_finite_scalar(v, "origin_m") for v in self.origin_m)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"origin_m must be a pair (x, y) of finite numbers, got {self.origin_m!r}") from err
+        object.__setattr__(self, "origin_m", (ox, oy))
+        free = int(occ.size - np.count_nonzero(occ))
+        if free == 0:
+            raise ValueError(f"map {self.name!r} has no free cell")
+        object.__setattr__(self, "_free_cells", free)
+        if self.start_pose is not None:
+            object.__setattr__(self, "start_pose", check_pose(self.start_pose))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(rows, cols)``."""
+        return self.occupied.shape  # type: ignore[return-value]
+
+    @property
+    def extent_m(self) -> tuple[float, float, float, float]:
+        """``(x_min, x_max, y_min, y_max)`` in metres."""
+        rows, cols = self.shape
+        ox, oy = self.origin_m
+        return (ox, ox + cols * self.resolution_m, oy, oy + rows * self.resolution_m)
+
+    def blank_grid(self, prior: float, **grid_options) -> OccupancyGrid:
+        """An :class:`ism.OccupancyGrid` with this map's geometry at ``prior`` everywhere."""
+        return OccupancyGrid(self.shape, self.resolution_m, self.origin_m, prior=prior, **grid_options)
+
+    def padded(self, shape: tuple[int, int]) -> GridMap:
+        """This map centred in a larger canvas of obstacles whose corner is this map's origin.
+
+        Maps of one folder padded to one shape share their extent, so one observation space fits all.
+        """
+        rows, cols = self.shape
+        if shape[0] < rows or shape[1] < cols:
+            raise ValueError(f"shape must be at least the map's {self.shape}, got {tuple(shape)}")
+        top, left = (shape[0] - rows) // 2, (shape[1] - cols) // 2
+        canvas = np.ones(shape, dtype=bool)
+        canvas[top : top + rows, left : left + cols] = self.occupied
+        res = self.resolution_m
+        start = self.start_pose
+        if start is not None:
+            start = (start[0] + left * res, start[1] + top * res, start[2])
+        return GridMap(canvas, res, self.origin_m, start, self.name)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, GridMap):
+            return NotImplemented
+        return (
+            np.array_equal(self.occupied, other.occupied)
+            and self.resolution_m == other.resolution_m
+            and self.origin_m == other.origin_m
+            and self.start_pose == other.start_pose
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True, eq=False)
+class ReachableRegion:
+    """What a disk robot can reach from its start, and the cells that define "explored".
+
+    :param centre: bool ``(rows, cols)``, cells whose centre the robot's centre can reach (the
+        free-space component of the start, for the robot's radius).
+    :param free: bool, free cells the robot's body can touch from there (``centre`` grown by the
+        radius plus one cell): coverage counts these.
+    :param region: bool, ``free`` plus the obstacle cells that border it: the cells whose
+        entropy, Brier score and log-loss the env reports.
+    """
+
+    centre: np.ndarray
+    free: np.ndarray
+    region: np.ndarray
+
+
+def clearance_m(grid_map: GridMap) -> np.ndarray:
+    """A lower bound on the distance from each cell centre to the nearest obstacle cell (0 inside one).
+
+    Space beyond the map counts as an obstacle, so the robot never leaves the grid.
+    """
+    res = grid_map.resolution_m
+    free = np.pad(~grid_map.occupied, 1, constant_values=False)
+    # The distance between cell centres less half a diagonal never exceeds the distance to the
+    # obstacle's square, so "fits" is conservative; the motion check itself is exact.
+    dist = ndimage.distance_transform_edt(free, sampling=res)[1:-1, 1:-1]
+    return np.where(grid_map.occupied, 0.0, np.maximum(dist - res * math.sqrt(0.5), 0.0))
+
+
+def reachable_region(grid_map: GridMap, radius_m: float, start_xy: tuple[float, float]) -> ReachableRegion:
+    """The region reachable from ``start_xy`` by a disk robot of ``radius_m``.
+
+    :raises ValueError: when the start cell is not a place the robot fits.
+    """
+    radius_m = check_finite_scalar(radius_m, "radius_m", nonnegative=True)
+    res = grid_map.resolution_m
+    row, col = cell_of(grid_map, *start_xy)
+    rows, cols = grid_map.shape
+    if not (0 <= row < rows and 0 <= col < cols):
+        raise ValueError(f"start {start_xy} lies outside map {grid_map.name!r} with extent {grid_map.extent_m}")
+    fits = clearance_m(grid_map) >= radius_m
+    if not fits[row, col]:
+        raise ValueError(
+            f"start {start_xy} of map {grid_map.name!r} is inside an obstacle or closer than the robot's radius "
+            f"{radius_m} m to one"
+        )
+    labels, _ = ndimage.label(fits, structure=np.ones((3, 3), dtype=bool))
+    centre = labels == labels[row, col]
+    # The body reaches radius_m beyond its centre; one more cell takes in cells it only grazes.
+    grown = ndimage.distance_transform_edt(~centre, sampling=res) <= radius_m + res
+    free = grown & ~grid_map.occupied
+    region = ndimage.binary_dilation(free, structure=np.ones((3, 3), dtype=bool))
+    return ReachableRegion(centre, free, region)
+
+
+def cell_of(grid_map: GridMap, x_m: float, y_m: float) -> tuple[int, int]:
+    """``(row, col)`` of the cell holding ``(x_m, y_m)`` (may lie outside the map)."""
+    res = grid_map.resolution_m
+    return (math.floor((y_m - grid_map.origin_m[1]) / res), math.floor((x_m - grid_map.origin_m[0]) / res))
+
+
+def draw_start(grid_map: GridMap, radius_m: float, rng: np.random.Generator) -> tuple[float, float, float]:
+    """A seeded start pose: a random cell centre in the largest region the robot fits, random heading.
+
+    :raises ValueError: when the robot fits nowhere in the map.
+    """
+    fits = clearance_m(grid_map) >= radius_m
+    labels, n = ndimage.label(fits, structure=np.ones((3, 3), dtype=bool))
+    if n == 0:
+        raise ValueError(f"map {grid_map.name!r} has no free space wide enough for a robot of radius {radius_m} m")
+    sizes = np.bincount(labels.ravel())[1:]
+    cells = np.flatnonzero(labels.ravel() == 1 + int(np.argmax(sizes)))
+    flat = int(cells[rng.integers(cells.size)])
+    row, col = divmod(flat, grid_map.shape[1])
+    res = grid_map.resolution_m
+    x = grid_map.origin_m[0] + (col + 0.5) * res
+    y = grid_map.origin_m[1] + (row + 0.5) * res
+    return (x, y, float(rng.uniform(-math.pi, math.pi)))

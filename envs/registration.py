@@ -1,0 +1,69 @@
+"""The ``exactmap/`` ids, registered once when :mod:`envs` is imported.
+
+Each id is :class:`envs.ActiveMappingEnv` with a few settings changed (listed in :data:`VARIANTS`);
+every other setting keeps the default of :class:`envs.EnvConfig`, and ``gymnasium.make(id, **settings)``
+overrides any of them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+
+from envs.env import ActiveMappingEnv
+
+__all__ = ["VARIANTS", "make_folder_env", "register_envs"]
+
+NAMESPACE = "exactmap"
+
+#: The DungeonMaps floor plans (../shared/maps/dungeon): 640 x 480 pixels of 5 cm, walls grey 127,
+#: free grey 195, a yellow start marker. Resampled to 10 cm cells: 240 x 320.
+DUNGEON_KWARGS: dict[str, Any] = {"pixel_m": 0.05, "resolution_m": 0.1, "threshold": 160.0}
+
+#: Id -> (what it is, the settings it changes).
+VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
+    "Explore-v0": ("rooms and corridors, 64 x 64 cells of 10 cm, 90-ray 360 deg lidar (3 m), discrete actions", {}),
+    "ExploreKinect-v0": (
+        "as Explore-v0 with a Kinect-like depth camera: 64 rays over 57 deg, 0.5-4.5 m, depth-dependent noise",
+        {"sensor": "kinect", "max_steps": 600},
+    ),
+    "ExploreContinuous-v0": (
+        "as Explore-v0 with continuous (linear, angular) velocity actions in [-1, 1]^2",
+        {"continuous": True},
+    ),
+    "ExploreHall-v0": ("an open hall with random boxes and discs, 64 x 64 cells of 10 cm", {"map_source": "hall"}),
+    "ExploreMaze-v0": ("a perfect maze of 70 cm corridors, 64 x 64 cells of 10 cm", {"map_source": "maze"}),
+    "PaperScenario-v0": (
+        "the paper's 2-D scenario: 100 x 100 cells of 5 cm, ten wall edges, Kinect-like sensor, fixed start",
+        {"map_source": "paper", "sensor": "kinect", "step_m": 0.1, "max_steps": 300},
+    ),
+    "ExploreFolder-v0": (
+        "a folder of map images (map_dir=..., required), e.g. the DungeonMaps: one map per reset, 10 cm cells",
+        {
+            "map_dir_kwargs": DUNGEON_KWARGS,
+            "sensor": {"preset": "lidar", "n_rays": 120, "max_range_m": 4.0},
+            "max_steps": 1000,
+        },
+    ),
+}
+
+
+def make_folder_env(map_dir: str | None = None, **settings: Any) -> ActiveMappingEnv:
+    """The ``ExploreFolder-v0`` entry point: like :class:`envs.ActiveMappingEnv`, with ``map_dir`` required."""
+    if map_dir is None:
+        raise TypeError(f"{NAMESPACE}/ExploreFolder-v0 needs map_dir=<a folder of map images>")
+    return ActiveMappingEnv(map_dir=map_dir, **settings)
+
+
+def register_envs() -> list[str]:
+    """Register every id of :data:`VARIANTS` that is not registered yet; return the full ids."""
+    ids = []
+    for name, (_, kwargs) in VARIANTS.items():
+        env_id = f"{NAMESPACE}/{name}"
+        ids.append(env_id)
+        if env_id in gym.registry:
+            continue
+        entry = "envs.registration:make_folder_env" if name == "ExploreFolder-v0" else "envs.env:ActiveMappingEnv"
+        gym.register(id=env_id, entry_point=entry, kwargs=dict(kwargs))
+    return ids

@@ -1,0 +1,141 @@
+"""A disk robot that moves on a ground-truth grid without ever overlapping an obstacle cell.
+
+The check is exact for straight moves: the disk swept along a segment is a capsule, and a
+capsule meets a square cell exactly when the segment comes closer than the radius to it. An arc
+is cut into chords, and each chord's capsule is grown by the arc's sagitta, which keeps the
+check conservative. Space beyond the grid counts as an obstacle.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from envs.maps import GridMap
+
+__all__ = ["MAX_CHORD_RAD", "disk_fits", "move"]
+
+#: Largest heading change of one chord of an arc; its sagitta is below 0.04 % of the chord.
+MAX_CHORD_RAD = 0.05
+
+
+@njit(cache=True)
+def _point_box_dist2(px: float, py: float, x0: float, y0: float, x1: float, y1: float) -> float:
+    dx = max(x0 - px, 0.0, px - x1)
+    dy = max(y0 - py, 0.0, py - y1)
+    return dx * dx + dy * dy
+
+
+@njit(cache=True)
+def _point_segment_dist2(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    vx, vy = bx - ax, by - ay
+    ll = vx * vx + vy * vy
+    t = 0.0 if ll == 0.0 else min(max(((px - ax) * vx + (py - ay) * vy) / ll, 0.0), 1.0)
+    dx, dy = ax + t * vx - px, ay + t * vy - py
+    return dx * dx + dy * dy
+
+
+@njit(cache=True)
+def _segment_meets_box(ax: float, ay: float, bx: float, by: float, x0: float, y0: float, x1: float, y1: float) -> bool:
+    # Liang-Barsky clipping of the segment against the closed box.
+    t_lo, t_hi = 0.0, 1.0
+    for d, a, lo, hi in ((bx - ax, ax, x0, x1), (by - ay, ay, y0, y1)):
+        if d == 0.0:
+            if a < lo or a > hi:
+                return False
+        else:
+            t0, t1 = (lo - a) / d, (hi - a) / d
+            if t0 > t1:
+                t0, t1 = t1, t0
+            t_lo, t_hi = max(t_lo, t0), min(t_hi, t1)
+            if t_lo > t_hi:
+                return False
+    return True
+
+
+@njit(cache=True)
+def segment_box_dist2(ax: float, ay: float, bx: float, by: float, x0: float, y0: float, x1: float, y1: float) -> float:
+    """Squared distance between segment ``a b`` and the box ``[x0, x1] x [y0, y1]``."""
+    if _segment_meets_box(ax, ay, bx, by, x0, y0, x1, y1):
+        return 0.0
+    # Two disjoint convex sets in the plane are closest at a vertex of one of them.
+    d = min(_point_box_dist2(ax, ay, x0, y0, x1, y1), _point_box_dist2(bx, by, x0, y0, x1, y1))
+    d = min(d, _point_segment_dist2(x0, y0, ax, ay, bx, by), _point_segment_dist2(x1, y0, ax, ay, bx, by))
+    return min(d, _point_segment_dist2(x0, y1, ax, ay, bx, by), _point_segment_dist2(x1, y1, ax, ay, bx, by))
+
+
+@njit(cache=True)
+def capsule_hits(
+    occ_flat: np.ndarray, geometry: tuple, ax: float, ay: float, bx: float, by: float, radius: float
+) -> bool:
+    """True when a disk of ``radius`` swept from ``a`` to ``b`` overlaps an obstacle cell or leaves the grid."""
+    rows, cols, ox, oy, res = geometry
+    c_lo = math.floor((min(ax, bx) - radius - ox) / res)
+    c_hi = math.floor((max(ax, bx) + radius - ox) / res)
+    r_lo = math.floor((min(ay, by) - radius - oy) / res)
+    r_hi = math.floor((max(ay, by) + radius - oy) / res)
+    r2 = radius * radius
+    for row in range(r_lo, r_hi + 1):
+        for col in range(c_lo, c_hi + 1):
+            if 0 <= row < rows and 0 <= col < cols and not occ_flat[row * cols + col]:
+                continue
+            x0, y0 = ox + col * res, oy + row * res
+            if segment_box_dist2(ax, ay, bx, by, x0, y0, x0 + res, y0 + res) < r2:
+                return True
+    return False
+
+
+@njit(cache=True)
+def move_kernel(
+    occ_flat: np.ndarray,
+    geometry: tuple,
+    x: float,
+    y: float,
+    heading: float,
+    distance: float,
+    turn: float,
+    radius: float,
+    max_chord_rad: float,
+) -> tuple:
+    """Drive an arc of length ``distance`` that turns by ``turn``; return ``(x, y, heading, collided)``.
+
+    A collision anywhere along the arc leaves the pose unchanged.
+    """
+    n = max(1, math.ceil(abs(turn) / max_chord_rad))
+    step, dturn = distance / n, turn / n
+    px, py, th = x, y, heading
+    for _ in range(n):
+        if abs(dturn) > 1e-12:
+            r_turn = step / dturn
+            nx = px + r_turn * (math.sin(th + dturn) - math.sin(th))
+            ny = py - r_turn * (math.cos(th + dturn) - math.cos(th))
+            sagitta = abs(r_turn) * (1.0 - math.cos(0.5 * dturn))
+        else:
+            nx, ny, sagitta = px + step * math.cos(th), py + step * math.sin(th), 0.0
+        if capsule_hits(occ_flat, geometry, px, py, nx, ny, radius + sagitta):
+            return x, y, heading, True
+        px, py, th = nx, ny, th + dturn
+    return px, py, math.atan2(math.sin(th), math.cos(th)), False
+
+
+def geometry_of(grid_map: GridMap) -> tuple[int, int, float, float, float]:
+    """``(rows, cols, origin_x, origin_y, resolution_m)`` as the kernels take it."""
+    rows, cols = grid_map.shape
+    return rows, cols, grid_map.origin_m[0], grid_map.origin_m[1], grid_map.resolution_m
+
+
+def disk_fits(grid_map: GridMap, x_m: float, y_m: float, radius_m: float) -> bool:
+    """True when a disk of ``radius_m`` at ``(x_m, y_m)`` overlaps no obstacle cell and stays in the grid."""
+    return not capsule_hits(grid_map.occupied.ravel(), geometry_of(grid_map), x_m, y_m, x_m, y_m, radius_m)
+
+
+def move(
+    grid_map: GridMap, pose: tuple[float, float, float], distance_m: float, turn_rad: float, radius_m: float
+) -> tuple[tuple[float, float, float], bool]:
+    """Drive from ``pose`` along an arc; return the new pose (heading in ``(-pi, pi]``) and whether it collided."""
+    x, y, th, hit = move_kernel(
+        grid_map.occupied.ravel(), geometry_of(grid_map), *pose, distance_m, turn_rad, radius_m, MAX_CHORD_RAD
+    )
+    return (x, y, th), bool(hit)
