@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
+from envs.robot import fits_mask
 from ism import OccupancyGrid
 from ism._checks import check_finite_scalar, check_pose
 
@@ -121,19 +122,6 @@ class ReachableRegion:
     region: np.ndarray
 
 
-def clearance_m(grid_map: GridMap) -> np.ndarray:
-    """A lower bound on the distance from each cell centre to the nearest obstacle cell (0 inside one).
-
-    Space beyond the map counts as an obstacle, so the robot never leaves the grid.
-    """
-    res = grid_map.resolution_m
-    free = np.pad(~grid_map.occupied, 1, constant_values=False)
-    # The distance between cell centres less half a diagonal never exceeds the distance to the
-    # obstacle's square, so "fits" is conservative; the motion check itself is exact.
-    dist = ndimage.distance_transform_edt(free, sampling=res)[1:-1, 1:-1]
-    return np.where(grid_map.occupied, 0.0, np.maximum(dist - res * math.sqrt(0.5), 0.0))
-
-
 def reachable_region(grid_map: GridMap, radius_m: float, start_xy: tuple[float, float]) -> ReachableRegion:
     """The region reachable from ``start_xy`` by a disk robot of ``radius_m``.
 
@@ -145,7 +133,7 @@ def reachable_region(grid_map: GridMap, radius_m: float, start_xy: tuple[float, 
     rows, cols = grid_map.shape
     if not (0 <= row < rows and 0 <= col < cols):
         raise ValueError(f"start {start_xy} lies outside map {grid_map.name!r} with extent {grid_map.extent_m}")
-    fits = clearance_m(grid_map) >= radius_m
+    fits = fits_mask(grid_map, radius_m)
     if not fits[row, col]:
         raise ValueError(
             f"start {start_xy} of map {grid_map.name!r} is inside an obstacle or closer than the robot's radius "
@@ -171,7 +159,7 @@ def draw_start(grid_map: GridMap, radius_m: float, rng: np.random.Generator) -> 
 
     :raises ValueError: when the robot fits nowhere in the map.
     """
-    fits = clearance_m(grid_map) >= radius_m
+    fits = fits_mask(grid_map, radius_m)
     labels, n = ndimage.label(fits, structure=np.ones((3, 3), dtype=bool))
     if n == 0:
         raise ValueError(f"map {grid_map.name!r} has no free space wide enough for a robot of radius {radius_m} m")

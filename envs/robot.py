@@ -9,13 +9,15 @@ check conservative. Space beyond the grid counts as an obstacle.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
 
-from envs.maps import GridMap
+if TYPE_CHECKING:  # envs.maps uses this module for the region a robot can reach
+    from envs.maps import GridMap
 
-__all__ = ["MAX_CHORD_RAD", "disk_fits", "move"]
+__all__ = ["MAX_CHORD_RAD", "disk_fits", "fits_mask", "move"]
 
 #: Largest heading change of one chord of an arc; its sagitta is below 0.04 % of the chord.
 MAX_CHORD_RAD = 0.05
@@ -118,6 +120,25 @@ def move_kernel(
             return x, y, heading, True
         px, py, th = nx, ny, th + dturn
     return px, py, math.atan2(math.sin(th), math.cos(th)), False
+
+
+@njit(cache=True)
+def _fits_cells(occ_flat: np.ndarray, geometry: tuple, radius: float, out: np.ndarray) -> None:
+    rows, cols, ox, oy, res = geometry
+    for row in range(rows):
+        y = oy + (row + 0.5) * res
+        for col in range(cols):
+            x = ox + (col + 0.5) * res
+            out[row * cols + col] = not occ_flat[row * cols + col] and not capsule_hits(
+                occ_flat, geometry, x, y, x, y, radius
+            )
+
+
+def fits_mask(grid_map: GridMap, radius_m: float) -> np.ndarray:
+    """Bool ``(rows, cols)``: True where a disk of ``radius_m`` centred on the cell's centre fits (exact)."""
+    out = np.empty(grid_map.occupied.size, dtype=np.bool_)
+    _fits_cells(grid_map.occupied.ravel(), geometry_of(grid_map), float(radius_m), out)
+    return out.reshape(grid_map.shape)
 
 
 def geometry_of(grid_map: GridMap) -> tuple[int, int, float, float, float]:
