@@ -32,7 +32,8 @@ class EgocentricCrop(gym.ObservationWrapper):
     Channels: ``occupancy`` (``round(255 p)``; beyond the map ``outside``), then, with
     ``trail=True``, the cells the robot's centre has visited this episode (255). With
     ``rotate=True`` the crop turns with the robot so that its heading points up (row 0 is ahead);
-    otherwise +y points up. Cells are sampled at the map's resolution by nearest neighbour.
+    otherwise +y points up. Pixel ``(size // 2, size // 2)`` is the robot's position; pixels are
+    one cell apart and take the value of the cell they fall in.
 
     :param env: an :class:`envs.ActiveMappingEnv` (or a wrapper of one).
     :param size: side of the crop in cells, >= 36 so that SB3's NatureCNN fits.
@@ -67,8 +68,9 @@ class EgocentricCrop(gym.ObservationWrapper):
         self.observation_space = (
             spaces.Dict({"image": image, "pose": env.observation_space["pose"]}) if self.keep_pose else image
         )
-        # Crop pixel (i, j) in robot coordinates: ahead of and to the right of the centre, in cells.
-        half = 0.5 * self.size - 0.5
+        # Crop pixel (i, j) in robot coordinates, ahead of and to the right of the robot, in cells;
+        # pixel (size // 2, size // 2) samples the robot's own position.
+        half = float(self.size // 2)
         idx = np.arange(self.size, dtype=np.float64)
         self._ahead = (half - idx)[:, None] * np.ones(self.size)
         self._right = np.ones(self.size)[:, None] * (idx - half)[None, :]
