@@ -6,10 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from ism import OccupancyGrid, cast_ranges, traverse_ray
+from ism.raycast import ray_direction
 from ism.reference import traverse_ray_numpy
 
 
@@ -19,7 +20,10 @@ def dense_check(grid: OccupancyGrid, x: float, y: float, angle: float, max_range
     ray = traverse_ray(grid, x, y, angle, max_range)
     res = grid.resolution_m
     t = (np.arange(samples) + 0.5) * (max_range / samples)
-    px, py = x + t * math.cos(angle), y + t * math.sin(angle)
+    # The traversal snaps directions within a few ulps of an axis onto it (a documented choice);
+    # sampling the same direction keeps rays along a grid edge comparable.
+    dx, dy = ray_direction(angle)
+    px, py = x + t * dx, y + t * dy
     gx, gy = (px - grid.origin_m[0]) / res, (py - grid.origin_m[1]) / res
     inside = (gx >= 0) & (gx < grid.shape[1]) & (gy >= 0) & (gy < grid.shape[0])
     t, gx, gy = t[inside], gx[inside], gy[inside]
@@ -38,7 +42,7 @@ def dense_check(grid: OccupancyGrid, x: float, y: float, angle: float, max_range
     # Each sample lies in its piece's cell. A point within 1e-7 cells of a grid line that the ray
     # crosses at a slant is ambiguous in floating point; those points are left out.
     near = lambda v: np.minimum(v - np.floor(v), np.ceil(v) - v) < 1e-7  # noqa: E731
-    clear = ~((near(gx) & (math.cos(angle) != 0.0)) | (near(gy) & (math.sin(angle) != 0.0)))
+    clear = ~((near(gx) & (dx != 0.0)) | (near(gy) & (dy != 0.0)))
     np.testing.assert_array_equal(ray.rows[k[clear]], np.floor(gy[clear]).astype(int))
     np.testing.assert_array_equal(ray.cols[k[clear]], np.floor(gx[clear]).astype(int))
     # Consecutive cells are neighbours (8-connected).
@@ -59,6 +63,7 @@ grids = st.builds(
 
 
 @given(grids, st.floats(-0.2, 1.2), st.floats(-0.2, 1.2), st.floats(-4 * math.pi, 4 * math.pi), st.floats(0.01, 30))
+@example(OccupancyGrid((1, 1), 0.05), 0.0, 0.0, -8.222459473361378e-247, 1.0)  # along the grid's lower edge
 def test_traversal_equals_dense_sampling_random_rays(grid, u, v, angle, max_range):
     xmin, xmax, ymin, ymax = grid.extent_m
     dense_check(grid, xmin + u * (xmax - xmin), ymin + v * (ymax - ymin), angle, max_range)
