@@ -1,5 +1,6 @@
 """Measure the core kernels in one run: ns per ray-cell of every scan-update method, the plain
-NumPy version of the exact update, and brute-force enumeration against Proposition 1.
+NumPy version of the exact update, brute-force enumeration against Proposition 1, and the step
+rate of the environments.
 
     python scripts/benchmark.py [--json PATH] [--quick]
 
@@ -18,9 +19,11 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 from numba import njit
 
+import envs  # noqa: F401  (registers the exactmap/ ids)
 import ism
 from ism.bruteforce import enumerate_posterior
 from ism.exact import ray_posterior_odds
@@ -151,6 +154,27 @@ def time_1d(min_seconds: float, repeats: int) -> dict:
     return dict(brute_s=t_brute, prop1_s=t_prop1, ratio=t_brute / t_prop1, theory=n * 2**n / (n + 1), max_abs_diff=diff)
 
 
+#: Env ids whose step rate is measured.
+ENV_IDS = ("exactmap/Explore-v0", "exactmap/ExploreKinect-v0", "exactmap/PaperScenario-v0")
+
+
+def time_env(env_id: str, steps: int, passes: int) -> dict:
+    """Steps per second of ``env_id`` under seeded random actions (resets included), best of ``passes``."""
+    env = gym.make(env_id)
+    env.action_space.seed(0)
+    env.reset(seed=0)
+    best = math.inf
+    for k in range(passes + 1):  # the first pass compiles and warms up
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            *_, terminated, truncated, _ = env.step(env.action_space.sample())
+            if terminated or truncated:
+                env.reset()
+        if k:
+            best = min(best, time.perf_counter() - t0)
+    return {"steps_per_s": steps / best, "us_per_step": best * 1e6 / steps}
+
+
 def run(quick: bool) -> dict:
     # This machine has slow phases lasting seconds (a busy sibling hyperthread): every figure is
     # the best over several passes that interleave the methods, so each sees the fast phases too.
@@ -189,6 +213,12 @@ def run(quick: bool) -> dict:
     results["numpy_over_exact_128"] = m128["numpy"]["ns_per_ray_cell"] / m128["exact"]["ns_per_ray_cell"]
     results["numpy_over_exact_512"] = m512["numpy"]["ns_per_ray_cell"] / m512["exact"]["ns_per_ray_cell"]
     results["bruteforce_over_prop1_1d"] = one_d["ratio"]
+    results["envs"] = {}
+    for env_id in ENV_IDS:
+        rate = time_env(env_id, 100 if quick else 1000, passes if quick else 3)
+        results["envs"][env_id] = rate
+        print(f"  {env_id:<28} {rate['steps_per_s']:>8.0f} steps/s", file=sys.stderr)
+    results["env_steps_per_s"] = results["envs"][ENV_IDS[0]]["steps_per_s"]
     return results
 
 
@@ -209,7 +239,12 @@ def table(results: dict) -> str:
         f"Proposition 1 {d['prop1_s'] * 1e9:.1f} ns: {d['ratio']:.0f}x "
         f"(paper {PAPER_BRUTE_OVER_PROP1}x, theory n 2^n/(n+1) = {d['theory']:.0f}); "
         f"largest difference {d['max_abs_diff']:.1e}",
+        "",
+        "| env id | steps/s | us/step |",
+        "|---|---:|---:|",
     ]
+    for env_id, rate in results["envs"].items():
+        lines.append(f"| {env_id} | {rate['steps_per_s']:.0f} | {rate['us_per_step']:.0f} |")
     return "\n".join(lines)
 
 

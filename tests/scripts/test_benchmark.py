@@ -25,9 +25,10 @@ def test_benchmark_quick_writes_json(tmp_path, capsys):
         "exact_ns_per_ray_cell_512",
         "numpy_over_exact_128",
         "bruteforce_over_prop1_1d",
+        "env_steps_per_s",
     ):
         assert data[key] > 0, key
     assert data["paper_1d"]["max_abs_diff"] < 1e-12
     assert set(data["methods"]["128x128_64rays"]) >= {"exact", "sequential", "logodds", "approx", "numpy"}
     table = capsys.readouterr().out
-    assert "| 128x128_64rays |" in table and "Proposition 1" in table
+    assert "| 128x128_64rays |" in table and "Proposition 1" in table and "| exactmap/Explore-v0 |" in table
