@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from envs import ActiveMappingEnv, GridMap, rooms_map
 from envs.robot import disk_fits
@@ -58,13 +59,27 @@ def noise_free(**kw):
     return lidar(n_rays=90, max_range_m=3.0, w_hit=1.0, w_max=0.0, q_max=1.0, sigma_a_m=1e-3, **kw)
 
 
-def test_coverage_observed_cells_and_path_never_decrease_with_a_noise_free_sensor():
+def test_coverage_free_entropy_and_path_are_monotone_with_a_noise_free_sensor():
+    # A noise-free sensor only gives evidence that a free cell is free unless the cell touches an
+    # obstacle (a ray that clips its corner just before the wall cannot tell the two apart). So
+    # the probability of every free cell away from walls falls, and so does their entropy
+    # (p < 0.5); coverage rises. The whole map's entropy need not fall: a wall cell first hit
+    # rises from 0.1 towards 0.5.
     env = ActiveMappingEnv(sensor=noise_free())
-    _, infos = run(env, 200, seed=3, actions=[0, 0, 1, 0, 0, 0, 2, 0])
-    cov = [i["coverage"] for i in infos]
-    path = [i["path_length_m"] for i in infos]
-    coll = [i["collisions"] for i in infos]
+    env.reset(seed=3)
+    free = env.region.free & ~ndimage.binary_dilation(env.map.occupied, np.ones((3, 3), bool))
+    cov, path, coll, free_h = [], [], [], []
+    for k in range(200):
+        *_, terminated, truncated, info = env.step([0, 0, 1, 0, 0, 0, 2, 0][k % 8])
+        p = env.grid.prob[free]
+        free_h.append(float(-(p * np.log2(p) + (1 - p) * np.log2(1 - p)).sum()))
+        cov.append(info["coverage"])
+        path.append(info["path_length_m"])
+        coll.append(info["collisions"])
+        if terminated or truncated:
+            break
     assert np.all(np.diff(cov) >= 0) and cov[-1] > cov[0]
+    assert np.all(np.diff(free_h) <= 1e-9) and free_h[-1] < free_h[0]
     assert np.all(np.diff(path) >= 0) and np.all(np.diff(coll) >= 0)
 
 
