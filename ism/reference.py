@@ -91,7 +91,7 @@ def likelihood_numpy(sensor: BeamModel, entry_m: np.ndarray, z: float) -> np.nda
     with np.errstate(invalid="ignore", divide="ignore"):  # blind cells may have norm 0; masked below
         gauss = np.exp(-0.5 * ((z - d) / sig) ** 2) / (sig * np.sqrt(2.0 * np.pi) * norm)
     short = np.zeros(n)
-    w_rand = np.full(n, 1.0 - s.w_hit - s.w_short)
+    w_rand = np.full(n, max(1.0 - s.w_hit - s.w_short, 0.0))  # 0.9 + 0.1 leaves -2.8e-17
     if s.w_short > 0.0:
         lam = s.lambda_short_per_m
         room = d > s.z_min_m

@@ -44,6 +44,12 @@ _UNIT_NORM = 8.5
 
 
 @njit(cache=True, inline="always")
+def _w_rand(w_hit: float, w_short: float) -> float:
+    """``1 - w_hit - w_short``, never below 0 (0.9 + 0.1 leaves -2.8e-17 in double)."""
+    return max(1.0 - w_hit - w_short, 0.0)
+
+
+@njit(cache=True, inline="always")
 def _obstacle_terms(
     z: float,
     d: float,
@@ -118,7 +124,7 @@ def reading_density(
         return (1.0 - q_max) * uniform
     if d < z_min:
         return 0.0
-    floor = (1.0 - w_max) * ((1.0 - w_hit - w_short) * uniform)
+    floor = (1.0 - w_max) * (_w_rand(w_hit, w_short) * uniform)
     return floor + (1.0 - w_max) * _obstacle_terms(
         z, d, z_min, w_hit, sigma_a, sigma_b, w_short, lambda_short_per_m, cut_x2, z_max, uniform
     )
@@ -151,7 +157,7 @@ def likelihood_into(
             )
     else:
         uniform = 1.0 / (z_max - z_min)
-        floor = (1.0 - w_max) * ((1.0 - w_hit - w_short) * uniform)
+        floor = (1.0 - w_max) * (_w_rand(w_hit, w_short) * uniform)
         for k in range(n):
             d = entry_m[k]
             if d < z_min or not d < z_max:
@@ -269,7 +275,7 @@ class BeamModel:
         fov = check_finite_scalar(self.fov_rad, "fov_rad")
         if not 0.0 < fov <= 2.0 * math.pi + 1e-12:
             raise ValueError(f"fov_rad must lie in (0, 2*pi], got {fov}")
-        floor = (1.0 - w_hit - w_short) / (z_max - z_min)
+        floor = _w_rand(w_hit, w_short) / (z_max - z_min)
         if w_hit > 0.0 and floor > 0.0:
             # The truncated Gaussian's normaliser is >= 1/2 for a mean inside [z_min, z_max].
             s_min = self.sigma_a_m + self.sigma_b_per_m * z_min * z_min

@@ -193,3 +193,13 @@ def test_float32_readings_at_max_range_are_max_readings():
 def test_numpy_scalar_parameters_are_stored_as_floats():
     sensor = ism.BeamModel(z_max_m=np.float32(4.0), n_rays=np.int64(8))
     assert type(sensor.z_max_m) is float and type(sensor.n_rays) is int
+
+
+def test_weights_summing_to_one_leave_no_negative_density():
+    # 1 - 0.9 - 0.1 is -2.8e-17 in double; the uniform weight must be 0, not negative.
+    sensor = ism.lidar(n_rays=1, max_range_m=1.0, z_min_m=0.05, sigma_a_m=0.04, w_hit=0.9, w_short=0.1)
+    entry = np.arange(11) * 0.1 - 0.03
+    entry[0] = 0.0
+    for z in np.linspace(0.05, 0.999, 200):
+        assert np.all(sensor.likelihood(entry, z) >= 0.0)
+    assert np.all(likelihood_numpy(sensor, entry, 0.5) >= 0.0)
