@@ -96,6 +96,30 @@ def logodds_scan(
     return nt, dh
 
 
+@njit(cache=True, inline="always")
+def approx_cell_logit(zh: float, z: float, is_return: bool, s_m: float, peak: float) -> float:
+    """Log-odds of the approximate model for a cell at range ``zh`` and a reading ``z`` (NaN: not observed).
+
+    ``peak = k / (s sqrt(2 pi))``; see :func:`approx_update` for the model.
+    """
+    x2 = ((zh - z) / s_m) ** 2 if is_return else math.inf
+    if x2 > _EXP_UNDERFLOW_X2:  # exp(-x2/2) is exactly 0: the constants, without exp and log
+        if zh >= z:
+            return math.nan  # far behind the return the model says 0.5: not observed
+        return _LOGIT_FRONT
+    g = math.exp(-0.5 * x2)
+    p = 0.3 + (peak + 0.2) * g if zh < z else 0.5 + peak * g
+    return math.log(p / (1.0 - p))
+
+
+@njit(cache=True)
+def approx_ray(centre_range_m: np.ndarray, z: float, is_return: bool, k_m: float, s_m: float, out: np.ndarray) -> None:
+    """The approximate model's log-odds for the cells of one ray, by their centre ranges (NaN: not observed)."""
+    peak = k_m * _INV_SQRT_2PI / s_m
+    for i in range(centre_range_m.size):
+        out[i] = approx_cell_logit(centre_range_m[i], z, is_return, s_m, peak)
+
+
 @njit(cache=True)
 def approx_scan(
     prob_flat: np.ndarray,
@@ -137,16 +161,9 @@ def approx_scan(
             if entry[k] < z_min:
                 continue
             c = cells[k]
-            zh = _centre_range(c, geometry, x_m, y_m)
-            x2 = ((zh - z) / s_m) ** 2 if is_return else math.inf
-            if x2 > _EXP_UNDERFLOW_X2:  # exp(-x2/2) is exactly 0: the constants, without exp and log
-                if zh >= z:
-                    continue  # far behind the return the model says 0.5: not observed
-                logit = _LOGIT_FRONT
-            else:
-                g = math.exp(-0.5 * x2)
-                p = 0.3 + (peak + 0.2) * g if zh < z else 0.5 + peak * g
-                logit = math.log(p / (1.0 - p))
+            logit = approx_cell_logit(_centre_range(c, geometry, x_m, y_m), z, is_return, s_m, peak)
+            if math.isnan(logit):
+                continue
             nt = touch(c, nt, mark, touched)
             length = exit_[k] - entry[k]
             delta[c] += length * logit
