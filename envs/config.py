@@ -8,7 +8,7 @@ from typing import Any
 
 from envs.generators import GENERATORS
 from envs.maps import GridMap
-from ism import METHODS, BeamModel, hokuyo, kinect, lidar, xtion
+from ism import METHODS, BeamModel, OccupancyGrid, hokuyo, kinect, lidar, update_scan, xtion
 from ism._checks import check_finite_scalar, check_fraction, check_positive_int
 
 __all__ = ["SENSORS", "EnvConfig", "make_sensor"]
@@ -129,6 +129,7 @@ class EnvConfig:
         if self.ism not in METHODS:
             raise ValueError(f"ism must be one of {sorted(METHODS)}, got {self.ism!r}")
         object.__setattr__(self, "sensor", make_sensor(self.sensor, "sensor"))
+        self._check_ism_options()
         if self.sim_sensor is not None:
             object.__setattr__(self, "sim_sensor", make_sensor(self.sim_sensor, "sim_sensor"))
         for name in ("robot_radius_m", "step_m", "dt_s"):
@@ -151,6 +152,14 @@ class EnvConfig:
             raise TypeError("continuous and render_truth must be bools")
         if self.render_cell_px is not None:
             check_positive_int(self.render_cell_px, "render_cell_px")
+
+    def _check_ism_options(self) -> None:
+        """Run the method once on a 3 x 3 probe map, so that bad ``ism_options`` fail here, not at reset."""
+        probe = OccupancyGrid((3, 3), 1.0, prior=0.1)
+        try:
+            update_scan(probe, (1.5, 1.5, 0.0), [0.0], [math.inf], self.sensor, self.ism, **self.ism_options)
+        except (TypeError, ValueError) as err:
+            raise type(err)(f"ism_options {self.ism_options!r} do not suit ism={self.ism!r}: {err}") from None
 
     @property
     def sim(self) -> BeamModel:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any
 
@@ -12,12 +13,11 @@ from gymnasium import spaces
 from envs.config import EnvConfig
 from envs.generators import GENERATORS
 from envs.loaders import MapFolder
-from envs.maps import GridMap, draw_start, reachable_region
+from envs.maps import GridMap, check_start, draw_start, reachable_region
 from envs.metrics import MapMetrics, map_metrics
 from envs.render import HumanViewer, render_rgb
 from envs.robot import disk_fits, move
 from ism import OccupancyGrid, cast_ranges, update_scan_cells
-from ism._checks import check_pose
 
 __all__ = ["ActiveMappingEnv"]
 
@@ -96,15 +96,7 @@ class ActiveMappingEnv(gym.Env):
     def _pick_map(self, rng: np.random.Generator, options: dict | None) -> GridMap:
         cfg = self.config
         if options and options.get("map") is not None:
-            m = options["map"]
-            if not isinstance(m, GridMap):
-                raise TypeError(f"options['map'] must be an envs.GridMap, got {type(m).__name__}")
-            if hasattr(self, "map_shape") and (m.shape != self.map_shape or m.resolution_m != self.resolution_m):
-                raise ValueError(
-                    f"options['map'] must have shape {self.map_shape} and resolution {self.resolution_m} m, "
-                    f"got {m.shape} at {m.resolution_m} m"
-                )
-            return m
+            return options["map"]
         if self.folder is not None:
             index = options.get("map_index") if options else None
             if index is None:
@@ -114,25 +106,63 @@ class ActiveMappingEnv(gym.Env):
             return cfg.map_source
         return GENERATORS[cfg.map_source](rng, **cfg.map_kwargs)
 
-    # ----------------------------------------------------------------- gym API
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
-        """Draw a map and a start (from ``np_random``), clear the belief, take the first scan."""
-        super().reset(seed=seed)
-        cfg = self.config
+    _OPTIONS = ("map", "map_index", "start_pose")
+
+    def _check_options(self, options: dict | None) -> dict:
+        if options is None:
+            return {}
+        if not isinstance(options, dict):
+            raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+        unknown = sorted(set(options) - set(self._OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; allowed: {list(self._OPTIONS)}")
+        if options.get("map_index") is not None and self.folder is None:
+            raise ValueError("options['map_index'] needs a map folder (map_dir=...)")
+        m = options.get("map")
+        if m is not None:
+            if not isinstance(m, GridMap):
+                raise TypeError(f"options['map'] must be an envs.GridMap, got {type(m).__name__}")
+            if (m.shape, m.resolution_m, m.origin_m) != (self.map_shape, self.resolution_m, self.origin_m):
+                raise ValueError(
+                    f"options['map'] must have shape {self.map_shape}, resolution {self.resolution_m} m and origin "
+                    f"{self.origin_m}, got {m.shape}, {m.resolution_m} m and {m.origin_m}"
+                )
+        return options
+
+    def _draw_episode(self, options: dict) -> tuple:
+        """The episode's map, start pose and reachable region, drawn from ``np_random``."""
         grid_map = self._pick_map(self.np_random, options)
-        radius = cfg.robot_radius_m
-        start = options.get("start_pose") if options else None
+        radius = self.config.robot_radius_m
+        start = options.get("start_pose")
         if start is None:
-            start = grid_map.start_pose
-            start = draw_start(grid_map, radius, self.np_random) if start is None else start
-            if grid_map.start_pose is not None:  # a marker fixes the place, not the heading
-                start = (start[0], start[1], float(self.np_random.uniform(-math.pi, math.pi)))
-        start = check_pose(start)
+            start = grid_map.start_pose or draw_start(grid_map, radius, self.np_random)
+        start = check_start(start)
+        if len(start) == 2:  # a place without a heading (a start marker)
+            start = (*start, float(self.np_random.uniform(-math.pi, math.pi)))
         if not disk_fits(grid_map, start[0], start[1], radius):
             raise ValueError(
                 f"start pose {start} of map {grid_map.name!r} puts the robot (radius {radius} m) into an obstacle"
             )
-        region = reachable_region(grid_map, radius, start[:2])
+        return grid_map, start, reachable_region(grid_map, radius, start[:2])
+
+    # ----------------------------------------------------------------- gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        """Draw a map and a start (from ``np_random``), clear the belief, take the first scan.
+
+        A rejected reset (bad options, a start inside an obstacle) leaves the env as it was,
+        random state included.
+        """
+        options = self._check_options(options)
+        saved = (self._np_random, self._np_random_seed)
+        if saved[0] is not None:
+            saved = (copy.deepcopy(saved[0]), saved[1])
+        super().reset(seed=seed)
+        try:
+            grid_map, start, region = self._draw_episode(options)
+        except Exception:
+            self._np_random, self._np_random_seed = saved
+            raise
+        cfg = self.config
         self.map, self.region = grid_map, region
         self._region_idx = np.flatnonzero(region.region).astype(np.int64)
         self._free_idx = np.flatnonzero(region.free).astype(np.int64)

@@ -50,9 +50,11 @@ def rooms_map(
 ) -> GridMap:
     """Rooms from a binary space partition, each wall with a door; some splits are corridors.
 
-    Every split draws a one-cell wall with a door, so all rooms are connected. With probability
-    ``corridor_prob`` a split is a corridor of width ``corridor_m`` between two walls, each with a
-    door. With probability ``extra_door_prob`` a wall gets a second door, which makes loops.
+    Every split draws a one-cell wall with a door ``door_m`` wide (the whole wall if it is
+    shorter), so all rooms are connected; a later wall never ends inside an earlier door, so no
+    door is narrowed. With probability ``corridor_prob`` a split is a corridor ``corridor_m`` wide
+    between two walls, each with a door. With probability ``extra_door_prob`` a wall gets a second
+    door, which makes loops.
 
     :param shape: ``(rows, cols)`` in cells, at least 16 each.
     :param resolution_m: cell side in metres.
@@ -65,18 +67,26 @@ def rooms_map(
     door = _cells(door_m, res, "door_m")
     corridor = _cells(corridor_m, res, "corridor_m")
     occ = _walled(rows, cols)
+    # Door openings as (horizontal wall?, wall index, first cell, end cell).
+    doors: list[tuple[bool, int, int, int]] = []
 
     def wall(horizontal: bool, at: int, lo: int, hi: int) -> None:
         if horizontal:
             occ[at, lo:hi] = True
         else:
             occ[lo:hi, at] = True
+        width = min(door, hi - lo)
         for _ in range(2 if rng.random() < extra_door_prob else 1):
-            start = int(rng.integers(lo, max(lo + 1, hi - door + 1)))
+            start = int(rng.integers(lo, hi - width + 1))
+            doors.append((horizontal, at, start, start + width))
             if horizontal:
-                occ[at, start : start + door] = False
+                occ[at, start : start + width] = False
             else:
-                occ[start : start + door, at] = False
+                occ[start : start + width, at] = False
+
+    def cuts_a_door(horizontal: bool, at: int, lo: int, hi: int) -> bool:
+        # A new wall at `at` ends against the perpendicular walls at lo - 1 and hi.
+        return any(h != horizontal and w in (lo - 1, hi) and d0 <= at < d1 for h, w, d0, d1 in doors)
 
     # Each box is (r0, r1, c0, c1), the free interior between walls, half-open.
     boxes = [(1, rows - 1, 1, cols - 1)]
@@ -89,8 +99,17 @@ def rooms_map(
         gap = corridor + 1 if use_corridor else 0
         if span < 2 * min_room + 1 + gap:
             continue
-        at = int(rng.integers(min_room, span - min_room - gap)) + (r0 if horizontal else c0)
+        first = r0 if horizontal else c0
         lo, hi = (c0, c1) if horizontal else (r0, r1)
+        options = [
+            first + k
+            for k in range(min_room, span - min_room - gap)
+            if not cuts_a_door(horizontal, first + k, lo, hi)
+            and not (gap and cuts_a_door(horizontal, first + k + gap, lo, hi))
+        ]
+        if not options:
+            continue  # every place would narrow a door: the box stays one room
+        at = options[int(rng.integers(len(options)))]
         wall(horizontal, at, lo, hi)
         if use_corridor:
             wall(horizontal, at + gap, lo, hi)
@@ -106,7 +125,8 @@ def hall_map(
     n_obstacles: int = 12,
     size_m: tuple[float, float] = (0.3, 1.2),
 ) -> GridMap:
-    """An open hall with ``n_obstacles`` random boxes and discs of side or diameter in ``size_m``."""
+    """An open hall with ``n_obstacles`` random obstacles: boxes (each side drawn from ``size_m``) or
+    discs (diameter drawn from ``size_m``), half of each on average."""
     rows, cols = _check_shape(shape, 8)
     res = check_finite_scalar(resolution_m, "resolution_m", positive=True)
     n = int(n_obstacles)
@@ -118,12 +138,12 @@ def hall_map(
     occ = _walled(rows, cols)
     yy, xx = np.mgrid[0:rows, 0:cols] + 0.5
     for _ in range(n):
-        size = rng.uniform(lo_m, hi_m) / res
+        height, width = rng.uniform(lo_m, hi_m, 2) / res
         cy, cx = rng.uniform(1, rows - 1), rng.uniform(1, cols - 1)
         if rng.random() < 0.5:
-            occ |= (np.abs(yy - cy) <= size / 2) & (np.abs(xx - cx) <= rng.uniform(0.3, 1.0) * size)
+            occ |= (np.abs(yy - cy) <= height / 2) & (np.abs(xx - cx) <= width / 2)
         else:
-            occ |= (yy - cy) ** 2 + (xx - cx) ** 2 <= (size / 2) ** 2
+            occ |= (yy - cy) ** 2 + (xx - cx) ** 2 <= (height / 2) ** 2
     return GridMap(occ, res, name="hall")
 
 
@@ -186,7 +206,8 @@ def paper_map(rng: np.random.Generator | None = None, resolution_m: float = 0.05
     The paper's cells are 1 cm, which makes the room 1 m across, less than a Kinect's 0.5 m
     minimum range on two sides. We keep the 100 x 100 cells and the ten edges and scale the cell
     to ``resolution_m`` (5 cm: a 5 m x 5 m room). The edges are :data:`PAPER_WALLS_M` scaled by
-    ``resolution_m / 0.05``; a cell is a wall when its centre lies within half a cell of an edge.
+    ``resolution_m / 0.05``; a cell is a wall when its centre lies within half a cell's diagonal of
+    an edge, so walls have no diagonal gaps.
     The figure-eight of the paper loops around the two triangles, centred at (1.5, 2.5) m and
     (3.5, 2.5) m. ``rng`` is accepted for a uniform generator signature and not used.
     """

@@ -6,6 +6,7 @@ rows are flipped on load and on save.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 from pathlib import Path
@@ -24,21 +25,43 @@ DUNGEON_MARKER_RGB = (255, 216, 0)
 IMAGE_SUFFIXES = (".png", ".pgm", ".ppm", ".bmp", ".tif", ".tiff")
 
 
-def _read_rgb(path: Path) -> np.ndarray:
+_WIDE_GREY = ("I;16", "I;16B", "I;16L", "I;16N", "I")
+
+
+def read_pixels(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(grey, rgb)`` of an image: grey levels as float64 in ``[0, 255]`` (16-bit images scaled
+    down, not clipped; colour averaged over R, G, B as map_server does) and the RGB pixels (None
+    for a grey image)."""
     try:
         with Image.open(path) as im:
-            return np.asarray(im.convert("RGB"))
+            if im.mode in _WIDE_GREY:
+                return np.asarray(im, dtype=np.float64) * (255.0 / 65535.0), None
+            if im.mode in ("1", "L", "LA"):
+                return np.asarray(im.convert("L"), dtype=np.float64), None
+            rgb = np.asarray(im.convert("RGB"))
     except (OSError, ValueError) as err:
         raise ValueError(f"cannot read map image {str(path)!r}: {err}") from err
+    return rgb.astype(np.float64).mean(axis=-1), rgb
+
+
+def resampled_shape(rows: int, cols: int, factor: float) -> tuple[int, int]:
+    """Cells that cover ``rows x cols`` pixels at ``factor`` pixels per cell (partly covered cells count)."""
+    # A hair of tolerance keeps 640 px / 2.0000000000000004 at 320 cells, not 321.
+    return max(1, math.ceil(rows / factor - 1e-9)), max(1, math.ceil(cols / factor - 1e-9))
 
 
 def _resample(occupied: np.ndarray, factor: float) -> np.ndarray:
-    """Obstacle mask at ``factor`` image pixels per cell; a cell is an obstacle if any obstacle pixel covers it."""
+    """Obstacle mask at ``factor`` pixels per cell, every cell exactly ``factor`` pixels wide; a cell
+    is an obstacle if any obstacle pixel covers it. Row 0 is the bottom: cells beyond the image's
+    top and right edges are padded with obstacles, so the origin stays where it was."""
     if factor == 1.0:
         return occupied
-    rows = max(1, round(occupied.shape[0] / factor))
-    cols = max(1, round(occupied.shape[1] / factor))
-    covered = Image.fromarray(occupied.astype(np.float32), mode="F").resize((cols, rows), Image.Resampling.BOX)
+    rows, cols = resampled_shape(*occupied.shape, factor)
+    need_r, need_c = math.ceil(rows * factor), math.ceil(cols * factor)
+    padded = np.ones((need_r, need_c), dtype=np.float32)
+    padded[: occupied.shape[0], : occupied.shape[1]] = occupied
+    img = Image.fromarray(padded, mode="F")
+    covered = img.resize((cols, rows), Image.Resampling.BOX, box=(0.0, 0.0, cols * factor, rows * factor))
     # Any overlap keeps thin walls: a 1-pixel wall must not vanish when the cell is coarser.
     return np.asarray(covered) > 1e-6
 
@@ -53,7 +76,7 @@ def _marker_start(rgb: np.ndarray, marker_rgb: tuple[int, int, int] | None, pixe
     r, c = np.argwhere(hit).mean(axis=0)
     height = rgb.shape[0]
     # Pixel centres; image row r sits at y = (height - r - 0.5) * pixel.
-    return (origin_m[0] + (c + 0.5) * pixel_m, origin_m[1] + (height - r - 0.5) * pixel_m, 0.0), hit
+    return (origin_m[0] + (c + 0.5) * pixel_m, origin_m[1] + (height - r - 0.5) * pixel_m), hit
 
 
 def load_image_map(
@@ -70,10 +93,11 @@ def load_image_map(
     :param pixel_m: side of one image pixel in metres.
     :param resolution_m: the cell side of the map (None keeps one cell per pixel); the image is
         resampled and a cell is an obstacle when any obstacle pixel covers it.
-    :param threshold: grey level in ``(0, 255]``; luminance below it is an obstacle.
+    :param threshold: grey level in ``(0, 255]``; pixels darker than it (the mean of R, G, B for
+        colour, 16-bit levels scaled to 8 bits) are obstacles.
     :param origin_m: world ``(x, y)`` of the image's bottom-left corner.
     :param marker_rgb: colour of a start marker: its pixels are free and their centroid is the
-        start (heading 0; the env draws a heading); None, or a colour that is absent, means no start.
+        start place (the env draws the heading); None, or a colour that is absent, means no start.
     """
     path = Path(path)
     pixel_m = check_finite_scalar(pixel_m, "pixel_m", positive=True)
@@ -81,10 +105,9 @@ def load_image_map(
     threshold = check_finite_scalar(threshold, "threshold")
     if not 0.0 < threshold <= 255.0:
         raise ValueError(f"threshold must lie in (0, 255], got {threshold}")
-    rgb = _read_rgb(path)
-    grey = rgb.astype(np.float64) @ np.array([0.299, 0.587, 0.114])
+    grey, rgb = read_pixels(path)
     occupied = grey < threshold
-    found = _marker_start(rgb, marker_rgb, pixel_m, origin_m)
+    found = None if rgb is None else _marker_start(rgb, marker_rgb, pixel_m, origin_m)
     start = None
     if found is not None:
         start, marker = found
@@ -141,8 +164,7 @@ def load_ros_map(path: str | os.PathLike, unknown_is_obstacle: bool = True) -> G
         raise ValueError(f"free_thresh must be <= occupied_thresh, got {free_t} > {occ_t} in {str(path)!r}")
     image = Path(meta["image"])
     image = image if image.is_absolute() else path.parent / image
-    with Image.open(image) as im:
-        grey = np.asarray(im.convert("L"), dtype=np.float64)
+    grey, _ = read_pixels(image)
     occupancy = grey / 255.0 if meta.get("negate", 0) else (255.0 - grey) / 255.0
     occupied = occupancy > occ_t
     if unknown_is_obstacle:
@@ -211,10 +233,8 @@ class MapFolder:
             except OSError as err:
                 raise ValueError(f"cannot read map image {str(f)!r}: {err}") from err
         #: ``(rows, cols)`` every map is padded to: the largest resampled image.
-        self.shape = (
-            max(max(1, round(h / factor)) for _, h in sizes),
-            max(max(1, round(w / factor)) for w, _ in sizes),
-        )
+        shapes = [resampled_shape(h, w, factor) for w, h in sizes]
+        self.shape = (max(r for r, _ in shapes), max(c for _, c in shapes))
         self._cache: dict[int, GridMap] = {}
 
     def __len__(self) -> int:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from envs.robot import fits_mask
+from envs.robot import disk_fits, fits_mask, reachable_lattice
 from ism import OccupancyGrid
 from ism._checks import check_finite_scalar, check_pose
 
@@ -26,14 +26,15 @@ class GridMap:
     :param occupied: boolean array ``(rows, cols)``, True where a cell is an obstacle.
     :param resolution_m: side of a cell in metres, > 0.
     :param origin_m: world ``(x, y)`` of the outer corner of cell ``(0, 0)``.
-    :param start_pose: ``(x_m, y_m, heading_rad)`` to start from, or None to draw one.
+    :param start_pose: where to start: ``(x_m, y_m, heading_rad)``, or ``(x_m, y_m)`` to let the
+        env draw the heading (a start marker gives only a place), or None to draw both.
     :param name: a label for plots and tables.
     """
 
     occupied: np.ndarray
     resolution_m: float
     origin_m: tuple[float, float] = (0.0, 0.0)
-    start_pose: tuple[float, float, float] | None = None
+    start_pose: tuple[float, ...] | None = None
     name: str = "map"
     _free_cells: int = field(init=False, repr=False, default=0)
 
@@ -57,7 +58,7 @@ class GridMap:
             raise ValueError(f"map {self.name!r} has no free cell")
         object.__setattr__(self, "_free_cells", free)
         if self.start_pose is not None:
-            object.__setattr__(self, "start_pose", check_pose(self.start_pose))
+            object.__setattr__(self, "start_pose", check_start(self.start_pose))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -89,7 +90,7 @@ class GridMap:
         res = self.resolution_m
         start = self.start_pose
         if start is not None:
-            start = (start[0] + left * res, start[1] + top * res, start[2])
+            start = (start[0] + left * res, start[1] + top * res, *start[2:])
         return GridMap(canvas, res, self.origin_m, start, self.name)
 
     def __eq__(self, other: object) -> bool:
@@ -109,15 +110,15 @@ class GridMap:
 class ReachableRegion:
     """What a disk robot can reach from its start, and the cells that define "explored".
 
-    :param centre: bool ``(rows, cols)``, cells whose centre the robot's centre can reach (the
-        free-space component of the start, for the robot's radius).
-    :param free: bool, free cells the robot's body can touch from there (``centre`` grown by the
-        radius plus one cell): coverage counts these.
+    :param lattice: bool ``(2 rows + 1, 2 cols + 1)``, the half-cell lattice points the robot's
+        centre reaches by collision-free straight moves (:func:`envs.robot.reachable_lattice`).
+    :param free: bool ``(rows, cols)``, free cells the robot's body can touch from there (cell
+        centres within the radius plus one cell of a reached point): coverage counts these.
     :param region: bool, ``free`` plus the obstacle cells that border it: the cells whose
         entropy, Brier score and log-loss the env reports.
     """
 
-    centre: np.ndarray
+    lattice: np.ndarray
     free: np.ndarray
     region: np.ndarray
 
@@ -125,27 +126,42 @@ class ReachableRegion:
 def reachable_region(grid_map: GridMap, radius_m: float, start_xy: tuple[float, float]) -> ReachableRegion:
     """The region reachable from ``start_xy`` by a disk robot of ``radius_m``.
 
-    :raises ValueError: when the start cell is not a place the robot fits.
+    :raises ValueError: when the robot does not fit at the start.
     """
-    radius_m = check_finite_scalar(radius_m, "radius_m", nonnegative=True)
-    res = grid_map.resolution_m
-    row, col = cell_of(grid_map, *start_xy)
+    radius_m = check_finite_scalar(radius_m, "radius_m", positive=True)
+    x, y = (check_finite_scalar(v, "start_xy") for v in start_xy)
+    row, col = cell_of(grid_map, x, y)
     rows, cols = grid_map.shape
     if not (0 <= row < rows and 0 <= col < cols):
         raise ValueError(f"start {start_xy} lies outside map {grid_map.name!r} with extent {grid_map.extent_m}")
-    fits = fits_mask(grid_map, radius_m)
-    if not fits[row, col]:
+    if not disk_fits(grid_map, x, y, radius_m):
         raise ValueError(
             f"start {start_xy} of map {grid_map.name!r} is inside an obstacle or closer than the robot's radius "
             f"{radius_m} m to one"
         )
-    labels, _ = ndimage.label(fits, structure=np.ones((3, 3), dtype=bool))
-    centre = labels == labels[row, col]
+    res = grid_map.resolution_m
+    lattice = reachable_lattice(grid_map, radius_m, x, y)
+    # Distance from every lattice point to the nearest reached one; cell centres are the odd points.
+    dist = ndimage.distance_transform_edt(~lattice, sampling=0.5 * res)[1::2, 1::2]
+    cy, cx = (np.arange(rows) + 0.5) * res + grid_map.origin_m[1], (np.arange(cols) + 0.5) * res + grid_map.origin_m[0]
+    near_start = np.hypot(cy[:, None] - y, cx[None, :] - x)
     # The body reaches radius_m beyond its centre; one more cell takes in cells it only grazes.
-    grown = ndimage.distance_transform_edt(~centre, sampling=res) <= radius_m + res
-    free = grown & ~grid_map.occupied
+    free = (np.minimum(dist, near_start) <= radius_m + res) & ~grid_map.occupied
     region = ndimage.binary_dilation(free, structure=np.ones((3, 3), dtype=bool))
-    return ReachableRegion(centre, free, region)
+    return ReachableRegion(lattice, free, region)
+
+
+def check_start(start: object) -> tuple[float, ...]:
+    """``start`` as ``(x_m, y_m)`` or ``(x_m, y_m, heading_rad)``, all finite."""
+    try:
+        items = tuple(start)  # type: ignore[arg-type]
+    except TypeError:
+        items = ()
+    if len(items) == 2:
+        return tuple(check_finite_scalar(v, "start_pose") for v in items)
+    if len(items) == 3:
+        return check_pose(items)
+    raise ValueError(f"start_pose must be (x_m, y_m) or (x_m, y_m, heading_rad), got {start!r}")
 
 
 def cell_of(grid_map: GridMap, x_m: float, y_m: float) -> tuple[int, int]:
@@ -160,7 +176,7 @@ def draw_start(grid_map: GridMap, radius_m: float, rng: np.random.Generator) -> 
     :raises ValueError: when the robot fits nowhere in the map.
     """
     fits = fits_mask(grid_map, radius_m)
-    labels, n = ndimage.label(fits, structure=np.ones((3, 3), dtype=bool))
+    labels, n = ndimage.label(fits)  # 4-connected: a diagonal step may clip a corner
     if n == 0:
         raise ValueError(f"map {grid_map.name!r} has no free space wide enough for a robot of radius {radius_m} m")
     sizes = np.bincount(labels.ravel())[1:]

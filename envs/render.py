@@ -78,7 +78,9 @@ class HumanViewer:
         import matplotlib.pyplot as plt
 
         self._plt = plt
-        self.fig, self.ax = plt.subplots(num=title)
+        self.fig, self.ax = plt.subplots()  # a new figure per viewer: a shared name would clash
+        if self.fig.canvas.manager is not None:
+            self.fig.canvas.manager.set_window_title(title)
         self.ax.set_axis_off()
         self.image = None
 

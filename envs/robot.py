@@ -17,7 +17,7 @@ from numba import njit
 if TYPE_CHECKING:  # envs.maps uses this module for the region a robot can reach
     from envs.maps import GridMap
 
-__all__ = ["MAX_CHORD_RAD", "disk_fits", "fits_mask", "move"]
+__all__ = ["MAX_CHORD_RAD", "disk_fits", "fits_mask", "move", "reachable_lattice"]
 
 #: Largest heading change of one chord of an arc; its sagitta is below 0.04 % of the chord.
 MAX_CHORD_RAD = 0.05
@@ -109,13 +109,12 @@ def move_kernel(
     step, dturn = distance / n, turn / n
     px, py, th = x, y, heading
     for _ in range(n):
-        if abs(dturn) > 1e-12:
-            r_turn = step / dturn
-            nx = px + r_turn * (math.sin(th + dturn) - math.sin(th))
-            ny = py - r_turn * (math.cos(th + dturn) - math.cos(th))
-            sagitta = abs(r_turn) * (1.0 - math.cos(0.5 * dturn))
-        else:
-            nx, ny, sagitta = px + step * math.cos(th), py + step * math.sin(th), 0.0
+        # The chord of the sub-arc: length step * sin(d/2) / (d/2), along the mean heading; this
+        # form stays exact for tiny turns, where r * (sin - sin) would cancel.
+        half = 0.5 * dturn
+        chord = step * (math.sin(half) / half if half != 0.0 else 1.0)
+        nx, ny = px + chord * math.cos(th + half), py + chord * math.sin(th + half)
+        sagitta = abs(step / dturn) * 2.0 * math.sin(0.5 * half) ** 2 if dturn != 0.0 else 0.0
         if capsule_hits(occ_flat, geometry, px, py, nx, ny, radius + sagitta):
             return x, y, heading, True
         px, py, th = nx, ny, th + dturn
@@ -139,6 +138,55 @@ def fits_mask(grid_map: GridMap, radius_m: float) -> np.ndarray:
     out = np.empty(grid_map.occupied.size, dtype=np.bool_)
     _fits_cells(grid_map.occupied.ravel(), geometry_of(grid_map), float(radius_m), out)
     return out.reshape(grid_map.shape)
+
+
+@njit(cache=True)
+def _flood(occ_flat: np.ndarray, geometry: tuple, radius: float, sx: float, sy: float, reach: np.ndarray) -> None:
+    rows, cols, ox, oy, res = geometry
+    h = 0.5 * res
+    n_i, n_j = reach.shape
+    fit = np.full((n_i, n_j), -1, dtype=np.int8)  # -1 not checked yet, 0 collides, 1 fits
+    queue = np.empty(n_i * n_j, dtype=np.int64)
+    head = tail = 0
+    i0, j0 = math.floor((sy - oy) / h), math.floor((sx - ox) / h)
+    for i in range(max(i0, 0), min(i0 + 2, n_i)):
+        for j in range(max(j0, 0), min(j0 + 2, n_j)):
+            if not capsule_hits(occ_flat, geometry, sx, sy, ox + j * h, oy + i * h, radius):
+                reach[i, j] = True
+                fit[i, j] = 1
+                queue[tail] = i * n_j + j
+                tail += 1
+    while head < tail:
+        i, j = divmod(queue[head], n_j)
+        head += 1
+        px, py = ox + j * h, oy + i * h
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                a, b = i + di, j + dj
+                if (di == 0 and dj == 0) or a < 0 or a >= n_i or b < 0 or b >= n_j or reach[a, b]:
+                    continue
+                qx, qy = ox + b * h, oy + a * h
+                if fit[a, b] < 0:
+                    fit[a, b] = 0 if capsule_hits(occ_flat, geometry, qx, qy, qx, qy, radius) else 1
+                # The whole straight move must be free: corner-touching walls block a diagonal step.
+                if fit[a, b] == 1 and not capsule_hits(occ_flat, geometry, px, py, qx, qy, radius):
+                    reach[a, b] = True
+                    queue[tail] = a * n_j + b
+                    tail += 1
+
+
+def reachable_lattice(grid_map: GridMap, radius_m: float, x_m: float, y_m: float) -> np.ndarray:
+    """Bool ``(2 rows + 1, 2 cols + 1)``: the points of a half-cell lattice the robot's centre can reach.
+
+    Point ``(i, j)`` lies at ``origin + (j, i) * resolution / 2``, so cell centres and cell edges
+    are both lattice points and a gap exactly as wide as the robot is found whether it spans an
+    even or an odd number of cells. A point is reached when a straight move from a reached point
+    (or from the start, for the points of the lattice square around it) is free of collisions.
+    """
+    rows, cols = grid_map.shape
+    reach = np.zeros((2 * rows + 1, 2 * cols + 1), dtype=np.bool_)
+    _flood(grid_map.occupied.ravel(), geometry_of(grid_map), float(radius_m), float(x_m), float(y_m), reach)
+    return reach
 
 
 def geometry_of(grid_map: GridMap) -> tuple[int, int, float, float, float]:

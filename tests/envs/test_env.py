@@ -134,7 +134,7 @@ def test_reset_options_fix_the_map_and_the_start():
         env.reset(options={"map": GridMap(np.zeros((10, 10), bool), 0.1)})
 
 
-def test_a_fixed_map_with_its_own_start_uses_the_marker_place():
+def test_a_fixed_map_with_its_own_start_uses_that_start():
     m = rooms_map(np.random.default_rng(1))
     m = GridMap(m.occupied, m.resolution_m, start_pose=(1.05, 1.05, 0.0))
     env = ActiveMappingEnv(map_source=m)
@@ -193,3 +193,51 @@ def test_continuous_actions_follow_the_documented_velocities():
     assert env._motion(np.array([-1.0, 0.0])) == pytest.approx((-0.1, 0.0))
     assert env._motion(np.array([1.0, 1.0])) == pytest.approx((0.2, 0.5))
     assert env._motion(np.array([0.0, -0.5])) == pytest.approx((0.05, -0.25))
+
+
+def test_reset_options_are_checked_and_a_rejected_reset_changes_nothing():
+    env = ActiveMappingEnv()
+    env.reset(seed=1)
+    env.step(0)
+    state = env.np_random.bit_generator.state
+    with pytest.raises(ValueError, match="unknown reset option"):
+        env.reset(seed=5, options={"mapp": 1})
+    with pytest.raises(ValueError, match="map folder"):
+        env.reset(options={"map_index": 0})
+    shifted = GridMap(env.map.occupied, env.map.resolution_m, origin_m=(100.0, 100.0))
+    with pytest.raises(ValueError, match="origin"):
+        env.reset(options={"map": shifted})
+    with pytest.raises(ValueError, match="into an obstacle"):
+        env.reset(seed=5, options={"start_pose": (0.05, 0.05, 0.0)})
+    assert env.np_random.bit_generator.state == state and env.steps == 1
+    env.step(0)  # the episode goes on
+
+
+def test_bad_ism_options_fail_at_construction():
+    with pytest.raises(TypeError, match="ism_options"):
+        ActiveMappingEnv(ism="logodds", ism_options={"p_hitt": 0.7})
+    with pytest.raises(ValueError, match="ism_options"):
+        ActiveMappingEnv(ism="logodds", ism_options={"p_hit": 1.5})
+    ActiveMappingEnv(ism="logodds", ism_options={"p_hit": 0.8})
+
+
+def test_a_full_start_pose_keeps_its_heading_and_a_place_gets_a_drawn_one():
+    paper = ActiveMappingEnv(map_source="paper", sensor="kinect")
+    paper.reset(seed=0)
+    assert paper.pose == pytest.approx((2.5, 2.5, math.pi / 4))
+    m = rooms_map(np.random.default_rng(1))
+    place = GridMap(m.occupied, m.resolution_m, start_pose=(1.05, 1.05))
+    env = ActiveMappingEnv(map_source=place)
+    headings = {env.reset(seed=s)[0]["pose"][2].item() for s in range(3)}
+    assert env.pose[:2] == (1.05, 1.05) and len(headings) == 3
+
+
+def test_two_human_viewers_can_live_side_by_side(monkeypatch):
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    a, b = ActiveMappingEnv(render_mode="human"), ActiveMappingEnv(render_mode="human")
+    a.reset(seed=0)
+    b.reset(seed=1)
+    a.step(0)
+    b.step(0)
+    a.close()
+    b.close()

@@ -77,7 +77,7 @@ def test_a_marker_gives_the_start_and_is_free(tmp_path):
     rgb[4:8, 20:24] = (255, 216, 0)
     Image.fromarray(rgb).save(tmp_path / "s.png")
     m = load_image_map(tmp_path / "s.png", pixel_m=0.1)
-    x, y, _ = m.start_pose
+    x, y = m.start_pose  # a marker gives a place; the env draws the heading
     assert x == pytest.approx(2.2) and y == pytest.approx((20 - 6) * 0.1)
     assert not m.occupied[14, 22]
 
@@ -87,7 +87,10 @@ def test_resampling_keeps_one_pixel_walls(tmp_path):
     img[:, 17] = 0
     Image.fromarray(img, mode="L").save(tmp_path / "w.png")
     m = load_image_map(tmp_path / "w.png", pixel_m=0.05, resolution_m=0.15, marker_rgb=None)
-    assert m.shape == (13, 13) and m.occupied.any(axis=1).all()  # every row still has its wall cell
+    # 2 m of image in cells of exactly 0.15 m: 14 cells, the last one padded with obstacle.
+    assert m.shape == (14, 14) and m.occupied[-1].all() and m.occupied[:, -1].all()
+    assert m.occupied[:13, :13].any(axis=1).all()  # every row still has its wall cell
+    assert m.occupied[:13, 5].all() and not m.occupied[:13, 7].any()  # x = 0.85-0.90 m lies in cell 5
 
 
 def test_unreadable_images_and_bad_arguments(tmp_path):
@@ -121,3 +124,24 @@ def test_the_dungeon_maps_load(dungeon_dir):
     for i in (0, 37, 99):
         m = folder[i]
         assert m.start_pose is not None and 0.15 < (~m.occupied).mean() < 0.5
+
+
+def test_sixteen_bit_and_colour_images_read_their_grey_levels(tmp_path):
+    wide = np.array([[0, 30000], [65535, 40000]], dtype=np.uint16)  # 30000 is grey 117, 40000 is 156
+    Image.fromarray(wide).save(tmp_path / "w16.png")  # mode I;16
+    m = load_image_map(tmp_path / "w16.png", pixel_m=0.1, marker_rgb=None)
+    assert m.occupied[::-1].tolist() == [[True, True], [False, False]]  # clipping to 8 bits would free 30000
+    rgb = np.zeros((1, 3, 3), dtype=np.uint8)
+    rgb[0, 0] = (255, 0, 0)  # mean 85: occupancy 0.67, occupied; luma would say 76
+    rgb[0, 1] = (0, 0, 255)  # mean 85 as well; luma 29
+    rgb[0, 2] = (255, 255, 200)  # mean 237: free
+    Image.fromarray(rgb).save(tmp_path / "c.png")
+    meta = {"image": "c.png", "resolution": 0.1, "origin": [0.0, 0.0, 0.0], "free_thresh": 0.2, "occupied_thresh": 0.6}
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(meta))
+    assert load_ros_map(tmp_path / "c.yaml").occupied.tolist() == [[True, True, False]]
+
+
+def test_a_ros_map_whose_image_is_missing_is_a_value_error(tmp_path):
+    (tmp_path / "m.yaml").write_text("image: nowhere.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
+    with pytest.raises(ValueError, match="cannot read map image"):
+        load_ros_map(tmp_path / "m.yaml")

@@ -9,7 +9,7 @@ import pytest
 
 from envs.generators import GENERATORS, PAPER_WALLS_M, paper_map, rooms_map
 from envs.maps import GridMap, draw_start, reachable_region
-from envs.robot import disk_fits
+from envs.robot import disk_fits, move
 
 
 @pytest.mark.parametrize("name", sorted(GENERATORS))
@@ -35,7 +35,8 @@ def test_generators_vary_with_the_seed_and_take_their_size(name):
 
 
 def test_rooms_have_doors_the_robot_passes():
-    for seed in range(10):
+    # Seed 187 once lost a fifth of its rooms to a wall that cut a door (review finding).
+    for seed in [*range(30), 187]:
         m = rooms_map(np.random.default_rng(seed))
         labels_free = reachable_region(m, 0.15, draw_start(m, 0.15, np.random.default_rng(seed))[:2]).free
         assert labels_free.sum() >= 0.95 * (~m.occupied).sum()
@@ -93,9 +94,75 @@ def test_the_region_excludes_a_closet_behind_a_narrow_gap():
 
 
 def test_padding_keeps_the_start_and_the_origin():
-    m = GridMap(np.pad(np.zeros((6, 8), bool), 1, constant_values=True), 0.1, start_pose=(0.45, 0.35, 0.0))
-    p = m.padded((20, 20))
-    assert p.shape == (20, 20) and p.origin_m == m.origin_m
-    assert disk_fits(p, *p.start_pose[:2], 0.05) and p.occupied.sum() > m.occupied.sum()
+    occ = np.pad(np.zeros((6, 8), bool), 1, constant_values=True)
+    occ[3, 2] = True  # a marker obstacle beside the start, to tell rows from columns
+    m = GridMap(occ, 0.1, start_pose=(0.45, 0.35, 0.0))
+    p = m.padded((20, 30))  # 12 rows above and below in total, 20 columns: top 6, left 10
+    assert p.shape == (20, 30) and p.origin_m == m.origin_m
+    assert p.start_pose == pytest.approx((0.45 + 1.0, 0.35 + 0.6, 0.0))
+    assert p.occupied[3 + 6, 2 + 10] and not p.occupied[3 + 6, 3 + 10]
+    np.testing.assert_array_equal(p.occupied[6:14, 10:20], occ)
     with pytest.raises(ValueError, match="at least"):
         m.padded((4, 4))
+
+
+def test_rooms_doors_stay_inside_their_wall_and_never_narrow():
+    m = rooms_map(np.random.default_rng(0), min_room_m=0.8, door_m=2.0)
+    assert m.occupied[0].all() and m.occupied[-1].all() and m.occupied[:, 0].all() and m.occupied[:, -1].all()
+    for seed in range(40):
+        n = rooms_map(np.random.default_rng(seed), door_m=0.5)
+        start = draw_start(n, 0.12, np.random.default_rng(seed))
+        assert reachable_region(n, 0.12, start[:2]).free.sum() >= 0.97 * (~n.occupied).sum(), seed
+
+
+def closed_diagonal(gap_cells: int = 0) -> GridMap:
+    """A 30 x 30 room cut by an anti-diagonal wall of corner-touching cells (with a gap in the middle)."""
+    occ = np.zeros((30, 30), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    for k in range(30):
+        if not (15 - gap_cells // 2 <= k < 15 + (gap_cells + 1) // 2):
+            occ[k, 29 - k] = True
+    return GridMap(occ, 0.1)
+
+
+def test_the_region_does_not_leak_through_corner_touching_walls():
+    r = reachable_region(closed_diagonal(), 0.04, (0.5, 0.5))
+    rows, cols = np.nonzero(r.free)
+    assert (rows + cols < 29).all() and r.free.sum() > 300
+
+
+def test_the_region_passes_a_gap_exactly_when_the_robot_does():
+    m = closed_diagonal(gap_cells=2)  # a diagonal gap 2 * sqrt(2) cells = 0.28 m wide
+    wide = reachable_region(m, 0.15, (0.5, 0.5))
+    # Only the cells a body pressed into the gap can touch lie beyond it; hundreds would if it leaked.
+    assert (np.add(*np.nonzero(wide.free)) > 30).sum() < 10
+    _, hit = move(m, (1.0, 1.0, math.pi / 4), 2.5, 0.0, 0.15)
+    assert hit
+    narrow = reachable_region(m, 0.1, (0.5, 0.5))
+    assert (np.add(*np.nonzero(narrow.free)) > 30).sum() > 300
+
+
+def test_an_even_gap_as_wide_as_the_robot_is_passable():
+    occ = np.zeros((30, 30), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    occ[:, 15] = True
+    occ[13:17, 15] = False  # 0.4 m: the gap's centre line is a cell edge, no cell centre fits
+    m = GridMap(occ, 0.1)
+    start = (0.75, 1.5, 0.0)
+    pose, hit = start, False
+    for _ in range(6):
+        pose, hit = move(m, pose, 0.2, 0.0, 0.19)
+        assert not hit
+    assert pose[0] > 1.7  # drove through
+    r = reachable_region(m, 0.19, start[:2])
+    assert r.free[:, 17:].sum() > 100
+
+
+def test_a_start_whose_cell_centre_is_too_close_to_a_wall_is_fine():
+    occ = np.zeros((30, 30), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    m = GridMap(occ, 0.1)
+    # The disk fits at x = 0.258 (0.158 m from the wall) but not at its cell centre x = 0.25.
+    assert disk_fits(m, 0.258, 1.5, 0.155) and not disk_fits(m, 0.25, 1.55, 0.155)
+    r = reachable_region(m, 0.155, (0.258, 1.5))
+    assert r.free.sum() > 0.8 * (~occ).sum()
