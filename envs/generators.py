@@ -200,20 +200,23 @@ PAPER_WALLS_M = (
 )
 
 
-def paper_map(rng: np.random.Generator | None = None, resolution_m: float = 0.05) -> GridMap:
+def paper_map(rng: np.random.Generator | None = None, resolution_m: float = 0.05, cells: int = 100) -> GridMap:
     """The paper's 2-D scenario: 100 x 100 cells with ten wall edges (ism.md section 8).
 
     The paper's cells are 1 cm, which makes the room 1 m across, less than a Kinect's 0.5 m
-    minimum range on two sides. We keep the 100 x 100 cells and the ten edges and scale the cell
-    to ``resolution_m`` (5 cm: a 5 m x 5 m room). The edges are :data:`PAPER_WALLS_M` scaled by
-    ``resolution_m / 0.05``; a cell is a wall when its centre lies within half a cell's diagonal of
-    an edge, so walls have no diagonal gaps.
-    The figure-eight of the paper loops around the two triangles, centred at (1.5, 2.5) m and
-    (3.5, 2.5) m. ``rng`` is accepted for a uniform generator signature and not used.
+    minimum range on two sides. We keep the cells and the ten edges and scale the room to
+    ``cells * resolution_m`` (default 100 cells of 5 cm: 5 m x 5 m). The edges are
+    :data:`PAPER_WALLS_M`, given for a 5 m room and scaled with it; a cell is a wall when its
+    centre lies within half a cell's diagonal of an edge, so walls have no diagonal gaps. The
+    figure-eight of the paper loops around the two triangles, centred at 30 % and 70 % of the
+    width, mid-height. The start is the centre of the room facing 45 deg. ``rng`` is accepted for
+    a uniform generator signature and not used.
     """
     res = check_finite_scalar(resolution_m, "resolution_m", positive=True)
-    scale = res / 0.05
-    n = 100
+    n = check_positive_int(cells, "cells")
+    if n < 20:
+        raise ValueError(f"cells must be >= 20, got {n}")
+    scale = n * res / 5.0
     yy, xx = (np.mgrid[0:n, 0:n] + 0.5) * res
     occ = np.zeros((n, n), dtype=bool)
     for (x0, y0), (x1, y1) in PAPER_WALLS_M:

@@ -16,43 +16,15 @@ import math
 import platform
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-from numba import njit
 
 import envs  # noqa: F401  (registers the exactmap/ ids)
 import ism
-from ism.bruteforce import enumerate_posterior
-from ism.exact import ray_posterior_odds
+from ism.paper1d import PAPER_1D, best_time, time_1d
 from ism.reference import synergistic_update_numpy
-
-# The paper's 1-D example: 11 cells, 10 of them visible, one reading.
-PAPER_1D_CELLS = 10
-PAPER_BRUTE_OVER_PROP1 = 874.77
-
-
-def best_time(fn: Callable[[], object], min_seconds: float, repeats: int) -> float:
-    """Seconds per call: the best of ``repeats`` rounds, each at least ``min_seconds`` long."""
-    fn()  # compile and warm caches
-    calls = 1
-    while True:
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        elapsed = time.perf_counter() - t0
-        if elapsed >= min_seconds / repeats or calls > 1 << 20:
-            break
-        calls *= 2
-    best = elapsed / calls
-    for _ in range(repeats - 1):
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / calls)
-    return best
 
 
 def rooms_truth(cells: int, seed: int) -> np.ndarray:
@@ -113,47 +85,6 @@ def time_scan(case: dict, method: str, min_seconds: float, repeats: int) -> floa
     return best_time(update, min_seconds, repeats) - best_time(restore, min_seconds, repeats)
 
 
-@njit
-def _repeat_bruteforce(prior: np.ndarray, lik: np.ndarray, out: np.ndarray, reps: int) -> float:
-    acc = 0.0
-    for _ in range(reps):
-        enumerate_posterior(prior, lik, out)
-        acc += out[0]
-    return acc
-
-
-@njit
-def _repeat_prop1(
-    prior: np.ndarray, lik: np.ndarray, w: np.ndarray, bf: np.ndarray, odds: np.ndarray, reps: int
-) -> float:
-    acc = 0.0
-    n = prior.size
-    for _ in range(reps):
-        ray_posterior_odds(prior, lik, n, w, bf, odds, 1e-300, 1e300, False)
-        acc += odds[0]
-    return acc
-
-
-def time_1d(min_seconds: float, repeats: int) -> dict:
-    """Brute force (eq. 5) against Proposition 1 on one ray of ``PAPER_1D_CELLS`` cells.
-
-    Both are numba kernels called in a compiled loop, so the ratio compares the algorithms,
-    not the cost of calling from Python.
-    """
-    rng = np.random.default_rng(1)
-    n = PAPER_1D_CELLS
-    prior = rng.uniform(0.05, 0.95, n)
-    sensor = ism.lidar(n_rays=1, max_range_m=1.1, z_min_m=0.0, sigma_a_m=0.05)
-    lik = sensor.likelihood(np.arange(n) * 0.1, 0.43)
-    out, w, bf, odds = np.empty(n), np.empty(n + 1), np.empty(n + 1), np.empty(n)
-    reps_brute, reps_prop1 = 2_000, 1_000_000
-    t_brute = best_time(lambda: _repeat_bruteforce(prior, lik, out, reps_brute), min_seconds, repeats) / reps_brute
-    t_prop1 = best_time(lambda: _repeat_prop1(prior, lik, w, bf, odds, reps_prop1), min_seconds, repeats) / reps_prop1
-    brute, _ = ism.ray_posterior_bruteforce(prior, lik)
-    diff = float(np.max(np.abs(ism.ray_posterior(prior, lik, 1e-300, 1 - 1e-16) - brute)))
-    return dict(brute_s=t_brute, prop1_s=t_prop1, ratio=t_brute / t_prop1, theory=n * 2**n / (n + 1), max_abs_diff=diff)
-
-
 #: Env ids whose step rate is measured.
 ENV_IDS = ("exactmap/Explore-v0", "exactmap/ExploreKinect-v0", "exactmap/PaperScenario-v0")
 
@@ -205,7 +136,7 @@ def run(quick: bool) -> dict:
             )
         results["methods"][key] = row
     repeats = 2 if quick else 5
-    one_d = time_1d(min_seconds, repeats)
+    one_d = time_1d(PAPER_1D["cells"], min_seconds, repeats, approx=False)
     results["paper_1d"] = one_d
     m128, m512 = results["methods"]["128x128_64rays"], results["methods"]["512x512_360rays"]
     results["exact_ns_per_ray_cell_128"] = m128["exact"]["ns_per_ray_cell"]
@@ -235,9 +166,9 @@ def table(results: dict) -> str:
     lines += [
         "",
         f"NumPy exact update / numba exact update (128x128, 64 rays): {results['numpy_over_exact_128']:.0f}x",
-        f"Paper 1-D case, {PAPER_1D_CELLS} visible cells: brute force {d['brute_s'] * 1e6:.2f} us, "
+        f"Paper 1-D case, {PAPER_1D['cells']} visible cells: brute force {d['brute_s'] * 1e6:.2f} us, "
         f"Proposition 1 {d['prop1_s'] * 1e9:.1f} ns: {d['ratio']:.0f}x "
-        f"(paper {PAPER_BRUTE_OVER_PROP1}x, theory n 2^n/(n+1) = {d['theory']:.0f}); "
+        f"(paper {PAPER_1D['ratio']}x, theory n 2^n/(n+1) = {d['theory']:.0f}); "
         f"largest difference {d['max_abs_diff']:.1e}",
         "",
         "| env id | steps/s | us/step |",

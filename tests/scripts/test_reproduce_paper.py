@@ -1,0 +1,29 @@
+"""scripts/reproduce_paper.py --quick runs end to end and writes its report, figures and summary."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "reproduce_paper.py"
+
+
+def test_quick_run_writes_report_and_summary(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location("reproduce_paper_script", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--quick", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["speedup_1d"] > 10 and summary["max_abs_diff_1d"] < 1e-12
+    assert set(summary["models"]) == {"exact", "sequential", "approx", "logodds"}
+    for entry in summary["models"].values():
+        assert entry["final_entropy_bits"] < summary["figure_eight"]["prior_entropy_bits"]
+        assert 0.0 <= entry["final_brier"] < 0.25
+    changes = summary["single_scan_entropy_change"]
+    assert set(changes) == set(summary["models"]) and all(v < 0 for v in changes.values())
+    # The paper's claim, on the same readings: the exact map ends with less entropy than the approximate one.
+    assert summary["models"]["exact"]["final_entropy_bits"] < summary["models"]["approx"]["final_entropy_bits"]
+    for name in ("report.md", "entropy.png", "maps.png", "error.png", "speedup.png"):
+        assert (tmp_path / name).stat().st_size > 1000, name
+    assert "874.77x" in capsys.readouterr().out
