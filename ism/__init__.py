@@ -6,6 +6,7 @@ Model", ACC 2016. Imports numpy, scipy and numba only.
 
 from ism.approx import approx_update, logodds_update
 from ism.bruteforce import ray_posterior_bruteforce
+from ism.evidence import scan_log_evidence
 from ism.exact import ray_posterior, sequential_update, synergistic_update
 from ism.grid import OccupancyGrid, cell_entropy_bits, entropy_bits
 from ism.raycast import RayCells, cast_ranges, traverse_ray
@@ -29,6 +30,7 @@ __all__ = [
     "logodds_update",
     "ray_posterior",
     "ray_posterior_bruteforce",
+    "scan_log_evidence",
     "sequential_update",
     "synergistic_update",
     "traverse_ray",

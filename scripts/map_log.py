@@ -4,10 +4,11 @@
                               [--heldout-every K] [--json PATH] [--no-return-m 50]
 
 For each method it writes ``DIR/<log>_<method>.npz`` (an ``ism.OccupancyGrid``) and a PNG
-(white free, black occupied), and prints the map's entropy and the time the updates took. With
-``--heldout-every K`` every K-th scan is kept out of the maps, and each map is scored by the mean
-log-likelihood per ray of those readings (the evidence ``Z``, with one sensor model for every
-map); a map at the prior is scored too, as a reference.
+(white free, black occupied), with several methods also ``DIR/<log>_side_by_side.png``, and
+prints the map's entropy and the time the updates took. With ``--heldout-every K`` every K-th
+scan is kept out of the maps, and each map is scored by the mean log-likelihood per ray of those
+readings (the evidence ``Z``, with one sensor model for every map); a map at the prior is scored
+too, as a reference.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
+from PIL import Image, ImageDraw
 from tqdm import tqdm
 
 from ism import METHODS
@@ -40,6 +41,25 @@ def save_png(prob: np.ndarray, path: Path) -> None:
     img = np.round(255.0 * (1.0 - prob[::-1])).astype(np.uint8)
     tmp = path.with_name(path.name + ".tmp")
     Image.fromarray(img, mode="L").save(tmp, format="PNG")
+    os.replace(tmp, path)
+
+
+def save_side_by_side(images: dict[str, Path], path: Path, scale: float = 0.5) -> None:
+    """The maps' PNGs next to each other, each labelled with its method, scaled by ``scale``."""
+    tiles = []
+    for method, png in images.items():
+        with Image.open(png) as im:
+            tile = im.convert("L").resize((max(1, round(im.width * scale)), max(1, round(im.height * scale))))
+        ImageDraw.Draw(tile).text((8, 8), method, fill=0, font_size=max(12, tile.height // 30))
+        tiles.append(tile)
+    gap = 8
+    canvas = Image.new("L", (sum(t.width for t in tiles) + gap * (len(tiles) - 1), max(t.height for t in tiles)), 255)
+    x = 0
+    for tile in tiles:
+        canvas.paste(tile, (x, 0))
+        x += tile.width + gap
+    tmp = path.with_name(path.name + ".tmp")
+    canvas.save(tmp, format="PNG", optimize=True)
     os.replace(tmp, path)
 
 
@@ -82,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         ll, n_rays = heldout_log_likelihood(blank, log, held, sensor)
         results["prior_heldout_loglik_per_ray"] = ll
         print(f"  {'prior':<10} held-out log-likelihood {ll:+.4f} nats/ray over {n_rays} rays")
+    pngs: dict[str, Path] = {}
     for method in args.ism:
         grid = blank.copy()
         with tqdm(total=mapped.size, desc=method, unit="scan", file=sys.stderr, leave=False) as bar:
@@ -100,8 +121,11 @@ def main(argv: list[str] | None = None) -> int:
             line += f", held-out log-likelihood {ll:+.4f} nats/ray"
         grid.save(args.out / f"{stem}_{method}.npz")
         save_png(grid.prob, args.out / f"{stem}_{method}.png")
+        pngs[method] = args.out / f"{stem}_{method}.png"
         results["models"][method] = entry
         print(line)
+    if len(pngs) > 1:
+        save_side_by_side(pngs, args.out / f"{stem}_side_by_side.png")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.json.with_name(args.json.name + ".tmp")

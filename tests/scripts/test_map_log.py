@@ -53,6 +53,7 @@ def test_map_log_writes_maps_and_json(tmp_path, capsys):
         assert entry["heldout_loglik_per_ray"] > data["prior_heldout_loglik_per_ray"]
         assert entry["entropy_bits"] > 0 and entry["seconds"] > 0
         assert (out / f"sim_{method}.npz").exists() and (out / f"sim_{method}.png").exists()
+    assert (out / "sim_side_by_side.png").exists()
     assert "held-out log-likelihood" in capsys.readouterr().out
 
 
