@@ -81,7 +81,9 @@ def scan_log_evidence(
     :param sensor: the beam model.
     :return: ``ln Z`` per ray; NaN for a return closer than ``z_min`` (not explained by the
         model, left out as the updates leave it out); ``-inf`` where the map makes the reading
-        impossible.
+        impossible. A ray that never meets the grid is scored as if nothing were in range, even
+        with ``grid.outside_prior > 0`` (the updates skip such rays too); score scans taken from
+        inside the grid.
     """
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
     out = np.empty(inp.angles_rad.size, dtype=np.float64)

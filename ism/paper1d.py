@@ -20,7 +20,7 @@ from numba import njit
 from ism.approx import approx_ray
 from ism.bruteforce import enumerate_posterior, ray_posterior_bruteforce
 from ism.exact import ray_posterior, ray_posterior_odds
-from ism.sensor import lidar
+from ism.sensor import BeamModel, lidar, likelihood_into
 
 __all__ = ["PAPER_1D", "best_time", "speedup_table", "theory_ratio", "time_1d"]
 
@@ -71,6 +71,27 @@ def _repeat_prop1(
 
 
 @njit(cache=True)
+def _repeat_prop1_with_likelihood(
+    prior: np.ndarray,
+    entry: np.ndarray,
+    z: float,
+    params: tuple,
+    lik: np.ndarray,
+    w: np.ndarray,
+    bf: np.ndarray,
+    odds: np.ndarray,
+    reps: int,
+) -> float:
+    acc = 0.0
+    n = prior.size
+    for _ in range(reps):
+        likelihood_into(entry, n, z, *params, lik)
+        ray_posterior_odds(prior, lik, n, w, bf, odds, 1e-300, 1e300, False)
+        acc += odds[0]
+    return acc
+
+
+@njit(cache=True)
 def _repeat_approx(centres: np.ndarray, z: float, k: float, s: float, out: np.ndarray, reps: int) -> float:
     acc = 0.0
     for _ in range(reps):
@@ -79,27 +100,32 @@ def _repeat_approx(centres: np.ndarray, z: float, k: float, s: float, out: np.nd
     return acc
 
 
-def ray_input(n: int, seed: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+def ray_input(n: int, seed: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, BeamModel]:
     """A ray of ``n`` visible 10 cm cells with random priors and one reading inside it.
 
-    :return: ``(prior, entry_m, likelihood, z_m)``.
+    :return: ``(prior, entry_m, likelihood, z_m, sensor)``.
     """
     rng = np.random.default_rng(seed)
     prior = rng.uniform(0.05, 0.95, n)
     entry = np.arange(n) * 0.1
     z = 0.1 * (0.43 * n)
     sensor = lidar(n_rays=1, max_range_m=0.1 * n + 0.1, z_min_m=0.0, sigma_a_m=0.05)
-    return prior, entry, sensor.likelihood(entry, z), z
+    return prior, entry, sensor.likelihood(entry, z), z, sensor
 
 
 def time_1d(n: int = PAPER_1D["cells"], min_seconds: float = 0.15, repeats: int = 5, approx: bool = True) -> dict:
     """Time brute force, Proposition 1 and (optionally) the approximate model on one ray of ``n`` cells.
 
-    :return: seconds per call of each (``brute_s``, ``prop1_s``, ``approx_s``), ``ratio`` (brute
-        over Proposition 1), the paper's ``theory`` ratio ``n 2^n / (n + 1)``, and
-        ``max_abs_diff``, the largest difference between the two posteriors.
+    Brute force and ``prop1_s`` take the likelihood vector as given (the paper's operation count
+    compares the two on the same vector); the approximate model computes its own cell values, so
+    it is compared with ``prop1_with_likelihood_s``, Proposition 1 plus the forward model.
+
+    :return: seconds per call of each (``brute_s``, ``prop1_s``, and with ``approx``
+        ``prop1_with_likelihood_s`` and ``approx_s``), ``ratio`` (brute over Proposition 1), the
+        paper's ``theory`` ratio ``n 2^n / (n + 1)``, and ``max_abs_diff``, the largest difference
+        between the two posteriors.
     """
-    prior, entry, lik, z = ray_input(n)
+    prior, entry, lik, z, sensor = ray_input(n)
     out, w, bf, odds = np.empty(n), np.empty(n + 1), np.empty(n + 1), np.empty(n)
     reps_brute = max(1, 2_000_000 // (n * 2**n))
     reps_prop1 = 200_000
@@ -111,6 +137,15 @@ def time_1d(n: int = PAPER_1D["cells"], min_seconds: float = 0.15, repeats: int 
         cells=n, brute_s=t_brute, prop1_s=t_prop1, ratio=t_brute / t_prop1, theory=theory_ratio(n), max_abs_diff=diff
     )
     if approx:
+        scratch = np.empty(n + 1)
+        t_full = best_time(
+            lambda: _repeat_prop1_with_likelihood(
+                prior, entry, z, sensor.kernel_params(), scratch, w, bf, odds, reps_prop1
+            ),
+            min_seconds,
+            repeats,
+        )
+        result["prop1_with_likelihood_s"] = t_full / reps_prop1
         centres = entry + 0.05
         # The paper's k = s = 0.6, read in cells of 10 cm (ism.approx_update's default unit).
         t_approx = best_time(lambda: _repeat_approx(centres, z, 0.06, 0.06, out, reps_prop1), min_seconds, repeats)

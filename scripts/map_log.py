@@ -129,7 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.json.with_name(args.json.name + ".tmp")
-        tmp.write_text(json.dumps(results, indent=2))
+        # JSON has no NaN: a figure that could not be computed (no usable held-out ray) is null.
+        clean = json.loads(json.dumps(results), parse_constant=lambda _: None)
+        tmp.write_text(json.dumps(clean, indent=2, allow_nan=False))
         tmp.replace(args.json)
     print(f"maps written to {args.out}")
     return 0

@@ -129,6 +129,7 @@ def report(summary: dict, table: list[dict]) -> str:
         "|---|---:|---:|",
         f"| brute force (eq. 5) | {PAPER_1D['brute_s']} s | {one['brute_s'] * 1e6:.2f} us |",
         f"| Proposition 1 | {PAPER_1D['prop1_s']} s | {one['prop1_s'] * 1e9:.1f} ns |",
+        f"| Proposition 1 with the forward model | - | {one['prop1_with_likelihood_s'] * 1e9:.1f} ns |",
         f"| approximate model | {PAPER_1D['approx_s']} s | {one['approx_s'] * 1e9:.1f} ns |",
         f"| brute force / Proposition 1 | {PAPER_1D['ratio']}x | {one['ratio']:.0f}x |",
         f"| theory n 2^n / (n+1) | 931x | {one['theory']:.0f}x |",

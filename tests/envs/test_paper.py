@@ -36,8 +36,22 @@ def test_paper_map_scales_with_its_cells():
         paper_map(cells=10)
 
 
-def test_every_model_sees_the_same_readings_and_learns():
+def test_every_model_sees_the_same_readings_and_learns(monkeypatch):
+    import envs.paper
+
+    seen: dict[str, list] = {}
+    real = envs.paper.update_scan_cells
+
+    def spy(grid, pose, angles, readings, sensor, method):
+        seen.setdefault(method, []).append(np.array(readings))
+        return real(grid, pose, angles, readings, sensor, method)
+
+    monkeypatch.setattr(envs.paper, "update_scan_cells", spy)
     run = run_figure_eight(6, prior=0.07)
+    assert set(seen) == set(run.entropy_bits) and all(len(v) == 12 for v in seen.values())
+    for method, scans in seen.items():
+        for a, b in zip(scans, seen["exact"]):
+            np.testing.assert_array_equal(a, b, err_msg=method)
     assert run.times_s.tolist() == list(range(1, 13))
     for m, h in run.entropy_bits.items():
         assert h.shape == (12,) and h[-1] < run.prior_entropy_bits, m

@@ -57,6 +57,9 @@ def test_map_log_writes_maps_and_json(tmp_path, capsys):
     assert "held-out log-likelihood" in capsys.readouterr().out
 
 
-def test_map_log_rejects_unknown_methods(tmp_path):
+def test_map_log_rejects_unknown_methods(tmp_path, capsys):
+    path = tmp_path / "one.log"
+    path.write_text(flaser([1.0, 2.0, 3.0]))
     with pytest.raises(SystemExit):
-        load_script().main([str(tmp_path / "x.log"), "--ism", "exact,magic"])
+        load_script().main([str(path), "--ism", "exact,magic"])
+    assert "--ism takes a comma-separated list" in capsys.readouterr().err

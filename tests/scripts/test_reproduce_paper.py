@@ -26,4 +26,5 @@ def test_quick_run_writes_report_and_summary(tmp_path, capsys):
     assert summary["models"]["exact"]["final_entropy_bits"] < summary["models"]["approx"]["final_entropy_bits"]
     for name in ("report.md", "entropy.png", "maps.png", "error.png", "speedup.png"):
         assert (tmp_path / name).stat().st_size > 1000, name
-    assert "874.77x" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert f"{summary['speedup_1d']:.0f}x" in out and "874.77x" in out  # ours beside the paper's
