@@ -219,6 +219,7 @@ class ActiveMappingEnv(gym.Env):
             self.pose,
             self.config.robot_radius_m,
             self._ray_ends(),
+            ~self.config.sim.is_max_reading(self.readings_m),
             self.map.occupied if self.config.render_truth else None,
             self.config.render_cell_px,
         )

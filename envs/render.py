@@ -10,6 +10,7 @@ from PIL import Image, ImageDraw
 __all__ = ["HumanViewer", "render_rgb"]
 
 _RAY_RGB = (70, 150, 255)
+_MAX_RAY_RGB = (200, 220, 250)  # no return: drawn to full range, faint, so it is not taken for a hit
 _ROBOT_RGB = (220, 40, 40)
 _GAP_PX = 4
 
@@ -32,6 +33,7 @@ def render_rgb(
     pose: tuple[float, float, float],
     radius_m: float,
     ray_ends_m: np.ndarray | None = None,
+    ray_returned: np.ndarray | None = None,
     truth: np.ndarray | None = None,
     cell_px: int | None = None,
 ) -> np.ndarray:
@@ -43,6 +45,7 @@ def render_rgb(
     :param pose: robot ``(x_m, y_m, heading_rad)``.
     :param radius_m: robot radius.
     :param ray_ends_m: ``(n, 2)`` world end points of the last scan's rays, or None.
+    :param ray_returned: ``(n,)`` bool, False for a max reading (drawn faint, to full range).
     :param truth: boolean ground truth to draw beside the belief, or None.
     :param cell_px: pixels per cell (None: :func:`default_cell_px`).
     :return: uint8 ``(height, width, 3)``.
@@ -58,8 +61,11 @@ def render_rgb(
     x, y, heading = pose
     cx, cy = to_px(x, y)
     if ray_ends_m is not None:
-        for ex, ey in ray_ends_m:
-            draw.line([(cx, cy), to_px(ex, ey)], fill=_RAY_RGB, width=1)
+        returned = np.ones(len(ray_ends_m), bool) if ray_returned is None else ray_returned
+        order = np.argsort(returned, kind="stable")  # faint max readings first, returns on top
+        for k in order:
+            colour = _RAY_RGB if returned[k] else _MAX_RAY_RGB
+            draw.line([(cx, cy), to_px(*ray_ends_m[k])], fill=colour, width=1)
     r_px = max(radius_m / resolution_m * px, 2.0)
     draw.ellipse([cx - r_px, cy - r_px, cx + r_px, cy + r_px], outline=_ROBOT_RGB, width=max(1, px // 2))
     draw.line([(cx, cy), (cx + r_px * math.cos(heading), cy - r_px * math.sin(heading))], fill=_ROBOT_RGB, width=2)
