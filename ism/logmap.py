@@ -13,7 +13,7 @@ from ism._checks import check_finite_scalar, check_positive_int
 from ism.evidence import scan_log_evidence
 from ism.grid import OccupancyGrid
 from ism.io import LaserLog
-from ism.sensor import BeamModel
+from ism.sensor import BeamModel, lidar
 from ism.update import METHODS, update_scan
 
 __all__ = ["LogMapResult", "grid_for_log", "heldout_log_likelihood", "log_sensor", "map_log", "split_scans"]
@@ -29,20 +29,8 @@ def log_sensor(bearings_rad: np.ndarray, max_range_m: float = 30.0, **overrides)
     beyond ``max_range_m`` (30 m; the Intel log has none above 26 m) count as max readings.
     """
     span = float(np.max(bearings_rad) - np.min(bearings_rad)) if len(bearings_rad) > 1 else 0.0
-    params = dict(
-        z_min_m=0.1,
-        z_max_m=max_range_m,
-        w_hit=0.8,
-        sigma_a_m=0.05,
-        w_short=0.1,
-        lambda_short_per_m=0.5,
-        w_max=0.02,
-        q_max=0.98,
-        n_rays=len(bearings_rad),
-        fov_rad=max(span, 1e-6),
-        name="sick-lms",
-    )
-    return BeamModel(**{**params, **overrides})
+    params = dict(w_hit=0.8, sigma_a_m=0.05, w_short=0.1, lambda_short_per_m=0.5, w_max=0.02, q_max=0.98)
+    return lidar(len(bearings_rad), max(span, 1e-6), max_range_m, **{**params, "name": "sick-lms", **overrides})
 
 
 def grid_for_log(

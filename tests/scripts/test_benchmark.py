@@ -2,23 +2,12 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
-
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "benchmark.py"
 
 
-def load_script():
-    spec = importlib.util.spec_from_file_location("benchmark_script", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_benchmark_quick_writes_json(tmp_path, capsys):
+def test_benchmark_quick_writes_json(tmp_path, capsys, load_script):
     out = tmp_path / "bench.json"
-    assert load_script().main(["--quick", "--json", str(out)]) == 0
+    assert load_script("benchmark").main(["--quick", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     for key in (
         "exact_ns_per_ray_cell_128",

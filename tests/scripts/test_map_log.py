@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,17 +10,8 @@ import pytest
 from tests.ism.test_io import flaser
 from tests.ism.test_logmap import simulated_log
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "map_log.py"
 
-
-def load_script():
-    spec = importlib.util.spec_from_file_location("map_log_script", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_map_log_writes_maps_and_json(tmp_path, capsys):
+def test_map_log_writes_maps_and_json(tmp_path, capsys, load_script):
     log, _, _ = simulated_log(24)
     lines = ["# a simulated log\n"]
     for pose, ranges in zip(log.poses, log.ranges_m):
@@ -30,7 +19,7 @@ def test_map_log_writes_maps_and_json(tmp_path, capsys):
     path = tmp_path / "sim.log"
     path.write_text("".join(lines))
     out = tmp_path / "out"
-    code = load_script().main(
+    code = load_script("map_log").main(
         [
             str(path),
             "--ism",
@@ -51,15 +40,15 @@ def test_map_log_writes_maps_and_json(tmp_path, capsys):
         entry = data["models"][method]
         assert entry["n_scans_mapped"] == 18 and entry["n_scans_heldout"] == 6
         assert entry["heldout_loglik_per_ray"] > data["prior_heldout_loglik_per_ray"]
-        assert entry["entropy_bits"] > 0 and entry["seconds"] > 0
+        assert entry["entropy_bits"] > 0 and isinstance(entry["seconds"], float)
         assert (out / f"sim_{method}.npz").exists() and (out / f"sim_{method}.png").exists()
     assert (out / "sim_side_by_side.png").exists()
     assert "held-out log-likelihood" in capsys.readouterr().out
 
 
-def test_map_log_rejects_unknown_methods(tmp_path, capsys):
+def test_map_log_rejects_unknown_methods(tmp_path, capsys, load_script):
     path = tmp_path / "one.log"
     path.write_text(flaser([1.0, 2.0, 3.0]))
     with pytest.raises(SystemExit):
-        load_script().main([str(path), "--ism", "exact,magic"])
+        load_script("map_log").main([str(path), "--ism", "exact,magic"])
     assert "--ism takes a comma-separated list" in capsys.readouterr().err

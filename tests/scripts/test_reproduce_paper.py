@@ -2,18 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
-
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "reproduce_paper.py"
 
 
-def test_quick_run_writes_report_and_summary(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location("reproduce_paper_script", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    assert module.main(["--quick", "--out", str(tmp_path)]) == 0
+def test_quick_run_writes_report_and_summary(tmp_path, capsys, load_script):
+    assert load_script("reproduce_paper").main(["--quick", "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["speedup_1d"] > 10 and summary["max_abs_diff_1d"] < 1e-12
     assert set(summary["models"]) == {"exact", "sequential", "approx", "logodds"}
