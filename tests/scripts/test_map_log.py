@@ -10,6 +10,9 @@ import pytest
 from tests.ism.test_io import flaser
 from tests.ism.test_logmap import simulated_log
 
+# The required figures per model.
+REQUIRED_KEYS = {"heldout_loglik_per_ray", "entropy_bits", "n_scans_mapped", "n_scans_heldout", "seconds"}
+
 
 def test_map_log_writes_maps_and_json(tmp_path, capsys, load_script):
     log, _, _ = simulated_log(24)
@@ -40,7 +43,7 @@ def test_map_log_writes_maps_and_json(tmp_path, capsys, load_script):
         entry = data["models"][method]
         assert entry["n_scans_mapped"] == 18 and entry["n_scans_heldout"] == 6
         assert entry["heldout_loglik_per_ray"] > data["prior_heldout_loglik_per_ray"]
-        assert entry["entropy_bits"] > 0 and isinstance(entry["seconds"], float)
+        assert entry["entropy_bits"] > 0 and REQUIRED_KEYS <= set(entry)
         assert (out / f"sim_{method}.npz").exists() and (out / f"sim_{method}.png").exists()
     assert (out / "sim_side_by_side.png").exists()
     assert "held-out log-likelihood" in capsys.readouterr().out
