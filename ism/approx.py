@@ -19,7 +19,7 @@ from numba import njit
 
 from ism._checks import check_finite_scalar, check_fraction
 from ism.grid import OccupancyGrid, cell_centre_world
-from ism.raycast import NO_STOP, max_cells_per_ray, traverse
+from ism.raycast import NO_STOP, ray_buffers, traverse
 from ism.scan import Pose, ScanUpdate, finish_odds, finish_weighted_logodds, prepare_scan, result, scratch_guard, touch
 from ism.sensor import _INV_SQRT_2PI, BeamModel
 
@@ -62,11 +62,7 @@ def logodds_scan(
     """Table 9.2 along the rays of one scan; every touched cell gets one increment per scan,
     ``l_occ`` if any ray finds it within ``alpha/2`` of its return, else ``l_free`` (applied as
     the odds ratios ``odds_hit``, ``odds_miss``)."""
-    rows, cols, ox, oy, res = geometry
-    m = max_cells_per_ray(rows, cols, z_max / res, False)
-    cells = np.empty(m, dtype=np.int64)
-    entry = np.empty(m, dtype=np.float64)
-    exit_ = np.empty(m, dtype=np.float64)
+    cells, entry, exit_ = ray_buffers(geometry, z_max, False)
     nt = 0
     for r in range(angles_rad.size):
         z = ranges_m[r]
@@ -142,12 +138,8 @@ def approx_scan(
 ) -> tuple:
     """The paper's approximate model; rays are fused into a cell by the mean of their log-odds
     weighted by the length of each ray inside the cell, then added to the map's log-odds."""
-    rows, cols, ox, oy, res = geometry
     peak = k_m * _INV_SQRT_2PI / s_m
-    m = max_cells_per_ray(rows, cols, z_max / res, False)
-    cells = np.empty(m, dtype=np.int64)
-    entry = np.empty(m, dtype=np.float64)
-    exit_ = np.empty(m, dtype=np.float64)
+    cells, entry, exit_ = ray_buffers(geometry, z_max, False)
     nt = 0
     for r in range(angles_rad.size):
         z = ranges_m[r]

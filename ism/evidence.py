@@ -17,7 +17,7 @@ import numpy.typing as npt
 from numba import njit
 
 from ism.grid import OccupancyGrid
-from ism.raycast import NO_STOP, max_cells_per_ray, traverse
+from ism.raycast import NO_STOP, ray_buffers, traverse
 from ism.scan import Pose, prepare_scan
 from ism.sensor import BeamModel, likelihood_into
 
@@ -38,14 +38,11 @@ def log_evidence_scan(
     out: np.ndarray,
 ) -> None:
     """``out[r] = ln Z`` of ray ``r`` (NaN for a return closer than ``z_min``, ``-inf`` if impossible)."""
-    rows, cols, ox, oy, res = geometry
     z_min = sensor_params[0]
     z_max = sensor_params[1]
     outside = outside_prior > 0.0
-    m = max_cells_per_ray(rows, cols, z_max / res, outside)
-    cells = np.empty(m, dtype=np.int64)
-    entry = np.empty(m, dtype=np.float64)
-    exit_ = np.empty(m, dtype=np.float64)
+    cells, entry, exit_ = ray_buffers(geometry, z_max, outside)
+    m = cells.size
     lik = np.empty(m + 1, dtype=np.float64)
     for r in range(angles_rad.size):
         z = ranges_m[r]

@@ -20,7 +20,7 @@ from numba import njit
 
 from ism._checks import check_clamps, check_probability_array, check_vector
 from ism.grid import OccupancyGrid
-from ism.raycast import NO_STOP, max_cells_per_ray, traverse
+from ism.raycast import NO_STOP, ray_buffers, traverse
 from ism.scan import (
     Pose,
     ScanUpdate,
@@ -158,14 +158,11 @@ def exact_scan(
     before ``z_min``) block it like any other, and so do cells beyond the grid at
     ``outside_prior`` (skipped when it is 0). Only the observable grid cells are written.
     """
-    rows, cols, ox, oy, res = geometry
     z_min = sensor_params[0]
     z_max = sensor_params[1]
     outside = outside_prior > 0.0
-    m = max_cells_per_ray(rows, cols, z_max / res, outside)
-    cells = np.empty(m, dtype=np.int64)
-    entry = np.empty(m, dtype=np.float64)
-    exit_ = np.empty(m, dtype=np.float64)
+    cells, entry, exit_ = ray_buffers(geometry, z_max, outside)
+    m = cells.size
     prior = np.empty(m, dtype=np.float64)
     lik = np.empty(m + 1, dtype=np.float64)
     w = np.empty(m + 1, dtype=np.float64)

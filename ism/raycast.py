@@ -47,6 +47,14 @@ def max_cells_per_ray(rows: int, cols: int, max_range_cells: float, outside: boo
     return int(bound)
 
 
+@njit(cache=True)
+def ray_buffers(geometry: tuple, max_range_m: float, outside: bool) -> tuple:
+    """``(cells, entry, exit)`` scratch for :func:`traverse`, large enough for any ray of ``max_range_m``."""
+    rows, cols, _, _, res = geometry
+    m = max_cells_per_ray(rows, cols, max_range_m / res, outside)
+    return np.empty(m, dtype=np.int64), np.empty(m, dtype=np.float64), np.empty(m, dtype=np.float64)
+
+
 @njit(cache=True, inline="always")
 def _slab(g: float, d: float, size: int, t_lo: float, t_hi: float) -> tuple:
     """``[t_lo, t_hi]`` cut to where ``g + t d`` lies in ``[0, size)``; empty (``t_hi <= t_lo``) if nowhere."""
@@ -176,11 +184,7 @@ def cast_scan(
     out: np.ndarray,
 ) -> None:
     """True first-hit range of every ray (entry distance of its first occupied cell), inf if none."""
-    rows, cols, _, _, resolution_m = geometry
-    m = max_cells_per_ray(rows, cols, max_range_m / resolution_m, False)
-    cells = np.empty(m, dtype=np.int64)
-    entry = np.empty(m, dtype=np.float64)
-    exit_ = np.empty(m, dtype=np.float64)
+    cells, entry, exit_ = ray_buffers(geometry, max_range_m, False)
     for r in range(angles_rad.size):
         n = traverse(
             x_m, y_m, heading_rad + angles_rad[r], max_range_m, geometry, occupied, True, False, cells, entry, exit_
@@ -218,11 +222,8 @@ def traverse_ray(grid: OccupancyGrid, x_m: float, y_m: float, angle_rad: float, 
     y_m = check_finite_scalar(y_m, "y_m")
     angle_rad = check_finite_scalar(angle_rad, "angle_rad")
     max_range_m = check_finite_scalar(max_range_m, "max_range_m", positive=True)
-    rows, cols, _, _, res = grid.geometry()
-    m = max_cells_per_ray(rows, cols, max_range_m / res, False)
-    cells = np.empty(m, dtype=np.int64)
-    entry = np.empty(m, dtype=np.float64)
-    exit_ = np.empty(m, dtype=np.float64)
+    cols = grid.shape[1]
+    cells, entry, exit_ = ray_buffers(grid.geometry(), max_range_m, False)
     n = traverse(x_m, y_m, angle_rad, max_range_m, grid.geometry(), NO_STOP, False, False, cells, entry, exit_)
     flat = cells[:n]
     return RayCells(flat // cols, flat % cols, entry[:n].copy(), exit_[:n].copy())
