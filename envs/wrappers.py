@@ -77,8 +77,12 @@ class EgocentricCrop(gym.ObservationWrapper):
         self._visited = np.zeros(self._shape, dtype=bool)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[Any, dict]:
-        self._visited[:] = False
+        self.clear_trail()
         return super().reset(seed=seed, options=options)
+
+    def clear_trail(self) -> None:
+        """Forget the visited cells (done at every reset; for using :meth:`observation` on its own)."""
+        self._visited[:] = False
 
     def observation(self, observation: dict) -> Any:
         """The crop (and the pose, with ``keep_pose``) of one observation of the wrapped env."""

@@ -1,0 +1,224 @@
+"""Stable-Baselines3 baselines: a small CNN, vectorised seeded envs, PPO/DQN factories, and an adapter
+that runs a trained model behind the :class:`agents.Agent` interface.
+
+The models see the belief through :class:`envs.EgocentricCrop` (a uint8 crop centred on the robot,
+turned with its heading, plus the trail channel) and use ``CnnPolicy`` with :class:`TinyCNN`, which
+runs about twice as fast as NatureCNN on this machine's CPU (``../shared/docs/design.md``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3 import DQN, PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from torch import nn
+
+import envs  # noqa: F401  (registers the ids)
+from agents.base import Agent
+from envs import EgocentricCrop
+
+__all__ = [
+    "ALGORITHMS",
+    "CROP_KWARGS",
+    "DEFAULT_HYPERPARAMS",
+    "SB3Agent",
+    "TinyCNN",
+    "load_run_config",
+    "make_env",
+    "make_model",
+    "make_vec_env",
+]
+
+#: The crop the models see (see :class:`envs.EgocentricCrop`).
+CROP_KWARGS: dict[str, Any] = {"size": 48, "rotate": True, "trail": True}
+
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "dqn": DQN}
+
+#: Hyperparameters per algorithm; PPO's are the ones the shipped model was trained with.
+DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
+    "ppo": {
+        "n_steps": 128,
+        "batch_size": 256,
+        "n_epochs": 4,
+        "learning_rate": 3e-4,
+        "gamma": 0.99,
+        "gae_lambda": 0.95,
+        "ent_coef": 0.01,
+        "clip_range": 0.2,
+    },
+    "dqn": {
+        "learning_rate": 1e-4,
+        "buffer_size": 50_000,
+        "learning_starts": 1_000,
+        "batch_size": 64,
+        "gamma": 0.99,
+        "train_freq": 4,
+        "target_update_interval": 2_000,
+        "exploration_fraction": 0.3,
+        "exploration_final_eps": 0.05,
+    },
+}
+
+
+class TinyCNN(BaseFeaturesExtractor):
+    """Two strided convolutions and a linear layer for crops of at least 8 x 8 pixels.
+
+    :param observation_space: a channels-first uint8 image ``Box``.
+    :param features_dim: size of the output features.
+    """
+
+    def __init__(self, observation_space: spaces.Box, features_dim: int = 128) -> None:
+        super().__init__(observation_space, features_dim)
+        channels = observation_space.shape[0]
+        self.cnn = nn.Sequential(
+            nn.Conv2d(channels, 16, kernel_size=4, stride=4),
+            nn.ReLU(),
+            nn.Conv2d(16, 32, kernel_size=3, stride=2, padding=1),
+            nn.ReLU(),
+            nn.Flatten(),
+        )
+        with torch.no_grad():
+            n_flat = self.cnn(torch.zeros(1, *observation_space.shape)).shape[1]
+        self.linear = nn.Sequential(nn.Linear(n_flat, features_dim), nn.ReLU())
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        return self.linear(self.cnn(observations))
+
+
+def make_env(
+    env_id: str, env_kwargs: dict[str, Any] | None = None, crop_kwargs: dict[str, Any] | None = None
+) -> gym.Env:
+    """``gymnasium.make(env_id, **env_kwargs)`` wrapped in :class:`envs.EgocentricCrop` and SB3's Monitor."""
+    env = gym.make(env_id, **(env_kwargs or {}))
+    return Monitor(EgocentricCrop(env, **(CROP_KWARGS if crop_kwargs is None else crop_kwargs)))
+
+
+def make_vec_env(
+    env_id: str,
+    n_envs: int = 8,
+    seed: int = 0,
+    env_kwargs: dict[str, Any] | None = None,
+    crop_kwargs: dict[str, Any] | None = None,
+) -> VecEnv:
+    """``n_envs`` cropped envs in one process (a ``DummyVecEnv``: on two cores it beats subprocesses),
+    env ``i`` seeded with ``seed + i``."""
+    if not isinstance(n_envs, int) or isinstance(n_envs, bool) or n_envs < 1:
+        raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
+    venv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, crop_kwargs) for _ in range(n_envs)])
+    venv.seed(seed)
+    return venv
+
+
+def make_model(
+    algo: str, venv: VecEnv, seed: int = 0, tensorboard_log: str | None = None, **hyperparams: Any
+) -> BaseAlgorithm:
+    """A PPO or DQN model with ``CnnPolicy`` and :class:`TinyCNN` on a cropped vector env.
+
+    :param algo: ``"ppo"`` or ``"dqn"`` (DQN needs the discrete action space).
+    :param venv: from :func:`make_vec_env`.
+    :param seed: seeds the model (torch, the action noise, the replay sampling).
+    :param tensorboard_log: a folder for TensorBoard logs (needs the ``tensorboard`` package).
+    :param hyperparams: override :data:`DEFAULT_HYPERPARAMS`.
+    """
+    if algo not in ALGORITHMS:
+        raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}, got {algo!r}")
+    if algo == "dqn" and not isinstance(venv.action_space, spaces.Discrete):
+        raise ValueError(f"algo 'dqn' needs a Discrete action space, the env has {venv.action_space}")
+    params = {**DEFAULT_HYPERPARAMS[algo], **hyperparams}
+    policy_kwargs = {"features_extractor_class": TinyCNN, "features_extractor_kwargs": {"features_dim": 128}}
+    return ALGORITHMS[algo](
+        "CnnPolicy",
+        venv,
+        seed=seed,
+        policy_kwargs=policy_kwargs,
+        tensorboard_log=tensorboard_log,
+        verbose=0,
+        device="cpu",
+        **params,
+    )
+
+
+def load_run_config(run_dir: str | Path) -> dict[str, Any]:
+    """The ``config.json`` that :func:`agents.training.train` wrote into ``run_dir``."""
+    path = Path(run_dir) / "config.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not found: run_dir must be a folder written by scripts/train.py")
+    return json.loads(path.read_text())
+
+
+class SB3Agent(Agent):
+    """A trained SB3 model behind the :class:`agents.Agent` interface.
+
+    The agent crops the raw observation itself, exactly as the model saw it in training (its own
+    :class:`envs.EgocentricCrop`, trail cleared at :meth:`reset`). Actions are drawn from the
+    policy's distribution with the agent's seeded generator (``deterministic=False``), or are its
+    mode.
+
+    :param env: the raw env (the ``Dict`` observation) the agent acts in.
+    :param model: a trained PPO or DQN model on the crop.
+    :param crop_kwargs: the crop the model was trained on.
+    :param deterministic: take the most likely action instead of sampling.
+    :param name: label for tables.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        model: BaseAlgorithm,
+        crop_kwargs: dict[str, Any] | None = None,
+        deterministic: bool = False,
+        name: str = "ppo",
+    ) -> None:
+        super().__init__(env)
+        self.model = model
+        self.name = name
+        self.deterministic = bool(deterministic)
+        self.crop = EgocentricCrop(self.env, **(CROP_KWARGS if crop_kwargs is None else crop_kwargs))
+        if self.crop.observation_space.shape != model.observation_space.shape:
+            raise ValueError(
+                f"the model expects observations of shape {model.observation_space.shape}, the crop gives "
+                f"{self.crop.observation_space.shape}; pass the crop_kwargs it was trained with"
+            )
+        if model.action_space != self.action_space:
+            raise ValueError(f"the model acts in {model.action_space}, the env in {self.action_space}")
+
+    @classmethod
+    def load(cls, run_dir: str | Path, env: gym.Env, model_file: str = "model.zip", **kwargs: Any) -> SB3Agent:
+        """The model of a run folder of ``scripts/train.py`` (its ``config.json`` names the algorithm and crop)."""
+        config = load_run_config(run_dir)
+        path = Path(run_dir) / model_file
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} not found")
+        model = ALGORITHMS[config["algo"]].load(path, device="cpu")
+        kwargs.setdefault("name", config["algo"])
+        return cls(env, model, config.get("crop_kwargs", CROP_KWARGS), **kwargs)
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.crop.clear_trail()
+
+    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> Any:
+        image = self.crop.observation(obs)
+        if self.deterministic or not isinstance(self.model, PPO):
+            action, _ = self.model.predict(image, deterministic=True)  # DQN: the greedy action
+            return int(action) if isinstance(self.action_space, spaces.Discrete) else action
+        policy = self.model.policy
+        with torch.no_grad():
+            tensor, _ = policy.obs_to_tensor(image)
+            dist = policy.get_distribution(tensor).distribution
+        if isinstance(self.action_space, spaces.Discrete):
+            probs = dist.probs[0].numpy().astype(np.float64)
+            return int(self.rng.choice(probs.size, p=probs / probs.sum()))
+        mean, std = dist.mean[0].numpy(), dist.stddev[0].numpy()
+        action = mean + std * self.rng.standard_normal(mean.shape)
+        return np.clip(action, self.action_space.low, self.action_space.high).astype(np.float32)

@@ -1,0 +1,217 @@
+"""Train an SB3 baseline into a run folder that can be resumed, evaluated and loaded by :class:`agents.SB3Agent`.
+
+A run folder holds:
+
+- ``config.json``: env id and settings, algorithm, hyperparameters, crop, seed, total steps;
+- ``checkpoints/model_<steps>_steps.zip``: periodic checkpoints (``resume=True`` continues from the last);
+- ``eval/evaluations.npz`` and ``best_model.zip``: SB3's evaluation callback on a separately seeded env;
+- ``learning_curve.csv``: every evaluation (timesteps, mean and std of the episode return);
+- ``model.zip``: the final model.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import stable_baselines3
+import torch
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+from tqdm import tqdm
+
+from agents.sb3 import ALGORITHMS, CROP_KWARGS, DEFAULT_HYPERPARAMS, make_model, make_vec_env
+
+__all__ = ["latest_checkpoint", "read_learning_curve", "train"]
+
+_CHECKPOINT = re.compile(r"model_(\d+)_steps\.zip$")
+
+
+class _ProgressBar(BaseCallback):
+    """A tqdm bar over the run's total steps (SB3's own bar needs ``rich``)."""
+
+    def __init__(self, total: int, done: int) -> None:
+        super().__init__()
+        self.total, self.start = total, done
+        self.bar: tqdm | None = None
+
+    def _on_training_start(self) -> None:
+        self.bar = tqdm(total=self.total, initial=self.start, unit="step", desc="training", dynamic_ncols=True)
+
+    def _on_step(self) -> bool:
+        assert self.bar is not None
+        self.bar.update(self.model.num_timesteps - self.bar.n)
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def latest_checkpoint(run_dir: str | Path) -> tuple[Path, int] | None:
+    """The newest ``checkpoints/model_<steps>_steps.zip`` of a run and its step count, or None."""
+    found = []
+    for path in (Path(run_dir) / "checkpoints").glob("model_*_steps.zip"):
+        match = _CHECKPOINT.search(path.name)
+        if match:
+            found.append((int(match.group(1)), path))
+    if not found:
+        return None
+    steps, path = max(found)
+    return path, steps
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _write_learning_curve(run_dir: Path) -> Path | None:
+    npz = run_dir / "eval" / "evaluations.npz"
+    if not npz.is_file():
+        return None
+    data = np.load(npz, allow_pickle=False)
+    rows = ["timesteps,mean_return,std_return,mean_length"]
+    for t, r, n in zip(data["timesteps"], data["results"], data["ep_lengths"]):
+        rows.append(f"{int(t)},{float(np.mean(r)):.6g},{float(np.std(r)):.6g},{float(np.mean(n)):.6g}")
+    path = run_dir / "learning_curve.csv"
+    _write_atomic(path, "\n".join(rows) + "\n")
+    return path
+
+
+def _restore_evaluations(callback: EvalCallback, npz: Path, up_to: int) -> None:
+    """Give a resumed run's evaluation callback the evaluations made up to its checkpoint."""
+    if not npz.is_file():
+        return
+    data = np.load(npz, allow_pickle=False)
+    keep = data["timesteps"] <= up_to
+    callback.evaluations_timesteps = [int(t) for t in data["timesteps"][keep]]
+    callback.evaluations_results = [list(r) for r in data["results"][keep]]
+    callback.evaluations_length = [list(n) for n in data["ep_lengths"][keep]]
+    if callback.evaluations_results:
+        callback.best_mean_reward = float(max(np.mean(r) for r in callback.evaluations_results))
+
+
+def read_learning_curve(run_dir: str | Path) -> dict[str, np.ndarray]:
+    """``learning_curve.csv`` of a run as arrays (``timesteps``, ``mean_return``, ``std_return``, ``mean_length``)."""
+    with open(Path(run_dir) / "learning_curve.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return {key: np.array([float(r[key]) for r in rows]) for key in rows[0]} if rows else {}
+
+
+def train(
+    out: str | Path,
+    env_id: str = "exactmap/Explore-v0",
+    algo: str = "ppo",
+    total_steps: int = 300_000,
+    n_envs: int = 8,
+    seed: int = 0,
+    env_kwargs: dict[str, Any] | None = None,
+    hyperparams: dict[str, Any] | None = None,
+    checkpoint_every: int = 50_000,
+    eval_every: int = 20_000,
+    eval_episodes: int = 8,
+    resume: bool = False,
+    tensorboard_log: str | None = None,
+    progress: bool = True,
+    command: str | None = None,
+) -> Path:
+    """Train ``algo`` on ``env_id`` (through the crop of :data:`agents.sb3.CROP_KWARGS`) into ``out``.
+
+    :param out: the run folder (created).
+    :param total_steps: env steps over all envs, including the steps of a resumed run.
+    :param n_envs: envs in the ``DummyVecEnv``.
+    :param seed: seeds the model and the envs (env ``i`` with ``seed + i``; the evaluation env with
+        ``seed + 10_000``).
+    :param checkpoint_every: env steps between checkpoints.
+    :param eval_every: env steps between evaluations (``eval_episodes`` episodes each).
+    :param resume: continue from the newest checkpoint of ``out``; its ``config.json`` must agree
+        with these arguments.
+    :param tensorboard_log: a folder for TensorBoard logs (needs ``pip install tensorboard``).
+    :param command: the command line, stored in ``config.json``.
+    :return: the path of the final ``model.zip``.
+    """
+    if algo not in ALGORITHMS:
+        raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}, got {algo!r}")
+    for name, value in (("total_steps", total_steps), ("checkpoint_every", checkpoint_every),
+                        ("eval_every", eval_every), ("eval_episodes", eval_episodes), ("n_envs", n_envs)):
+        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    if tensorboard_log is not None:
+        try:
+            import tensorboard  # noqa: F401
+        except ImportError:
+            raise ValueError("tensorboard_log needs the tensorboard package: pip install tensorboard") from None
+    run = Path(out)
+    config = {
+        "env_id": env_id,
+        "env_kwargs": env_kwargs or {},
+        "algo": algo,
+        "hyperparams": {**DEFAULT_HYPERPARAMS[algo], **(hyperparams or {})},
+        "crop_kwargs": CROP_KWARGS,
+        "n_envs": n_envs,
+        "seed": seed,
+    }
+    cfg_path = run / "config.json"
+    checkpoint = latest_checkpoint(run) if resume else None
+    if resume:
+        if not cfg_path.is_file() or checkpoint is None:
+            raise FileNotFoundError(f"resume=True needs {cfg_path} and a checkpoint in {run / 'checkpoints'}")
+        saved = json.loads(cfg_path.read_text())
+        differ = sorted(k for k in config if saved.get(k) != json.loads(json.dumps(config[k])))
+        if differ:
+            raise ValueError(f"cannot resume {run}: its config differs in {differ}; use the same arguments")
+    elif cfg_path.is_file():
+        raise FileExistsError(f"{run} already holds a run; pass resume=True (--resume) or choose another folder")
+    run.mkdir(parents=True, exist_ok=True)
+    record = {
+        **config,
+        "total_steps": total_steps,
+        "command": command,
+        "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
+    }
+    _write_atomic(cfg_path, json.dumps(record, indent=2) + "\n")
+
+    torch.set_num_threads(2)
+    venv = make_vec_env(env_id, n_envs, seed, env_kwargs)
+    eval_env = make_vec_env(env_id, 1, seed + 10_000, env_kwargs)
+    if checkpoint is None:
+        model = make_model(algo, venv, seed, tensorboard_log, **config["hyperparams"])
+        done = 0
+    else:
+        path, done = checkpoint
+        model = ALGORITHMS[algo].load(path, env=venv, device="cpu", tensorboard_log=tensorboard_log)
+        model.set_random_seed(seed + done)
+    callbacks = [
+        CheckpointCallback(max(checkpoint_every // n_envs, 1), str(run / "checkpoints"), name_prefix="model"),
+        EvalCallback(
+            eval_env,
+            n_eval_episodes=eval_episodes,
+            eval_freq=max(eval_every // n_envs, 1),
+            log_path=str(run / "eval"),
+            best_model_save_path=str(run),
+            deterministic=False,
+            verbose=0,
+        ),
+    ]
+    if checkpoint is not None:
+        _restore_evaluations(callbacks[1], run / "eval" / "evaluations.npz", done)
+    if progress:
+        callbacks.append(_ProgressBar(total_steps, done))
+    try:
+        if done < total_steps:
+            model.learn(total_steps - done, callback=CallbackList(callbacks), reset_num_timesteps=checkpoint is None)
+    finally:
+        _write_learning_curve(run)
+        venv.close()
+        eval_env.close()
+    final = run / "model.zip"
+    tmp = run / "model.tmp.zip"
+    model.save(tmp)
+    os.replace(tmp, final)
+    return final
