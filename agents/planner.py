@@ -1,0 +1,322 @@
+"""What the planning agents share: reading the belief, keeping a goal, following a path to it, blacklisting.
+
+Each step a :class:`PlanningAgent` classifies the belief (:mod:`agents.gridplan`), runs Dijkstra
+from the robot's cell, and checks its goal. The goal is kept until it is reached, stops being worth
+it (:meth:`PlanningAgent.goal_is_useful`), becomes unreachable, or the remaining path has not
+shrunk for ``stall_steps`` steps (or the robot bumped into unseen obstacles twice on the way); all
+but the second put the goal on a blacklist (a reached goal whose frontier is still there cannot be
+resolved from there). A new goal comes from :meth:`PlanningAgent.choose_goal`.
+When no goal is left the blacklist is cleared once; if there is still none the agent is
+:attr:`~PlanningAgent.done` and turns in place.
+
+The path is re-extracted from the fresh Dijkstra tree every step (so it follows the map as it is
+learnt) and is steered along with a lookahead point: discrete actions turn until the heading is
+within half a turn step of it, then drive forward unless the belief says the step would collide;
+continuous actions steer proportionally and slow down for large heading errors.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import abstractmethod
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from scipy import ndimage
+
+from agents.base import Agent
+from agents.gridplan import PlanOptions, dijkstra, extract_path, passable_cells
+from envs.maps import GridMap
+from envs.robot import capsule_hits, move
+
+__all__ = ["Belief", "Goal", "PlanningAgent", "frontier_cells"]
+
+_FORWARD, _LEFT, _RIGHT = 0, 1, 2
+
+
+@dataclass
+class Belief:
+    """One step's view of the map, shared by goal selection and path following.
+
+    :param prob: belief, float64 ``(rows, cols)``.
+    :param free: believed free (or stood on).
+    :param occupied: believed occupied.
+    :param unknown: neither.
+    :param passable: where the robot's centre may go.
+    :param dist_m: path length from the robot's cell, ``inf`` where unreachable.
+    :param parent: Dijkstra tree (flat indices).
+    :param cell: the robot's cell ``(row, col)``.
+    :param pose: ``(x_m, y_m, heading_rad)``.
+    """
+
+    prob: np.ndarray
+    free: np.ndarray
+    occupied: np.ndarray
+    unknown: np.ndarray
+    passable: np.ndarray
+    dist_m: np.ndarray
+    parent: np.ndarray
+    cell: tuple[int, int]
+    pose: tuple[float, float, float]
+
+
+@dataclass
+class Goal:
+    """Where the agent is going: a cell, optionally a heading to face there, and bookkeeping."""
+
+    cell: tuple[int, int]
+    heading_rad: float | None = None
+    value: float = 0.0
+    best_dist_m: float = math.inf
+    stalled: int = 0
+    bumps: int = 0
+
+
+class PlanningAgent(Agent):
+    """Base of the frontier and information-gain agents (module docstring).
+
+    :param env: the env (or a wrapper of it) the agent acts in.
+    :param options: planning settings; defaults documented in :class:`agents.gridplan.PlanOptions`.
+    """
+
+    def __init__(self, env: gym.Env, options: PlanOptions | None = None) -> None:
+        super().__init__(env)
+        if options is None:
+            options = PlanOptions()
+        if not isinstance(options, PlanOptions):
+            raise TypeError(f"options must be an agents.gridplan.PlanOptions, got {type(options).__name__}")
+        self.options = options
+        cfg = self.env.config
+        self.free_threshold = cfg.free_threshold if options.free_threshold is None else options.free_threshold
+        if not self.free_threshold < options.occupied_threshold:
+            raise ValueError(
+                f"free_threshold ({self.free_threshold}) must be below occupied_threshold ({options.occupied_threshold})"
+            )
+        self.radius_m = cfg.robot_radius_m
+        self.resolution_m = self.env.resolution_m
+        self.origin_m = self.env.origin_m
+        self.shape = self.env.map_shape
+        self._reset_state()
+
+    # ---------------------------------------------------------------- interface
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self._reset_state()
+
+    def _reset_state(self) -> None:
+        self.goal: Goal | None = None
+        self.blacklist: list[tuple[float, float]] = []
+        self.visited = np.zeros(self.shape, dtype=bool)
+        self._done = False
+        self.decisions = 0
+        self.last_path: np.ndarray = np.zeros((0, 2), dtype=np.int64)
+        self._maneuver: float | None = None
+
+    @property
+    def done(self) -> bool:
+        return self._done
+
+    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> Any:
+        belief = self.read_belief(obs)
+        if self.goal is not None and info is not None and info.get("collided"):
+            self.goal.bumps += 1
+        if not self._keep_goal(belief):
+            self.goal = self._next_goal(belief)
+            self._maneuver = None
+        if self.goal is None:
+            self._done = True
+            self.last_path = np.zeros((0, 2), dtype=np.int64)
+            return self._spin()
+        self._done = False
+        return self._follow(belief)
+
+    # ------------------------------------------------------ for the subclasses
+    @abstractmethod
+    def choose_goal(self, belief: Belief, allowed: np.ndarray) -> Goal | None:
+        """A new goal among the reachable passable cells where ``allowed`` is True, or None."""
+
+    def goal_is_useful(self, belief: Belief, goal: Goal) -> bool:
+        """Whether the current goal is still worth going to (before it is reached)."""
+        return True
+
+    # ---------------------------------------------------------------- belief
+    def read_belief(self, obs: dict[str, np.ndarray]) -> Belief:
+        """Classify the observed belief and run Dijkstra from the robot's cell."""
+        prob = np.asarray(obs["map"], dtype=np.float64)[0]
+        if prob.shape != self.shape:
+            raise ValueError(f"obs['map'] must have shape (1, {self.shape[0]}, {self.shape[1]}), got {obs['map'].shape}")
+        x, y, c, s = (float(v) for v in obs["pose"])
+        pose = (x, y, math.atan2(s, c))
+        res = self.resolution_m
+        cell = (
+            min(max(math.floor((y - self.origin_m[1]) / res), 0), self.shape[0] - 1),
+            min(max(math.floor((x - self.origin_m[0]) / res), 0), self.shape[1] - 1),
+        )
+        self._mark_visited(x, y)
+        occupied = prob > self.options.occupied_threshold
+        free = (prob < self.free_threshold) | self.visited
+        unknown = ~occupied & ~free
+        passable = passable_cells(
+            occupied & ~self.visited, free, res, self.origin_m, self.radius_m + self.options.clearance_m
+        )
+        dist, parent = dijkstra(passable, cell)
+        return Belief(prob, free, occupied, unknown, passable, dist * res, parent, cell, pose)
+
+    def _mark_visited(self, x: float, y: float) -> None:
+        # The cells under the robot are free whatever the belief says (the blind zone leaves them at the prior).
+        res, (ox, oy) = self.resolution_m, self.origin_m
+        r = self.radius_m
+        r0, r1 = math.floor((y - r - oy) / res), math.floor((y + r - oy) / res)
+        c0, c1 = math.floor((x - r - ox) / res), math.floor((x + r - ox) / res)
+        rows = np.arange(max(r0, 0), min(r1, self.shape[0] - 1) + 1)
+        cols = np.arange(max(c0, 0), min(c1, self.shape[1] - 1) + 1)
+        if rows.size and cols.size:
+            cy = oy + (rows + 0.5) * res
+            cx = ox + (cols + 0.5) * res
+            inside = (cy[:, None] - y) ** 2 + (cx[None, :] - x) ** 2 <= r * r
+            self.visited[rows[:, None], cols[None, :]] |= inside
+
+    def cell_centre(self, cell: tuple[int, int]) -> tuple[float, float]:
+        """World ``(x, y)`` of a cell's centre."""
+        res = self.resolution_m
+        return self.origin_m[0] + (cell[1] + 0.5) * res, self.origin_m[1] + (cell[0] + 0.5) * res
+
+    def allowed_targets(self, belief: Belief) -> np.ndarray:
+        """Reachable passable cells not within ``blacklist_radius_m`` of a blacklisted goal."""
+        allowed = belief.passable & np.isfinite(belief.dist_m)
+        if self.blacklist:
+            rows, cols = np.indices(self.shape)
+            xs, ys = self.cell_centre((rows, cols))
+            for bx, by in self.blacklist:
+                allowed &= (xs - bx) ** 2 + (ys - by) ** 2 > self.options.blacklist_radius_m**2
+        return allowed
+
+    # ------------------------------------------------------------------ goals
+    def _keep_goal(self, belief: Belief) -> bool:
+        goal = self.goal
+        if goal is None:
+            return False
+        d = belief.dist_m[goal.cell]
+        if not np.isfinite(d) or not belief.passable[goal.cell]:
+            self._blacklist(goal)
+            return False
+        gx, gy = self.cell_centre(goal.cell)
+        x, y, th = belief.pose
+        if math.hypot(gx - x, gy - y) <= self.options.goal_tolerance_m:
+            if goal.heading_rad is None or abs(_wrap(goal.heading_rad - th)) <= self._heading_tolerance():
+                # Reached: whatever is still unknown next to it cannot be seen from here.
+                self._blacklist(goal)
+                return False
+            return True
+        if d < goal.best_dist_m - 1e-9:
+            goal.best_dist_m, goal.stalled = d, 0
+        else:
+            goal.stalled += 1
+        if goal.stalled >= self.options.stall_steps or goal.bumps >= 2:
+            self._blacklist(goal)
+            return False
+        return self.goal_is_useful(belief, goal)
+
+    def _blacklist(self, goal: Goal) -> None:
+        self.blacklist.append(self.cell_centre(goal.cell))
+
+    def _next_goal(self, belief: Belief) -> Goal | None:
+        self.decisions += 1
+        goal = self.choose_goal(belief, self.allowed_targets(belief))
+        if goal is None and self.blacklist:
+            self.blacklist.clear()  # retry once before giving up: the map has changed since
+            goal = self.choose_goal(belief, self.allowed_targets(belief))
+        if goal is not None:
+            goal.best_dist_m = float(belief.dist_m[goal.cell])
+        return goal
+
+    # ------------------------------------------------------------- following
+    def _heading_tolerance(self) -> float:
+        cfg = self.env.config
+        return 0.5 * cfg.turn_rad + 1e-6 if not cfg.continuous else 0.2
+
+    def _spin(self) -> Any:
+        return _LEFT if not self.env.config.continuous else np.array([-1.0, 1.0], dtype=np.float32)
+
+    def _waypoint(self, belief: Belief) -> tuple[float, float] | None:
+        """The path point ``lookahead_m`` ahead that the robot can drive to straight; None at the goal cell."""
+        path = extract_path(belief.parent, self.goal.cell)
+        self.last_path = path
+        x, y, _ = belief.pose
+        occ_map = belief.occupied & ~self.visited
+        geom = (self.shape[0], self.shape[1], self.origin_m[0], self.origin_m[1], self.resolution_m)
+        flat = occ_map.ravel()
+        best = None
+        for row, col in path[1:]:
+            px, py = self.cell_centre((int(row), int(col)))
+            if math.hypot(px - x, py - y) > self.options.lookahead_m and best is not None:
+                break
+            if capsule_hits(flat, geom, x, y, px, py, self.radius_m):
+                break
+            best = (px, py)
+        if best is None:
+            return self.cell_centre(self.goal.cell) if len(path) <= 1 else self.cell_centre(tuple(path[1]))
+        return best
+
+    def _follow(self, belief: Belief) -> Any:
+        cfg = self.env.config
+        x, y, th = belief.pose
+        gx, gy = self.cell_centre(self.goal.cell)
+        if math.hypot(gx - x, gy - y) <= self.options.goal_tolerance_m:
+            target = th if self.goal.heading_rad is None else self.goal.heading_rad  # face the goal heading
+            return self._turn_towards(_wrap(target - th))
+        wx, wy = self._waypoint(belief)
+        err = _wrap(math.atan2(wy - y, wx - x) - th)
+        if cfg.continuous:
+            return self._velocity(err, math.hypot(wx - x, wy - y))
+        if self._maneuver is not None:  # a detour heading chosen when the straight step was blocked
+            err = _wrap(self._maneuver - th)
+            if abs(err) > self._heading_tolerance():
+                return self._turn_towards(err)
+            self._maneuver = None
+        if abs(err) > self._heading_tolerance():
+            return self._turn_towards(err)
+        belief_map = GridMap(belief.occupied & ~self.visited, self.resolution_m, self.origin_m, name="belief")
+        if not move(belief_map, belief.pose, cfg.step_m, 0.0, self.radius_m)[1]:
+            return _FORWARD
+        # Blocked: of the headings one to three turns away, take the free step that ends nearest the
+        # waypoint, and commit to it (else the heading test above would turn straight back).
+        best, best_d = None, math.inf
+        for j in (1, -1, 2, -2, 3, -3):
+            heading = th + j * cfg.turn_rad
+            (nx, ny, _), hit = move(belief_map, (x, y, heading), cfg.step_m, 0.0, self.radius_m)
+            d = math.hypot(wx - nx, wy - ny)
+            if not hit and d < best_d - 1e-9:
+                best, best_d = heading, d
+        self._maneuver = _wrap(best) if best is not None else _wrap(th + math.pi)
+        return self._turn_towards(_wrap(self._maneuver - th))
+
+    def _turn_towards(self, err: float) -> Any:
+        cfg = self.env.config
+        if cfg.continuous:
+            return self._velocity(err, 0.0)
+        return _LEFT if err > 0.0 else _RIGHT
+
+    def _velocity(self, err: float, distance_m: float) -> np.ndarray:
+        """Normalised ``(linear, angular)`` action that turns by ``err`` and drives at most ``distance_m``."""
+        cfg = self.env.config
+        omega = max(-1.0, min(1.0, err / (cfg.dt_s * cfg.omega_max_radps))) if cfg.omega_max_radps > 0 else 0.0
+        v = 0.0
+        if abs(err) < math.pi / 4:
+            v = min(cfg.v_max_mps, distance_m / cfg.dt_s) * math.cos(err)
+        v = max(cfg.v_min_mps, min(cfg.v_max_mps, v))
+        span = cfg.v_max_mps - cfg.v_min_mps
+        a0 = 2.0 * (v - cfg.v_min_mps) / span - 1.0 if span > 0 else 0.0
+        return np.array([a0, omega], dtype=np.float32)
+
+
+def _wrap(angle: float) -> float:
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def frontier_cells(belief: Belief) -> np.ndarray:
+    """Believed-free cells with an unknown 8-neighbour (Yamauchi 1997)."""
+    near_unknown = ndimage.binary_dilation(belief.unknown, structure=np.ones((3, 3), dtype=bool))
+    return belief.free & near_unknown
