@@ -11,11 +11,13 @@ Cost of a region (lower is better), as in ROS explore_lite::
     cost = distance_weight * path_length_m - size_weight * region_cells * resolution_m
 
 ``distance_weight=1, size_weight=0`` is the nearest frontier; explore_lite's defaults are 3 and 1.
-A goal is kept while a frontier cell still lies within ``target_reach_m`` of it.
+A goal is kept while a frontier cell still lies within ``target_reach_m`` of it. With a sensor that
+does not see all around, the goal also has a heading: towards the region's centroid.
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import gymnasium as gym
@@ -133,7 +135,12 @@ class FrontierAgent(PlanningAgent):
         if cost.size == 0 or not np.isfinite(cost.min()):
             return None
         i = int(np.argmin(cost))
-        return Goal(cell=(int(cells[i, 0]), int(cells[i, 1])), value=float(-cost[i]))
+        cell = (int(cells[i, 0]), int(cells[i, 1]))
+        heading = None
+        if not self.full_view:  # a narrow field of view must face the frontier on arrival
+            cy, cx = regions.centroids[i]
+            heading = math.atan2(cy - cell[0], cx - cell[1]) if (cy, cx) != cell else None
+        return Goal(cell=cell, heading_rad=heading, value=float(-cost[i]))
 
     def goal_is_useful(self, belief: Belief, goal: Goal) -> bool:
         reach = self._reach_cells()

@@ -98,6 +98,9 @@ class PlanningAgent(Agent):
         self.resolution_m = self.env.resolution_m
         self.origin_m = self.env.origin_m
         self.shape = self.env.map_shape
+        sensor = cfg.sensor
+        self.blind_m = sensor.z_min_m + self.radius_m if sensor.z_min_m > self.radius_m else 0.0
+        self.full_view = sensor.fov_rad >= 2.0 * math.pi - 1e-9
         self._reset_state()
 
     # ---------------------------------------------------------------- interface
@@ -109,6 +112,7 @@ class PlanningAgent(Agent):
         self.goal: Goal | None = None
         self.blacklist: list[tuple[float, float]] = []
         self.visited = np.zeros(self.shape, dtype=bool)
+        self.bumped = np.zeros(self.shape, dtype=bool)
         self._done = False
         self.decisions = 0
         self.last_path: np.ndarray = np.zeros((0, 2), dtype=np.int64)
@@ -119,9 +123,9 @@ class PlanningAgent(Agent):
         return self._done
 
     def act(self, obs: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> Any:
+        if info is not None and info.get("collided"):
+            self._note_bump(obs)
         belief = self.read_belief(obs)
-        if self.goal is not None and info is not None and info.get("collided"):
-            self.goal.bumps += 1
         if not self._keep_goal(belief):
             self.goal = self._next_goal(belief)
             self._maneuver = None
@@ -155,8 +159,12 @@ class PlanningAgent(Agent):
             min(max(math.floor((x - self.origin_m[0]) / res), 0), self.shape[1] - 1),
         )
         self._mark_visited(x, y)
-        occupied = prob > self.options.occupied_threshold
-        free = (prob < self.free_threshold) | self.visited
+        occupied = (prob > self.options.occupied_threshold) | self.bumped
+        free = ((prob < self.free_threshold) | self.visited) & ~self.bumped
+        if self.blind_m > 0.0:
+            # The sensor cannot see closer than z_min: unknown cells there count as free for moving
+            # (a camera with a 0.5 m minimum range would otherwise never dare its first step).
+            free |= self.disk_cells(x, y, self.blind_m) & ~occupied
         unknown = ~occupied & ~free
         passable = passable_cells(
             occupied & ~self.visited, free, res, self.origin_m, self.radius_m + self.options.clearance_m
@@ -166,8 +174,21 @@ class PlanningAgent(Agent):
 
     def _mark_visited(self, x: float, y: float) -> None:
         # The cells under the robot are free whatever the belief says (the blind zone leaves them at the prior).
+        self.visited |= self.disk_cells(x, y, self.radius_m)
+
+    def _note_bump(self, obs: dict[str, np.ndarray]) -> None:
+        """The last move hit something the belief does not show (e.g. in a camera's blind zone):
+        the unvisited cells the robot would have entered count as occupied from now on."""
+        if self.goal is not None:
+            self.goal.bumps += 1
+        x, y, c, s = (float(v) for v in obs["pose"])
+        ahead = 0.5 * self.env.config.step_m + self.radius_m
+        self.bumped |= self.disk_cells(x + ahead * c, y + ahead * s, 0.5 * self.radius_m + 1e-9) & ~self.visited
+
+    def disk_cells(self, x: float, y: float, r: float) -> np.ndarray:
+        """Bool mask of the cells whose centre lies within ``r`` of ``(x, y)``."""
         res, (ox, oy) = self.resolution_m, self.origin_m
-        r = self.radius_m
+        out = np.zeros(self.shape, dtype=bool)
         r0, r1 = math.floor((y - r - oy) / res), math.floor((y + r - oy) / res)
         c0, c1 = math.floor((x - r - ox) / res), math.floor((x + r - ox) / res)
         rows = np.arange(max(r0, 0), min(r1, self.shape[0] - 1) + 1)
@@ -175,8 +196,8 @@ class PlanningAgent(Agent):
         if rows.size and cols.size:
             cy = oy + (rows + 0.5) * res
             cx = ox + (cols + 0.5) * res
-            inside = (cy[:, None] - y) ** 2 + (cx[None, :] - x) ** 2 <= r * r
-            self.visited[rows[:, None], cols[None, :]] |= inside
+            out[rows[:, None], cols[None, :]] = (cy[:, None] - y) ** 2 + (cx[None, :] - x) ** 2 <= r * r
+        return out
 
     def cell_centre(self, cell: tuple[int, int]) -> tuple[float, float]:
         """World ``(x, y)`` of a cell's centre."""
