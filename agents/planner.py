@@ -150,7 +150,9 @@ class PlanningAgent(Agent):
         """Classify the observed belief and run Dijkstra from the robot's cell."""
         prob = np.asarray(obs["map"], dtype=np.float64)[0]
         if prob.shape != self.shape:
-            raise ValueError(f"obs['map'] must have shape (1, {self.shape[0]}, {self.shape[1]}), got {obs['map'].shape}")
+            raise ValueError(
+                f"obs['map'] must have shape (1, {self.shape[0]}, {self.shape[1]}), got {obs['map'].shape}"
+            )
         x, y, c, s = (float(v) for v in obs["pose"])
         pose = (x, y, math.atan2(s, c))
         res = self.resolution_m

@@ -138,8 +138,13 @@ def train(
     """
     if algo not in ALGORITHMS:
         raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}, got {algo!r}")
-    for name, value in (("total_steps", total_steps), ("checkpoint_every", checkpoint_every),
-                        ("eval_every", eval_every), ("eval_episodes", eval_episodes), ("n_envs", n_envs)):
+    for name, value in (
+        ("total_steps", total_steps),
+        ("checkpoint_every", checkpoint_every),
+        ("eval_every", eval_every),
+        ("eval_episodes", eval_episodes),
+        ("n_envs", n_envs),
+    ):
         if not isinstance(value, int) or isinstance(value, bool) or value < 1:
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
     if tensorboard_log is not None:

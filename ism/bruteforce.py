@@ -8,7 +8,7 @@ from numba import njit
 
 from ism._checks import check_probability_array, check_vector
 
-__all__ = ["MAX_CELLS", "ray_posterior_bruteforce"]
+__all__ = ["MAX_CELLS", "ray_gain_bruteforce", "ray_posterior_bruteforce"]
 
 #: Largest ray the enumeration accepts (2^16 configurations).
 MAX_CELLS = 16
@@ -60,3 +60,49 @@ def ray_posterior_bruteforce(prior: np.ndarray, likelihood: np.ndarray) -> tuple
     if not z_total > 0.0:
         return p.copy(), 0.0
     return out, float(z_total)
+
+
+def ray_gain_bruteforce(prior: np.ndarray, entry_m: np.ndarray, exit_m: np.ndarray, sensor) -> float:
+    """Expected information gain of one ray by brute force: the test oracle of :mod:`ism.gain`.
+
+    Independent of the closed forms there: the outcome probabilities are the sensor's density
+    integrated numerically (``scipy.integrate.quad`` of :meth:`ism.BeamModel.pdf`) over the pieces
+    of ``[z_min, z_max)`` that the cell boundaries cut out, plus the max reading; the posteriors
+    are sums over all ``2^n`` configurations (eq. 5), and the gain is
+    ``sum_o P(o) sum_k [H(p_k) - H(P(r_k | o))]`` over the cells entered at or after ``z_min``.
+    """
+    from scipy.integrate import quad
+
+    p = check_probability_array(check_vector(prior, "prior"), "prior")
+    if p.size > MAX_CELLS:
+        raise ValueError(f"prior must have at most {MAX_CELLS} cells for enumeration, got {p.size}")
+    d = check_vector(entry_m, "entry_m", p.size)
+    e = check_vector(exit_m, "exit_m", p.size)
+    z_min, z_max = sensor.z_min_m, sensor.z_max_m
+    cuts = {z_min, z_max, *(float(v) for v in np.concatenate([d, e]) if z_min < v < z_max)}
+    edges = sorted(cuts)
+    hits = [*d.tolist(), np.inf]  # first hit in cell k at its entry, or nothing in range
+
+    def mass(lo: float, hi: float, hit: float) -> float:
+        f = lambda z: float(sensor.pdf(z, hit))
+        inner = [hit] if lo < hit < hi else None
+        return quad(f, lo, hi, points=inner, limit=200, epsabs=1e-15, epsrel=1e-13)[0]
+
+    likelihoods = [np.array([mass(lo, hi, h) for h in hits]) for lo, hi in zip(edges[:-1], edges[1:])]
+    likelihoods.append(np.array([float(sensor.pdf(np.inf, h)) for h in hits]))
+    observable = d >= z_min
+
+    def entropy(q: np.ndarray) -> np.ndarray:
+        q = np.clip(q, 0.0, 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h = -(q * np.log2(q) + (1.0 - q) * np.log2(1.0 - q))
+        return np.nan_to_num(h, nan=0.0)
+
+    h_prior = entropy(p)[observable].sum()
+    gain = 0.0
+    post = np.empty(p.size)
+    for lik in likelihoods:
+        z = enumerate_posterior(p, lik, post)
+        if z > 0.0:
+            gain += z * (h_prior - entropy(post)[observable].sum())
+    return float(gain)

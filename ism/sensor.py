@@ -130,6 +130,75 @@ def reading_density(
     )
 
 
+@njit(cache=True, inline="always")
+def _phi_between(a: float, b: float) -> float:
+    """``Phi(b) - Phi(a)`` for ``a <= b``, from the tail that keeps it accurate."""
+    if a >= 0.0:
+        return 0.5 * (math.erfc(a / _SQRT2) - math.erfc(b / _SQRT2))
+    if b <= 0.0:
+        return 0.5 * (math.erfc(-b / _SQRT2) - math.erfc(-a / _SQRT2))
+    return 0.5 * (math.erf(b / _SQRT2) - math.erf(a / _SQRT2))
+
+
+@njit(cache=True)
+def return_mass(
+    lo: float,
+    hi: float,
+    d: float,
+    z_min: float,
+    z_max: float,
+    w_hit: float,
+    sigma_a: float,
+    sigma_b: float,
+    w_max: float,
+    q_max: float,
+    w_short: float,
+    lambda_short_per_m: float,
+    cut_x2: float,
+) -> float:
+    """Probability of a return in ``[lo, hi)`` given the first hit at ``d``: :func:`reading_density`
+    integrated in closed form (``d = inf``: nothing in range). The Gaussian term is left out where
+    the whole interval lies beyond the cut on one side, as the density leaves it out there."""
+    lo = max(lo, z_min)
+    hi = min(hi, z_max)
+    if not hi > lo:
+        return 0.0
+    span = z_max - z_min
+    if not d < z_max:
+        return (1.0 - q_max) * (hi - lo) / span
+    if d < z_min:
+        return 0.0
+    mass = _w_rand(w_hit, w_short) * (hi - lo) / span
+    if w_short > 0.0:
+        if d > z_min:
+            b = min(hi, d)
+            if b > lo:
+                lam = lambda_short_per_m
+                mass += (
+                    w_short
+                    * math.exp(-lam * (lo - z_min))
+                    * -math.expm1(-lam * (b - lo))
+                    / -math.expm1(-lam * (d - z_min))
+                )
+        else:
+            mass += w_short * (hi - lo) / span
+    if w_hit > 0.0:
+        s = sigma_a + sigma_b * d * d
+        xa, xb = (lo - d) / s, (hi - d) / s
+        if not (xa * xa >= cut_x2 and xb * xb >= cut_x2 and xa * xb > 0.0):
+            norm = _phi_between((z_min - d) / s, (z_max - d) / s)
+            mass += w_hit * _phi_between(xa, xb) / norm
+    return (1.0 - w_max) * mass
+
+
+@njit(cache=True, inline="always")
+def max_reading_mass(d: float, z_min: float, z_max: float, w_max: float, q_max: float) -> float:
+    """Probability of a max reading given the first hit at ``d`` (``inf``: nothing in range)."""
+    if not d < z_max:
+        return q_max
+    return 1.0 if d < z_min else w_max
+
+
 @njit(cache=True)
 def likelihood_into(
     entry_m: np.ndarray,
@@ -362,6 +431,17 @@ class BeamModel:
         out = np.empty(z.size, dtype=np.float64)
         _density_many(z, np.ascontiguousarray(d), self.kernel_params(), out)
         return out.reshape(np.broadcast(np.asarray(z_m), np.asarray(first_hit_m)).shape)
+
+    def return_probability(self, lo_m: float, hi_m: float, first_hit_m: float) -> float:
+        """Probability of a return in ``[lo_m, hi_m)`` given the true first hit (``inf``: nothing in
+        range): the density integrated in closed form. With the max-reading mass it sums to 1 over
+        any partition of ``[z_min_m, z_max_m)``."""
+        lo = check_finite_scalar(lo_m, "lo_m")
+        hi = check_finite_scalar(hi_m, "hi_m")
+        d = float(first_hit_m)
+        if math.isnan(d) or d < 0.0:
+            raise ValueError(f"first_hit_m must be >= 0 or inf, got {first_hit_m}")
+        return float(return_mass(lo, hi, d, *self.kernel_params()))
 
     def sample(self, first_hit_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Draw one reading per ray given its true first-hit distance (inverse-transform sampling).

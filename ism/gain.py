@@ -1,0 +1,471 @@
+"""Expected information gain of a scan before it is taken (README, The model; ism.md section 6).
+
+A ray's outcomes partition what the sensor can report: "a return in ``[lo, hi)``" for the pieces
+of ``[z_min, z_max)`` that the ray cells (and the stretches before and after them) cut out, plus
+"max reading". ``P(o | first hit k)`` is the beam model integrated over the piece in closed form
+(:func:`ism.sensor.return_mass`), so the outcomes of each ``k`` sum to 1. Each outcome's
+posterior is Proposition 1 (eqs. 6-8) with the likelihood vector ``P(o | .)``, and
+
+    IG = sum_o P(o) * sum_k [H(p_k) - H(P(r_k = 1 | o))]
+
+over the ray's observable grid cells (blind-zone cells are in the forward model but are never
+written; cells beyond the grid are not counted). This is the mutual information between the
+cells (marginally) and the reported piece; the map's clamps are not applied. A scan's gain sums
+its rays, which treats them as independent, as the scan ISM does (section 3).
+
+Two methods:
+
+``"exact"``: every outcome's posterior in full, O(n^2) per ray of n cells.
+
+``"banded"``: with ``w_short = 0`` the likelihood of outcome ``o`` is ``U_o c_k + g_o(k)``,
+where ``U_o c_k`` is the uniform floor (``c_k`` depends only on whether cell ``k`` is blind or
+"nothing") and the Gaussian part ``g_o`` is below rounding beyond a band of cells around the
+piece (the cut of :class:`ism.BeamModel`). Outside the band the posteriors are closed-form in one
+scalar ``s_o = U_o / P(o)``: before it ``P(r_k | o) = s_o p_k v_k``, after it
+``p_k (1 - s_o q_k)``, with ``v`` and ``q`` prefix/suffix sums of the ray. The band is evaluated
+exactly, cells with ``p_k > 1/2`` exactly, and the other cells by a first-order series through
+prefix sums, O(n * band) per ray. The series are of second order with a bounded third-order
+remainder: before the band ``H(y) = -y log2 y + (y - y^2 / 2) / ln 2 - R`` with
+``0 <= R <= y^3 / (3 ln 2)`` for ``y <= 1/2`` (the middle of that range is taken); after it
+``H(p (1 - d)) = H(p) - H'(p) p d - p d^2 / (2 ln 2 (1 - p)) + R`` with
+``|R| <= 32 p |d|^3 / (27 ln 2)`` for ``p, |d| <= 1/2``. Where a condition fails, that part of the
+outcome is evaluated exactly. The bound, weighted by ``P(o)`` and summed,
+is returned with the gain: ``|banded - exact| <= bound`` up to rounding.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+
+from ism._checks import check_pose, check_vector
+from ism.grid import OccupancyGrid, binary_entropy_bits
+from ism.raycast import NO_STOP, ray_buffers, traverse
+from ism.sensor import BeamModel, _phi_between, max_reading_mass, return_mass
+
+__all__ = ["GAIN_METHODS", "Gain", "ray_gain", "scan_gain", "scan_gains"]
+
+GAIN_METHODS = ("exact", "banded")
+
+_LN2 = math.log(2.0)
+
+
+class Gain(NamedTuple):
+    """Expected information gain in bits and, for the banded method, its error bound (0 for exact)."""
+
+    bits: float
+    bound_bits: float
+
+
+@njit(cache=True, inline="always")
+def _phi(x: float) -> float:
+    """The standard normal CDF."""
+    return 0.5 * math.erfc(-x / math.sqrt(2.0))
+
+
+@njit(cache=True)
+def _outcome_pieces(entry: np.ndarray, exit_: np.ndarray, n: int, z_min: float, z_max: float, out: np.ndarray) -> int:
+    """Boundaries of the return pieces into ``out``; returns their count ``m`` (``m + 1`` boundaries).
+
+    Piece ``j`` is ``[out[j], out[j + 1])``: the stretch before the first cell, each cell's span, the
+    stretch after the last one, each clipped to ``[z_min, z_max)``; empty pieces are dropped.
+    """
+    m = 0
+    out[0] = z_min
+    for k in range(n + 1):
+        b = entry[k] if k < n else exit_[n - 1] if n > 0 else z_max
+        b = min(max(b, z_min), z_max)
+        if b > out[m]:
+            m += 1
+            out[m] = b
+    if z_max > out[m]:
+        m += 1
+        out[m] = z_max
+    return m
+
+
+@njit(cache=True)
+def _outcome_term(prior: np.ndarray, lik: np.ndarray, n: int, observable: np.ndarray, a: np.ndarray) -> float:
+    """``P(o) * sum_k [H(p_k) - H(P(r_k | o))]`` over the observable cells (Proposition 1)."""
+    b = 1.0
+    z = 0.0
+    for k in range(n):
+        a[k] = z
+        z += b * prior[k] * lik[k]
+        b *= 1.0 - prior[k]
+    z += b * lik[n]
+    if not z > 0.0:
+        return 0.0
+    total = 0.0
+    b = 1.0
+    for k in range(n):
+        p = prior[k]
+        if observable[k]:
+            post = p * (a[k] + b * lik[k]) / z
+            total += binary_entropy_bits(p) - binary_entropy_bits(min(post, 1.0))
+        b *= 1.0 - p
+    return z * total
+
+
+@njit(cache=True)
+def ray_gain_exact(
+    prior: np.ndarray,
+    entry: np.ndarray,
+    exit_: np.ndarray,
+    n: int,
+    observable: np.ndarray,
+    params: tuple,
+    lik: np.ndarray,
+    a: np.ndarray,
+    pieces: np.ndarray,
+) -> float:
+    """The exact gain of one ray, O(n^2): every outcome's posterior in full."""
+    z_min, z_max = params[0], params[1]
+    w_max, q_max = params[5], params[6]
+    m = _outcome_pieces(entry, exit_, n, z_min, z_max, pieces)
+    gain = 0.0
+    for j in range(m):
+        lo, hi = pieces[j], pieces[j + 1]
+        for k in range(n):
+            lik[k] = return_mass(lo, hi, entry[k], *params)
+        lik[n] = return_mass(lo, hi, math.inf, *params)
+        gain += _outcome_term(prior, lik, n, observable, a)
+    for k in range(n):
+        lik[k] = max_reading_mass(entry[k], z_min, z_max, w_max, q_max)
+    lik[n] = q_max
+    return gain + _outcome_term(prior, lik, n, observable, a)
+
+
+@njit(cache=True)
+def ray_gain_banded(
+    prior: np.ndarray,
+    entry: np.ndarray,
+    exit_: np.ndarray,
+    n: int,
+    observable: np.ndarray,
+    params: tuple,
+    band_m: float,
+    work: np.ndarray,
+    pieces: np.ndarray,
+) -> tuple:
+    """The banded gain of one ray and its error bound (module docstring), O(n * band).
+
+    ``work`` is scratch of shape ``(21, n + 1)``; ``band_m`` is the distance beyond which the
+    Gaussian term is below rounding for every cell of the ray.
+    """
+    z_min, z_max, w_hit = params[0], params[1], params[2]
+    w_max, q_max, w_short = params[5], params[6], params[7]
+    c_in = (1.0 - w_max) * max(1.0 - w_hit - w_short, 0.0)  # uniform floor per unit U, a cell in range
+    c_none = 1.0 - q_max
+    span = z_max - z_min
+    b_ = work[0]
+    pi = work[1]
+    c = work[2]
+    big_c = work[3]  # C_k = sum_{i<k} pi_i c_i
+    x = work[4]  # pre-band posterior per unit s
+    q = work[5]  # post-band: posterior = p (1 - s q)
+    px = work[6]  # prefix sums over low cells: sum x, sum x log2 x, sum x^2, sum x^3, max x
+    py = work[7]
+    pw = work[8]
+    p3 = work[9]
+    pm = work[10]
+    sh = work[11]  # suffix sums over low cells: sum H(p), sum H'(p) p q, sum p q^2 / (1 - p), sum p |q|^3, max |q|
+    sd = work[12]
+    s2 = work[13]
+    s3 = work[14]
+    sq = work[15]
+    b = 1.0
+    acc = 0.0
+    for k in range(n):
+        b_[k] = b
+        pi[k] = b * prior[k]
+        c[k] = 0.0 if entry[k] < z_min else c_in
+        big_c[k] = acc
+        acc += pi[k] * c[k]
+        b *= 1.0 - prior[k]
+    b_[n] = b
+    pi[n] = b
+    c[n] = c_none
+    e_total = acc + b * c_none  # E_0
+    suffix = b * c_none  # E_k as k runs down
+    for k in range(n - 1, -1, -1):
+        suffix += pi[k] * c[k]
+        q[k] = suffix - b_[k] * c[k]
+        x[k] = prior[k] * (big_c[k] + b_[k] * c[k])
+    px[0] = py[0] = pw[0] = p3[0] = pm[0] = 0.0
+    h_obs = 0.0
+    for k in range(n):
+        p = prior[k]
+        low = observable[k] and 0.0 < p <= 0.5
+        px[k + 1], py[k + 1], pw[k + 1], p3[k + 1], pm[k + 1] = px[k], py[k], pw[k], p3[k], pm[k]
+        if low:
+            xk = x[k]
+            px[k + 1] += xk
+            if xk > 0.0:
+                py[k + 1] += xk * math.log2(xk)
+            pw[k + 1] += xk * xk
+            p3[k + 1] += xk * xk * xk
+            pm[k + 1] = max(pm[k], xk)
+        if observable[k]:
+            h_obs += binary_entropy_bits(p)
+    sh[n] = sd[n] = s2[n] = s3[n] = sq[n] = 0.0
+    for k in range(n - 1, -1, -1):
+        p = prior[k]
+        sh[k], sd[k], s2[k], s3[k], sq[k] = sh[k + 1], sd[k + 1], s2[k + 1], s3[k + 1], sq[k + 1]
+        if observable[k] and 0.0 < p <= 0.5:
+            qk = q[k]
+            sh[k] += binary_entropy_bits(p)
+            sd[k] += math.log2((1.0 - p) / p) * p * qk
+            s2[k] += p * qk * qk / (1.0 - p)
+            s3[k] += p * abs(qk) ** 3
+            sq[k] = max(sq[k + 1], abs(qk))
+
+    # The Gaussian term's scale and width per cell (the truncation normaliser once per cell).
+    sig = work[16]
+    g_scale = work[17]
+    cdf = work[18]
+    cdf_at = work[19]
+    g_band = work[20]
+    sigma_a, sigma_b = params[3], params[4]
+    for k in range(n):
+        cdf_at[k] = -1.0
+        if c[k] > 0.0 and w_hit > 0.0:
+            d = entry[k]
+            sig[k] = sigma_a + sigma_b * d * d
+            g_scale[k] = (1.0 - w_max) * w_hit / _phi_between((z_min - d) / sig[k], (z_max - d) / sig[k])
+    m = _outcome_pieces(entry, exit_, n, z_min, z_max, pieces)
+    gain = 0.0
+    bound = 0.0
+    k0 = 0
+    k1 = 0
+    for j in range(m):
+        lo, hi = pieces[j], pieces[j + 1]
+        u = (hi - lo) / span
+        while k0 < n and entry[k0] < lo - band_m:
+            k0 += 1
+        k1 = max(k1, k0)
+        while k1 < n and entry[k1] < hi + band_m:
+            k1 += 1
+        # Evidence: the floor everywhere plus the Gaussian inside the band. A piece's upper CDF value
+        # is the next piece's lower one, so each cell needs one erfc per piece.
+        z = u * e_total
+        for k in range(k0, k1):
+            gk = 0.0
+            if c[k] > 0.0 and w_hit > 0.0:
+                fa = cdf[k] if cdf_at[k] == j else _phi((lo - entry[k]) / sig[k])
+                fb = _phi((hi - entry[k]) / sig[k])
+                cdf[k], cdf_at[k] = fb, j + 1
+                gk = g_scale[k] * max(fb - fa, 0.0)
+            g_band[k - k0] = gk
+            z += pi[k] * gk
+        if not z > 0.0:
+            continue
+        s = u / z
+        h_post = 0.0
+        err = 0.0
+        # Before the band: P(r_k | o) = s x_k.
+        if s * pm[k0] <= 0.5:
+            xs = px[k0]
+            if xs > 0.0:
+                # H(y) = -y log2 y + (y - y^2 / 2) / ln 2 - R with 0 <= R <= y^3 / (3 ln 2): take the middle.
+                r3 = s * s * s * p3[k0] / (3.0 * _LN2)
+                h_post += -s * math.log2(s) * xs - s * py[k0] + (s * xs - 0.5 * s * s * pw[k0]) / _LN2 - 0.5 * r3
+                err += 0.5 * r3
+            for k in range(k0):
+                if observable[k] and prior[k] > 0.5:
+                    h_post += binary_entropy_bits(min(s * x[k], 1.0))
+        else:
+            for k in range(k0):
+                if observable[k]:
+                    h_post += binary_entropy_bits(min(s * x[k], 1.0))
+        # The band, exactly: a_k = U C_k + the Gaussian mass of the band cells before k.
+        a_g = 0.0
+        for k in range(k0, k1):
+            gk = g_band[k - k0]
+            if observable[k]:
+                post = prior[k] * (u * big_c[k] + a_g + b_[k] * (u * c[k] + gk)) / z
+                h_post += binary_entropy_bits(min(post, 1.0))
+            a_g += pi[k] * gk
+        # After the band: P(r_k | o) = p_k (1 - s q_k).
+        if s * sq[k1] <= 0.5:
+            # H(p (1 - d)) = H(p) - H'(p) p d - p d^2 / (2 ln 2 (1 - p)) + R, |R| <= 32 p |d|^3 / (27 ln 2).
+            h_post += sh[k1] - s * sd[k1] - s * s * s2[k1] / (2.0 * _LN2)
+            err += 32.0 * s * s * s * s3[k1] / (27.0 * _LN2)
+            for k in range(k1, n):
+                if observable[k] and prior[k] > 0.5:
+                    h_post += binary_entropy_bits(min(prior[k] * (1.0 - s * q[k]), 1.0))
+        else:
+            for k in range(k1, n):
+                if observable[k]:
+                    h_post += binary_entropy_bits(min(max(prior[k] * (1.0 - s * q[k]), 0.0), 1.0))
+        gain += z * (h_obs - h_post)
+        bound += z * err
+    # The max reading: no band, one O(n) pass (the first n + 1 entries of x and q are free now).
+    for k in range(n):
+        x[k] = max_reading_mass(entry[k], z_min, z_max, w_max, q_max)
+    x[n] = q_max
+    gain += _outcome_term(prior, x, n, observable, q)
+    return gain, bound
+
+
+@njit(cache=True)
+def scan_gain_kernel(
+    prob_flat: np.ndarray,
+    geometry: tuple,
+    poses: np.ndarray,
+    angles_rad: np.ndarray,
+    params: tuple,
+    outside_prior: float,
+    banded: bool,
+    band_m: float,
+    gains: np.ndarray,
+    bounds: np.ndarray,
+) -> None:
+    """Gain of a scan from each pose of ``poses`` ``(N, 3)`` on the map ``prob_flat``, into ``gains``/``bounds``."""
+    z_min, z_max = params[0], params[1]
+    outside = outside_prior > 0.0
+    cells, entry, exit_ = ray_buffers(geometry, z_max, outside)
+    size = cells.size
+    prior = np.empty(size + 1)
+    observable = np.empty(size + 1, dtype=np.bool_)
+    lik = np.empty(size + 1)
+    a = np.empty(size + 1)
+    pieces = np.empty(size + 3)
+    work = np.empty((21, size + 1))
+    for i in range(poses.shape[0]):
+        g_sum = 0.0
+        b_sum = 0.0
+        for r in range(angles_rad.size):
+            n = traverse(
+                poses[i, 0],
+                poses[i, 1],
+                poses[i, 2] + angles_rad[r],
+                z_max,
+                geometry,
+                NO_STOP,
+                False,
+                outside,
+                cells,
+                entry,
+                exit_,
+            )
+            if n == 0:
+                continue
+            for k in range(n):
+                ck = cells[k]
+                prior[k] = prob_flat[ck] if ck >= 0 else outside_prior
+                observable[k] = ck >= 0 and entry[k] >= z_min
+            if banded:
+                g, bnd = ray_gain_banded(prior, entry, exit_, n, observable, params, band_m, work, pieces)
+                g_sum += g
+                b_sum += bnd
+            else:
+                g_sum += ray_gain_exact(prior, entry, exit_, n, observable, params, lik, a, pieces)
+        gains[i] = g_sum
+        bounds[i] = b_sum
+
+
+def _band_m(sensor: BeamModel) -> float:
+    """Distance from a piece beyond which every cell's Gaussian term is below rounding (the sensor's cut)."""
+    cut_x2 = sensor.kernel_params()[-1]
+    if not math.isfinite(cut_x2):
+        return math.inf
+    return math.sqrt(cut_x2) * float(sensor.sigma_m(sensor.z_max_m)) * (1.0 + 1e-12)
+
+
+def _check_method(method: str, sensor: BeamModel) -> bool:
+    if method not in GAIN_METHODS:
+        raise ValueError(f"method must be one of {GAIN_METHODS}, got {method!r}")
+    if method == "banded" and sensor.w_short > 0.0:
+        raise ValueError(
+            f"method 'banded' needs sensor.w_short == 0 (the short-reading term is not banded), got {sensor.w_short}; "
+            "use method='exact'"
+        )
+    return method == "banded"
+
+
+def ray_gain(
+    prior: npt.ArrayLike, entry_m: npt.ArrayLike, exit_m: npt.ArrayLike, sensor: BeamModel, method: str = "exact"
+) -> Gain:
+    """Expected information gain of one ray over its cells (all observable unless entered before ``z_min``).
+
+    :param prior: occupancy of the ray cells in order, shape ``(n,)``, in ``[0, 1]``.
+    :param entry_m: entry distance of each cell, increasing from ``>= 0``, below ``z_max``.
+    :param exit_m: exit distance of each cell (``exit_m[k] == entry_m[k + 1]`` for a contiguous ray).
+    :param sensor: the beam model.
+    :param method: ``"exact"`` or ``"banded"``.
+    """
+    if not isinstance(sensor, BeamModel):
+        raise TypeError(f"sensor must be an ism.BeamModel, got {type(sensor).__name__}")
+    banded = _check_method(method, sensor)
+    p = check_vector(prior, "prior")
+    if np.any((p < 0.0) | (p > 1.0)):
+        raise ValueError("prior must hold probabilities in [0, 1]")
+    d = check_vector(entry_m, "entry_m", p.size)
+    e = check_vector(exit_m, "exit_m", p.size)
+    if p.size and (d[0] < 0.0 or d[-1] >= sensor.z_max_m or np.any(np.diff(d) < 0.0) or np.any(e < d)):
+        raise ValueError(f"entry_m must increase within [0, z_max_m) = [0, {sensor.z_max_m}) and exit_m >= entry_m")
+    n = p.size
+    observable = d >= sensor.z_min_m
+    pieces = np.empty(n + 3)
+    if banded:
+        g, bnd = ray_gain_banded(
+            p, d, e, n, observable, sensor.kernel_params(), _band_m(sensor), np.empty((21, n + 1)), pieces
+        )
+        return Gain(float(g), float(bnd))
+    g = ray_gain_exact(p, d, e, n, observable, sensor.kernel_params(), np.empty(n + 1), np.empty(n + 1), pieces)
+    return Gain(float(g), 0.0)
+
+
+def scan_gains(
+    grid: OccupancyGrid, poses: npt.ArrayLike, angles_rad: npt.ArrayLike, sensor: BeamModel, method: str = "banded"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Expected information gain of a scan from each of several candidate poses, on the map as it is.
+
+    :param grid: the map (read only).
+    :param poses: ``(N, 3)`` sensor poses ``(x_m, y_m, heading_rad)``.
+    :param angles_rad: ray angles relative to the heading.
+    :param sensor: the beam model.
+    :param method: ``"exact"`` or ``"banded"``.
+    :return: ``(gains_bits, bounds_bits)``, each ``(N,)``.
+    """
+    if not isinstance(grid, OccupancyGrid):
+        raise TypeError(f"grid must be an ism.OccupancyGrid, got {type(grid).__name__}")
+    if not isinstance(sensor, BeamModel):
+        raise TypeError(f"sensor must be an ism.BeamModel, got {type(sensor).__name__}")
+    banded = _check_method(method, sensor)
+    arr = np.asarray(poses, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 3 or not np.all(np.isfinite(arr)):
+        raise ValueError(f"poses must be a finite (N, 3) array of (x_m, y_m, heading_rad), got shape {arr.shape}")
+    angles = check_vector(angles_rad, "angles_rad")
+    gains = np.empty(arr.shape[0])
+    bounds = np.empty(arr.shape[0])
+    scan_gain_kernel(
+        grid.prob.reshape(-1),
+        grid.geometry(),
+        np.ascontiguousarray(arr),
+        angles,
+        sensor.kernel_params(),
+        grid.outside_prior,
+        banded,
+        _band_m(sensor),
+        gains,
+        bounds,
+    )
+    return gains, bounds
+
+
+def scan_gain(
+    grid: OccupancyGrid,
+    pose: tuple[float, float, float],
+    angles_rad: npt.ArrayLike,
+    sensor: BeamModel,
+    method: str = "banded",
+) -> Gain:
+    """Expected information gain of one scan from ``pose`` (see :func:`scan_gains`)."""
+    gains, bounds = scan_gains(grid, [check_pose(pose)], angles_rad, sensor, method)
+    return Gain(float(gains[0]), float(bounds[0]))
