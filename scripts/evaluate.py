@@ -1,0 +1,97 @@
+"""Compare exploration policies on the same seeded episodes: the main job of exactmap.
+
+    python scripts/evaluate.py [--env exactmap/Explore-v0] [--agents random,frontier,infogain,ppo]
+                               [--episodes 20] [--seed 0] [--out results/default]
+                               [--map-dir DIR] [--env-kwargs JSON] [--ppo-model RUN_DIR]
+
+With no arguments it runs the default comparison (four agents, 20 episodes of Explore-v0, about
+two minutes here) into ``results/default``. It writes ``episodes.csv`` (one row per agent and
+episode), ``summary.csv`` and ``summary.md`` (mean and 95 % confidence interval per agent and
+metric), ``entropy.png``, ``coverage.png``, ``final_maps.png`` and the curves of every episode
+(``traces/``). Results are written as each episode finishes; rerunning an interrupted command
+continues where it stopped. Agents: see ``agents.evaluation.AGENTS``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+
+import envs  # noqa: F401  (registers the ids)
+from agents.evaluation import AGENTS, SHIPPED_PPO, evaluate
+from agents.report import write_report
+
+
+def agent_list(text: str) -> list[str]:
+    names = [a.strip() for a in text.split(",") if a.strip()]
+    bad = [a for a in names if a not in AGENTS]
+    if not names or bad or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"--agents takes distinct names from {sorted(AGENTS)}, got {text!r}")
+    return names
+
+
+def positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def json_dict(text: str) -> dict:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise argparse.ArgumentTypeError(f"--env-kwargs must be a JSON object: {err}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"--env-kwargs must be a JSON object, got {text}")
+    return value
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--env", default="exactmap/Explore-v0", help="a registered env id")
+    parser.add_argument("--agents", type=agent_list, default=["random", "frontier", "infogain", "ppo"])
+    parser.add_argument("--episodes", type=positive_int, default=20, help="episodes per agent")
+    parser.add_argument("--seed", type=int, default=0, help="episode i uses seed SEED + i")
+    parser.add_argument("--out", type=Path, default=Path("results/default"))
+    parser.add_argument("--map-dir", default=None, help="a folder of map images (for exactmap/ExploreFolder-v0)")
+    parser.add_argument("--env-kwargs", type=json_dict, default=None, help="JSON settings for gymnasium.make")
+    parser.add_argument("--ppo-model", type=Path, default=SHIPPED_PPO, help="a run folder of scripts/train.py")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    if args.map_dir is not None and not Path(args.map_dir).is_dir():
+        parser.error(f"--map-dir {args.map_dir} is not a folder")
+    command = "python scripts/evaluate.py " + shlex.join(sys.argv[1:] if argv is None else argv)
+    try:
+        rows = evaluate(
+            args.out,
+            env_id=args.env,
+            agents=args.agents,
+            episodes=args.episodes,
+            seed=args.seed,
+            map_dir=args.map_dir,
+            env_kwargs=args.env_kwargs,
+            ppo_model=args.ppo_model,
+            progress=not args.no_progress,
+            command=command,
+        )
+    except (ValueError, FileNotFoundError, gym.error.Error) as err:
+        parser.error(str(err))
+    kwargs = dict(args.env_kwargs or {})
+    if args.map_dir is not None:
+        kwargs["map_dir"] = args.map_dir
+    budget = gym.make(args.env, **kwargs).unwrapped.config.max_steps
+    wanted = [r for r in rows if r["agent"] in args.agents and r["episode"] < args.episodes]
+    paths = write_report(args.out, wanted, budget, title=f"{args.env}, {args.episodes} episodes, seed {args.seed}")
+    print(paths["summary_md"].read_text())
+    print(f"results in {args.out}/: " + ", ".join(p.name for p in paths.values()) + ", episodes.csv")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
