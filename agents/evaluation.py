@@ -290,7 +290,7 @@ def evaluate(
             result = run_episode(env, current, seed + i, options, env_id, i)
             trace_dir = run / "traces" / name
             trace_dir.mkdir(parents=True, exist_ok=True)
-            _atomic_write(trace_dir / f"{i}.npz", lambda fh: np.savez(fh, **result.trace), "wb")
+            _atomic_write(trace_dir / f"{i}.npz", lambda fh, t=result.trace: np.savez(fh, **t), "wb")
             if i == 0 and result.frame is not None:
                 _atomic_write(
                     run / f"final_map_{name}.png", lambda fh: Image.fromarray(result.frame).save(fh, "PNG"), "wb"

@@ -63,7 +63,8 @@ class PlanOptions:
         check_fraction(self.occupied_threshold, "occupied_threshold", open_low=True, open_high=True)
         if self.free_threshold is not None and not self.free_threshold < self.occupied_threshold:
             raise ValueError(
-                f"free_threshold must be below occupied_threshold, got {self.free_threshold} >= {self.occupied_threshold}"
+                "free_threshold must be below occupied_threshold, "
+                f"got {self.free_threshold} >= {self.occupied_threshold}"
             )
         check_finite_scalar(self.clearance_m, "clearance_m", nonnegative=True)
         for name in ("goal_tolerance_m", "lookahead_m", "blacklist_radius_m", "target_reach_m"):

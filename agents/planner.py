@@ -92,7 +92,8 @@ class PlanningAgent(Agent):
         self.free_threshold = cfg.free_threshold if options.free_threshold is None else options.free_threshold
         if not self.free_threshold < options.occupied_threshold:
             raise ValueError(
-                f"free_threshold ({self.free_threshold}) must be below occupied_threshold ({options.occupied_threshold})"
+                f"free_threshold ({self.free_threshold}) must be below "
+                f"occupied_threshold ({options.occupied_threshold})"
             )
         self.radius_m = cfg.robot_radius_m
         self.resolution_m = self.env.resolution_m
