@@ -292,9 +292,8 @@ def evaluate(
             trace_dir.mkdir(parents=True, exist_ok=True)
             _atomic_write(trace_dir / f"{i}.npz", lambda fh, t=result.trace: np.savez(fh, **t), "wb")
             if i == 0 and result.frame is not None:
-                _atomic_write(
-                    run / f"final_map_{name}.png", lambda fh: Image.fromarray(result.frame).save(fh, "PNG"), "wb"
-                )
+                frame = Image.fromarray(result.frame)
+                _atomic_write(run / f"final_map_{name}.png", lambda fh, f=frame: f.save(fh, "PNG"), "wb")
             rows.append(result.row)
             write_episodes(csv_path, rows)
             bar.update(1)
