@@ -149,8 +149,8 @@ def _dijkstra(passable: np.ndarray, rows: int, cols: int, start: int, dist: np.n
                     continue
                 step = 1.0
                 if dr != 0 and dk != 0:
-                    if not (passable[r * cols + b] and passable[a * cols + k]):
-                        continue  # no corner cutting
+                    if c != start and not (passable[r * cols + b] and passable[a * cols + k]):
+                        continue  # no corner cutting (except out of the start, where the robot really is)
                     step = _SQRT2
                 nd = d + step
                 m = a * cols + b
@@ -175,7 +175,8 @@ def dijkstra(passable: np.ndarray, start: tuple[int, int]) -> tuple[np.ndarray, 
     """Shortest 8-connected path lengths (in cells) from ``start`` over passable cells, and parents.
 
     The start cell is a source even when it is not passable itself (the robot may stand on a cell
-    the belief does not call free yet).
+    the belief does not call free yet, e.g. tight in a corner), and a diagonal step out of it needs
+    no free cells beside it: the robot is already there, so the step cuts no corner of the belief.
 
     :return: ``(dist, parent)`` of shape ``(rows, cols)``: ``inf`` / ``-1`` where unreachable;
         ``parent`` holds flat indices.
@@ -205,7 +206,7 @@ def dijkstra_reference(passable: np.ndarray, start: tuple[int, int]) -> np.ndarr
                 a, b = r + dr, k + dk
                 if (dr, dk) == (0, 0) or not (0 <= a < rows and 0 <= b < cols) or not mask[a, b]:
                     continue
-                if dr and dk and not (mask[r, b] and mask[a, k]):
+                if dr and dk and c != s and not (mask[r, b] and mask[a, k]):
                     continue
                 nd = d + (_SQRT2 if dr and dk else 1.0)
                 if nd < dist[a * cols + b]:
