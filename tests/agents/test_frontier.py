@@ -89,7 +89,7 @@ def test_the_frontier_agent_explores_both_rooms_without_collisions_and_says_when
         action = agent.act(obs, info)
         if agent.done:
             break
-        obs, *_ , info = env.step(action)
+        obs, *_, info = env.step(action)
     assert agent.done or info["coverage"] > 0.99
 
 

@@ -1,0 +1,131 @@
+"""The agent interface: the random baseline, the information-gain planner, the SB3 adapter."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+
+import envs  # noqa: F401
+from agents import RandomAgent, SB3Agent, TinyCNN, make_model, make_vec_env
+from agents.evaluation import SHIPPED_PPO, make_agent
+from agents.infogain import InfoGainAgent
+from envs import ActiveMappingEnv, GridMap
+
+
+def open_room(**kw) -> ActiveMappingEnv:
+    occ = np.zeros((40, 40), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    occ[20, 1:25] = True  # a wall splitting the room's south half from its north half, open in the east
+    return ActiveMappingEnv(map_source=GridMap(occ, 0.1, start_pose=(1.05, 1.05, 0.0)), **kw)
+
+
+def test_random_agent_is_seeded_and_leaves_the_env_rng_alone():
+    env = gym.make("exactmap/Explore-v0")
+    agent = RandomAgent(env)
+    agent.reset(seed=3)
+    first = [agent.act({}) for _ in range(20)]
+    agent.reset(seed=3)
+    assert [agent.act({}) for _ in range(20)] == first
+    assert set(first) <= {0, 1, 2} and len(set(first)) == 3
+    cont = RandomAgent(gym.make("exactmap/ExploreContinuous-v0"))
+    cont.reset(seed=0)
+    a = cont.act({})
+    assert a.shape == (2,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)
+
+
+def test_infogain_goes_where_the_gain_is_and_keeps_its_plan():
+    env = open_room()
+    agent = InfoGainAgent(env, n_candidates=40)
+    agent.reset(seed=0)
+    obs, info = env.reset(seed=0)
+    agent.act(obs, info)
+    goal = agent.goal
+    assert goal is not None and goal.value >= agent.min_gain_bits
+    # The chosen view's gain is the best of the candidates, up to the path discount.
+    assert goal.value >= agent.last_gains.max() * math.exp(-agent.cost_per_m * 10.0)
+    obs, *_, info = env.step(agent.act(obs, info))
+    assert agent.goal is goal  # kept between steps
+    for _ in range(200):
+        obs, _, terminated, truncated, info = env.step(agent.act(obs, info))
+        if terminated or truncated:
+            break
+    assert info["coverage"] >= 0.9 and info["collisions"] == 0
+
+
+def test_infogain_is_done_on_a_known_map():
+    env = open_room()
+    agent = InfoGainAgent(env, n_candidates=20)
+    agent.reset(seed=0)
+    obs, info = env.reset(seed=0)
+    known = {"map": np.where(env.map.occupied, 0.9999, 1e-4).astype(np.float32)[None], "pose": obs["pose"]}
+    action = agent.act(known, info)
+    assert agent.done and action == 1  # turns in place
+
+
+def test_infogain_rejects_bad_settings():
+    env = open_room()
+    with pytest.raises(ValueError, match="method must be one of"):
+        InfoGainAgent(env, method="fast")
+    with pytest.raises(ValueError, match="n_candidates must be"):
+        InfoGainAgent(env, n_candidates=0)
+    short = open_room(sensor={"preset": "lidar", "n_rays": 30, "max_range_m": 3.0, "w_short": 0.1})
+    with pytest.raises(ValueError, match="w_short == 0"):
+        InfoGainAgent(short)
+    assert InfoGainAgent(short, method="exact").method == "exact"
+
+
+def test_narrow_sensors_get_headings():
+    env = gym.make("exactmap/ExploreKinect-v0")
+    agent = InfoGainAgent(env, n_candidates=10)
+    assert agent.n_headings == math.ceil(2 * math.pi / env.unwrapped.config.sensor.fov_rad)
+    agent.reset(seed=0)
+    obs, info = env.reset(seed=0)
+    agent.act(obs, info)
+    assert agent.goal is not None and agent.goal.heading_rad is not None
+
+
+def test_tiny_cnn_and_the_factories():
+    box = spaces.Box(0, 255, (2, 48, 48), np.uint8)
+    assert TinyCNN(box)(torch.zeros(3, 2, 48, 48)).shape == (3, 128)
+    venv = make_vec_env("exactmap/ExploreContinuous-v0", n_envs=2, seed=0)
+    with pytest.raises(ValueError, match="dqn' needs a Discrete action space"):
+        make_model("dqn", venv)
+    with pytest.raises(ValueError, match="algo must be one of"):
+        make_model("a2c", venv)
+    with pytest.raises(ValueError, match="n_envs must be a positive integer"):
+        make_vec_env("exactmap/Explore-v0", n_envs=0)
+    venv.close()
+
+
+@pytest.mark.parametrize("algo", ["ppo", "dqn"])
+def test_an_sb3_model_acts_through_the_agent_interface(algo):
+    venv = make_vec_env("exactmap/Explore-v0", n_envs=2, seed=0)
+    model = make_model(algo, venv, seed=0, **({"n_steps": 16, "batch_size": 32} if algo == "ppo" else {}))
+    env = gym.make("exactmap/Explore-v0")
+    agent = SB3Agent(env, model, name=algo)
+    obs, info = env.reset(seed=1)
+    agent.reset(seed=5)
+    first = [agent.act(obs, info) for _ in range(10)]
+    agent.reset(seed=5)
+    assert [agent.act(obs, info) for _ in range(10)] == first  # seeded sampling
+    assert all(a in (0, 1, 2) for a in first)
+    venv.close()
+
+
+def test_the_shipped_ppo_model_loads_and_acts():
+    env = gym.make("exactmap/Explore-v0")
+    agent = make_agent("ppo", env)
+    assert isinstance(agent, SB3Agent) and (SHIPPED_PPO / "model.zip").stat().st_size < 4_000_000
+    agent.reset(seed=0)
+    obs, info = env.reset(seed=0)
+    for _ in range(5):
+        obs, *_, info = env.step(agent.act(obs, info))
+    with pytest.raises(ValueError, match="acts in"):
+        SB3Agent(gym.make("exactmap/ExploreContinuous-v0"), agent.model)
+    with pytest.raises(ValueError, match="unknown agent"):
+        make_agent("greedy", env)

@@ -1,0 +1,125 @@
+"""scripts/evaluate.py: every documented file and column, and a rerun after an interruption keeps what was done."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+import agents.evaluation as evaluation
+from agents.evaluation import read_episodes
+
+REQUIRED = [
+    "agent",
+    "env_id",
+    "seed",
+    "steps",
+    "final_entropy_bits",
+    "entropy_auc",
+    "coverage",
+    "t90_steps",
+    "path_length_m",
+    "brier",
+    "collisions",
+]
+
+
+def run(evaluate, out, *extra):
+    return evaluate.main(
+        [
+            "--agents",
+            "random,frontier",
+            "--episodes",
+            "2",
+            "--out",
+            str(out),
+            "--env-kwargs",
+            '{"max_steps": 60}',
+            "--no-progress",
+            *extra,
+        ]
+    )
+
+
+def test_evaluate_writes_every_file_with_the_documented_columns(load_script, tmp_path, capsys):
+    evaluate = load_script("evaluate")
+    out = tmp_path / "eval"
+    assert run(evaluate, out) == 0
+    for name in (
+        "episodes.csv",
+        "summary.csv",
+        "summary.md",
+        "entropy.png",
+        "coverage.png",
+        "final_maps.png",
+        "run.json",
+        "final_map_random.png",
+        "final_map_frontier.png",
+    ):
+        assert (out / name).is_file(), name
+    with open(out / "episodes.csv", newline="") as fh:
+        reader = csv.DictReader(fh)
+        rows = list(reader)
+    assert set(REQUIRED) <= set(reader.fieldnames)
+    assert sorted((r["agent"], r["seed"]) for r in rows) == [
+        ("frontier", "0"),
+        ("frontier", "1"),
+        ("random", "0"),
+        ("random", "1"),
+    ]
+    assert all(r["env_id"] == "exactmap/Explore-v0" for r in rows)
+    with open(out / "summary.csv", newline="") as fh:
+        summary = list(csv.DictReader(fh))
+    assert {"agent", "metric", "mean", "ci95_low", "ci95_high", "n"} == set(summary[0])
+    cov = {r["agent"]: r for r in summary if r["metric"] == "coverage"}
+    assert float(cov["random"]["ci95_low"]) <= float(cov["random"]["mean"]) <= float(cov["random"]["ci95_high"])
+    md = (out / "summary.md").read_text()
+    assert "| random | 2 |" in md and "| frontier | 2 |" in md
+    assert "summary.md" in capsys.readouterr().out
+    # Same episodes for every agent: the same seeds give the same maps.
+    names = {(r["seed"], r["map_name"]) for r in rows}
+    assert len(names) == 2
+
+
+def test_a_rerun_after_an_interruption_keeps_finished_episodes(load_script, tmp_path, monkeypatch):
+    evaluate = load_script("evaluate")
+    out = tmp_path / "eval"
+    real = evaluation.run_episode
+    calls = []
+
+    def interrupted(*args, **kwargs):
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        calls.append(args[2])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(evaluation, "run_episode", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run(evaluate, out)
+    done = read_episodes(out / "episodes.csv")
+    assert [(r["agent"], r["episode"]) for r in done] == [("random", 0), ("random", 1), ("frontier", 0)]
+    before = {(r["agent"], r["episode"]): r for r in done}
+
+    monkeypatch.setattr(evaluation, "run_episode", lambda *a, **k: (calls.append(a[2]), real(*a, **k))[1])
+    calls.clear()
+    assert run(evaluate, out) == 0
+    assert calls == [1]  # only frontier's second episode was left
+    after = read_episodes(out / "episodes.csv")
+    assert len(after) == 4
+    for key, row in before.items():
+        assert next(r for r in after if (r["agent"], r["episode"]) == key) == row
+    # Another seed into the same folder is refused: the results would mix.
+    with pytest.raises(SystemExit):
+        run(evaluate, out, "--seed", "5")
+    assert json.loads((out / "run.json").read_text())["settings"]["seed"] == 0
+
+
+def test_bad_arguments_are_refused(load_script, tmp_path):
+    evaluate = load_script("evaluate")
+    with pytest.raises(SystemExit):
+        evaluate.main(["--agents", "random,nobody", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit):
+        evaluate.main(["--episodes", "0", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit):
+        evaluate.main(["--map-dir", str(tmp_path / "missing"), "--out", str(tmp_path)])

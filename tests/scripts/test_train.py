@@ -1,0 +1,57 @@
+"""scripts/train.py: a tiny run end to end, resume from its checkpoint, and the saved model acts."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs  # noqa: F401
+from agents import SB3Agent
+from agents.training import latest_checkpoint, read_learning_curve
+
+TINY = ["--n-envs", "2", "--eval-every", "128", "--eval-episodes", "1", "--checkpoint-every", "128", "--no-progress"]
+
+
+def test_train_saves_resumes_and_the_model_acts(load_script, tmp_path, monkeypatch):
+    train = load_script("train")
+    out = tmp_path / "run"
+    env_kwargs = json.dumps({"max_steps": 40})
+    args = ["--steps", "256", "--out", str(out), "--env-kwargs", env_kwargs, *TINY]
+    assert train.main(args) == 0
+    for name in ("config.json", "model.zip", "learning_curve.csv", "learning_curve.png"):
+        assert (out / name).is_file(), name
+    config = json.loads((out / "config.json").read_text())
+    assert config["algo"] == "ppo" and config["env_kwargs"] == {"max_steps": 40} and "train.py" in config["command"]
+    assert latest_checkpoint(out)[1] == 256
+    assert read_learning_curve(out)["timesteps"].tolist() == [128.0, 256.0]
+
+    # Pretend the run stopped after its first checkpoint, then resume it to a larger budget.
+    (out / "checkpoints" / "model_256_steps.zip").unlink()
+    assert train.main(["--steps", "384", "--out", str(out), "--env-kwargs", env_kwargs, "--resume", *TINY]) == 0
+    assert latest_checkpoint(out)[1] == 384
+    curve = read_learning_curve(out)["timesteps"].tolist()
+    assert curve == [128.0, 256.0, 384.0]  # the evaluation before the checkpoint is kept, not repeated
+
+    env = gym.make("exactmap/Explore-v0", max_steps=40)
+    agent = SB3Agent.load(out, env)
+    assert agent.model.num_timesteps == 384
+    agent.reset(seed=0)
+    obs, info = env.reset(seed=0)
+    assert agent.act(obs, info) in (0, 1, 2)
+
+
+def test_train_refuses_to_overwrite_or_to_resume_other_settings(load_script, tmp_path):
+    train = load_script("train")
+    out = tmp_path / "run"
+    args = ["--steps", "128", "--out", str(out), "--env-kwargs", '{"max_steps": 20}', *TINY]
+    assert train.main(args) == 0
+    with pytest.raises(SystemExit):
+        train.main(args)  # the folder holds a run already
+    with pytest.raises(SystemExit):
+        train.main(["--steps", "256", "--out", str(out), "--seed", "9", "--resume", *TINY])
+    with pytest.raises(SystemExit):
+        train.main(["--steps", "0", "--out", str(tmp_path / "other")])
+    assert np.isfinite(read_learning_curve(out)["mean_return"]).all()
