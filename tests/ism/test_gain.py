@@ -34,9 +34,8 @@ def test_return_probability_is_the_integrated_density(name):
         for lo, hi in ((0.0, 0.3), (0.3, 0.36), (0.55, 0.65), (0.2, 5.0)):
             a, b = max(lo, sensor.z_min_m), min(hi, sensor.z_max_m)
             inner = [d] if a < d < b else None
-            want = (
-                quad(lambda z: float(sensor.pdf(z, d)), a, b, points=inner, limit=200, epsabs=1e-15)[0] if b > a else 0
-            )
+            density = lambda z, d=d: float(sensor.pdf(z, d))
+            want = quad(density, a, b, points=inner, limit=200, epsabs=1e-15)[0] if b > a else 0.0
             assert sensor.return_probability(lo, hi, d) == pytest.approx(want, rel=1e-9, abs=1e-15)
 
 
