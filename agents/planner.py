@@ -18,6 +18,7 @@ continuous actions steer proportionally and slow down for large heading errors.
 from __future__ import annotations
 
 import math
+import time
 from abc import abstractmethod
 from dataclasses import dataclass
 from typing import Any
@@ -116,6 +117,7 @@ class PlanningAgent(Agent):
         self.bumped = np.zeros(self.shape, dtype=bool)
         self._done = False
         self.decisions = 0
+        self.decision_times_s: list[float] = []  # time of each goal choice (read_belief not included)
         self.last_path: np.ndarray = np.zeros((0, 2), dtype=np.int64)
         self._maneuver: float | None = None
 
@@ -248,12 +250,14 @@ class PlanningAgent(Agent):
 
     def _next_goal(self, belief: Belief) -> Goal | None:
         self.decisions += 1
+        t0 = time.perf_counter()
         goal = self.choose_goal(belief, self.allowed_targets(belief))
         if goal is None and self.blacklist:
             self.blacklist.clear()  # retry once before giving up: the map has changed since
             goal = self.choose_goal(belief, self.allowed_targets(belief))
         if goal is not None:
             goal.best_dist_m = float(belief.dist_m[goal.cell])
+        self.decision_times_s.append(time.perf_counter() - t0)
         return goal
 
     # ------------------------------------------------------------- following

@@ -1,6 +1,6 @@
 """Measure the core kernels in one run: ns per ray-cell of every scan-update method, the plain
-NumPy version of the exact update, brute-force enumeration against Proposition 1, and the step
-rate of the environments.
+NumPy version of the exact update, brute-force enumeration against Proposition 1, the step
+rate of the environments, and the planners (time per decision, candidate views per second).
 
     python scripts/benchmark.py [--json PATH] [--quick]
 
@@ -23,6 +23,9 @@ import numpy as np
 
 import envs  # noqa: F401  (registers the exactmap/ ids)
 import ism
+from agents.frontier import FrontierAgent
+from agents.infogain import InfoGainAgent
+from ism.gain import scan_gains
 from ism.paper1d import PAPER_1D, best_time, time_1d
 from ism.reference import synergistic_update_numpy
 
@@ -106,6 +109,65 @@ def time_env(env_id: str, steps: int, passes: int) -> dict:
     return {"steps_per_s": steps / best, "us_per_step": best * 1e6 / steps}
 
 
+def time_planning(quick: bool) -> dict:
+    """Planning on the default id: time per decision of the frontier and information-gain agents
+    (100 candidates), the time of a whole ``act`` call, and candidate views evaluated per second."""
+    env = gym.make("exactmap/Explore-v0")
+    out: dict = {}
+    episodes = 1 if quick else 4
+    for name, make in (("frontier", FrontierAgent), ("infogain", lambda e: InfoGainAgent(e, n_candidates=100))):
+        agent = make(env)
+        decisions, acts = [], []
+        for episode in range(episodes + 1):  # the first episode compiles and warms up
+            agent.reset(seed=episode)
+            obs, info = env.reset(seed=episode)
+            step_times = []
+            while True:
+                t0 = time.perf_counter()
+                action = agent.act(obs, info)
+                step_times.append(time.perf_counter() - t0)
+                obs, _, terminated, truncated, info = env.step(action)
+                if terminated or truncated:
+                    break
+            if episode:
+                decisions += agent.decision_times_s
+                acts += step_times
+        out[name] = {
+            "decision_ms_median": 1e3 * float(np.median(decisions)),
+            "decision_ms_p90": 1e3 * float(np.percentile(decisions, 90)),
+            "act_ms_mean": 1e3 * float(np.mean(acts)),
+            "decisions": len(decisions),
+        }
+        print(f"  {name:<10} {out[name]['decision_ms_median']:>8.2f} ms per decision (median)", file=sys.stderr)
+    # Candidate views per second, on a map half explored by the frontier agent.
+    agent = FrontierAgent(env)
+    agent.reset(seed=0)
+    obs, info = env.reset(seed=0)
+    for _ in range(60):
+        obs, *_, info = env.step(agent.act(obs, info))
+    u = env.unwrapped
+    free = np.argwhere(u.grid.prob < u.config.free_threshold)
+    rng = np.random.default_rng(0)
+    cells = free[rng.choice(len(free), 100, replace=False)]
+    x, y = u.grid.cell_to_world(cells[:, 0], cells[:, 1])
+    poses = np.stack([x, y, rng.uniform(-math.pi, math.pi, 100)], axis=1)
+    passes = 2 if quick else 5
+    for method in ("exact", "banded"):
+        scan_gains(u.grid, poses[:1], u.angles_rad, u.config.sensor, method)
+        best = math.inf
+        for _ in range(passes):
+            t0 = time.perf_counter()
+            scan_gains(u.grid, poses, u.angles_rad, u.config.sensor, method)
+            best = min(best, time.perf_counter() - t0)
+        out[f"candidates_per_s_{method}"] = len(poses) / best
+        print(f"  gain {method:<7} {len(poses) / best:>8.0f} candidate views/s", file=sys.stderr)
+    gains, bounds = scan_gains(u.grid, poses, u.angles_rad, u.config.sensor, "banded")
+    exact, _ = scan_gains(u.grid, poses, u.angles_rad, u.config.sensor, "exact")
+    out["banded_max_rel_error"] = float(np.max(np.abs(gains - exact) / exact))
+    out["banded_max_rel_bound"] = float(np.max(bounds / exact))
+    return out
+
+
 def run(quick: bool) -> dict:
     # This machine has slow phases lasting seconds (a busy sibling hyperthread): every figure is
     # the best over several passes that interleave the methods, so each sees the fast phases too.
@@ -150,6 +212,7 @@ def run(quick: bool) -> dict:
         results["envs"][env_id] = rate
         print(f"  {env_id:<28} {rate['steps_per_s']:>8.0f} steps/s", file=sys.stderr)
     results["env_steps_per_s"] = results["envs"][ENV_IDS[0]]["steps_per_s"]
+    results["planning"] = time_planning(quick)
     return results
 
 
@@ -176,6 +239,25 @@ def table(results: dict) -> str:
     ]
     for env_id, rate in results["envs"].items():
         lines.append(f"| {env_id} | {rate['steps_per_s']:.0f} | {rate['us_per_step']:.0f} |")
+    p = results["planning"]
+    lines += [
+        "",
+        "| planner (exactmap/Explore-v0) | ms per decision (median) | 90th percentile | ms per act (mean) |",
+        "|---|---:|---:|---:|",
+    ]
+    for name in ("frontier", "infogain"):
+        q = p[name]
+        lines.append(
+            f"| {name} | {q['decision_ms_median']:.1f} | {q['decision_ms_p90']:.1f} | {q['act_ms_mean']:.2f} |"
+        )
+    lines += [
+        "",
+        f"Candidate views per second (90 rays, 3 m): exact {p['candidates_per_s_exact']:.0f}, "
+        f"banded {p['candidates_per_s_banded']:.0f} "
+        f"({p['candidates_per_s_banded'] / p['candidates_per_s_exact']:.1f}x); "
+        f"banded against exact: largest error {100 * p['banded_max_rel_error']:.3f} %, "
+        f"largest stated bound {100 * p['banded_max_rel_bound']:.3f} %",
+    ]
     return "\n".join(lines)
 
 

@@ -19,5 +19,9 @@ def test_benchmark_quick_writes_json(tmp_path, capsys, load_script):
         assert data[key] > 0, key
     assert data["paper_1d"]["max_abs_diff"] < 1e-12
     assert set(data["methods"]["128x128_64rays"]) >= {"exact", "sequential", "logodds", "approx", "numpy"}
+    planning = data["planning"]
+    assert planning["candidates_per_s_banded"] > 0 and planning["frontier"]["decisions"] > 0
+    assert planning["banded_max_rel_error"] <= planning["banded_max_rel_bound"] + 1e-9
     table = capsys.readouterr().out
     assert "| 128x128_64rays |" in table and "Proposition 1" in table and "| exactmap/Explore-v0 |" in table
+    assert "| infogain |" in table and "Candidate views per second" in table
