@@ -3,7 +3,8 @@
 - ``summary.csv``: per agent and metric the mean, the 95 % confidence interval of the mean
   (Student's t over episodes), the episode count; T90 is averaged over the episodes that reached
   90 % coverage, and ``reached_90`` says how many did.
-- ``summary.md``: the same as a Markdown table (mean +- CI half-width).
+- ``summary.md``: the same as a Markdown table (mean +- CI half-width), the best mean of each
+  metric in bold (for T90 only among the agents that reached 90 % coverage most often).
 - ``entropy.png``: mean region entropy (fraction of the prior) against steps, with the 95 % band.
 - ``coverage.png``: mean coverage against path length.
 - ``final_maps.png``: the final belief of episode 0 of every agent, side by side.
@@ -94,8 +95,17 @@ def markdown_table(summary: list[dict[str, Any]]) -> str:
     header = ["agent", "episodes"] + [METRICS[m][0] for m in METRICS] + ["reached 90 %"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     best = {}
+    most = max(cell[(a, "reached_90")]["mean"] for a in agents)
+
+    def ranked(a: str, metric: str) -> bool:
+        # T90 is averaged over the episodes that reached 90 %: compare only agents that reached it most often.
+        if metric in ("decision_ms", "path_length_m"):
+            return False
+        return not metric.startswith("t90") or cell[(a, "reached_90")]["mean"] == most
+
     for metric, (_, lower) in METRICS.items():
-        means = [cell[(a, metric)]["mean"] for a in agents if not math.isnan(cell[(a, metric)]["mean"])]
+        means = [cell[(a, metric)]["mean"] for a in agents if ranked(a, metric)]
+        means = [m for m in means if not math.isnan(m)]
         best[metric] = (min(means) if lower else max(means)) if means else None
     for a in agents:
         n = cell[(a, "reached_90")]["n"]
@@ -105,11 +115,7 @@ def markdown_table(summary: list[dict[str, Any]]) -> str:
             text = _fmt(s["mean"])
             if not math.isnan(s["ci95_high"]):
                 text += " ± " + _fmt(0.5 * (s["ci95_high"] - s["ci95_low"]), 2)
-            if (
-                metric not in ("decision_ms", "path_length_m")
-                and best[metric] is not None
-                and s["mean"] == best[metric]
-            ):
+            if ranked(a, metric) and best[metric] is not None and s["mean"] == best[metric]:
                 text = f"**{text}**"
             parts.append(text)
         parts.append(f"{int(cell[(a, 'reached_90')]['mean'])}/{n}")
