@@ -137,6 +137,8 @@ def run_episode(
             break
     wall = time.perf_counter() - t_start
     steps = info["steps"]
+    if not terminated:
+        budget = steps  # truncated: by the env at max_steps, or earlier by an outer TimeLimit
     held = np.concatenate([entropy, np.full(budget + 1 - len(entropy), entropy[-1])]) if steps < budget else entropy
     auc = float(np.trapezoid(np.asarray(held, dtype=np.float64)) / (budget * prior_h)) if prior_h > 0 else 0.0
     cov = np.asarray(coverage)
@@ -254,13 +256,19 @@ def evaluate(
     run = Path(out)
     run.mkdir(parents=True, exist_ok=True)
     settings = {"env_id": env_id, "env_kwargs": kwargs, "seed": seed}
+    if "ppo" in agents:  # finished ppo episodes of another model must not be mixed in
+        settings["ppo_model"] = str(Path(ppo_model).resolve())
+    settings = json.loads(json.dumps(settings))  # as it reads back (tuples become lists)
     settings_path = run / "run.json"
-    if settings_path.is_file():
-        saved = json.loads(settings_path.read_text())
-        if saved.get("settings") != settings:
-            raise ValueError(
-                f"{run} holds results of other settings {saved.get('settings')}; use another --out or the same settings"
-            )
+    saved = json.loads(settings_path.read_text()).get("settings", {}) if settings_path.is_file() else {}
+    same = {k: v for k, v in saved.items() if k != "ppo_model"} == {
+        k: v for k, v in settings.items() if k != "ppo_model"
+    }
+    model, saved_model = settings.get("ppo_model"), saved.get("ppo_model")
+    if saved and (not same or (model and saved_model and model != saved_model)):
+        raise ValueError(f"{run} holds results of other settings {saved}; use another --out or the same settings")
+    if saved_model and not model:
+        settings["ppo_model"] = saved_model  # keep the record of the model behind earlier ppo rows
     record = {"settings": settings, "agents": agents, "episodes": episodes, "command": command}
     _atomic_write(settings_path, lambda fh: fh.write(json.dumps(record, indent=2) + "\n"))
 

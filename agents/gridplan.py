@@ -215,9 +215,14 @@ def dijkstra_reference(passable: np.ndarray, start: tuple[int, int]) -> np.ndarr
     return dist.reshape(rows, cols)
 
 
-def extract_path(parent: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
-    """Cells ``(row, col)`` from the Dijkstra source to ``goal`` (a reached cell), shape ``(k, 2)``."""
+def extract_path(parent: np.ndarray, dist: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
+    """Cells ``(row, col)`` from the Dijkstra source to ``goal``, shape ``(k, 2)``.
+
+    :param dist: the distances from :func:`dijkstra`; an unreachable goal is a ValueError.
+    """
     rows, cols = parent.shape
+    if not np.isfinite(dist[goal]):
+        raise ValueError(f"goal {goal} is not reachable from the Dijkstra source")
     flat = parent.ravel()
     c = int(goal[0]) * cols + int(goal[1])
     cells = [c]

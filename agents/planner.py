@@ -6,8 +6,9 @@ it (:meth:`PlanningAgent.goal_is_useful`), becomes unreachable, or the remaining
 shrunk for ``stall_steps`` steps (or the robot bumped into unseen obstacles twice on the way); all
 but the second put the goal on a blacklist (a reached goal whose frontier is still there cannot be
 resolved from there). A new goal comes from :meth:`PlanningAgent.choose_goal`.
-When no goal is left the blacklist is cleared once; if there is still none the agent is
-:attr:`~PlanningAgent.done` and turns in place.
+When no goal is left, the blacklist is cleared and the choice repeated (the map has changed since
+those goals failed, so the agent does not stop while something reachable is left); if there is
+still none, the agent is :attr:`~PlanningAgent.done` and turns in place.
 
 The path is re-extracted from the fresh Dijkstra tree every step (so it follows the map as it is
 learnt) and is steered along with a lookahead point: discrete actions turn until the heading is
@@ -97,6 +98,9 @@ class PlanningAgent(Agent):
                 f"occupied_threshold ({options.occupied_threshold})"
             )
         self.radius_m = cfg.robot_radius_m
+        # The pose arrives in float32: a robot the env put exactly one radius from a wall can look a
+        # few 1e-7 m inside it, and every check at the full radius would then say it is stuck.
+        self.check_radius_m = self.radius_m - 1e-5
         self.resolution_m = self.env.resolution_m
         self.origin_m = self.env.origin_m
         self.shape = self.env.map_shape
@@ -270,7 +274,7 @@ class PlanningAgent(Agent):
 
     def _waypoint(self, belief: Belief) -> tuple[float, float] | None:
         """The path point ``lookahead_m`` ahead that the robot can drive to straight; None at the goal cell."""
-        path = extract_path(belief.parent, self.goal.cell)
+        path = extract_path(belief.parent, belief.dist_m, self.goal.cell)
         self.last_path = path
         x, y, _ = belief.pose
         occ_map = belief.occupied & ~self.visited
@@ -281,7 +285,7 @@ class PlanningAgent(Agent):
             px, py = self.cell_centre((int(row), int(col)))
             if math.hypot(px - x, py - y) > self.options.lookahead_m and best is not None:
                 break
-            if capsule_hits(flat, geom, x, y, px, py, self.radius_m):
+            if capsule_hits(flat, geom, x, y, px, py, self.check_radius_m):
                 break
             best = (px, py)
         if best is None:
@@ -307,14 +311,14 @@ class PlanningAgent(Agent):
         if abs(err) > self._heading_tolerance():
             return self._turn_towards(err)
         belief_map = GridMap(belief.occupied & ~self.visited, self.resolution_m, self.origin_m, name="belief")
-        if not move(belief_map, belief.pose, cfg.step_m, 0.0, self.radius_m)[1]:
+        if not move(belief_map, belief.pose, cfg.step_m, 0.0, self.check_radius_m)[1]:
             return _FORWARD
         # Blocked: of the headings one to three turns away, take the free step that ends nearest the
         # waypoint, and commit to it (else the heading test above would turn straight back).
         best, best_d = None, math.inf
         for j in (1, -1, 2, -2, 3, -3):
             heading = th + j * cfg.turn_rad
-            (nx, ny, _), hit = move(belief_map, (x, y, heading), cfg.step_m, 0.0, self.radius_m)
+            (nx, ny, _), hit = move(belief_map, (x, y, heading), cfg.step_m, 0.0, self.check_radius_m)
             d = math.hypot(wx - nx, wy - ny)
             if not hit and d < best_d - 1e-9:
                 best, best_d = heading, d

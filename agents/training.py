@@ -3,7 +3,10 @@
 A run folder holds:
 
 - ``config.json``: env id and settings, algorithm, hyperparameters, crop, seed, total steps;
-- ``checkpoints/model_<steps>_steps.zip``: periodic checkpoints (``resume=True`` continues from the last);
+- ``checkpoints/model_<steps>_steps.zip``: periodic checkpoints (``resume=True`` continues from the
+  last; DQN's replay buffer is saved beside it). A PPO checkpoint can fall inside a rollout: a run
+  resumed from it has counted, but not trained on, that partial rollout (at most ``n_steps * n_envs``
+  steps);
 - ``eval/evaluations.npz`` and ``best_model.zip``: SB3's evaluation callback on a separately seeded env;
 - ``learning_curve.csv``: every evaluation (timesteps, mean and std of the episode return);
 - ``model.zip``: the final model.
@@ -192,8 +195,16 @@ def train(
         path, done = checkpoint
         model = ALGORITHMS[algo].load(path, env=venv, device="cpu", tensorboard_log=tensorboard_log)
         model.set_random_seed(seed + done)
+        buffer = path.with_name(f"model_replay_buffer_{done}_steps.pkl")
+        if algo == "dqn" and buffer.is_file():
+            model.load_replay_buffer(buffer)
     callbacks = [
-        CheckpointCallback(max(checkpoint_every // n_envs, 1), str(run / "checkpoints"), name_prefix="model"),
+        CheckpointCallback(
+            max(checkpoint_every // n_envs, 1),
+            str(run / "checkpoints"),
+            name_prefix="model",
+            save_replay_buffer=algo == "dqn",  # DQN resumes with the experience it had
+        ),
         EvalCallback(
             eval_env,
             n_eval_episodes=eval_episodes,

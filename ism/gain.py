@@ -71,13 +71,14 @@ def _phi(x: float) -> float:
 def _outcome_pieces(entry: np.ndarray, exit_: np.ndarray, n: int, z_min: float, z_max: float, out: np.ndarray) -> int:
     """Boundaries of the return pieces into ``out``; returns their count ``m`` (``m + 1`` boundaries).
 
-    Piece ``j`` is ``[out[j], out[j + 1])``: the stretch before the first cell, each cell's span, the
-    stretch after the last one, each clipped to ``[z_min, z_max)``; empty pieces are dropped.
+    Piece ``j`` is ``[out[j], out[j + 1])``: the stretch before the first cell, each cell's span and
+    any gap between two cells, the stretch after the last one, each clipped to ``[z_min, z_max)``;
+    empty pieces are dropped. ``out`` needs ``2 n + 3`` entries.
     """
     m = 0
     out[0] = z_min
-    for k in range(n + 1):
-        b = entry[k] if k < n else exit_[n - 1] if n > 0 else z_max
+    for i in range(2 * n):
+        b = entry[i >> 1] if i % 2 == 0 else exit_[i >> 1]
         b = min(max(b, z_min), z_max)
         if b > out[m]:
             m += 1
@@ -233,7 +234,7 @@ def ray_gain_banded(
     sigma_a, sigma_b = params[3], params[4]
     for k in range(n):
         cdf_at[k] = -1.0
-        if c[k] > 0.0 and w_hit > 0.0:
+        if entry[k] >= z_min and w_hit > 0.0:
             d = entry[k]
             sig[k] = sigma_a + sigma_b * d * d
             g_scale[k] = (1.0 - w_max) * w_hit / _phi_between((z_min - d) / sig[k], (z_max - d) / sig[k])
@@ -255,7 +256,7 @@ def ray_gain_banded(
         z = u * e_total
         for k in range(k0, k1):
             gk = 0.0
-            if c[k] > 0.0 and w_hit > 0.0:
+            if entry[k] >= z_min and w_hit > 0.0:  # not c[k] > 0: with w_hit = 1 the floor is 0
                 fa = cdf[k] if cdf_at[k] == j else _phi((lo - entry[k]) / sig[k])
                 fb = _phi((hi - entry[k]) / sig[k])
                 cdf[k], cdf_at[k] = fb, j + 1
@@ -334,7 +335,7 @@ def scan_gain_kernel(
     observable = np.empty(size + 1, dtype=np.bool_)
     lik = np.empty(size + 1)
     a = np.empty(size + 1)
-    pieces = np.empty(size + 3)
+    pieces = np.empty(2 * size + 3)
     work = np.empty((21, size + 1))
     for i in range(poses.shape[0]):
         g_sum = 0.0
@@ -395,7 +396,7 @@ def ray_gain(
 
     :param prior: occupancy of the ray cells in order, shape ``(n,)``, in ``[0, 1]``.
     :param entry_m: entry distance of each cell, increasing from ``>= 0``, below ``z_max``.
-    :param exit_m: exit distance of each cell (``exit_m[k] == entry_m[k + 1]`` for a contiguous ray).
+    :param exit_m: exit distance of each cell, at most the next cell's entry (equal for a contiguous ray).
     :param sensor: the beam model.
     :param method: ``"exact"`` or ``"banded"``.
     """
@@ -407,11 +408,16 @@ def ray_gain(
         raise ValueError("prior must hold probabilities in [0, 1]")
     d = check_vector(entry_m, "entry_m", p.size)
     e = check_vector(exit_m, "exit_m", p.size)
-    if p.size and (d[0] < 0.0 or d[-1] >= sensor.z_max_m or np.any(np.diff(d) < 0.0) or np.any(e < d)):
-        raise ValueError(f"entry_m must increase within [0, z_max_m) = [0, {sensor.z_max_m}) and exit_m >= entry_m")
+    if p.size and (
+        d[0] < 0.0 or d[-1] >= sensor.z_max_m or np.any(e < d) or np.any(e[:-1] > d[1:]) or e[-1] > sensor.z_max_m
+    ):
+        raise ValueError(
+            f"cells must follow each other along the ray within [0, z_max_m] = [0, {sensor.z_max_m}]: "
+            "entry_m[k] <= exit_m[k] <= entry_m[k + 1]"
+        )
     n = p.size
     observable = d >= sensor.z_min_m
-    pieces = np.empty(n + 3)
+    pieces = np.empty(2 * n + 3)
     if banded:
         g, bnd = ray_gain_banded(
             p, d, e, n, observable, sensor.kernel_params(), _band_m(sensor), np.empty((21, n + 1)), pieces

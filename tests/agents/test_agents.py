@@ -26,9 +26,12 @@ def open_room(**kw) -> ActiveMappingEnv:
 
 def test_random_agent_is_seeded_and_leaves_the_env_rng_alone():
     env = gym.make("exactmap/Explore-v0")
+    env.reset(seed=0)
+    env_state = env.unwrapped.np_random.bit_generator.state
     agent = RandomAgent(env)
     agent.reset(seed=3)
     first = [agent.act({}) for _ in range(20)]
+    assert env.unwrapped.np_random.bit_generator.state == env_state
     agent.reset(seed=3)
     assert [agent.act({}) for _ in range(20)] == first
     assert set(first) <= {0, 1, 2} and len(set(first)) == 3

@@ -143,3 +143,14 @@ def test_explore_lite_prefers_big_frontiers():
         FrontierAgent(env, size_weight=-1.0)
     with pytest.raises(TypeError, match="env must be an envs.ActiveMappingEnv"):
         FrontierAgent(object())
+
+
+def test_a_start_exactly_one_radius_from_a_wall_does_not_freeze_the_agent():
+    # The env allows it; the float32 pose of the observation puts the robot 1e-7 m into the wall.
+    import gymnasium as gym
+
+    from agents.evaluation import run_episode
+
+    env = gym.make("exactmap/ExploreHall-v0")
+    row = run_episode(env, FrontierAgent(env), seed=2).row
+    assert row["coverage"] > 0.9 and row["collisions"] == 0

@@ -30,7 +30,9 @@ def test_paths_avoid_obstacles_and_never_cut_corners():
     mask[2:10, 6] = False  # a wall with gaps at both ends
     mask[5, 3] = mask[6, 4] = False  # two cells touching at a corner
     dist, parent = dijkstra(mask, (6, 2))
-    path = extract_path(parent, (6, 10))
+    path = extract_path(parent, dist, (6, 10))
+    with pytest.raises(ValueError, match="not reachable"):
+        extract_path(parent, dist, (6, 6))  # a wall cell
     assert tuple(path[0]) == (6, 2) and tuple(path[-1]) == (6, 10)
     assert all(mask[r, c] for r, c in path)
     for (r0, c0), (r1, c1) in zip(path[:-1], path[1:]):

@@ -15,16 +15,21 @@ from ism.raycast import traverse_ray
 
 SENSORS = {
     "lidar": ism.lidar(max_range_m=1.0),
+    "no_floor": ism.lidar(max_range_m=1.0, w_hit=1.0),  # every return from a hit is Gaussian
     "kinect": ism.kinect(max_range_m=1.3),
     "short": ism.lidar(max_range_m=1.0, w_short=0.1, lambda_short_per_m=2.0),
 }
 
 
 def random_ray(rng: np.random.Generator, sensor: ism.BeamModel, n: int, mixed: bool):
-    """Cell boundaries drawn in [0, z_max], the first cell starting within the blind zone or just after."""
+    """Cell boundaries drawn in [0, z_max], the first cell starting within the blind zone or just after;
+    with ``mixed`` some cells end before the next one starts (a ray that skips a sliver)."""
     bounds = np.sort(np.concatenate([[rng.uniform(0.0, 0.15)], rng.uniform(0.15, sensor.z_max_m, n)]))
+    entry, exit_ = bounds[:-1], bounds[1:].copy()
     prior = rng.uniform(0.01, 0.99, n) if mixed else np.full(n, 0.1)
-    return prior, bounds[:-1], bounds[1:]
+    if mixed:
+        exit_[:-1] -= rng.choice([0.0, 0.3], n - 1) * (exit_[:-1] - entry[:-1])
+    return prior, entry, exit_
 
 
 @pytest.mark.parametrize("name", sorted(SENSORS))
@@ -63,7 +68,7 @@ def test_exact_gain_equals_brute_force(name, mixed):
         assert got.bits >= -1e-12
 
 
-@pytest.mark.parametrize("name", ["lidar", "kinect"])
+@pytest.mark.parametrize("name", ["lidar", "kinect", "no_floor"])
 @pytest.mark.parametrize("mixed", [False, True])
 def test_banded_gain_stays_within_its_bound(name, mixed):
     sensor = SENSORS[name]
@@ -129,8 +134,10 @@ def test_bad_input_is_rejected():
         ray_gain([0.1], [0.2], [0.3], sensor, "fast")
     with pytest.raises(ValueError, match="w_short == 0"):
         ray_gain([0.1], [0.2], [0.3], SENSORS["short"], "banded")
-    with pytest.raises(ValueError, match="entry_m must increase"):
+    with pytest.raises(ValueError, match="cells must follow each other"):
         ray_gain([0.1, 0.1], [0.5, 0.2], [0.6, 0.3], sensor)
+    with pytest.raises(ValueError, match="cells must follow each other"):
+        ray_gain([0.1, 0.1], [0.2, 0.3], [0.4, 0.5], sensor)  # overlapping cells
     with pytest.raises(ValueError, match="prior must hold probabilities"):
         ray_gain([1.5], [0.2], [0.3], sensor)
     grid = ism.OccupancyGrid((4, 4), 0.1, prior=0.1)

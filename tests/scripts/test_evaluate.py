@@ -109,9 +109,41 @@ def test_a_rerun_after_an_interruption_keeps_finished_episodes(load_script, tmp_
     assert len(after) == 4
     for key, row in before.items():
         assert next(r for r in after if (r["agent"], r["episode"]) == key) == row
-    # Another seed into the same folder is refused: the results would mix.
+    # Another seed, or another PPO model, into the same folder is refused: the results would mix.
     with pytest.raises(SystemExit):
         run(evaluate, out, "--seed", "5")
+    assert (
+        evaluate.main(
+            [
+                "--agents",
+                "ppo",
+                "--episodes",
+                "1",
+                "--out",
+                str(out),
+                "--env-kwargs",
+                '{"max_steps": 60}',
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    with pytest.raises(SystemExit):
+        evaluate.main(
+            [
+                "--agents",
+                "ppo",
+                "--episodes",
+                "1",
+                "--out",
+                str(out),
+                "--env-kwargs",
+                '{"max_steps": 60}',
+                "--ppo-model",
+                str(tmp_path),
+                "--no-progress",
+            ]
+        )
     assert json.loads((out / "run.json").read_text())["settings"]["seed"] == 0
 
 

@@ -55,3 +55,14 @@ def test_train_refuses_to_overwrite_or_to_resume_other_settings(load_script, tmp
     with pytest.raises(SystemExit):
         train.main(["--steps", "0", "--out", str(tmp_path / "other")])
     assert np.isfinite(read_learning_curve(out)["mean_return"]).all()
+
+
+def test_dqn_resumes_with_its_replay_buffer(load_script, tmp_path):
+    train = load_script("train")
+    out = tmp_path / "dqn"
+    args = ["--algo", "dqn", "--out", str(out), "--env-kwargs", '{"max_steps": 30}', *TINY]
+    assert train.main(["--steps", "256", *args]) == 0
+    assert (out / "checkpoints" / "model_replay_buffer_256_steps.pkl").is_file()
+    assert train.main(["--steps", "384", "--resume", *args]) == 0
+    agent = SB3Agent.load(out, gym.make("exactmap/Explore-v0", max_steps=30))
+    assert agent.model.num_timesteps == 384
