@@ -19,9 +19,10 @@ Two methods:
 
 ``"banded"``: with ``w_short = 0`` the likelihood of outcome ``o`` is ``U_o c_k + g_o(k)``,
 where ``U_o c_k`` is the uniform floor (``c_k`` depends only on whether cell ``k`` is blind or
-"nothing") and the Gaussian part ``g_o`` is below rounding beyond a band of cells around the
-piece (the cut of :class:`ism.BeamModel`). Outside the band the posteriors are closed-form in one
-scalar ``s_o = U_o / P(o)``: before it ``P(r_k | o) = s_o p_k v_k``, after it
+"nothing") and the Gaussian part ``g_o`` is below ``BAND_TOLERANCE`` (1e-9) of the floor beyond a
+band of cells around the piece (about 7 sigma for the lidar); leaving it out there moves every
+likelihood entry by at most that factor, which the bound accounts for. Outside the band the
+posteriors are closed-form in one scalar ``s_o = U_o / P(o)``: before it ``P(r_k | o) = s_o p_k v_k``, after it
 ``p_k (1 - s_o q_k)``, with ``v`` and ``q`` prefix/suffix sums of the ray. The band is evaluated
 exactly, cells with ``p_k > 1/2`` exactly, and the other cells by a first-order series through
 prefix sums, O(n * band) per ray. The series are of second order with a bounded third-order
@@ -45,13 +46,18 @@ from numba import njit
 from ism._checks import check_pose, check_vector
 from ism.grid import OccupancyGrid, binary_entropy_bits
 from ism.raycast import NO_STOP, ray_buffers, traverse
-from ism.sensor import BeamModel, _phi_between, max_reading_mass, return_mass
+from ism.sensor import _UNIT_NORM, BeamModel, _phi_between, max_reading_mass, return_mass
 
 __all__ = ["GAIN_METHODS", "Gain", "ray_gain", "scan_gain", "scan_gains"]
 
 GAIN_METHODS = ("exact", "banded")
 
 _LN2 = math.log(2.0)
+_SQRT2 = math.sqrt(2.0)
+
+#: The banded method leaves out a cell's Gaussian term where it is below this fraction of the floor
+#: (the band; see :func:`_band_m`); its effect is part of the stated bound.
+BAND_TOLERANCE = 1e-9
 
 
 class Gain(NamedTuple):
@@ -59,12 +65,6 @@ class Gain(NamedTuple):
 
     bits: float
     bound_bits: float
-
-
-@njit(cache=True, inline="always")
-def _phi(x: float) -> float:
-    """The standard normal CDF."""
-    return 0.5 * math.erfc(-x / math.sqrt(2.0))
 
 
 @njit(cache=True)
@@ -150,13 +150,14 @@ def ray_gain_banded(
     observable: np.ndarray,
     params: tuple,
     band_m: float,
+    tolerance: float,
     work: np.ndarray,
     pieces: np.ndarray,
 ) -> tuple:
     """The banded gain of one ray and its error bound (module docstring), O(n * band).
 
-    ``work`` is scratch of shape ``(21, n + 1)``; ``band_m`` is the distance beyond which the
-    Gaussian term is below rounding for every cell of the ray.
+    ``work`` is scratch of shape ``(24, n + 1)``; beyond ``band_m`` from a piece every cell's
+    Gaussian mass in it is below ``tolerance`` times the floor's (:func:`_band_m`).
     """
     z_min, z_max, w_hit = params[0], params[1], params[2]
     w_max, q_max, w_short = params[5], params[6], params[7]
@@ -179,6 +180,9 @@ def ray_gain_banded(
     s2 = work[13]
     s3 = work[14]
     sq = work[15]
+    hp = work[21]  # H(p_k) and H'(p_k) of the observable cells
+    hd = work[22]
+    high = work[23]  # indices of the observable cells with p > 1/2, in order
     b = 1.0
     acc = 0.0
     for k in range(n):
@@ -199,8 +203,14 @@ def ray_gain_banded(
         x[k] = prior[k] * (big_c[k] + b_[k] * c[k])
     px[0] = py[0] = pw[0] = p3[0] = pm[0] = 0.0
     h_obs = 0.0
+    n_obs = 0
+    n_high = 0
     for k in range(n):
         p = prior[k]
+        n_obs += observable[k]
+        if observable[k] and p > 0.5:  # evaluated exactly outside the band
+            high[n_high] = k
+            n_high += 1
         low = observable[k] and 0.0 < p <= 0.5
         px[k + 1], py[k + 1], pw[k + 1], p3[k + 1], pm[k + 1] = px[k], py[k], pw[k], p3[k], pm[k]
         if low:
@@ -212,15 +222,20 @@ def ray_gain_banded(
             p3[k + 1] += xk * xk * xk
             pm[k + 1] = max(pm[k], xk)
         if observable[k]:
-            h_obs += binary_entropy_bits(p)
+            if 0.0 < p < 1.0:  # H(p) and H'(p) from the same two logs
+                lp, lq = math.log2(p), math.log2(1.0 - p)
+                hp[k], hd[k] = -p * lp - (1.0 - p) * lq, lq - lp
+            else:
+                hp[k], hd[k] = 0.0, 0.0
+            h_obs += hp[k]
     sh[n] = sd[n] = s2[n] = s3[n] = sq[n] = 0.0
     for k in range(n - 1, -1, -1):
         p = prior[k]
         sh[k], sd[k], s2[k], s3[k], sq[k] = sh[k + 1], sd[k + 1], s2[k + 1], s3[k + 1], sq[k + 1]
         if observable[k] and 0.0 < p <= 0.5:
             qk = q[k]
-            sh[k] += binary_entropy_bits(p)
-            sd[k] += math.log2((1.0 - p) / p) * p * qk
+            sh[k] += hp[k]
+            sd[k] += hd[k] * p * qk
             s2[k] += p * qk * qk / (1.0 - p)
             s3[k] += p * abs(qk) ** 3
             sq[k] = max(sq[k + 1], abs(qk))
@@ -236,9 +251,14 @@ def ray_gain_banded(
         cdf_at[k] = -1.0
         if entry[k] >= z_min and w_hit > 0.0:
             d = entry[k]
-            sig[k] = sigma_a + sigma_b * d * d
-            g_scale[k] = (1.0 - w_max) * w_hit / _phi_between((z_min - d) / sig[k], (z_max - d) / sig[k])
+            sd_k = sigma_a + sigma_b * d * d
+            sig[k] = 1.0 / (_SQRT2 * sd_k)  # Phi((z - d) / sigma) = erfc((d - z) * sig) / 2
+            norm = 1.0  # the truncation normaliser is 1.0 in double this far from both ends
+            if z_max - d < _UNIT_NORM * sd_k or d - z_min < _UNIT_NORM * sd_k:
+                norm = _phi_between((z_min - d) / sd_k, (z_max - d) / sd_k)
+            g_scale[k] = (1.0 - w_max) * w_hit / norm
     m = _outcome_pieces(entry, exit_, n, z_min, z_max, pieces)
+    left_out = 3.5 * tolerance * (1.0 + tolerance) ** 2 * n_obs
     gain = 0.0
     bound = 0.0
     k0 = 0
@@ -257,8 +277,8 @@ def ray_gain_banded(
         for k in range(k0, k1):
             gk = 0.0
             if entry[k] >= z_min and w_hit > 0.0:  # not c[k] > 0: with w_hit = 1 the floor is 0
-                fa = cdf[k] if cdf_at[k] == j else _phi((lo - entry[k]) / sig[k])
-                fb = _phi((hi - entry[k]) / sig[k])
+                fa = cdf[k] if cdf_at[k] == j else 0.5 * math.erfc((entry[k] - lo) * sig[k])
+                fb = 0.5 * math.erfc((entry[k] - hi) * sig[k])
                 cdf[k], cdf_at[k] = fb, j + 1
                 gk = g_scale[k] * max(fb - fa, 0.0)
             g_band[k - k0] = gk
@@ -276,9 +296,11 @@ def ray_gain_banded(
                 r3 = s * s * s * p3[k0] / (3.0 * _LN2)
                 h_post += -s * math.log2(s) * xs - s * py[k0] + (s * xs - 0.5 * s * s * pw[k0]) / _LN2 - 0.5 * r3
                 err += 0.5 * r3
-            for k in range(k0):
-                if observable[k] and prior[k] > 0.5:
-                    h_post += binary_entropy_bits(min(s * x[k], 1.0))
+            for i in range(n_high):
+                k = int(high[i])
+                if k >= k0:
+                    break
+                h_post += binary_entropy_bits(min(s * x[k], 1.0))
         else:
             for k in range(k0):
                 if observable[k]:
@@ -296,15 +318,20 @@ def ray_gain_banded(
             # H(p (1 - d)) = H(p) - H'(p) p d - p d^2 / (2 ln 2 (1 - p)) + R, |R| <= 32 p |d|^3 / (27 ln 2).
             h_post += sh[k1] - s * sd[k1] - s * s * s2[k1] / (2.0 * _LN2)
             err += 32.0 * s * s * s * s3[k1] / (27.0 * _LN2)
-            for k in range(k1, n):
-                if observable[k] and prior[k] > 0.5:
-                    h_post += binary_entropy_bits(min(prior[k] * (1.0 - s * q[k]), 1.0))
+            for i in range(n_high - 1, -1, -1):
+                k = int(high[i])
+                if k < k1:
+                    break
+                h_post += binary_entropy_bits(min(prior[k] * (1.0 - s * q[k]), 1.0))
         else:
             for k in range(k1, n):
                 if observable[k]:
                     h_post += binary_entropy_bits(min(max(prior[k] * (1.0 - s * q[k]), 0.0), 1.0))
         gain += z * (h_obs - h_post)
-        bound += z * err
+        # Left out beyond the band: every likelihood entry is within a factor 1 + tol of the kept one,
+        # so every posterior and its complement are too, and each cell's entropy moves by at most
+        # tol (H + (1 + tol) / ln 2) <= 2.5 tol; with the evidence's own factor: (1 + 2.5) tol per cell.
+        bound += z * (err + left_out)
     # The max reading: no band, one O(n) pass (the first n + 1 entries of x and q are free now).
     for k in range(n):
         x[k] = max_reading_mass(entry[k], z_min, z_max, w_max, q_max)
@@ -323,6 +350,7 @@ def scan_gain_kernel(
     outside_prior: float,
     banded: bool,
     band_m: float,
+    tolerance: float,
     gains: np.ndarray,
     bounds: np.ndarray,
 ) -> None:
@@ -336,7 +364,7 @@ def scan_gain_kernel(
     lik = np.empty(size + 1)
     a = np.empty(size + 1)
     pieces = np.empty(2 * size + 3)
-    work = np.empty((21, size + 1))
+    work = np.empty((24, size + 1))
     for i in range(poses.shape[0]):
         g_sum = 0.0
         b_sum = 0.0
@@ -361,7 +389,7 @@ def scan_gain_kernel(
                 prior[k] = prob_flat[ck] if ck >= 0 else outside_prior
                 observable[k] = ck >= 0 and entry[k] >= z_min
             if banded:
-                g, bnd = ray_gain_banded(prior, entry, exit_, n, observable, params, band_m, work, pieces)
+                g, bnd = ray_gain_banded(prior, entry, exit_, n, observable, params, band_m, tolerance, work, pieces)
                 g_sum += g
                 b_sum += bnd
             else:
@@ -370,12 +398,25 @@ def scan_gain_kernel(
         bounds[i] = b_sum
 
 
-def _band_m(sensor: BeamModel) -> float:
-    """Distance from a piece beyond which every cell's Gaussian term is below rounding (the sensor's cut)."""
-    cut_x2 = sensor.kernel_params()[-1]
-    if not math.isfinite(cut_x2):
+def _band_m(sensor: BeamModel, tolerance: float = BAND_TOLERANCE) -> float:
+    """Distance from a piece beyond which every cell's Gaussian mass in it is below ``tolerance`` times
+    the uniform floor's mass there.
+
+    The truncated Gaussian's density is at most ``2 w_hit / (sqrt(2 pi) sigma_min)`` (its normaliser
+    is >= 1/2 for a mean in range) times ``exp(-t^2 / (2 sigma^2))`` at distance ``t``, with
+    ``sigma <= sigma(z_max)``; the floor's density is ``w_rand / (z_max - z_min)``.
+    """
+    w_hit = sensor.w_hit
+    w_rand = max(1.0 - w_hit - sensor.w_short, 0.0)
+    if w_hit == 0.0:
+        return 0.0
+    if w_rand == 0.0:
         return math.inf
-    return math.sqrt(cut_x2) * float(sensor.sigma_m(sensor.z_max_m)) * (1.0 + 1e-12)
+    s_min = float(sensor.sigma_m(sensor.z_min_m))
+    s_max = float(sensor.sigma_m(sensor.z_max_m))
+    peak = 2.0 * w_hit / (math.sqrt(2.0 * math.pi) * s_min)
+    floor = w_rand / (sensor.z_max_m - sensor.z_min_m)
+    return s_max * math.sqrt(2.0 * (max(math.log(peak / floor), 0.0) + math.log(1.0 / tolerance))) * (1.0 + 1e-12)
 
 
 def _check_method(method: str, sensor: BeamModel) -> bool:
@@ -420,7 +461,16 @@ def ray_gain(
     pieces = np.empty(2 * n + 3)
     if banded:
         g, bnd = ray_gain_banded(
-            p, d, e, n, observable, sensor.kernel_params(), _band_m(sensor), np.empty((21, n + 1)), pieces
+            p,
+            d,
+            e,
+            n,
+            observable,
+            sensor.kernel_params(),
+            _band_m(sensor),
+            BAND_TOLERANCE,
+            np.empty((24, n + 1)),
+            pieces,
         )
         return Gain(float(g), float(bnd))
     g = ray_gain_exact(p, d, e, n, observable, sensor.kernel_params(), np.empty(n + 1), np.empty(n + 1), pieces)
@@ -459,6 +509,7 @@ def scan_gains(
         grid.outside_prior,
         banded,
         _band_m(sensor),
+        BAND_TOLERANCE,
         gains,
         bounds,
     )
