@@ -4,7 +4,8 @@
   (Student's t over episodes), the episode count; T90 is averaged over the episodes that reached
   90 % coverage, and ``reached_90`` says how many did.
 - ``summary.md``: the same as a Markdown table (mean +- CI half-width), the best mean of each
-  metric in bold (for T90 only among the agents that reached 90 % coverage most often).
+  metric in bold (for T90 only among the agents that reached 90 % coverage most often), and a
+  paired comparison of the entropy AUC (wins and a one-sided Wilcoxon test per pair of agents).
 - ``entropy.png``: mean region entropy (fraction of the prior) against steps, with the 95 % band.
 - ``coverage.png``: mean coverage against path length.
 - ``final_maps.png``: the final belief of episode 0 of every agent, side by side.
@@ -123,6 +124,27 @@ def markdown_table(summary: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def paired_table(rows: list[dict[str, Any]], metric: str = "entropy_auc") -> str:
+    """Row agent against column agent on the same episodes: how often its ``metric`` was better
+    (lower), and the one-sided Wilcoxon signed-rank p-value of "row is better"."""
+    agents = list(dict.fromkeys(r["agent"] for r in rows))
+    by = {(r["agent"], r["episode"]): r[metric] for r in rows if r[metric] is not None}
+    lines = ["| better than → | " + " | ".join(agents) + " |", "|---|" + "---|" * len(agents)]
+    for a in agents:
+        parts = [a]
+        for b in agents:
+            pairs = [(by[(a, e)], by[(b, e)]) for (x, e) in by if x == a and (b, e) in by]
+            if a == b or not pairs:
+                parts.append("")
+                continue
+            d = np.array([y - x for x, y in pairs])
+            wins = int(np.sum(d > 0))
+            p = stats.wilcoxon(d, alternative="greater").pvalue if np.any(d != 0) and len(d) > 1 else math.nan
+            parts.append(f"{wins}/{len(d)} (p {p:.1g})" if not math.isnan(p) else f"{wins}/{len(d)}")
+        lines.append("| " + " | ".join(parts) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _write_atomic_text(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
@@ -185,7 +207,11 @@ def write_report(out: str | Path, rows: list[dict[str, Any]], budget: int, title
         "entropy AUC is the area under its curve over the step budget as a fraction of the prior (0 best); "
         "T90 is averaged over the episodes that reached 90 % coverage.\n\n"
     )
-    _write_atomic_text(paths["summary_md"], heading + note + markdown_table(summary))
+    paired = (
+        "\n**Paired, entropy AUC** (the same episodes): in how many the row agent's AUC was lower than the "
+        "column agent's, and the one-sided Wilcoxon signed-rank p-value.\n\n" + paired_table(rows)
+    )
+    _write_atomic_text(paths["summary_md"], heading + note + markdown_table(summary) + paired)
 
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     fig_h, ax_h = plt.subplots(figsize=(6.4, 4), constrained_layout=True)

@@ -75,7 +75,7 @@ def test_evaluate_writes_every_file_with_the_documented_columns(load_script, tmp
     cov = {r["agent"]: r for r in summary if r["metric"] == "coverage"}
     assert float(cov["random"]["ci95_low"]) <= float(cov["random"]["mean"]) <= float(cov["random"]["ci95_high"])
     md = (out / "summary.md").read_text()
-    assert "| random | 2 |" in md and "| frontier | 2 |" in md
+    assert "| random | 2 |" in md and "| frontier | 2 |" in md and "| frontier | 2/2 (p" in md
     assert "summary.md" in capsys.readouterr().out
     # Same episodes for every agent: the same seeds give the same maps.
     names = {(r["seed"], r["map_name"]) for r in rows}
