@@ -26,6 +26,7 @@ curves in ``traces/<agent>/<episode>.npz``; a rerun of the same command skips wh
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 import os
@@ -53,6 +54,7 @@ __all__ = [
     "EpisodeResult",
     "evaluate",
     "make_agent",
+    "model_fingerprint",
     "read_episodes",
     "run_episode",
 ]
@@ -90,6 +92,14 @@ AGENTS: dict[str, Callable[[gym.Env, Path], Agent]] = {
     "infogain-exact": lambda env, _: InfoGainAgent(env, method="exact", name="infogain-exact"),
     "ppo": lambda env, model: SB3Agent.load(model, env),
 }
+
+
+def model_fingerprint(run_dir: str | Path) -> str:
+    """``sha256:<16 hex digits>`` of a run folder's ``model.zip``: the same model wherever it lies."""
+    path = Path(run_dir) / "model.zip"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not found: --ppo-model must be a run folder of scripts/train.py")
+    return "sha256:" + hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
 def make_agent(name: str, env: gym.Env, ppo_model: str | Path = SHIPPED_PPO) -> Agent:
@@ -257,7 +267,7 @@ def evaluate(
     run.mkdir(parents=True, exist_ok=True)
     settings = {"env_id": env_id, "env_kwargs": kwargs, "seed": seed}
     if "ppo" in agents:  # finished ppo episodes of another model must not be mixed in
-        settings["ppo_model"] = str(Path(ppo_model).resolve())
+        settings["ppo_model"] = model_fingerprint(ppo_model)
     settings = json.loads(json.dumps(settings))  # as it reads back (tuples become lists)
     settings_path = run / "run.json"
     saved = json.loads(settings_path.read_text()).get("settings", {}) if settings_path.is_file() else {}
