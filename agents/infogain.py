@@ -44,6 +44,8 @@ class InfoGainAgent(PlanningAgent):
     :param min_gain_bits: a view that promises less is not worth going to.
     :param keep_fraction: drop the goal when its view's gain falls below this fraction of its gain
         at the decision.
+    :param relative_gain: candidates whose gain is below this fraction of the best candidate's are
+        not considered.
     :param n_headings: headings per place; None: 1 for a full-circle sensor, else
         ``ceil(2 pi / fov)``.
     :param options: planning settings (:class:`agents.gridplan.PlanOptions`).
@@ -58,6 +60,7 @@ class InfoGainAgent(PlanningAgent):
         method: str = "banded",
         min_gain_bits: float = 2.0,
         keep_fraction: float = 0.5,
+        relative_gain: float = 0.1,
         n_headings: int | None = None,
         options: PlanOptions | None = None,
         name: str = "infogain",
@@ -70,6 +73,7 @@ class InfoGainAgent(PlanningAgent):
         self.method = method
         self.min_gain_bits = check_finite_scalar(min_gain_bits, "min_gain_bits", nonnegative=True)
         self.keep_fraction = check_fraction(keep_fraction, "keep_fraction")
+        self.relative_gain = check_fraction(relative_gain, "relative_gain")
         cfg = self.env.config
         self.sensor = cfg.sensor
         if method == "banded" and self.sensor.w_short > 0.0:
@@ -129,7 +133,9 @@ class InfoGainAgent(PlanningAgent):
         if len(cells) == 0 or gains.max() < self.min_gain_bits:
             return None
         utility = gains * np.exp(-self.cost_per_m * belief.dist_m[cells[:, 0], cells[:, 1]])
-        utility[gains < self.min_gain_bits] = -np.inf
+        # Views far below the best are not worth a trip, however close: on a large map the discount
+        # would otherwise keep the robot collecting specks next to it while a room waits further off.
+        utility[gains < max(self.min_gain_bits, self.relative_gain * gains.max())] = -np.inf
         i = int(np.argmax(utility))
         heading = None if self.full_view else float(headings[i])
         return Goal(cell=(int(cells[i, 0]), int(cells[i, 1])), heading_rad=heading, value=float(gains[i]))
