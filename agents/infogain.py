@@ -12,6 +12,8 @@ At each decision the agent:
 
        utility = gain_bits * exp(-cost_per_m * path_length_m)
 
+   among the candidates whose gain is at least ``relative_gain`` (0.1) of the best one.
+
 The goal is kept while the gain of its own view stays above ``keep_fraction`` of what it was when
 chosen (it is re-evaluated every step, one candidate) and above ``min_gain_bits``. The agent is
 done when no candidate promises ``min_gain_bits``.

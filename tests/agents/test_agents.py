@@ -132,3 +132,27 @@ def test_the_shipped_ppo_model_loads_and_acts():
         SB3Agent(gym.make("exactmap/ExploreContinuous-v0"), agent.model)
     with pytest.raises(ValueError, match="unknown agent"):
         make_agent("greedy", env)
+
+
+def test_infogain_skips_views_far_below_the_best_however_close():
+    env = open_room()
+    agent = InfoGainAgent(env, n_candidates=10, relative_gain=0.1)
+    agent.reset(seed=0)
+    obs, info = env.reset(seed=0)
+    belief = agent.read_belief(obs)
+    reach = np.where(belief.passable & np.isfinite(belief.dist_m), belief.dist_m, np.inf)
+    near = np.unravel_index(np.argmin(np.where(reach > 0.5, reach, np.inf)), reach.shape)
+    far = np.unravel_index(np.argmax(np.where(np.isfinite(reach), reach, -1)), reach.shape)
+    cells = np.array([near, far], dtype=np.int64)
+    agent.candidates = lambda belief, allowed: cells
+    # The near view would win on utility (9 * exp(-0.25 * 0.5) > 100 * exp(-0.25 * d_far) for a far
+    # enough view), but 9 bits is under a tenth of 100.
+    agent.view_gains = lambda belief, c: (np.array([9.0, 100.0]), np.zeros(2))
+    goal = agent.choose_goal(belief, belief.passable)
+    assert goal.cell == tuple(int(v) for v in far)
+    agent.relative_gain = 0.0
+    d_near, d_far = reach[tuple(near)], reach[tuple(far)]
+    expect_near = 9.0 * math.exp(-0.25 * d_near) > 100.0 * math.exp(-0.25 * d_far)
+    assert (agent.choose_goal(belief, belief.passable).cell == tuple(int(v) for v in near)) == expect_near
+    with pytest.raises(ValueError, match="relative_gain"):
+        InfoGainAgent(env, relative_gain=1.5)
