@@ -9,7 +9,7 @@ A run folder holds:
   steps);
 - ``eval/evaluations.npz`` and ``best_model.zip``: SB3's evaluation callback on a separately seeded env;
 - ``learning_curve.csv``: every evaluation (timesteps, mean and std of the episode return);
-- ``model.zip``: the final model.
+- ``model.zip``: the final model (and, for DQN, ``replay_buffer.pkl``).
 """
 
 from __future__ import annotations
@@ -230,4 +230,8 @@ def train(
     tmp = run / "model.tmp.zip"
     model.save(tmp)
     os.replace(tmp, final)
+    if algo == "dqn":  # for fine-tuning from the final model with the experience it had
+        tmp = run / "replay_buffer.tmp.pkl"
+        model.save_replay_buffer(tmp)
+        os.replace(tmp, run / "replay_buffer.pkl")
     return final

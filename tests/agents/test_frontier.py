@@ -85,12 +85,13 @@ def test_the_frontier_agent_explores_both_rooms_without_collisions_and_says_when
     assert terminated and info["coverage"] >= env.config.coverage_goal
     assert went_east and info["collisions"] == 0
     # Keep acting on the explored map: nothing is left, so the agent says it is done.
-    for _ in range(40):
+    for _ in range(100):
         action = agent.act(obs, info)
         if agent.done:
             break
         obs, *_, info = env.step(action)
-    assert agent.done or info["coverage"] > 0.99
+    assert agent.done
+    np.testing.assert_array_equal(action, [-1.0, 1.0] if continuous else 1)  # it turns in place
 
 
 def test_a_goal_behind_an_unseen_wall_is_blacklisted_and_the_agent_moves_on():

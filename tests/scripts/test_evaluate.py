@@ -5,10 +5,12 @@ from __future__ import annotations
 import csv
 import json
 
+import shutil
+
 import pytest
 
 import agents.evaluation as evaluation
-from agents.evaluation import read_episodes
+from agents.evaluation import COLUMNS, SHIPPED_PPO, read_episodes
 
 REQUIRED = [
     "agent",
@@ -61,7 +63,10 @@ def test_evaluate_writes_every_file_with_the_documented_columns(load_script, tmp
     with open(out / "episodes.csv", newline="") as fh:
         reader = csv.DictReader(fh)
         rows = list(reader)
-    assert set(REQUIRED) <= set(reader.fieldnames)
+    assert set(REQUIRED) <= set(reader.fieldnames) and reader.fieldnames == COLUMNS
+    for agent in ("random", "frontier"):
+        for episode in (0, 1):
+            assert (out / "traces" / agent / f"{episode}.npz").is_file()
     assert sorted((r["agent"], r["seed"]) for r in rows) == [
         ("frontier", "0"),
         ("frontier", "1"),
@@ -110,6 +115,10 @@ def test_a_rerun_after_an_interruption_keeps_finished_episodes(load_script, tmp_
     for key, row in before.items():
         assert next(r for r in after if (r["agent"], r["episode"]) == key) == row
     # Another seed, or another PPO model, into the same folder is refused: the results would mix.
+    other = tmp_path / "other-model"
+    shutil.copytree(SHIPPED_PPO, other)
+    with open(other / "model.zip", "ab") as fh:
+        fh.write(b"\0")  # another model file: the fingerprint differs
     with pytest.raises(SystemExit):
         run(evaluate, out, "--seed", "5")
     assert (
@@ -140,7 +149,7 @@ def test_a_rerun_after_an_interruption_keeps_finished_episodes(load_script, tmp_
                 "--env-kwargs",
                 '{"max_steps": 60}',
                 "--ppo-model",
-                str(tmp_path),
+                str(other),
                 "--no-progress",
             ]
         )

@@ -64,5 +64,11 @@ def test_dqn_resumes_with_its_replay_buffer(load_script, tmp_path):
     assert train.main(["--steps", "256", *args]) == 0
     assert (out / "checkpoints" / "model_replay_buffer_256_steps.pkl").is_file()
     assert train.main(["--steps", "384", "--resume", *args]) == 0
+    from stable_baselines3 import DQN
+
+    model = DQN.load(out / "model.zip")
+    model.load_replay_buffer(out / "replay_buffer.pkl")
+    # 2 envs: about 384 / 2 entries; without the checkpoint's buffer only the last 128 steps (64).
+    assert 180 < model.replay_buffer.size() <= 384 // 2
     agent = SB3Agent.load(out, gym.make("exactmap/Explore-v0", max_steps=30))
     assert agent.model.num_timesteps == 384
