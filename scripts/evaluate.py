@@ -86,7 +86,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.map_dir is not None:
         kwargs["map_dir"] = args.map_dir
     budget = gym.make(args.env, **kwargs).unwrapped.config.max_steps
-    wanted = [r for r in rows if r["agent"] in args.agents and r["episode"] < args.episodes]
+    wanted = sorted(
+        (r for r in rows if r["agent"] in args.agents and r["episode"] < args.episodes),
+        key=lambda r: (args.agents.index(r["agent"]), r["episode"]),
+    )
     paths = write_report(args.out, wanted, budget, title=f"{args.env}, {args.episodes} episodes, seed {args.seed}")
     print(paths["summary_md"].read_text())
     print(f"results in {args.out}/: " + ", ".join(p.name for p in paths.values()) + ", episodes.csv")
