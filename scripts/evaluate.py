@@ -15,7 +15,6 @@ continues where it stopped. Agents: see ``agents.evaluation.AGENTS``.
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
 from pathlib import Path
@@ -23,6 +22,7 @@ from pathlib import Path
 import gymnasium as gym
 
 import envs  # noqa: F401  (registers the ids)
+from agents.cli import json_object, positive_int
 from agents.evaluation import AGENTS, SHIPPED_PPO, evaluate
 from agents.report import write_report
 
@@ -35,23 +35,6 @@ def agent_list(text: str) -> list[str]:
     return names
 
 
-def positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
-
-
-def json_dict(text: str) -> dict:
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise argparse.ArgumentTypeError(f"--env-kwargs must be a JSON object: {err}") from None
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError(f"--env-kwargs must be a JSON object, got {text}")
-    return value
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--env", default="exactmap/Explore-v0", help="a registered env id")
@@ -60,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="episode i uses seed SEED + i")
     parser.add_argument("--out", type=Path, default=Path("results/default"))
     parser.add_argument("--map-dir", default=None, help="a folder of map images (for exactmap/ExploreFolder-v0)")
-    parser.add_argument("--env-kwargs", type=json_dict, default=None, help="JSON settings for gymnasium.make")
+    parser.add_argument("--env-kwargs", type=json_object, default=None, help="JSON settings for gymnasium.make")
     parser.add_argument("--ppo-model", type=Path, default=SHIPPED_PPO, help="a run folder of scripts/train.py")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)

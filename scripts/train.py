@@ -14,7 +14,6 @@ and evaluates with ``scripts/evaluate.py --agents ppo --ppo-model OUT``.
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
 from pathlib import Path
@@ -24,24 +23,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from agents.cli import json_object, positive_int
 from agents.training import read_learning_curve, train
-
-
-def positive_int(text: str) -> int:
-    value = int(text.replace("_", ""))
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
-
-
-def json_dict(text: str) -> dict:
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise argparse.ArgumentTypeError(f"--env-kwargs must be a JSON object: {err}") from None
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError(f"--env-kwargs must be a JSON object, got {text}")
-    return value
 
 
 def plot_learning_curve(run_dir: Path) -> Path | None:
@@ -75,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoint-every", type=positive_int, default=50_000)
     parser.add_argument("--eval-every", type=positive_int, default=20_000)
     parser.add_argument("--eval-episodes", type=positive_int, default=8)
-    parser.add_argument("--env-kwargs", type=json_dict, default=None, help="JSON settings for gymnasium.make")
+    parser.add_argument("--env-kwargs", type=json_object, default=None, help="JSON settings for gymnasium.make")
     parser.add_argument("--tensorboard", default=None, help="TensorBoard log folder (pip install tensorboard)")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)

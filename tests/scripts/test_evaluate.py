@@ -26,21 +26,9 @@ REQUIRED = [
 ]
 
 
-def run(evaluate, out, *extra):
-    return evaluate.main(
-        [
-            "--agents",
-            "random,frontier",
-            "--episodes",
-            "2",
-            "--out",
-            str(out),
-            "--env-kwargs",
-            '{"max_steps": 60}',
-            "--no-progress",
-            *extra,
-        ]
-    )
+def run(evaluate, out, *extra, agents="random,frontier", episodes=2):
+    args = ["--agents", agents, "--episodes", str(episodes), "--out", str(out)]
+    return evaluate.main([*args, "--env-kwargs", '{"max_steps": 60}', "--no-progress", *extra])
 
 
 def test_evaluate_writes_every_file_with_the_documented_columns(load_script, tmp_path, capsys):
@@ -120,38 +108,9 @@ def test_a_rerun_after_an_interruption_keeps_finished_episodes(load_script, tmp_
         fh.write(b"\0")  # another model file: the fingerprint differs
     with pytest.raises(SystemExit):
         run(evaluate, out, "--seed", "5")
-    assert (
-        evaluate.main(
-            [
-                "--agents",
-                "ppo",
-                "--episodes",
-                "1",
-                "--out",
-                str(out),
-                "--env-kwargs",
-                '{"max_steps": 60}',
-                "--no-progress",
-            ]
-        )
-        == 0
-    )
+    assert run(evaluate, out, agents="ppo", episodes=1) == 0  # the shipped model joins the folder
     with pytest.raises(SystemExit):
-        evaluate.main(
-            [
-                "--agents",
-                "ppo",
-                "--episodes",
-                "1",
-                "--out",
-                str(out),
-                "--env-kwargs",
-                '{"max_steps": 60}',
-                "--ppo-model",
-                str(other),
-                "--no-progress",
-            ]
-        )
+        run(evaluate, out, "--ppo-model", str(other), agents="ppo", episodes=1)
     assert json.loads((out / "run.json").read_text())["settings"]["seed"] == 0
 
 
