@@ -263,8 +263,8 @@ def evaluate(
     kwargs = dict(env_kwargs or {})
     if map_dir is not None:
         kwargs["map_dir"] = str(map_dir)
+    env = gym.make(env_id, render_mode="rgb_array", **kwargs)  # bad settings fail here, before any file
     run = Path(out)
-    run.mkdir(parents=True, exist_ok=True)
     settings = {"env_id": env_id, "env_kwargs": kwargs, "seed": seed}
     if "ppo" in agents:  # finished ppo episodes of another model must not be mixed in
         settings["ppo_model"] = model_fingerprint(ppo_model)
@@ -280,6 +280,7 @@ def evaluate(
     if saved_model and not model:
         settings["ppo_model"] = saved_model  # keep the record of the model behind earlier ppo rows
     record = {"settings": settings, "agents": agents, "episodes": episodes, "command": command}
+    run.mkdir(parents=True, exist_ok=True)
     _atomic_write(settings_path, lambda fh: fh.write(json.dumps(record, indent=2) + "\n"))
 
     csv_path = run / "episodes.csv"
@@ -287,7 +288,6 @@ def evaluate(
     done = {(r["agent"], r["episode"]) for r in rows if (run / "traces" / r["agent"] / f"{r['episode']}.npz").is_file()}
     rows = [r for r in rows if (r["agent"], r["episode"]) in done]
     todo = [(a, i) for a in agents for i in range(episodes) if (a, i) not in done]
-    env = gym.make(env_id, render_mode="rgb_array", **kwargs)
     base = base_env(env)
     n_maps = len(base.folder) if base.folder is not None else 0
     bar = tqdm(

@@ -117,6 +117,9 @@ def test_a_rerun_after_an_interruption_keeps_finished_episodes(load_script, tmp_
 def test_bad_arguments_are_refused(load_script, tmp_path):
     evaluate = load_script("evaluate")
     with pytest.raises(SystemExit):
+        run(evaluate, tmp_path / "typo", "--env", "exactmap/Explor-v0")
+    assert not (tmp_path / "typo").exists()  # nothing recorded, so the corrected command can use the folder
+    with pytest.raises(SystemExit):
         evaluate.main(["--agents", "random,nobody", "--out", str(tmp_path)])
     with pytest.raises(SystemExit):
         evaluate.main(["--episodes", "0", "--out", str(tmp_path)])
