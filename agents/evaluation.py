@@ -28,8 +28,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import math
-import os
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -43,6 +41,7 @@ from tqdm import tqdm
 
 import envs  # noqa: F401  (registers the ids)
 from agents.base import Agent, RandomAgent, base_env
+from agents.files import write_atomic, write_csv_atomic, write_text_atomic
 from agents.frontier import FrontierAgent
 from agents.infogain import InfoGainAgent
 from agents.sb3 import SB3Agent
@@ -183,30 +182,9 @@ def run_episode(
     return EpisodeResult(row, trace, frame)
 
 
-def _atomic_write(path: Path, write: Callable[[Any], None], mode: str = "w") -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, mode, newline="" if "b" not in mode else None) as fh:
-        write(fh)
-    os.replace(tmp, path)
-
-
 def write_episodes(path: Path, rows: Iterable[dict[str, Any]]) -> None:
     """``episodes.csv`` with :data:`COLUMNS`, written atomically (floats with 6 significant digits)."""
-
-    def fmt(v: Any) -> Any:
-        if v is None or (isinstance(v, float) and math.isnan(v)):
-            return ""
-        if isinstance(v, float):
-            return f"{v:.6g}"
-        return v
-
-    def write(fh: Any) -> None:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: fmt(r.get(k)) for k in COLUMNS})
-
-    _atomic_write(path, write)
+    write_csv_atomic(path, COLUMNS, rows)
 
 
 def read_episodes(path: str | Path) -> list[dict[str, Any]]:
@@ -281,7 +259,7 @@ def evaluate(
         settings["ppo_model"] = saved_model  # keep the record of the model behind earlier ppo rows
     record = {"settings": settings, "agents": agents, "episodes": episodes, "command": command}
     run.mkdir(parents=True, exist_ok=True)
-    _atomic_write(settings_path, lambda fh: fh.write(json.dumps(record, indent=2) + "\n"))
+    write_text_atomic(settings_path, json.dumps(record, indent=2) + "\n")
 
     csv_path = run / "episodes.csv"
     rows = read_episodes(csv_path) if csv_path.is_file() else []
@@ -308,10 +286,10 @@ def evaluate(
             result = run_episode(env, current, seed + i, options, env_id, i)
             trace_dir = run / "traces" / name
             trace_dir.mkdir(parents=True, exist_ok=True)
-            _atomic_write(trace_dir / f"{i}.npz", lambda fh, t=result.trace: np.savez(fh, **t), "wb")
+            write_atomic(trace_dir / f"{i}.npz", lambda tmp, t=result.trace: np.savez(tmp, **t))
             if i == 0 and result.frame is not None:
                 frame = Image.fromarray(result.frame)
-                _atomic_write(run / f"final_map_{name}.png", lambda fh, f=frame: f.save(fh, "PNG"), "wb")
+                write_atomic(run / f"final_map_{name}.png", frame.save)
             rows.append(result.row)
             write_episodes(csv_path, rows)
             bar.update(1)

@@ -51,6 +51,8 @@ class Belief:
     :param parent: Dijkstra tree (flat indices).
     :param cell: the robot's cell ``(row, col)``.
     :param pose: ``(x_m, y_m, heading_rad)``.
+    :param blocking: what the robot's moves are checked against: believed occupied, except where it
+        has stood (None: ``occupied``).
     """
 
     prob: np.ndarray
@@ -62,6 +64,11 @@ class Belief:
     parent: np.ndarray
     cell: tuple[int, int]
     pose: tuple[float, float, float]
+    blocking: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.blocking is None:
+            self.blocking = self.occupied
 
 
 @dataclass
@@ -175,11 +182,10 @@ class PlanningAgent(Agent):
             # (a camera with a 0.5 m minimum range would otherwise never dare its first step).
             free |= self.disk_cells(x, y, self.blind_m) & ~occupied
         unknown = ~occupied & ~free
-        passable = passable_cells(
-            occupied & ~self.visited, free, res, self.origin_m, self.radius_m + self.options.clearance_m
-        )
+        blocking = occupied & ~self.visited
+        passable = passable_cells(blocking, free, res, self.origin_m, self.radius_m + self.options.clearance_m)
         dist, parent = dijkstra(passable, cell)
-        return Belief(prob, free, occupied, unknown, passable, dist * res, parent, cell, pose)
+        return Belief(prob, free, occupied, unknown, passable, dist * res, parent, cell, pose, blocking)
 
     def _mark_visited(self, x: float, y: float) -> None:
         # The cells under the robot are free whatever the belief says (the blind zone leaves them at the prior).
@@ -277,9 +283,8 @@ class PlanningAgent(Agent):
         path = extract_path(belief.parent, belief.dist_m, self.goal.cell)
         self.last_path = path
         x, y, _ = belief.pose
-        occ_map = belief.occupied & ~self.visited
         geom = (self.shape[0], self.shape[1], self.origin_m[0], self.origin_m[1], self.resolution_m)
-        flat = occ_map.ravel()
+        flat = belief.blocking.ravel()
         best = None
         for row, col in path[1:]:
             px, py = self.cell_centre((int(row), int(col)))
@@ -310,7 +315,7 @@ class PlanningAgent(Agent):
             self._maneuver = None
         if abs(err) > self._heading_tolerance():
             return self._turn_towards(err)
-        belief_map = GridMap(belief.occupied & ~self.visited, self.resolution_m, self.origin_m, name="belief")
+        belief_map = GridMap(belief.blocking, self.resolution_m, self.origin_m, name="belief")
         if not move(belief_map, belief.pose, cfg.step_m, 0.0, self.check_radius_m)[1]:
             return _FORWARD
         # Blocked: of the headings one to three turns away, take the free step that ends nearest the

@@ -13,9 +13,7 @@
 
 from __future__ import annotations
 
-import csv
 import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +24,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from PIL import Image
 from scipy import stats
+
+from agents.files import write_atomic, write_csv_atomic, write_text_atomic
 
 __all__ = ["METRICS", "summarize", "write_report"]
 
@@ -145,17 +145,9 @@ def paired_table(rows: list[dict[str, Any]], metric: str = "entropy_auc") -> str
     return "\n".join(lines) + "\n"
 
 
-def _write_atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def _save_figure(fig: plt.Figure, path: Path) -> None:
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
+    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110))
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def _curves(out: Path, rows: list[dict[str, Any]], agent: str, budget: int) -> tuple[np.ndarray, list]:
@@ -182,25 +174,7 @@ def write_report(out: str | Path, rows: list[dict[str, Any]], budget: int, title
     summary = summarize(rows, agents)
     paths = {"summary_csv": run / "summary.csv", "summary_md": run / "summary.md"}
 
-    def write_csv(fh: Any) -> None:
-        w = csv.DictWriter(fh, fieldnames=["agent", "metric", "mean", "ci95_low", "ci95_high", "n"])
-        w.writeheader()
-        for s in summary:
-            w.writerow(
-                {
-                    k: (
-                        f"{v:.6g}"
-                        if isinstance(v, float) and not math.isnan(v)
-                        else ("" if isinstance(v, float) else v)
-                    )
-                    for k, v in s.items()
-                }
-            )
-
-    tmp = paths["summary_csv"].with_name("summary.csv.tmp")
-    with open(tmp, "w", newline="") as fh:
-        write_csv(fh)
-    os.replace(tmp, paths["summary_csv"])
+    write_csv_atomic(paths["summary_csv"], ["agent", "metric", "mean", "ci95_low", "ci95_high", "n"], summary)
     heading = f"# {title}\n\n" if title else ""
     note = (
         "Mean ± 95 % confidence half-width over episodes (Student's t). Entropy is the reachable region's; "
@@ -211,7 +185,7 @@ def write_report(out: str | Path, rows: list[dict[str, Any]], budget: int, title
         "\n**Paired, entropy AUC** (the same episodes): in how many the row agent's AUC was lower than the "
         "column agent's, and the one-sided Wilcoxon signed-rank p-value.\n\n" + paired_table(rows)
     )
-    _write_atomic_text(paths["summary_md"], heading + note + markdown_table(summary) + paired)
+    write_text_atomic(paths["summary_md"], heading + note + markdown_table(summary) + paired)
 
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     fig_h, ax_h = plt.subplots(figsize=(6.4, 4), constrained_layout=True)
@@ -231,18 +205,13 @@ def write_report(out: str | Path, rows: list[dict[str, Any]], budget: int, title
         cov = np.array([np.interp(grid, p, c, right=c[-1]) for p, c in cov_paths])
         # Past an episode's own path the coverage is held; each curve ends where the longest path ends.
         ax_c.plot(grid, cov.mean(axis=0), color=color, label=agent)
-    ax_h.set_xlabel("step")
-    ax_h.set_ylabel("region entropy / prior entropy")
-    ax_h.set_ylim(0, 1.02)
-    ax_h.grid(alpha=0.3)
-    ax_h.legend()
-    ax_h.set_title(title or "entropy against steps")
-    ax_c.set_xlabel("path length (m)")
-    ax_c.set_ylabel("coverage")
-    ax_c.set_ylim(0, 1.0)
-    ax_c.grid(alpha=0.3)
-    ax_c.legend()
-    ax_c.set_title(title or "coverage against path length")
+    for ax, xlabel, ylabel, top, what in (
+        (ax_h, "step", "region entropy / prior entropy", 1.02, "entropy against steps"),
+        (ax_c, "path length (m)", "coverage", 1.0, "coverage against path length"),
+    ):
+        ax.set(xlabel=xlabel, ylabel=ylabel, ylim=(0, top), title=title or what)
+        ax.grid(alpha=0.3)
+        ax.legend()
     paths["entropy_png"] = run / "entropy.png"
     paths["coverage_png"] = run / "coverage.png"
     _save_figure(fig_h, paths["entropy_png"])

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import re
 from pathlib import Path
 from typing import Any
@@ -27,6 +26,7 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
 from tqdm import tqdm
 
+from agents.files import write_atomic, write_text_atomic
 from agents.sb3 import ALGORITHMS, CROP_KWARGS, DEFAULT_HYPERPARAMS, make_model, make_vec_env
 
 __all__ = ["latest_checkpoint", "read_learning_curve", "train"]
@@ -68,12 +68,6 @@ def latest_checkpoint(run_dir: str | Path) -> tuple[Path, int] | None:
     return path, steps
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def _write_learning_curve(run_dir: Path) -> Path | None:
     npz = run_dir / "eval" / "evaluations.npz"
     if not npz.is_file():
@@ -83,7 +77,7 @@ def _write_learning_curve(run_dir: Path) -> Path | None:
     for t, r, n in zip(data["timesteps"], data["results"], data["ep_lengths"]):
         rows.append(f"{int(t)},{float(np.mean(r)):.6g},{float(np.std(r)):.6g},{float(np.mean(n)):.6g}")
     path = run_dir / "learning_curve.csv"
-    _write_atomic(path, "\n".join(rows) + "\n")
+    write_text_atomic(path, "\n".join(rows) + "\n")
     return path
 
 
@@ -183,7 +177,7 @@ def train(
         "command": command,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
     }
-    _write_atomic(cfg_path, json.dumps(record, indent=2) + "\n")
+    write_text_atomic(cfg_path, json.dumps(record, indent=2) + "\n")
 
     torch.set_num_threads(2)
     venv = make_vec_env(env_id, n_envs, seed, env_kwargs)
@@ -226,12 +220,7 @@ def train(
         _write_learning_curve(run)
         venv.close()
         eval_env.close()
-    final = run / "model.zip"
-    tmp = run / "model.tmp.zip"
-    model.save(tmp)
-    os.replace(tmp, final)
+    final = write_atomic(run / "model.zip", model.save)
     if algo == "dqn":  # for fine-tuning from the final model with the experience it had
-        tmp = run / "replay_buffer.tmp.pkl"
-        model.save_replay_buffer(tmp)
-        os.replace(tmp, run / "replay_buffer.pkl")
+        write_atomic(run / "replay_buffer.pkl", model.save_replay_buffer)
     return final
