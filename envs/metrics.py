@@ -10,7 +10,7 @@ from numba import njit
 
 from ism.grid import binary_entropy_bits
 
-__all__ = ["MapMetrics", "map_metrics"]
+__all__ = ["MapMetrics", "map_metrics", "region_sums"]
 
 
 class MapMetrics(NamedTuple):
@@ -30,7 +30,7 @@ class MapMetrics(NamedTuple):
 
 
 @njit(cache=True)
-def _metrics(
+def region_sums(
     prob_flat: np.ndarray,
     truth_flat: np.ndarray,
     observed_flat: np.ndarray,
@@ -38,6 +38,8 @@ def _metrics(
     free_idx: np.ndarray,
     free_threshold: float,
 ) -> tuple:
+    """``(entropy bits, covered free cells, squared error, log-loss bits, observed region cells)``,
+    summed over the region in one pass."""
     entropy = 0.0
     brier = 0.0
     loss = 0.0
@@ -75,7 +77,7 @@ def map_metrics(
     :param free_idx: flat indices of the reachable free cells (int64).
     :param free_threshold: a free cell is explored below this probability.
     """
-    entropy, covered, brier, loss, n_obs = _metrics(
+    entropy, covered, brier, loss, n_obs = region_sums(
         prob.ravel(), truth.ravel(), observed.ravel(), region_idx, free_idx, free_threshold
     )
     return MapMetrics(

@@ -5,6 +5,7 @@ Model", ACC 2016. Imports numpy, scipy and numba only.
 """
 
 from ism.approx import approx_update, logodds_update
+from ism.batch import BatchScanUpdate, GridBatch, update_scan_batch
 from ism.bruteforce import ray_posterior_bruteforce
 from ism.evidence import scan_log_evidence
 from ism.exact import ray_posterior, sequential_update, synergistic_update
@@ -16,7 +17,9 @@ from ism.update import METHODS, update_scan, update_scan_cells
 
 __all__ = [
     "METHODS",
+    "BatchScanUpdate",
     "BeamModel",
+    "GridBatch",
     "OccupancyGrid",
     "RayCells",
     "ScanUpdate",
@@ -35,6 +38,7 @@ __all__ = [
     "synergistic_update",
     "traverse_ray",
     "update_scan",
+    "update_scan_batch",
     "update_scan_cells",
     "xtion",
 ]

@@ -164,6 +164,33 @@ def approx_scan(
     return nt, dh
 
 
+def logodds_params(
+    resolution_m: float, p_hit: float = 0.7, p_miss: float = 0.4, alpha_m: float | None = None
+) -> tuple[float, float, float]:
+    """The checked options of :func:`logodds_update` as its kernel takes them:
+    ``(odds_hit, odds_miss, alpha_m)``."""
+    p_hit = check_fraction(p_hit, "p_hit", open_low=True, open_high=True)
+    p_miss = check_fraction(p_miss, "p_miss", open_low=True, open_high=True)
+    if not p_miss < 0.5 < p_hit:
+        raise ValueError(f"p_hit must be > 0.5 and p_miss < 0.5, got p_hit={p_hit}, p_miss={p_miss}")
+    alpha = 2.0 * resolution_m if alpha_m is None else check_finite_scalar(alpha_m, "alpha_m", positive=True)
+    return p_hit / (1.0 - p_hit), p_miss / (1.0 - p_miss), alpha
+
+
+def approx_params(
+    resolution_m: float, k: float = 0.6, s: float = 0.6, length_unit: str = "cell"
+) -> tuple[float, float]:
+    """The checked options of :func:`approx_update` as its kernel takes them: ``(k_m, s_m)``."""
+    k = check_finite_scalar(k, "k", positive=True)
+    s = check_finite_scalar(s, "s", positive=True)
+    if length_unit not in ("cell", "m"):
+        raise ValueError(f"length_unit must be 'cell' or 'm', got {length_unit!r}")
+    if k * _INV_SQRT_2PI / s + 0.5 >= 1.0:
+        raise ValueError(f"k / (s sqrt(2 pi)) must be < 0.5 so that P < 1, got k={k}, s={s}")
+    scale = resolution_m if length_unit == "cell" else 1.0
+    return k * scale, s * scale
+
+
 def logodds_update(
     grid: OccupancyGrid,
     pose: Pose,
@@ -187,19 +214,15 @@ def logodds_update(
         holding the return is always within ``alpha/2`` of it.
     Other parameters as :func:`ism.exact.synergistic_update`.
     """
-    p_hit = check_fraction(p_hit, "p_hit", open_low=True, open_high=True)
-    p_miss = check_fraction(p_miss, "p_miss", open_low=True, open_high=True)
-    if not p_miss < 0.5 < p_hit:
-        raise ValueError(f"p_hit must be > 0.5 and p_miss < 0.5, got p_hit={p_hit}, p_miss={p_miss}")
-    alpha = 2.0 * grid.resolution_m if alpha_m is None else check_finite_scalar(alpha_m, "alpha_m", positive=True)
+    odds_hit, odds_miss, alpha = logodds_params(grid.resolution_m, p_hit, p_miss, alpha_m)
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
     with scratch_guard(grid):
         nt, dh = logodds_scan(
             *inp.scan_args(),
             float(sensor.z_min_m),
             float(sensor.z_max_m),
-            p_hit / (1.0 - p_hit),
-            p_miss / (1.0 - p_miss),
+            odds_hit,
+            odds_miss,
             alpha,
             grid.p_min,
             grid.p_max,
@@ -239,21 +262,15 @@ def approx_update(
 
     Other parameters as :func:`ism.exact.synergistic_update`.
     """
-    k = check_finite_scalar(k, "k", positive=True)
-    s = check_finite_scalar(s, "s", positive=True)
-    if length_unit not in ("cell", "m"):
-        raise ValueError(f"length_unit must be 'cell' or 'm', got {length_unit!r}")
-    if k * _INV_SQRT_2PI / s + 0.5 >= 1.0:
-        raise ValueError(f"k / (s sqrt(2 pi)) must be < 0.5 so that P < 1, got k={k}, s={s}")
-    scale = grid.resolution_m if length_unit == "cell" else 1.0
+    k_m, s_m = approx_params(grid.resolution_m, k, s, length_unit)
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
     with scratch_guard(grid):
         nt, dh = approx_scan(
             *inp.scan_args(),
             float(sensor.z_min_m),
             float(sensor.z_max_m),
-            k * scale,
-            s * scale,
+            k_m,
+            s_m,
             grid.p_min,
             grid.p_max,
             grid._scratch("delta"),
