@@ -19,7 +19,7 @@ from numba import njit
 from ism.grid import OccupancyGrid
 from ism.raycast import NO_STOP, ray_buffers, traverse
 from ism.scan import Pose, prepare_scan
-from ism.sensor import BeamModel, likelihood_into
+from ism.sensor import BeamModel, SensorParams, likelihood_into
 
 __all__ = ["scan_log_evidence"]
 
@@ -33,13 +33,13 @@ def log_evidence_scan(
     heading_rad: float,
     angles_rad: np.ndarray,
     ranges_m: np.ndarray,
-    sensor_params: tuple,
+    sensor_params: SensorParams,
     outside_prior: float,
     out: np.ndarray,
 ) -> None:
     """``out[r] = ln Z`` of ray ``r`` (NaN for a return closer than ``z_min``, ``-inf`` if impossible)."""
-    z_min = sensor_params[0]
-    z_max = sensor_params[1]
+    z_min = sensor_params.z_min_m
+    z_max = sensor_params.z_max_m
     outside = outside_prior > 0.0
     cells, entry, exit_ = ray_buffers(geometry, z_max, outside)
     m = cells.size
@@ -52,7 +52,7 @@ def log_evidence_scan(
         n = traverse(
             x_m, y_m, heading_rad + angles_rad[r], z_max, geometry, NO_STOP, False, outside, cells, entry, exit_
         )
-        likelihood_into(entry, n, z, *sensor_params, lik)
+        likelihood_into(entry, n, z, sensor_params, lik)
         b = 1.0
         total = 0.0
         for k in range(n):

@@ -33,7 +33,7 @@ from ism.scan import (
     scratch_guard,
     touch,
 )
-from ism.sensor import BeamModel, likelihood_into
+from ism.sensor import BeamModel, SensorParams, likelihood_into
 
 __all__ = ["ray_posterior", "synergistic_update", "sequential_update"]
 
@@ -136,7 +136,7 @@ def exact_scan(
     heading_rad: float,
     angles_rad: np.ndarray,
     ranges_m: np.ndarray,
-    sensor_params: tuple,
+    sensor_params: SensorParams,
     p_min: float,
     p_max: float,
     outside_prior: float,
@@ -158,8 +158,8 @@ def exact_scan(
     before ``z_min``) block it like any other, and so do cells beyond the grid at
     ``outside_prior`` (skipped when it is 0). Only the observable grid cells are written.
     """
-    z_min = sensor_params[0]
-    z_max = sensor_params[1]
+    z_min = sensor_params.z_min_m
+    z_max = sensor_params.z_max_m
     outside = outside_prior > 0.0
     cells, entry, exit_ = ray_buffers(geometry, z_max, outside)
     m = cells.size
@@ -185,7 +185,7 @@ def exact_scan(
         for k in range(n):
             c = cells[k]
             prior[k] = prob_flat[c] if c >= 0 else outside_prior
-        likelihood_into(entry, n, z, *sensor_params, lik)
+        likelihood_into(entry, n, z, sensor_params, lik)
         if not ray_posterior_odds(prior, lik, n, w, bf, out, lo, hi, not sequential):
             continue
         for k in range(n):

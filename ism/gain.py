@@ -46,7 +46,7 @@ from numba import njit
 from ism._checks import check_pose, check_vector
 from ism.grid import OccupancyGrid, binary_entropy_bits
 from ism.raycast import NO_STOP, ray_buffers, traverse
-from ism.sensor import _UNIT_NORM, BeamModel, _phi_between, max_reading_mass, return_mass
+from ism.sensor import _UNIT_NORM, BeamModel, SensorParams, _phi_between, max_reading_mass, return_mass
 
 __all__ = ["GAIN_METHODS", "Gain", "ray_gain", "scan_gain", "scan_gains"]
 
@@ -119,21 +119,21 @@ def ray_gain_exact(
     exit_: np.ndarray,
     n: int,
     observable: np.ndarray,
-    params: tuple,
+    params: SensorParams,
     lik: np.ndarray,
     a: np.ndarray,
     pieces: np.ndarray,
 ) -> float:
     """The exact gain of one ray, O(n^2): every outcome's posterior in full."""
-    z_min, z_max = params[0], params[1]
-    w_max, q_max = params[5], params[6]
+    z_min, z_max = params.z_min_m, params.z_max_m
+    w_max, q_max = params.w_max, params.q_max
     m = _outcome_pieces(entry, exit_, n, z_min, z_max, pieces)
     gain = 0.0
     for j in range(m):
         lo, hi = pieces[j], pieces[j + 1]
         for k in range(n):
-            lik[k] = return_mass(lo, hi, entry[k], *params)
-        lik[n] = return_mass(lo, hi, math.inf, *params)
+            lik[k] = return_mass(lo, hi, entry[k], params)
+        lik[n] = return_mass(lo, hi, math.inf, params)
         gain += _outcome_term(prior, lik, n, observable, a)
     for k in range(n):
         lik[k] = max_reading_mass(entry[k], z_min, z_max, w_max, q_max)
@@ -148,7 +148,7 @@ def ray_gain_banded(
     exit_: np.ndarray,
     n: int,
     observable: np.ndarray,
-    params: tuple,
+    params: SensorParams,
     band_m: float,
     tolerance: float,
     work: np.ndarray,
@@ -159,8 +159,8 @@ def ray_gain_banded(
     ``work`` is scratch of shape ``(24, n + 1)``; beyond ``band_m`` from a piece every cell's
     Gaussian mass in it is below ``tolerance`` times the floor's (:func:`_band_m`).
     """
-    z_min, z_max, w_hit = params[0], params[1], params[2]
-    w_max, q_max, w_short = params[5], params[6], params[7]
+    z_min, z_max, w_hit = params.z_min_m, params.z_max_m, params.w_hit
+    w_max, q_max, w_short = params.w_max, params.q_max, params.w_short
     c_in = (1.0 - w_max) * max(1.0 - w_hit - w_short, 0.0)  # uniform floor per unit U, a cell in range
     c_none = 1.0 - q_max
     span = z_max - z_min
@@ -246,7 +246,7 @@ def ray_gain_banded(
     cdf = work[18]
     cdf_at = work[19]
     g_band = work[20]
-    sigma_a, sigma_b = params[3], params[4]
+    sigma_a, sigma_b = params.sigma_a_m, params.sigma_b_per_m
     for k in range(n):
         cdf_at[k] = -1.0
         if entry[k] >= z_min and w_hit > 0.0:
@@ -346,7 +346,7 @@ def scan_gain_kernel(
     geometry: tuple,
     poses: np.ndarray,
     angles_rad: np.ndarray,
-    params: tuple,
+    params: SensorParams,
     outside_prior: float,
     banded: bool,
     band_m: float,
@@ -355,7 +355,7 @@ def scan_gain_kernel(
     bounds: np.ndarray,
 ) -> None:
     """Gain of a scan from each pose of ``poses`` ``(N, 3)`` on the map ``prob_flat``, into ``gains``/``bounds``."""
-    z_min, z_max = params[0], params[1]
+    z_min, z_max = params.z_min_m, params.z_max_m
     outside = outside_prior > 0.0
     cells, entry, exit_ = ray_buffers(geometry, z_max, outside)
     size = cells.size

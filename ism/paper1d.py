@@ -20,7 +20,7 @@ from numba import njit
 from ism.approx import approx_ray
 from ism.bruteforce import enumerate_posterior, ray_posterior_bruteforce
 from ism.exact import ray_posterior, ray_posterior_odds
-from ism.sensor import BeamModel, lidar, likelihood_into
+from ism.sensor import BeamModel, SensorParams, lidar, likelihood_into
 
 __all__ = ["PAPER_1D", "best_time", "speedup_table", "theory_ratio", "time_1d"]
 
@@ -75,7 +75,7 @@ def _repeat_prop1_with_likelihood(
     prior: np.ndarray,
     entry: np.ndarray,
     z: float,
-    params: tuple,
+    params: SensorParams,
     lik: np.ndarray,
     w: np.ndarray,
     bf: np.ndarray,
@@ -85,7 +85,7 @@ def _repeat_prop1_with_likelihood(
     acc = 0.0
     n = prior.size
     for _ in range(reps):
-        likelihood_into(entry, n, z, *params, lik)
+        likelihood_into(entry, n, z, params, lik)
         ray_posterior_odds(prior, lik, n, w, bf, odds, 1e-300, 1e300, False)
         acc += odds[0]
     return acc

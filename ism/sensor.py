@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -29,7 +30,7 @@ from scipy.special import ndtr, ndtri
 
 from ism._checks import as_real_array, check_finite_scalar, check_fraction, check_positive_int, check_vector
 
-__all__ = ["BeamModel", "lidar", "kinect", "xtion", "hokuyo"]
+__all__ = ["BeamModel", "SensorParams", "lidar", "kinect", "xtion", "hokuyo"]
 
 _SQRT2 = math.sqrt(2.0)
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
@@ -43,6 +44,26 @@ _SIGMA_CEILING_M = 1e100
 _UNIT_NORM = 8.5
 
 
+class SensorParams(NamedTuple):
+    """The scalars of a :class:`BeamModel` as the numba kernels take them
+    (:meth:`BeamModel.kernel_params`); the kernels read them by name.
+
+    ``cut_x2`` is the square of the distance, in sigmas, beyond which the Gaussian term is below
+    rounding against the uniform floor (``inf``: never skipped).
+    """
+
+    z_min_m: float
+    z_max_m: float
+    w_hit: float
+    sigma_a_m: float
+    sigma_b_per_m: float
+    w_max: float
+    q_max: float
+    w_short: float
+    lambda_short_per_m: float
+    cut_x2: float
+
+
 @njit(cache=True, inline="always")
 def _w_rand(w_hit: float, w_short: float) -> float:
     """``1 - w_hit - w_short``, never below 0 (0.9 + 0.1 leaves -2.8e-17 in double)."""
@@ -50,40 +71,28 @@ def _w_rand(w_hit: float, w_short: float) -> float:
 
 
 @njit(cache=True, inline="always")
-def _obstacle_terms(
-    z: float,
-    d: float,
-    z_min: float,
-    w_hit: float,
-    sigma_a: float,
-    sigma_b: float,
-    w_short: float,
-    lambda_short_per_m: float,
-    cut_x2: float,
-    z_max: float,
-    uniform: float,
-) -> float:
+def _obstacle_terms(z: float, d: float, params: SensorParams, uniform: float) -> float:
     """``w_hit Nt(z; d) + w_short Short(z; d)`` for a return ``z`` and a hit at ``d`` in ``[z_min, z_max)``.
 
     Where ``d = z_min`` leaves the short term no room, its weight goes to the uniform term.
-    ``cut_x2`` skips the Gaussian where it is below rounding against the uniform floor.
+    ``params.cut_x2`` skips the Gaussian where it is below rounding against the uniform floor.
     """
+    z_min = params.z_min_m
+    z_max = params.z_max_m
+    w_short = params.w_short
+    w_hit = params.w_hit
     value = 0.0
     if w_short > 0.0:
         if d > z_min:
             if z < d:
-                value = (
-                    w_short
-                    * lambda_short_per_m
-                    * math.exp(-lambda_short_per_m * (z - z_min))
-                    / (-math.expm1(-lambda_short_per_m * (d - z_min)))
-                )
+                lam = params.lambda_short_per_m
+                value = w_short * lam * math.exp(-lam * (z - z_min)) / (-math.expm1(-lam * (d - z_min)))
         else:
             value = w_short * uniform
     if w_hit > 0.0:
-        s = sigma_a + sigma_b * d * d
+        s = params.sigma_a_m + params.sigma_b_per_m * d * d
         x = (z - d) / s
-        if x * x < cut_x2:
+        if x * x < params.cut_x2:
             norm = 1.0
             if z_max - d < _UNIT_NORM * s or d - z_min < _UNIT_NORM * s:
                 norm = 0.5 * (math.erf((z_max - d) / (s * _SQRT2)) - math.erf((z_min - d) / (s * _SQRT2)))
@@ -92,42 +101,29 @@ def _obstacle_terms(
 
 
 @njit(cache=True, inline="always")
-def reading_density(
-    z: float,
-    d: float,
-    z_min: float,
-    z_max: float,
-    w_hit: float,
-    sigma_a: float,
-    sigma_b: float,
-    w_max: float,
-    q_max: float,
-    w_short: float,
-    lambda_short_per_m: float,
-    cut_x2: float,
-) -> float:
+def reading_density(z: float, d: float, params: SensorParams) -> float:
     """Density of return ``z`` (mass of a max reading if ``z >= z_max``) given first hit ``d``.
 
     ``d = inf`` (or ``d >= z_max``) means nothing in range; ``d < z_min`` lies in the blind zone.
     """
+    z_min = params.z_min_m
+    z_max = params.z_max_m
     nothing = not (d < z_max)
     if z >= z_max:
         if nothing:
-            return q_max
+            return params.q_max
         if d < z_min:
             return 1.0
-        return w_max
+        return params.w_max
     if z < z_min:
         return 0.0
     uniform = 1.0 / (z_max - z_min)
     if nothing:
-        return (1.0 - q_max) * uniform
+        return (1.0 - params.q_max) * uniform
     if d < z_min:
         return 0.0
-    floor = (1.0 - w_max) * (_w_rand(w_hit, w_short) * uniform)
-    return floor + (1.0 - w_max) * _obstacle_terms(
-        z, d, z_min, w_hit, sigma_a, sigma_b, w_short, lambda_short_per_m, cut_x2, z_max, uniform
-    )
+    floor = (1.0 - params.w_max) * (_w_rand(params.w_hit, params.w_short) * uniform)
+    return floor + (1.0 - params.w_max) * _obstacle_terms(z, d, params, uniform)
 
 
 @njit(cache=True, inline="always")
@@ -141,31 +137,21 @@ def _phi_between(a: float, b: float) -> float:
 
 
 @njit(cache=True)
-def return_mass(
-    lo: float,
-    hi: float,
-    d: float,
-    z_min: float,
-    z_max: float,
-    w_hit: float,
-    sigma_a: float,
-    sigma_b: float,
-    w_max: float,
-    q_max: float,
-    w_short: float,
-    lambda_short_per_m: float,
-    cut_x2: float,
-) -> float:
+def return_mass(lo: float, hi: float, d: float, params: SensorParams) -> float:
     """Probability of a return in ``[lo, hi)`` given the first hit at ``d``: :func:`reading_density`
     integrated in closed form (``d = inf``: nothing in range). The Gaussian term is left out where
     the whole interval lies beyond the cut on one side, as the density leaves it out there."""
+    z_min = params.z_min_m
+    z_max = params.z_max_m
+    w_hit = params.w_hit
+    w_short = params.w_short
     lo = max(lo, z_min)
     hi = min(hi, z_max)
     if not hi > lo:
         return 0.0
     span = z_max - z_min
     if not d < z_max:
-        return (1.0 - q_max) * (hi - lo) / span
+        return (1.0 - params.q_max) * (hi - lo) / span
     if d < z_min:
         return 0.0
     mass = _w_rand(w_hit, w_short) * (hi - lo) / span
@@ -173,7 +159,7 @@ def return_mass(
         if d > z_min:
             b = min(hi, d)
             if b > lo:
-                lam = lambda_short_per_m
+                lam = params.lambda_short_per_m
                 mass += (
                     w_short
                     * math.exp(-lam * (lo - z_min))
@@ -183,12 +169,13 @@ def return_mass(
         else:
             mass += w_short * (hi - lo) / span
     if w_hit > 0.0:
-        s = sigma_a + sigma_b * d * d
+        s = params.sigma_a_m + params.sigma_b_per_m * d * d
         xa, xb = (lo - d) / s, (hi - d) / s
+        cut_x2 = params.cut_x2
         if not (xa * xa >= cut_x2 and xb * xb >= cut_x2 and xa * xb > 0.0):
             norm = _phi_between((z_min - d) / s, (z_max - d) / s)
             mass += w_hit * _phi_between(xa, xb) / norm
-    return (1.0 - w_max) * mass
+    return (1.0 - params.w_max) * mass
 
 
 @njit(cache=True, inline="always")
@@ -200,55 +187,31 @@ def max_reading_mass(d: float, z_min: float, z_max: float, w_max: float, q_max: 
 
 
 @njit(cache=True)
-def likelihood_into(
-    entry_m: np.ndarray,
-    n: int,
-    z: float,
-    z_min: float,
-    z_max: float,
-    w_hit: float,
-    sigma_a: float,
-    sigma_b: float,
-    w_max: float,
-    q_max: float,
-    w_short: float,
-    lambda_short_per_m: float,
-    cut_x2: float,
-    out: np.ndarray,
-) -> None:
+def likelihood_into(entry_m: np.ndarray, n: int, z: float, params: SensorParams, out: np.ndarray) -> None:
     """``out[k] = f_{k+1}(z)`` for the ``n`` ray cells with entry distances ``entry_m[:n]``, and
     ``out[n] = f_{n+1}(z)`` (nothing within range); equal to :func:`reading_density` cell by cell,
     with the terms that depend only on ``z`` computed once."""
+    z_min = params.z_min_m
+    z_max = params.z_max_m
     if not z < z_max or z < z_min:
         for k in range(n):
-            out[k] = reading_density(
-                z, entry_m[k], z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short_per_m, cut_x2
-            )
+            out[k] = reading_density(z, entry_m[k], params)
     else:
         uniform = 1.0 / (z_max - z_min)
-        floor = (1.0 - w_max) * (_w_rand(w_hit, w_short) * uniform)
+        floor = (1.0 - params.w_max) * (_w_rand(params.w_hit, params.w_short) * uniform)
         for k in range(n):
             d = entry_m[k]
             if d < z_min or not d < z_max:
-                out[k] = reading_density(
-                    z, d, z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short_per_m, cut_x2
-                )
+                out[k] = reading_density(z, d, params)
             else:
-                out[k] = floor + (1.0 - w_max) * _obstacle_terms(
-                    z, d, z_min, w_hit, sigma_a, sigma_b, w_short, lambda_short_per_m, cut_x2, z_max, uniform
-                )
-    out[n] = reading_density(
-        z, math.inf, z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short_per_m, cut_x2
-    )
+                out[k] = floor + (1.0 - params.w_max) * _obstacle_terms(z, d, params, uniform)
+    out[n] = reading_density(z, math.inf, params)
 
 
 @njit(cache=True)
-def _density_many(z: np.ndarray, d: np.ndarray, params: tuple, out: np.ndarray) -> None:
-    z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short_per_m, cut_x2 = params
+def _density_many(z: np.ndarray, d: np.ndarray, params: SensorParams, out: np.ndarray) -> None:
     for i in range(z.size):
-        out[i] = reading_density(
-            z[i], d[i], z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short_per_m, cut_x2
-        )
+        out[i] = reading_density(z[i], d[i], params)
 
 
 @njit(cache=True)
@@ -365,9 +328,9 @@ class BeamModel:
         d = np.asarray(d_m, dtype=np.float64)
         return self.sigma_a_m + self.sigma_b_per_m * d * d
 
-    def kernel_params(self) -> tuple[float, ...]:
-        """The scalars the numba kernels take, in :func:`reading_density`'s order after ``z, d``."""
-        return (
+    def kernel_params(self) -> SensorParams:
+        """The scalars the numba kernels take, by name (:class:`SensorParams`)."""
+        return SensorParams(
             self.z_min_m,
             self.z_max_m,
             self.w_hit,
@@ -414,7 +377,7 @@ class BeamModel:
             raise ValueError(f"entry_m must be increasing within [0, z_max_m) = [0, {self.z_max_m})")
         z = float(self.normalize_readings(np.asarray([z_m]), name="z_m")[0])  # keeps float32 as float32
         out = np.empty(d.size + 1, dtype=np.float64)
-        likelihood_into(d, d.size, z, *self.kernel_params(), out)
+        likelihood_into(d, d.size, z, self.kernel_params(), out)
         return out
 
     def pdf(self, z_m: np.ndarray | float, first_hit_m: np.ndarray | float) -> np.ndarray:
@@ -441,7 +404,7 @@ class BeamModel:
         d = float(first_hit_m)
         if math.isnan(d) or d < 0.0:
             raise ValueError(f"first_hit_m must be >= 0 or inf, got {first_hit_m}")
-        return float(return_mass(lo, hi, d, *self.kernel_params()))
+        return float(return_mass(lo, hi, d, self.kernel_params()))
 
     def sample(self, first_hit_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Draw one reading per ray given its true first-hit distance (inverse-transform sampling).

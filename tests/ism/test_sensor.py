@@ -10,6 +10,7 @@ from scipy import integrate, stats
 
 import ism
 from ism.reference import likelihood_numpy
+from ism.sensor import SensorParams
 
 MODELS = {
     "lidar": ism.lidar(),
@@ -203,3 +204,13 @@ def test_weights_summing_to_one_leave_no_negative_density():
     for z in np.linspace(0.05, 0.999, 200):
         assert np.all(sensor.likelihood(entry, z) >= 0.0)
     assert np.all(likelihood_numpy(sensor, entry, 0.5) >= 0.0)
+
+
+def test_kernel_params_name_every_field():
+    sensor = ism.kinect(w_short=0.05)
+    params = sensor.kernel_params()
+    assert isinstance(params, SensorParams)
+    for name in SensorParams._fields[:-1]:  # every field but the cut is the sensor's own parameter
+        assert getattr(params, name) == getattr(sensor, name), name
+    assert math.isfinite(params.cut_x2) and params.cut_x2 > 0.0
+    assert ism.lidar(w_hit=0.0).kernel_params().cut_x2 == math.inf
