@@ -8,6 +8,10 @@ Which wrapper goes with which SB3 policy:
   crop of at least 36 x 36);
 - :class:`EgocentricCrop` with ``keep_pose=True`` (``Dict`` of the crop and the pose):
   ``MultiInputPolicy`` with the default image normalisation.
+
+:class:`EgocentricCropVector` is the same crop over a ``gymnasium.vector.VectorEnv`` (one trail per
+slot, the terminal observations of ``SAME_STEP`` autoresets cropped too). Both call one numba
+kernel, :func:`egocentric_crop` (:func:`egocentric_crop_batch` for a batch).
 """
 
 from __future__ import annotations
@@ -18,12 +22,135 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
+from gymnasium.vector.utils import batch_space
+from numba import njit, prange
 
 from ism._checks import check_fraction, check_positive_int
 
-__all__ = ["EgocentricCrop"]
+__all__ = ["EgocentricCrop", "EgocentricCropVector", "egocentric_crop", "egocentric_crop_batch"]
 
 _MIN_CNN_SIDE = 36
+
+
+@njit(cache=True, nogil=True)
+def egocentric_crop(
+    belief: np.ndarray,
+    pose: np.ndarray,
+    origin_x_m: float,
+    origin_y_m: float,
+    resolution_m: float,
+    rotate: bool,
+    outside: int,
+    visited: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Write the egocentric crop of one belief into ``out`` (see :class:`EgocentricCrop`); allocates nothing.
+
+    Channel 0 is ``rint(255 p)`` of the cell each pixel falls in (``outside`` beyond the map). With
+    two channels in ``out``, the robot's current cell is first marked in ``visited`` and channel 1
+    is 255 on visited cells, 0 elsewhere; with one channel ``visited`` is neither read nor written.
+
+    The arithmetic is that of the former NumPy crop, operation for operation, so the pixels are
+    the same bit for bit: the heading is ``atan2(sin, cos)`` of the pose (``pi / 2`` without
+    ``rotate``), the sample point of pixel ``(i, j)`` is ``base + ahead * cos + right * sin`` in
+    float64 with ``ahead = size // 2 - i`` and ``right = j - size // 2``, and the occupancy product
+    ``p * 255`` is taken in the belief's own dtype (float32 for the env's map, as NumPy does for a
+    float32 array times a Python float), then rounded half to even.
+
+    :param belief: occupancy probabilities ``(rows, cols)``, row 0 at the map's lower edge (float32).
+    :param pose: ``(x_m, y_m, cos heading, sin heading)``.
+    :param origin_x_m: world x of the outer corner of cell ``(0, 0)``.
+    :param origin_y_m: world y of the outer corner of cell ``(0, 0)``.
+    :param resolution_m: cell side in metres.
+    :param rotate: turn the crop with the heading (heading up, row 0 ahead); otherwise +y is up.
+    :param outside: occupancy pixel value beyond the map, 0-255.
+    :param visited: bool ``(rows, cols)``, the cells visited this episode; updated in place.
+    :param out: uint8 ``(channels, size, size)`` with 1 (occupancy) or 2 (and trail) channels; overwritten.
+    """
+    # np.float64, not float(): numba's float() keeps a float32 as float32, and atan2 would then run in
+    # single precision (atan2f), unlike the Python floats of the NumPy crop.
+    x, y = np.float64(pose[0]), np.float64(pose[1])
+    c, s = np.float64(pose[2]), np.float64(pose[3])
+    heading = math.atan2(s, c) if rotate else 0.5 * math.pi
+    ch, sh = math.cos(heading), math.sin(heading)
+    rows, cols = belief.shape
+    size = out.shape[1]
+    half = float(size // 2)
+    base_x = (x - origin_x_m) / resolution_m
+    base_y = (y - origin_y_m) / resolution_m
+    trail = out.shape[0] == 2
+    if trail:
+        # The robot's own pixel samples exactly (base_x, base_y), so its cell is in the trail at once.
+        cr, cc = math.floor(base_y), math.floor(base_x)
+        if 0 <= cr < rows and 0 <= cc < cols:
+            visited[cr, cc] = True
+    scale = np.float32(255.0)  # exact in float32: the product keeps the belief's dtype, as in NumPy
+    for i in range(size):
+        ahead = half - float(i)
+        for j in range(size):
+            right = float(j) - half
+            # Ahead is the heading, right is the heading turned by -90 degrees; same order of operations
+            # as the NumPy expression, so the same float64 roundings and the same floors.
+            gx = base_x + ahead * ch + right * sh
+            gy = base_y + ahead * sh - right * ch
+            col, row = math.floor(gx), math.floor(gy)
+            if 0 <= row < rows and 0 <= col < cols:
+                v = np.rint(belief[row, col] * scale)
+                # A belief lies in [0, 1]; the clamp only keeps the uint8 conversion defined.
+                out[0, i, j] = 0 if v < 0.0 else (255 if v > 255.0 else np.uint8(v))
+                if trail:
+                    out[1, i, j] = 255 if visited[row, col] else 0
+            else:
+                out[0, i, j] = outside
+                if trail:
+                    out[1, i, j] = 0
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def egocentric_crop_batch(
+    beliefs: np.ndarray,
+    poses: np.ndarray,
+    origin_x_m: float,
+    origin_y_m: float,
+    resolution_m: float,
+    rotate: bool,
+    outside: int,
+    visited: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """:func:`egocentric_crop` of every slot of a batch, slots in parallel; allocates nothing.
+
+    numba's OpenMP threading layer is not fork-safe: call this in the process that owns the batch,
+    not in forked workers (SB3's SubprocVecEnv); a single env there uses :func:`egocentric_crop`.
+
+    :param beliefs: ``(N, rows, cols)`` probabilities (a vector env's ``obs["map"][:, 0]``).
+    :param poses: ``(N, 4)`` poses ``(x_m, y_m, cos, sin)``.
+    :param origin_x_m: world x of the outer corner of cell ``(0, 0)``, shared by all slots.
+    :param origin_y_m: world y of the outer corner of cell ``(0, 0)``.
+    :param resolution_m: cell side in metres.
+    :param rotate: turn each crop with its heading.
+    :param outside: occupancy pixel value beyond the map, 0-255.
+    :param visited: bool ``(N, rows, cols)``, one trail per slot; updated in place.
+    :param out: uint8 ``(N, channels, size, size)``; overwritten.
+    """
+    for n in prange(beliefs.shape[0]):
+        egocentric_crop(
+            beliefs[n], poses[n], origin_x_m, origin_y_m, resolution_m, rotate, outside, visited[n], out[n]
+        )
+
+
+def _image_space(size: object, trail: bool) -> tuple[int, spaces.Box]:
+    """The checked crop side and the uint8 image space of one crop."""
+    side = check_positive_int(size, "size")
+    if side < _MIN_CNN_SIDE:
+        raise ValueError(f"size must be >= {_MIN_CNN_SIDE} cells (SB3's NatureCNN), got {size}")
+    return side, spaces.Box(0, 255, (2 if trail else 1, side, side), np.uint8)
+
+
+def _check_dict_space(space: gym.Space, what: str) -> None:
+    if not {"map", "pose"} <= set(getattr(space, "spaces", {})):
+        raise TypeError(f"{what} must have the Dict observation of envs.ActiveMappingEnv ('map' and 'pose')")
 
 
 class EgocentricCrop(gym.ObservationWrapper):
@@ -53,27 +180,17 @@ class EgocentricCrop(gym.ObservationWrapper):
         keep_pose: bool = False,
     ) -> None:
         super().__init__(env)
-        if not {"map", "pose"} <= set(getattr(env.observation_space, "spaces", {})):
-            raise TypeError("env must have the Dict observation of envs.ActiveMappingEnv ('map' and 'pose')")
-        self.size = check_positive_int(size, "size")
-        if self.size < _MIN_CNN_SIDE:
-            raise ValueError(f"size must be >= {_MIN_CNN_SIDE} cells (SB3's NatureCNN), got {size}")
+        _check_dict_space(env.observation_space, "env")
+        self.size, image = _image_space(size, trail)
+        self._image_shape = image.shape
         self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
         self.outside = round(255.0 * check_fraction(outside, "outside"))
         base = env.unwrapped
         self._origin_m, self._res = base.origin_m, base.resolution_m
         self._shape = base.map_shape
-        channels = 2 if self.trail else 1
-        image = spaces.Box(0, 255, (channels, self.size, self.size), np.uint8)
         self.observation_space = (
             spaces.Dict({"image": image, "pose": env.observation_space["pose"]}) if self.keep_pose else image
         )
-        # Crop pixel (i, j) in robot coordinates, ahead of and to the right of the robot, in cells;
-        # pixel (size // 2, size // 2) samples the robot's own position.
-        half = float(self.size // 2)
-        idx = np.arange(self.size, dtype=np.float64)
-        self._ahead = (half - idx)[:, None] * np.ones(self.size)
-        self._right = np.ones(self.size)[:, None] * (idx - half)[None, :]
         self._visited = np.zeros(self._shape, dtype=bool)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[Any, dict]:
@@ -86,25 +203,183 @@ class EgocentricCrop(gym.ObservationWrapper):
 
     def observation(self, observation: dict) -> Any:
         """The crop (and the pose, with ``keep_pose``) of one observation of the wrapped env."""
-        x, y, c, s = (float(v) for v in observation["pose"])
-        heading = math.atan2(s, c) if self.rotate else 0.5 * math.pi
-        ch, sh = math.cos(heading), math.sin(heading)
-        # Ahead is the heading, right is the heading turned by -90 degrees.
-        gx = (x - self._origin_m[0]) / self._res + self._ahead * ch + self._right * sh
-        gy = (y - self._origin_m[1]) / self._res + self._ahead * sh - self._right * ch
-        col, row = np.floor(gx).astype(np.int64), np.floor(gy).astype(np.int64)
-        rows, cols = self._shape
-        inside = (row >= 0) & (row < rows) & (col >= 0) & (col < cols)
-        r, k = np.where(inside, row, 0), np.where(inside, col, 0)
-        occ = np.rint(observation["map"][0][r, k] * 255.0).astype(np.uint8)
-        occ[~inside] = self.outside
-        layers = [occ]
-        if self.trail:
-            cr, cc = math.floor((y - self._origin_m[1]) / self._res), math.floor((x - self._origin_m[0]) / self._res)
-            if 0 <= cr < rows and 0 <= cc < cols:
-                self._visited[cr, cc] = True
-            layers.append(np.where(inside & self._visited[r, k], 255, 0).astype(np.uint8))
-        image = np.stack(layers)
+        # A fresh array on every call: gymnasium's checker demands it and callers may keep the crop.
+        image = np.empty(self._image_shape, np.uint8)
+        egocentric_crop(
+            observation["map"][0],
+            observation["pose"],
+            self._origin_m[0],
+            self._origin_m[1],
+            self._res,
+            self.rotate,
+            self.outside,
+            self._visited,
+            image,
+        )
         if self.keep_pose:
             return {"image": image, "pose": observation["pose"].copy()}
         return image
+
+
+def _vector_geometry(env: VectorEnv) -> tuple[tuple[float, float], float]:
+    """The map origin and resolution shared by every slot of ``env``.
+
+    A batched env states them itself; a vector env of single envs (Sync/AsyncVectorEnv) is asked
+    slot by slot, and the slots must agree, since one crop geometry serves the whole batch.
+    """
+    base = env.unwrapped
+    if hasattr(base, "origin_m") and hasattr(base, "resolution_m"):
+        return tuple(float(v) for v in base.origin_m), float(base.resolution_m)
+    if not hasattr(base, "get_attr"):
+        raise TypeError(f"cannot read the map geometry (origin_m, resolution_m) of {base!r}")
+    geometries = {
+        (tuple(float(v) for v in o), float(r))
+        for o, r in zip(base.get_attr("origin_m"), base.get_attr("resolution_m"), strict=True)
+    }
+    if len(geometries) != 1:
+        raise ValueError(f"every slot must have the same map origin and resolution, got {sorted(geometries)}")
+    return geometries.pop()
+
+
+class EgocentricCropVector(VectorWrapper):
+    """:class:`EgocentricCrop` over a vector env: every slot cropped by one numba call, one trail per slot.
+
+    The options, pixels and observation (``Box`` uint8 ``(channels, size, size)``, or
+    ``{"image", "pose"}`` with ``keep_pose``) are those of :class:`EgocentricCrop`, batched with
+    ``gymnasium.vector.utils.batch_space``. Slot ``i`` shows what a single
+    ``EgocentricCrop(env_i)`` would show if it were reset whenever its episode ends.
+
+    Trails follow the wrapped env's ``metadata["autoreset_mode"]`` (Gymnasium's default, NEXT_STEP,
+    when absent):
+
+    - ``SAME_STEP``: a step that ends slot ``i``'s episode returns its reset observation, and
+      ``info["final_obs"][i]`` holds the last observation of the ended episode. That one is cropped
+      first, with the slot's old trail, and replaces the raw one in the info (so SB3's
+      ``terminal_observation`` is a crop); the trail is then cleared and the reset observation
+      cropped with the new one.
+    - ``NEXT_STEP``: a step that ends an episode returns its last observation (cropped with the
+      old trail); the next step resets that slot, and its trail is cleared before that crop.
+    - ``DISABLED``: episodes are reset only by the caller.
+
+    ``reset()`` clears every trail; ``reset(options={"reset_mask": mask})`` clears the masked
+    slots' trails only.
+
+    The batch is cropped by :func:`egocentric_crop_batch` (``parallel=True``): keep this wrapper in
+    the main process, not in forked workers.
+
+    :param env: a vector env with the ``Dict`` observation of :class:`envs.ActiveMappingEnv`
+        batched (``"map"`` float32 ``(N, 1, rows, cols)``, ``"pose"`` ``(N, 4)``), e.g. a
+        ``SyncVectorEnv`` of ``exactmap/`` envs.
+    :param size: side of the crop in cells, >= 36 so that SB3's NatureCNN fits.
+    :param rotate: turn each crop with its robot's heading.
+    :param trail: add the trail channel.
+    :param outside: occupancy shown beyond the map, in ``[0, 1]`` (1: walls).
+    :param keep_pose: return ``{"image": crops, "pose": poses}`` instead of the crops alone.
+    """
+
+    def __init__(
+        self,
+        env: VectorEnv,
+        size: int = 48,
+        rotate: bool = True,
+        trail: bool = True,
+        outside: float = 1.0,
+        keep_pose: bool = False,
+    ) -> None:
+        super().__init__(env)  # refuses anything that is not a VectorEnv
+        single = env.single_observation_space
+        _check_dict_space(single, "env")
+        raw_mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+        try:
+            self.autoreset_mode = raw_mode if isinstance(raw_mode, AutoresetMode) else AutoresetMode(raw_mode)
+        except ValueError:
+            raise ValueError(
+                f"env.metadata['autoreset_mode'] must be one of {[m.value for m in AutoresetMode]}, got {raw_mode!r}"
+            ) from None
+        self.size, image = _image_space(size, trail)
+        self._image_shape = image.shape
+        self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
+        self.outside = round(255.0 * check_fraction(outside, "outside"))
+        self._origin_m, self._res = _vector_geometry(env)
+        self._shape = tuple(single["map"].shape[1:])
+        self.single_observation_space = (
+            spaces.Dict({"image": image, "pose": single["pose"]}) if self.keep_pose else image
+        )
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        # One trail per slot (also without the trail channel, so that the kernels see one layout).
+        self._visited = np.zeros((self.num_envs, *self._shape), dtype=bool)
+        # NEXT_STEP: the slots whose episode ended in the last step, reset by the next one.
+        self._pending_reset = np.zeros(self.num_envs, dtype=bool)
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
+        """Reset the wrapped env; clear every trail, or only those of ``options["reset_mask"]``."""
+        # Read before the wrapped reset: Sync/AsyncVectorEnv pop "reset_mask" out of the options dict.
+        mask = None if options is None else options.get("reset_mask")
+        obs, info = self.env.reset(seed=seed, options=options)
+        # Trails change only after the wrapped reset succeeded, so a rejected reset leaves them as they were.
+        if mask is None:
+            self._visited[:] = False
+            self._pending_reset[:] = False
+        else:
+            mask = np.asarray(mask, dtype=bool)
+            self._visited[mask] = False
+            self._pending_reset[mask] = False
+        return self.observations(obs), info
+
+    def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step the wrapped env and crop its observations (and, with SAME_STEP, the final ones)."""
+        obs, rewards, terminations, truncations, info = self.env.step(actions)
+        ended = np.logical_or(terminations, truncations)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            # This step reset the slots that ended in the last one: their observation opens an episode.
+            self._visited[self._pending_reset] = False
+            self._pending_reset = ended
+        elif self.autoreset_mode == AutoresetMode.SAME_STEP:
+            if "final_obs" in info:
+                info = {**info, "final_obs": self._crop_final_obs(info)}
+            self._visited[ended] = False
+        return self.observations(obs), rewards, terminations, truncations, info
+
+    def observations(self, observations: dict[str, np.ndarray]) -> Any:
+        """The crops (and poses, with ``keep_pose``) of a batch of observations; updates the trails."""
+        images = np.empty((self.num_envs, *self._image_shape), dtype=np.uint8)
+        egocentric_crop_batch(
+            observations["map"][:, 0],
+            observations["pose"],
+            self._origin_m[0],
+            self._origin_m[1],
+            self._res,
+            self.rotate,
+            self.outside,
+            self._visited,
+            images,
+        )
+        if self.keep_pose:
+            return {"image": images, "pose": np.array(observations["pose"], copy=True)}
+        return images
+
+    def _crop_final_obs(self, info: dict[str, Any]) -> np.ndarray:
+        """``info["final_obs"]`` with each present observation cropped with its slot's current (old) trail.
+
+        Gymnasium's convention: an object array of one single observation per slot, ``None`` for
+        slots whose episode did not end, and the mask ``info["_final_obs"]``.
+        """
+        final = info["final_obs"]
+        mask = info.get("_final_obs")
+        present = [o is not None for o in final] if mask is None else np.asarray(mask, dtype=bool)
+        cropped = np.full(self.num_envs, None, dtype=object)
+        for i in np.flatnonzero(present):
+            image = np.empty(self._image_shape, dtype=np.uint8)
+            egocentric_crop(
+                final[i]["map"][0],
+                final[i]["pose"],
+                self._origin_m[0],
+                self._origin_m[1],
+                self._res,
+                self.rotate,
+                self.outside,
+                self._visited[i],
+                image,
+            )
+            cropped[i] = {"image": image, "pose": np.array(final[i]["pose"], copy=True)} if self.keep_pose else image
+        return cropped
