@@ -9,6 +9,7 @@ from agents.base import Agent, RandomAgent
 from agents.frontier import FrontierAgent
 from agents.infogain import InfoGainAgent
 from agents.sb3 import SB3Agent, TinyCNN, make_model, make_vec_env
+from agents.vec_env import SB3VecEnvAdapter
 
 __all__ = [
     "Agent",
@@ -16,6 +17,7 @@ __all__ = [
     "InfoGainAgent",
     "RandomAgent",
     "SB3Agent",
+    "SB3VecEnvAdapter",
     "TinyCNN",
     "make_model",
     "make_vec_env",
