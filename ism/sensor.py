@@ -26,9 +26,9 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
-from scipy.special import ndtr, ndtri
 
 from ism._checks import as_real_array, check_finite_scalar, check_fraction, check_positive_int, check_vector
+from ism.sampling import pcg64_state, sample_from_uniforms_into, sample_into, set_pcg64_state
 
 __all__ = ["BeamModel", "SensorParams", "lidar", "kinect", "xtion", "hokuyo"]
 
@@ -418,34 +418,27 @@ class BeamModel:
         d = np.asarray(first_hit_m, dtype=np.float64).ravel()
         if np.any(d < 0.0) or np.any(np.isneginf(d)):
             raise ValueError("first_hit_m must be >= 0, inf or NaN")
-        z_min, z_max = self.z_min_m, self.z_max_m
-        u_pick = rng.random(d.size)
-        u = rng.random(d.size)
-        top = np.nextafter(z_max, -np.inf)
-        z = np.full(d.size, float(z_max))
-        uniform = z_min + u * (z_max - z_min)
-
-        nothing = ~(d < z_max)
-        spurious = nothing & (u_pick >= self.q_max)
-        z[spurious] = uniform[spurious]
-
-        hit = (d >= z_min) & (d < z_max) & (u_pick >= self.w_max)
-        v = (u_pick - self.w_max) / (1.0 - self.w_max) if self.w_max < 1.0 else u_pick
-        gauss = hit & (v < self.w_hit)
-        short = hit & ~gauss & (v < self.w_hit + self.w_short) & (d > z_min)
-        rand = hit & ~gauss & ~short
-        z[rand] = uniform[rand]
-        if np.any(gauss):
-            dg = d[gauss]
-            s = self.sigma_m(dg)
-            lo, hi = ndtr((z_min - dg) / s), ndtr((z_max - dg) / s)
-            z[gauss] = dg + s * ndtri(lo + u[gauss] * (hi - lo))
-        if np.any(short):
-            ds = d[short]
-            lam = self.lambda_short_per_m
-            z[short] = z_min - np.log1p(u[short] * np.expm1(-lam * (ds - z_min))) / lam
-        returns = spurious | gauss | short | rand
-        z[returns] = np.clip(z[returns], z_min, top)
+        params = (
+            self.z_min_m,
+            self.z_max_m,
+            self.w_hit,
+            self.sigma_a_m,
+            self.sigma_b_per_m,
+            self.w_max,
+            self.q_max,
+            self.w_short,
+            self.lambda_short_per_m,
+        )
+        z = np.empty(d.size, dtype=np.float64)
+        if isinstance(rng.bit_generator, np.random.PCG64):
+            # The kernel draws from the Generator's own stream and hands the advanced state back.
+            state = pcg64_state(rng)
+            sample_into(d, *params, state, np.empty(d.size), np.empty(d.size), z)
+            set_pcg64_state(rng, state)
+        else:  # other bit generators: the same 2n draws, made by numpy
+            u_pick = rng.random(d.size)
+            u = rng.random(d.size)
+            sample_from_uniforms_into(d, *params, u_pick, u, z)
         return z.reshape(np.shape(first_hit_m))
 
 
