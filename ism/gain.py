@@ -141,48 +141,31 @@ def ray_gain_exact(
     return gain + _outcome_term(prior, lik, n, observable, a)
 
 
-@njit(cache=True)
-def ray_gain_banded(
-    prior: np.ndarray,
-    entry: np.ndarray,
-    exit_: np.ndarray,
-    n: int,
-    observable: np.ndarray,
-    params: SensorParams,
-    band_m: float,
-    tolerance: float,
-    work: np.ndarray,
-    pieces: np.ndarray,
-) -> tuple:
-    """The banded gain of one ray and its error bound (module docstring), O(n * band).
+# Rows of the banded method's scratch ``work`` (shape ``(24, n + 1)``, one column per ray cell).
+_B, _PI, _C, _BIG_C = 0, 1, 2, 3  # the floor: b_k, pi_k = b_k p_k, c_k, C_k = sum_{i<k} pi_i c_i
+_X, _Q = 4, 5  # posterior per unit s before the band (s x_k) and after it (p_k (1 - s q_k))
+_PX, _PY, _PW, _P3, _PM = 6, 7, 8, 9, 10  # prefix sums before the band: x, x log2 x, x^2, x^3, max x
+_SH, _SD, _S2, _S3, _SQ = 11, 12, 13, 14, 15  # suffix sums after it: H(p), H'(p) p q, p q^2/(1-p), p|q|^3, max|q|
+_SIG, _G_SCALE, _CDF, _CDF_AT, _G_BAND = 16, 17, 18, 19, 20  # the Gaussian term per cell
+_HP, _HD, _HIGH = 21, 22, 23  # H(p_k), H'(p_k) of the observable cells; those with p_k > 1/2, in order
 
-    ``work`` is scratch of shape ``(24, n + 1)``; beyond ``band_m`` from a piece every cell's
-    Gaussian mass in it is below ``tolerance`` times the floor's (:func:`_band_m`).
+# The steps that run once per ray take row views of ``work``; the steps that run once per outcome
+# index it directly, because every array a numba function is handed costs a reference count there.
+
+
+@njit(cache=True, inline="always")
+def _floor_sums(
+    prior: np.ndarray, entry: np.ndarray, n: int, z_min: float, c_in: float, c_none: float, work: np.ndarray
+) -> float:
+    """The uniform floor along the ray, shared by every outcome; returns ``E_0``.
+
+    ``b_k = prod_{i<k} (1 - p_i)``, ``pi_k = b_k p_k`` (``pi_{n+1} = b_{n+1}``), the floor per unit
+    ``U`` ``c_k`` (0 in the blind zone, ``c_none`` for "nothing"), ``C_k = sum_{i<k} pi_i c_i`` and
+    the evidence per unit ``U`` ``E_0 = sum_k pi_k c_k``. With them the posteriors outside the band
+    are closed-form in ``s = U / P(o)``: ``s x_k`` before it, with ``x_k = p_k (C_k + b_k c_k)``, and
+    ``p_k (1 - s q_k)`` after it, with ``q_k = E_k - b_k c_k`` and the suffix ``E_k = sum_{i>=k} pi_i c_i``.
     """
-    z_min, z_max, w_hit = params.z_min_m, params.z_max_m, params.w_hit
-    w_max, q_max, w_short = params.w_max, params.q_max, params.w_short
-    c_in = (1.0 - w_max) * max(1.0 - w_hit - w_short, 0.0)  # uniform floor per unit U, a cell in range
-    c_none = 1.0 - q_max
-    span = z_max - z_min
-    b_ = work[0]
-    pi = work[1]
-    c = work[2]
-    big_c = work[3]  # C_k = sum_{i<k} pi_i c_i
-    x = work[4]  # pre-band posterior per unit s
-    q = work[5]  # post-band: posterior = p (1 - s q)
-    px = work[6]  # prefix sums over low cells: sum x, sum x log2 x, sum x^2, sum x^3, max x
-    py = work[7]
-    pw = work[8]
-    p3 = work[9]
-    pm = work[10]
-    sh = work[11]  # suffix sums over low cells: sum H(p), sum H'(p) p q, sum p q^2 / (1 - p), sum p |q|^3, max |q|
-    sd = work[12]
-    s2 = work[13]
-    s3 = work[14]
-    sq = work[15]
-    hp = work[21]  # H(p_k) and H'(p_k) of the observable cells
-    hd = work[22]
-    high = work[23]  # indices of the observable cells with p > 1/2, in order
+    b_, pi, c, big_c, x, q = work[_B], work[_PI], work[_C], work[_BIG_C], work[_X], work[_Q]
     b = 1.0
     acc = 0.0
     for k in range(n):
@@ -201,6 +184,20 @@ def ray_gain_banded(
         suffix += pi[k] * c[k]
         q[k] = suffix - b_[k] * c[k]
         x[k] = prior[k] * (big_c[k] + b_[k] * c[k])
+    return e_total
+
+
+@njit(cache=True, inline="always")
+def _before_band_sums(prior: np.ndarray, observable: np.ndarray, n: int, work: np.ndarray) -> tuple:
+    """The prefix sums of the series before the band, the prior entropies, and the cells kept exact.
+
+    Over the observable cells with ``0 < p_k <= 1/2`` ("low"): ``sum x``, ``sum x log2 x``,
+    ``sum x^2``, ``sum x^3`` and ``max x`` before each cell. ``H(p_k)`` and ``H'(p_k)`` of every
+    observable cell, and the indices of those with ``p_k > 1/2``, which are evaluated exactly outside
+    the band. Returns ``(sum of H(p_k), number of observable cells, number with p_k > 1/2)``.
+    """
+    x, px, py, pw, p3, pm = work[_X], work[_PX], work[_PY], work[_PW], work[_P3], work[_PM]
+    hp, hd, high = work[_HP], work[_HD], work[_HIGH]
     px[0] = py[0] = pw[0] = p3[0] = pm[0] = 0.0
     h_obs = 0.0
     n_obs = 0
@@ -228,6 +225,15 @@ def ray_gain_banded(
             else:
                 hp[k], hd[k] = 0.0, 0.0
             h_obs += hp[k]
+    return h_obs, n_obs, n_high
+
+
+@njit(cache=True, inline="always")
+def _after_band_sums(prior: np.ndarray, observable: np.ndarray, n: int, work: np.ndarray) -> None:
+    """The suffix sums of the series after the band, over the low cells from each cell on:
+    ``sum H(p)``, ``sum H'(p) p q``, ``sum p q^2 / (1 - p)``, ``sum p |q|^3`` and ``max |q|``."""
+    q, hp, hd = work[_Q], work[_HP], work[_HD]
+    sh, sd, s2, s3, sq = work[_SH], work[_SD], work[_S2], work[_S3], work[_SQ]
     sh[n] = sd[n] = s2[n] = s3[n] = sq[n] = 0.0
     for k in range(n - 1, -1, -1):
         p = prior[k]
@@ -240,25 +246,198 @@ def ray_gain_banded(
             s3[k] += p * abs(qk) ** 3
             sq[k] = max(sq[k + 1], abs(qk))
 
-    # The Gaussian term's scale and width per cell (the truncation normaliser once per cell).
-    sig = work[16]
-    g_scale = work[17]
-    cdf = work[18]
-    cdf_at = work[19]
-    g_band = work[20]
+
+@njit(cache=True, inline="always")
+def _gauss_scales(entry: np.ndarray, n: int, params: SensorParams, work: np.ndarray) -> None:
+    """The Gaussian term of every cell in range: ``1 / (sqrt(2) sigma(d_k))``, so that
+    ``Phi((z - d_k) / sigma) = erfc((d_k - z) sig_k) / 2``, and its weight ``(1 - w_max) w_hit / norm_k``
+    with the truncation normaliser once per cell; no cell's CDF value is cached yet."""
+    sig, g_scale, cdf_at = work[_SIG], work[_G_SCALE], work[_CDF_AT]
+    z_min, z_max, w_hit = params.z_min_m, params.z_max_m, params.w_hit
     sigma_a, sigma_b = params.sigma_a_m, params.sigma_b_per_m
     for k in range(n):
         cdf_at[k] = -1.0
         if entry[k] >= z_min and w_hit > 0.0:
             d = entry[k]
             sd_k = sigma_a + sigma_b * d * d
-            sig[k] = 1.0 / (_SQRT2 * sd_k)  # Phi((z - d) / sigma) = erfc((d - z) * sig) / 2
+            sig[k] = 1.0 / (_SQRT2 * sd_k)
             norm = 1.0  # the truncation normaliser is 1.0 in double this far from both ends
             if z_max - d < _UNIT_NORM * sd_k or d - z_min < _UNIT_NORM * sd_k:
                 norm = _phi_between((z_min - d) / sd_k, (z_max - d) / sd_k)
-            g_scale[k] = (1.0 - w_max) * w_hit / norm
-    m = _outcome_pieces(entry, exit_, n, z_min, z_max, pieces)
+            g_scale[k] = (1.0 - params.w_max) * w_hit / norm
+
+
+@njit(cache=True, inline="always")
+def _band(entry: np.ndarray, n: int, lo: float, hi: float, band_m: float, k0: int, k1: int) -> tuple:
+    """The band of the piece ``[lo, hi)``: the cells ``k0 <= k < k1`` entered within ``band_m`` of it,
+    moved on from the previous piece's band (the pieces and the entries both increase)."""
+    while k0 < n and entry[k0] < lo - band_m:
+        k0 += 1
+    k1 = max(k1, k0)
+    while k1 < n and entry[k1] < hi + band_m:
+        k1 += 1
+    return k0, k1
+
+
+@njit(cache=True, inline="always")
+def _band_evidence(
+    entry: np.ndarray,
+    z_min: float,
+    w_hit: float,
+    lo: float,
+    hi: float,
+    j: int,
+    k0: int,
+    k1: int,
+    work: np.ndarray,
+    z: float,
+) -> float:
+    """The evidence ``P(o)`` of the piece ``j``, ``[lo, hi)``: ``z`` (the floor's, ``U E_0``) plus
+    ``pi_k g_k`` over the band, with each band cell's Gaussian mass in the piece ``g_k`` into row
+    ``_G_BAND`` (from column 0). A piece's upper CDF value is the next piece's lower one, so each cell
+    needs one erfc per piece."""
+    for k in range(k0, k1):
+        gk = 0.0
+        if entry[k] >= z_min and w_hit > 0.0:  # not c[k] > 0: with w_hit = 1 the floor is 0
+            sig = work[_SIG, k]
+            fa = work[_CDF, k] if work[_CDF_AT, k] == j else 0.5 * math.erfc((entry[k] - lo) * sig)
+            fb = 0.5 * math.erfc((entry[k] - hi) * sig)
+            work[_CDF, k], work[_CDF_AT, k] = fb, j + 1
+            gk = work[_G_SCALE, k] * max(fb - fa, 0.0)
+        work[_G_BAND, k - k0] = gk
+        z += work[_PI, k] * gk
+    return z
+
+
+@njit(cache=True, inline="always")
+def _entropy_before_band(
+    s: float, k0: int, observable: np.ndarray, work: np.ndarray, n_high: int, h_post: float, err: float
+) -> tuple:
+    """``h_post`` plus the posterior entropies of the cells before the band, ``P(r_k | o) = s x_k``,
+    and ``err`` plus the bound of the series there.
+
+    Where every ``s x_k <= 1/2``: the low cells by the series through the prefix sums,
+    ``H(y) = -y log2 y + (y - y^2 / 2) / ln 2 - R`` with ``0 <= R <= y^3 / (3 ln 2)`` (the middle of
+    that range is taken, so half of it is the bound), and the cells with ``p_k > 1/2`` exactly.
+    Otherwise every observable cell exactly.
+    """
+    if s * work[_PM, k0] <= 0.5:
+        xs = work[_PX, k0]
+        if xs > 0.0:
+            r3 = s * s * s * work[_P3, k0] / (3.0 * _LN2)
+            h_post += (
+                -s * math.log2(s) * xs - s * work[_PY, k0] + (s * xs - 0.5 * s * s * work[_PW, k0]) / _LN2 - 0.5 * r3
+            )
+            err += 0.5 * r3
+        for i in range(n_high):
+            k = int(work[_HIGH, i])
+            if k >= k0:
+                break
+            h_post += binary_entropy_bits(min(s * work[_X, k], 1.0))
+    else:
+        for k in range(k0):
+            if observable[k]:
+                h_post += binary_entropy_bits(min(s * work[_X, k], 1.0))
+    return h_post, err
+
+
+@njit(cache=True, inline="always")
+def _entropy_in_band(
+    prior: np.ndarray, observable: np.ndarray, u: float, z: float, k0: int, k1: int, work: np.ndarray, h_post: float
+) -> float:
+    """``h_post`` plus the posterior entropies of the band cells by Proposition 1 in full, with
+    ``a_k = U C_k`` plus the Gaussian mass of the band cells before ``k``."""
+    a_g = 0.0
+    for k in range(k0, k1):
+        gk = work[_G_BAND, k - k0]
+        if observable[k]:
+            post = prior[k] * (u * work[_BIG_C, k] + a_g + work[_B, k] * (u * work[_C, k] + gk)) / z
+            h_post += binary_entropy_bits(min(post, 1.0))
+        a_g += work[_PI, k] * gk
+    return h_post
+
+
+@njit(cache=True, inline="always")
+def _entropy_after_band(
+    s: float,
+    k1: int,
+    n: int,
+    prior: np.ndarray,
+    observable: np.ndarray,
+    work: np.ndarray,
+    n_high: int,
+    h_post: float,
+    err: float,
+) -> tuple:
+    """``h_post`` plus the posterior entropies of the cells after the band,
+    ``P(r_k | o) = p_k (1 - s q_k)``, and ``err`` plus the bound of the series there.
+
+    Where every ``s |q_k| <= 1/2``: the low cells by the series through the suffix sums,
+    ``H(p (1 - d)) = H(p) - H'(p) p d - p d^2 / (2 ln 2 (1 - p)) + R`` with
+    ``|R| <= 32 p |d|^3 / (27 ln 2)`` (the bound), and the cells with ``p_k > 1/2`` exactly.
+    Otherwise every observable cell exactly.
+    """
+    if s * work[_SQ, k1] <= 0.5:
+        h_post += work[_SH, k1] - s * work[_SD, k1] - s * s * work[_S2, k1] / (2.0 * _LN2)
+        err += 32.0 * s * s * s * work[_S3, k1] / (27.0 * _LN2)
+        for i in range(n_high - 1, -1, -1):
+            k = int(work[_HIGH, i])
+            if k < k1:
+                break
+            h_post += binary_entropy_bits(min(prior[k] * (1.0 - s * work[_Q, k]), 1.0))
+    else:
+        for k in range(k1, n):
+            if observable[k]:
+                h_post += binary_entropy_bits(min(max(prior[k] * (1.0 - s * work[_Q, k]), 0.0), 1.0))
+    return h_post, err
+
+
+@njit(cache=True, inline="always")
+def _max_reading_term(
+    prior: np.ndarray, entry: np.ndarray, n: int, observable: np.ndarray, params: SensorParams, work: np.ndarray
+) -> float:
+    """The max reading's term, exactly: no band, one O(n) pass (in rows ``_X`` and ``_Q``, free by now)."""
+    lik = work[_X]
+    for k in range(n):
+        lik[k] = max_reading_mass(entry[k], params.z_min_m, params.z_max_m, params.w_max, params.q_max)
+    lik[n] = params.q_max
+    return _outcome_term(prior, lik, n, observable, work[_Q])
+
+
+@njit(cache=True)
+def ray_gain_banded(
+    prior: np.ndarray,
+    entry: np.ndarray,
+    exit_: np.ndarray,
+    n: int,
+    observable: np.ndarray,
+    params: SensorParams,
+    band_m: float,
+    tolerance: float,
+    work: np.ndarray,
+    pieces: np.ndarray,
+) -> tuple:
+    """The banded gain of one ray and its error bound (module docstring), O(n * band).
+
+    ``work`` is scratch of shape ``(24, n + 1)``; beyond ``band_m`` from a piece every cell's
+    Gaussian mass in it is below ``tolerance`` times the floor's (:func:`_band_m`).
+    """
+    z_min, z_max, w_hit = params.z_min_m, params.z_max_m, params.w_hit
+    c_in = (1.0 - params.w_max) * max(1.0 - w_hit - params.w_short, 0.0)  # floor per unit U, a cell in range
+    c_none = 1.0 - params.q_max
+    span = z_max - z_min
+    # Shared by every outcome: the floor, the sums of the series outside the band, the Gaussian's scales.
+    e_total = _floor_sums(prior, entry, n, z_min, c_in, c_none, work)
+    h_obs, n_obs, n_high = _before_band_sums(prior, observable, n, work)
+    _after_band_sums(prior, observable, n, work)
+    _gauss_scales(entry, n, params, work)
+    # Left out beyond the band: every likelihood entry is within a factor 1 + tol of the kept one,
+    # so every posterior and its complement are too, and each cell's entropy moves by at most
+    # tol (H + (1 + tol) / ln 2) <= 2.5 tol; with the evidence's own factor: (1 + 2.5) tol per cell.
     left_out = 3.5 * tolerance * (1.0 + tolerance) ** 2 * n_obs
+    # One outcome per return piece: its band, its evidence, the posterior entropies before, in and
+    # after the band.
+    m = _outcome_pieces(entry, exit_, n, z_min, z_max, pieces)
     gain = 0.0
     bound = 0.0
     k0 = 0
@@ -266,78 +445,17 @@ def ray_gain_banded(
     for j in range(m):
         lo, hi = pieces[j], pieces[j + 1]
         u = (hi - lo) / span
-        while k0 < n and entry[k0] < lo - band_m:
-            k0 += 1
-        k1 = max(k1, k0)
-        while k1 < n and entry[k1] < hi + band_m:
-            k1 += 1
-        # Evidence: the floor everywhere plus the Gaussian inside the band. A piece's upper CDF value
-        # is the next piece's lower one, so each cell needs one erfc per piece.
-        z = u * e_total
-        for k in range(k0, k1):
-            gk = 0.0
-            if entry[k] >= z_min and w_hit > 0.0:  # not c[k] > 0: with w_hit = 1 the floor is 0
-                fa = cdf[k] if cdf_at[k] == j else 0.5 * math.erfc((entry[k] - lo) * sig[k])
-                fb = 0.5 * math.erfc((entry[k] - hi) * sig[k])
-                cdf[k], cdf_at[k] = fb, j + 1
-                gk = g_scale[k] * max(fb - fa, 0.0)
-            g_band[k - k0] = gk
-            z += pi[k] * gk
+        k0, k1 = _band(entry, n, lo, hi, band_m, k0, k1)
+        z = _band_evidence(entry, z_min, w_hit, lo, hi, j, k0, k1, work, u * e_total)
         if not z > 0.0:
             continue
         s = u / z
-        h_post = 0.0
-        err = 0.0
-        # Before the band: P(r_k | o) = s x_k.
-        if s * pm[k0] <= 0.5:
-            xs = px[k0]
-            if xs > 0.0:
-                # H(y) = -y log2 y + (y - y^2 / 2) / ln 2 - R with 0 <= R <= y^3 / (3 ln 2): take the middle.
-                r3 = s * s * s * p3[k0] / (3.0 * _LN2)
-                h_post += -s * math.log2(s) * xs - s * py[k0] + (s * xs - 0.5 * s * s * pw[k0]) / _LN2 - 0.5 * r3
-                err += 0.5 * r3
-            for i in range(n_high):
-                k = int(high[i])
-                if k >= k0:
-                    break
-                h_post += binary_entropy_bits(min(s * x[k], 1.0))
-        else:
-            for k in range(k0):
-                if observable[k]:
-                    h_post += binary_entropy_bits(min(s * x[k], 1.0))
-        # The band, exactly: a_k = U C_k + the Gaussian mass of the band cells before k.
-        a_g = 0.0
-        for k in range(k0, k1):
-            gk = g_band[k - k0]
-            if observable[k]:
-                post = prior[k] * (u * big_c[k] + a_g + b_[k] * (u * c[k] + gk)) / z
-                h_post += binary_entropy_bits(min(post, 1.0))
-            a_g += pi[k] * gk
-        # After the band: P(r_k | o) = p_k (1 - s q_k).
-        if s * sq[k1] <= 0.5:
-            # H(p (1 - d)) = H(p) - H'(p) p d - p d^2 / (2 ln 2 (1 - p)) + R, |R| <= 32 p |d|^3 / (27 ln 2).
-            h_post += sh[k1] - s * sd[k1] - s * s * s2[k1] / (2.0 * _LN2)
-            err += 32.0 * s * s * s * s3[k1] / (27.0 * _LN2)
-            for i in range(n_high - 1, -1, -1):
-                k = int(high[i])
-                if k < k1:
-                    break
-                h_post += binary_entropy_bits(min(prior[k] * (1.0 - s * q[k]), 1.0))
-        else:
-            for k in range(k1, n):
-                if observable[k]:
-                    h_post += binary_entropy_bits(min(max(prior[k] * (1.0 - s * q[k]), 0.0), 1.0))
+        h_post, err = _entropy_before_band(s, k0, observable, work, n_high, 0.0, 0.0)
+        h_post = _entropy_in_band(prior, observable, u, z, k0, k1, work, h_post)
+        h_post, err = _entropy_after_band(s, k1, n, prior, observable, work, n_high, h_post, err)
         gain += z * (h_obs - h_post)
-        # Left out beyond the band: every likelihood entry is within a factor 1 + tol of the kept one,
-        # so every posterior and its complement are too, and each cell's entropy moves by at most
-        # tol (H + (1 + tol) / ln 2) <= 2.5 tol; with the evidence's own factor: (1 + 2.5) tol per cell.
         bound += z * (err + left_out)
-    # The max reading: no band, one O(n) pass (the first n + 1 entries of x and q are free now).
-    for k in range(n):
-        x[k] = max_reading_mass(entry[k], z_min, z_max, w_max, q_max)
-    x[n] = q_max
-    gain += _outcome_term(prior, x, n, observable, q)
-    return gain, bound
+    return gain + _max_reading_term(prior, entry, n, observable, params, work), bound
 
 
 @njit(cache=True)
