@@ -8,7 +8,7 @@ Every agent follows :class:`agents.Agent`: ``reset(seed=None)`` and ``act(obs, i
 from agents.base import Agent, RandomAgent
 from agents.frontier import FrontierAgent
 from agents.infogain import InfoGainAgent
-from agents.sb3 import SB3Agent, TinyCNN, make_model, make_vec_env
+from agents.sb3 import SB3Agent, TinyCNN, make_model, make_training_vec_env
 from agents.vec_env import SB3VecEnvAdapter
 
 __all__ = [
@@ -20,5 +20,5 @@ __all__ = [
     "SB3VecEnvAdapter",
     "TinyCNN",
     "make_model",
-    "make_vec_env",
+    "make_training_vec_env",
 ]

@@ -31,11 +31,9 @@ from scipy import ndimage
 from agents.base import Agent
 from agents.gridplan import PlanOptions, dijkstra, extract_path, passable_cells
 from envs.maps import GridMap
-from envs.robot import capsule_hits, move
+from envs.robot import Action, capsule_hits, move
 
 __all__ = ["Belief", "Goal", "PlanningAgent", "frontier_cells"]
-
-_FORWARD, _LEFT, _RIGHT = 0, 1, 2
 
 
 @dataclass
@@ -276,7 +274,7 @@ class PlanningAgent(Agent):
         return 0.5 * cfg.turn_rad + 1e-6 if not cfg.continuous else 0.2
 
     def _spin(self) -> Any:
-        return _LEFT if not self.env.config.continuous else np.array([-1.0, 1.0], dtype=np.float32)
+        return Action.LEFT if not self.env.config.continuous else np.array([-1.0, 1.0], dtype=np.float32)
 
     def _waypoint(self, belief: Belief) -> tuple[float, float] | None:
         """The path point ``lookahead_m`` ahead that the robot can drive to straight; None at the goal cell."""
@@ -317,7 +315,7 @@ class PlanningAgent(Agent):
             return self._turn_towards(err)
         belief_map = GridMap(belief.blocking, self.resolution_m, self.origin_m, name="belief")
         if not move(belief_map, belief.pose, cfg.step_m, 0.0, self.check_radius_m)[1]:
-            return _FORWARD
+            return Action.FORWARD
         # Blocked: of the headings one to three turns away, take the free step that ends nearest the
         # waypoint, and commit to it (else the heading test above would turn straight back).
         best, best_d = None, math.inf
@@ -334,7 +332,7 @@ class PlanningAgent(Agent):
         cfg = self.env.config
         if cfg.continuous:
             return self._velocity(err, 0.0)
-        return _LEFT if err > 0.0 else _RIGHT
+        return Action.LEFT if err > 0.0 else Action.RIGHT
 
     def _velocity(self, err: float, distance_m: float) -> np.ndarray:
         """Normalised ``(linear, angular)`` action that turns by ``err`` and drives at most ``distance_m``."""

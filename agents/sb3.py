@@ -20,12 +20,13 @@ from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 from torch import nn
 
 import envs  # noqa: F401  (registers the ids)
 from agents.base import Agent
-from envs import EgocentricCrop
+from agents.vec_env import SB3VecEnvAdapter
+from envs import EgocentricCrop, EgocentricCropVector
 
 __all__ = [
     "ALGORITHMS",
@@ -36,7 +37,7 @@ __all__ = [
     "load_run_config",
     "make_env",
     "make_model",
-    "make_vec_env",
+    "make_training_vec_env",
 ]
 
 #: The crop the models see (see :class:`envs.EgocentricCrop`).
@@ -103,18 +104,40 @@ def make_env(
     return Monitor(EgocentricCrop(env, **(CROP_KWARGS if crop_kwargs is None else crop_kwargs)))
 
 
-def make_vec_env(
+#: How :func:`make_training_vec_env` batches the envs.
+VEC_KINDS = ("native", "dummy")
+
+
+def make_training_vec_env(
     env_id: str,
     n_envs: int = 8,
     seed: int = 0,
     env_kwargs: dict[str, Any] | None = None,
     crop_kwargs: dict[str, Any] | None = None,
+    vec: str = "native",
 ) -> VecEnv:
-    """``n_envs`` cropped envs in one process (a ``DummyVecEnv``: on two cores it beats subprocesses),
-    env ``i`` seeded with ``seed + i``."""
+    """``n_envs`` cropped envs as an SB3 ``VecEnv``, env ``i`` seeded with ``seed + i``.
+
+    :param env_id: a registered ``exactmap/`` id.
+    :param n_envs: number of envs, >= 1.
+    :param seed: env ``i`` is reset with ``seed + i`` at the first reset.
+    :param env_kwargs: settings for ``gymnasium.make`` / ``gymnasium.make_vec``.
+    :param crop_kwargs: the crop (:data:`CROP_KWARGS` by default).
+    :param vec: ``"native"``: the batched env (``gymnasium.make_vec``, one numba call per step),
+        cropped by :class:`envs.EgocentricCropVector`, behind :class:`agents.SB3VecEnvAdapter` and
+        SB3's ``VecMonitor``; ``"dummy"``: single envs in SB3's ``DummyVecEnv`` (the older path,
+        for comparison). Both give the same episodes.
+    """
     if not isinstance(n_envs, int) or isinstance(n_envs, bool) or n_envs < 1:
         raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
-    venv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, crop_kwargs) for _ in range(n_envs)])
+    if vec not in VEC_KINDS:
+        raise ValueError(f"vec must be one of {list(VEC_KINDS)}, got {vec!r}")
+    crop = CROP_KWARGS if crop_kwargs is None else crop_kwargs
+    if vec == "dummy":
+        venv: VecEnv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, crop_kwargs) for _ in range(n_envs)])
+    else:
+        batch = gym.make_vec(env_id, num_envs=n_envs, **(env_kwargs or {}))
+        venv = VecMonitor(SB3VecEnvAdapter(EgocentricCropVector(batch, **crop)))
     venv.seed(seed)
     return venv
 
@@ -125,7 +148,7 @@ def make_model(
     """A PPO or DQN model with ``CnnPolicy`` and :class:`TinyCNN` on a cropped vector env.
 
     :param algo: ``"ppo"`` or ``"dqn"`` (DQN needs the discrete action space).
-    :param venv: from :func:`make_vec_env`.
+    :param venv: from :func:`make_training_vec_env`.
     :param seed: seeds the model (torch, the action noise, the replay sampling).
     :param tensorboard_log: a folder for TensorBoard logs (needs the ``tensorboard`` package).
     :param hyperparams: override :data:`DEFAULT_HYPERPARAMS`.

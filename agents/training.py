@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import re
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 import stable_baselines3
 import torch
@@ -27,9 +29,9 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from tqdm import tqdm
 
 from agents.files import write_atomic, write_text_atomic
-from agents.sb3 import ALGORITHMS, CROP_KWARGS, DEFAULT_HYPERPARAMS, make_model, make_vec_env
+from agents.sb3 import ALGORITHMS, CROP_KWARGS, DEFAULT_HYPERPARAMS, VEC_KINDS, make_model, make_training_vec_env
 
-__all__ = ["latest_checkpoint", "read_learning_curve", "train"]
+__all__ = ["default_torch_threads", "latest_checkpoint", "read_learning_curve", "train"]
 
 _CHECKPOINT = re.compile(r"model_(\d+)_steps\.zip$")
 
@@ -53,6 +55,18 @@ class _ProgressBar(BaseCallback):
     def _on_training_end(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def default_torch_threads(vec: str) -> int:
+    """Torch threads that leave the cores of the batch's numba threads alone.
+
+    A small convolution takes 100x longer when one of torch's OpenMP threads shares a core with
+    another busy thread (its barrier waits for the descheduled thread; ``../shared/docs/design.md``).
+    The native batch (``vec="native"``) steps on ``numba.get_num_threads()`` threads, whose pool
+    stays awake between steps, so torch gets the cores beyond those, at least one.
+    """
+    busy = numba.get_num_threads() if vec == "native" else 0
+    return max(1, (os.cpu_count() or 1) - busy)
 
 
 def latest_checkpoint(run_dir: str | Path) -> tuple[Path, int] | None:
@@ -117,12 +131,14 @@ def train(
     tensorboard_log: str | None = None,
     progress: bool = True,
     command: str | None = None,
+    vec: str = "native",
+    torch_threads: int | None = None,
 ) -> Path:
     """Train ``algo`` on ``env_id`` (through the crop of :data:`agents.sb3.CROP_KWARGS`) into ``out``.
 
     :param out: the run folder (created).
     :param total_steps: env steps over all envs, including the steps of a resumed run.
-    :param n_envs: envs in the ``DummyVecEnv``.
+    :param n_envs: envs trained on at once.
     :param seed: seeds the model and the envs (env ``i`` with ``seed + i``; the evaluation env with
         ``seed + 10_000``).
     :param checkpoint_every: env steps between checkpoints.
@@ -131,16 +147,22 @@ def train(
         with these arguments.
     :param tensorboard_log: a folder for TensorBoard logs (needs ``pip install tensorboard``).
     :param command: the command line, stored in ``config.json``.
+    :param vec: ``"native"`` (the batched env) or ``"dummy"`` (SB3's ``DummyVecEnv`` of single
+        envs); see :func:`agents.sb3.make_training_vec_env`. Both give the same episodes.
+    :param torch_threads: torch's thread count; None: :func:`default_torch_threads`.
     :return: the path of the final ``model.zip``.
     """
     if algo not in ALGORITHMS:
         raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}, got {algo!r}")
+    if vec not in VEC_KINDS:
+        raise ValueError(f"vec must be one of {list(VEC_KINDS)}, got {vec!r}")
     for name, value in (
         ("total_steps", total_steps),
         ("checkpoint_every", checkpoint_every),
         ("eval_every", eval_every),
         ("eval_episodes", eval_episodes),
         ("n_envs", n_envs),
+        ("torch_threads", 1 if torch_threads is None else torch_threads),
     ):
         if not isinstance(value, int) or isinstance(value, bool) or value < 1:
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
@@ -175,13 +197,15 @@ def train(
         **config,
         "total_steps": total_steps,
         "command": command,
+        "vec": vec,
+        "torch_threads": default_torch_threads(vec) if torch_threads is None else torch_threads,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
     }
     write_text_atomic(cfg_path, json.dumps(record, indent=2) + "\n")
 
-    torch.set_num_threads(2)
-    venv = make_vec_env(env_id, n_envs, seed, env_kwargs)
-    eval_env = make_vec_env(env_id, 1, seed + 10_000, env_kwargs)
+    torch.set_num_threads(record["torch_threads"])
+    venv = make_training_vec_env(env_id, n_envs, seed, env_kwargs, vec=vec)
+    eval_env = make_training_vec_env(env_id, 1, seed + 10_000, env_kwargs, vec=vec)
     if checkpoint is None:
         model = make_model(algo, venv, seed, tensorboard_log, **config["hyperparams"])
         done = 0

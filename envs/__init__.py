@@ -11,12 +11,16 @@ from envs.generators import GENERATORS, hall_map, maze_map, paper_map, rooms_map
 from envs.loaders import MapFolder, load_image_map, load_ros_map, save_image_map, save_ros_map
 from envs.maps import GridMap, ReachableRegion, reachable_region
 from envs.registration import VARIANTS, register_envs
+from envs.robot import Action
+from envs.vector import ActiveMappingVectorEnv
 from envs.wrappers import EgocentricCrop, EgocentricCropVector
 
 __all__ = [
     "GENERATORS",
     "VARIANTS",
+    "Action",
     "ActiveMappingEnv",
+    "ActiveMappingVectorEnv",
     "EgocentricCrop",
     "EgocentricCropVector",
     "EnvConfig",

@@ -2,7 +2,8 @@
 
 Each id is :class:`envs.ActiveMappingEnv` with a few settings changed (listed in :data:`VARIANTS`);
 every other setting keeps the default of :class:`envs.EnvConfig`, and ``gymnasium.make(id, **settings)``
-overrides any of them.
+overrides any of them. Each id's vector entry point is :class:`envs.ActiveMappingVectorEnv`, so
+``gymnasium.make_vec(id, num_envs=n, **settings)`` gives the native batch.
 """
 
 from __future__ import annotations
@@ -12,8 +13,9 @@ from typing import Any
 import gymnasium as gym
 
 from envs.env import ActiveMappingEnv
+from envs.vector import ActiveMappingVectorEnv
 
-__all__ = ["VARIANTS", "make_folder_env", "register_envs"]
+__all__ = ["VARIANTS", "make_folder_env", "make_folder_vector_env", "register_envs"]
 
 NAMESPACE = "exactmap"
 
@@ -56,6 +58,13 @@ def make_folder_env(map_dir: str | None = None, **settings: Any) -> ActiveMappin
     return ActiveMappingEnv(map_dir=map_dir, **settings)
 
 
+def make_folder_vector_env(num_envs: int = 8, map_dir: str | None = None, **settings: Any) -> ActiveMappingVectorEnv:
+    """The ``ExploreFolder-v0`` vector entry point: :class:`envs.ActiveMappingVectorEnv` with ``map_dir`` required."""
+    if map_dir is None:
+        raise TypeError(f"{NAMESPACE}/ExploreFolder-v0 needs map_dir=<a folder of map images>")
+    return ActiveMappingVectorEnv(num_envs, map_dir=map_dir, **settings)
+
+
 def register_envs() -> list[str]:
     """Register every id of :data:`VARIANTS` that is not registered yet; return the full ids."""
     ids = []
@@ -64,6 +73,13 @@ def register_envs() -> list[str]:
         ids.append(env_id)
         if env_id in gym.registry:
             continue
-        entry = "envs.registration:make_folder_env" if name == "ExploreFolder-v0" else "envs.env:ActiveMappingEnv"
-        gym.register(id=env_id, entry_point=entry, kwargs=dict(kwargs))
+        folder = name == "ExploreFolder-v0"
+        gym.register(
+            id=env_id,
+            entry_point="envs.registration:make_folder_env" if folder else "envs.env:ActiveMappingEnv",
+            vector_entry_point=(
+                "envs.registration:make_folder_vector_env" if folder else "envs.vector:ActiveMappingVectorEnv"
+            ),
+            kwargs=dict(kwargs),
+        )
     return ids

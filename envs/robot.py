@@ -9,6 +9,7 @@ check conservative. Space beyond the grid counts as an obstacle.
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -17,7 +18,16 @@ from numba import njit
 if TYPE_CHECKING:  # envs.maps uses this module for the region a robot can reach
     from envs.maps import GridMap
 
-__all__ = ["MAX_CHORD_RAD", "disk_fits", "fits_mask", "move", "reachable_lattice"]
+__all__ = ["MAX_CHORD_RAD", "Action", "disk_fits", "fits_mask", "move", "reachable_lattice"]
+
+
+class Action(IntEnum):
+    """The discrete actions of the envs (``Discrete(3)``), shared by the env and the planners."""
+
+    FORWARD = 0  #: drive ``step_m`` straight ahead
+    LEFT = 1  #: turn left (counter-clockwise) by ``turn_rad``
+    RIGHT = 2  #: turn right by ``turn_rad``
+
 
 #: Largest heading change of one chord of an arc; its sagitta is below 0.04 % of the chord.
 MAX_CHORD_RAD = 0.05

@@ -20,7 +20,7 @@ from ism.approx import approx_params, approx_scan, logodds_params, logodds_scan
 from ism.exact import exact_scan
 from ism.grid import OccupancyGrid, _check_shape
 from ism.scan import MAX_OUTSIDE_RAY_CELLS
-from ism.sensor import BeamModel
+from ism.sensor import BeamModel, SensorParams
 
 __all__ = ["BatchScanUpdate", "GridBatch", "method_kernel_args", "update_scan_batch"]
 
@@ -183,7 +183,7 @@ def scan_slot(
     heading_rad: float,
     angles_rad: np.ndarray,
     ranges_m: np.ndarray,
-    sensor_params: tuple,
+    sensor_params: SensorParams,
     p_min: float,
     p_max: float,
     outside_prior: float,
@@ -217,7 +217,7 @@ def scan_slot(
             touched,
             before,
         )
-    z_min, z_max = sensor_params[0], sensor_params[1]
+    z_min, z_max = sensor_params.z_min_m, sensor_params.z_max_m
     if code == 2:
         return logodds_scan(
             prob_flat,

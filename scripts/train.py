@@ -3,7 +3,8 @@
     python scripts/train.py [--env exactmap/Explore-v0] [--algo ppo|dqn] [--steps 300000]
                             [--n-envs 8] [--seed 0] [--out runs/ppo] [--resume]
                             [--checkpoint-every 50000] [--eval-every 20000] [--eval-episodes 8]
-                            [--env-kwargs JSON] [--tensorboard DIR]
+                            [--env-kwargs JSON] [--tensorboard DIR] [--vec native|dummy]
+                            [--torch-threads N]
 
 Writes the run folder described in :mod:`agents.training` (config, checkpoints, evaluations,
 learning curve, final model) and a plot of the learning curve. ``--resume`` continues an
@@ -60,6 +61,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--eval-episodes", type=positive_int, default=8)
     parser.add_argument("--env-kwargs", type=json_object, default=None, help="JSON settings for gymnasium.make")
     parser.add_argument("--tensorboard", default=None, help="TensorBoard log folder (pip install tensorboard)")
+    parser.add_argument(
+        "--vec",
+        default="native",
+        choices=["native", "dummy"],
+        help="native: the batched env (one numba call per step); dummy: SB3's DummyVecEnv of single envs",
+    )
+    parser.add_argument(
+        "--torch-threads",
+        type=positive_int,
+        default=None,
+        help="torch threads (default: the CPUs beyond numba's threads for --vec native, at least 1)",
+    )
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     command = "python scripts/train.py " + shlex.join(sys.argv[1:] if argv is None else argv)
@@ -79,6 +92,8 @@ def main(argv: list[str] | None = None) -> int:
             tensorboard_log=args.tensorboard,
             progress=not args.no_progress,
             command=command,
+            vec=args.vec,
+            torch_threads=args.torch_threads,
         )
     except (ValueError, FileExistsError, FileNotFoundError) as err:
         parser.error(str(err))

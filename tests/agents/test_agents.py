@@ -11,7 +11,7 @@ import torch
 from gymnasium import spaces
 
 import envs  # noqa: F401
-from agents import RandomAgent, SB3Agent, TinyCNN, make_model, make_vec_env
+from agents import RandomAgent, SB3Agent, TinyCNN, make_model, make_training_vec_env
 from agents.evaluation import SHIPPED_PPO, make_agent
 from agents.infogain import InfoGainAgent
 from envs import ActiveMappingEnv, GridMap
@@ -95,19 +95,19 @@ def test_narrow_sensors_get_headings():
 def test_tiny_cnn_and_the_factories():
     box = spaces.Box(0, 255, (2, 48, 48), np.uint8)
     assert TinyCNN(box)(torch.zeros(3, 2, 48, 48)).shape == (3, 128)
-    venv = make_vec_env("exactmap/ExploreContinuous-v0", n_envs=2, seed=0)
+    venv = make_training_vec_env("exactmap/ExploreContinuous-v0", n_envs=2, seed=0)
     with pytest.raises(ValueError, match="dqn' needs a Discrete action space"):
         make_model("dqn", venv)
     with pytest.raises(ValueError, match="algo must be one of"):
         make_model("a2c", venv)
     with pytest.raises(ValueError, match="n_envs must be a positive integer"):
-        make_vec_env("exactmap/Explore-v0", n_envs=0)
+        make_training_vec_env("exactmap/Explore-v0", n_envs=0)
     venv.close()
 
 
 @pytest.mark.parametrize("algo", ["ppo", "dqn"])
 def test_an_sb3_model_acts_through_the_agent_interface(algo):
-    venv = make_vec_env("exactmap/Explore-v0", n_envs=2, seed=0)
+    venv = make_training_vec_env("exactmap/Explore-v0", n_envs=2, seed=0)
     model = make_model(algo, venv, seed=0, **({"n_steps": 16, "batch_size": 32} if algo == "ppo" else {}))
     env = gym.make("exactmap/Explore-v0")
     agent = SB3Agent(env, model, name=algo)

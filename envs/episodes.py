@@ -1,0 +1,193 @@
+"""What the single env and the vector env share around the step kernel: the episodes they draw,
+their spaces, the decoding of actions, and the observation and info of a state's slots.
+
+Both envs call these functions, so an env of one slot and a slot of the batch draw the same
+episode from the same seed, read the same action the same way and report the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from envs.config import EnvConfig
+from envs.generators import GENERATORS
+from envs.loaders import MapFolder
+from envs.maps import GridMap, ReachableRegion, check_start, draw_start, reachable_region
+from envs.render import render_rgb
+from envs.robot import Action, disk_fits
+from envs.state import EpisodeState
+
+__all__ = ["RESET_OPTIONS", "EpisodeSource", "decode_actions", "info_arrays", "observation_arrays", "render_frame"]
+
+#: The keys ``reset(options=...)`` accepts.
+RESET_OPTIONS = ("map", "map_index", "start_pose")
+
+
+class EpisodeSource:
+    """Where episodes come from: a generator, a fixed map or a folder, and the start and region.
+
+    :param config: the env's settings.
+    """
+
+    def __init__(self, config: EnvConfig) -> None:
+        self.config = config
+        self.folder = MapFolder(config.map_dir, **config.map_dir_kwargs) if config.map_dir is not None else None
+        sample = self.pick_map(np.random.default_rng(0), None)
+        self.map_shape: tuple[int, int] = sample.shape
+        self.origin_m: tuple[float, float] = sample.origin_m
+        self.resolution_m: float = sample.resolution_m
+        self.extent_m = sample.extent_m
+
+    def pick_map(self, rng: np.random.Generator, options: dict | None) -> GridMap:
+        """The map of an episode: the option's, the folder's (drawn or by index), or the config's."""
+        cfg = self.config
+        if options and options.get("map") is not None:
+            return options["map"]
+        if self.folder is not None:
+            index = options.get("map_index") if options else None
+            if index is None:
+                index = int(rng.integers(len(self.folder)))
+            return self.folder[index]
+        if isinstance(cfg.map_source, GridMap):
+            return cfg.map_source
+        return GENERATORS[cfg.map_source](rng, **cfg.map_kwargs)
+
+    def check_options(self, options: dict | None) -> dict:
+        """``options`` checked (unknown keys, a map of another geometry, an index without a folder)."""
+        if options is None:
+            return {}
+        if not isinstance(options, dict):
+            raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; allowed: {list(RESET_OPTIONS)}")
+        if options.get("map_index") is not None and self.folder is None:
+            raise ValueError("options['map_index'] needs a map folder (map_dir=...)")
+        m = options.get("map")
+        if m is not None:
+            if not isinstance(m, GridMap):
+                raise TypeError(f"options['map'] must be an envs.GridMap, got {type(m).__name__}")
+            if (m.shape, m.resolution_m, m.origin_m) != (self.map_shape, self.resolution_m, self.origin_m):
+                raise ValueError(
+                    f"options['map'] must have shape {self.map_shape}, resolution {self.resolution_m} m and origin "
+                    f"{self.origin_m}, got {m.shape}, {m.resolution_m} m and {m.origin_m}"
+                )
+        return options
+
+    def draw(
+        self, rng: np.random.Generator, options: dict
+    ) -> tuple[GridMap, tuple[float, float, float], ReachableRegion]:
+        """The episode's map, start pose and reachable region, drawn from ``rng``."""
+        grid_map = self.pick_map(rng, options)
+        radius = self.config.robot_radius_m
+        start = options.get("start_pose")
+        if start is None:
+            start = grid_map.start_pose or draw_start(grid_map, radius, rng)
+        start = check_start(start)
+        if len(start) == 2:  # a place without a heading (a start marker)
+            start = (*start, float(rng.uniform(-math.pi, math.pi)))
+        if not disk_fits(grid_map, start[0], start[1], radius):
+            raise ValueError(
+                f"start pose {start} of map {grid_map.name!r} puts the robot (radius {radius} m) into an obstacle"
+            )
+        return grid_map, start, reachable_region(grid_map, radius, start[:2])
+
+    def spaces(self) -> tuple[spaces.Dict, spaces.Space]:
+        """The single env's observation and action spaces."""
+        x0, x1, y0, y1 = self.extent_m
+        observation = spaces.Dict(
+            {
+                "map": spaces.Box(0.0, 1.0, (1, *self.map_shape), np.float32),
+                "pose": spaces.Box(
+                    np.array([x0, y0, -1.0, -1.0], np.float32),
+                    np.array([x1, y1, 1.0, 1.0], np.float32),
+                    dtype=np.float32,
+                ),
+            }
+        )
+        action: spaces.Space = spaces.Box(-1.0, 1.0, (2,), np.float32) if self.config.continuous else spaces.Discrete(3)
+        return observation, action
+
+
+def decode_actions(config: EnvConfig, actions: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(distance_m, turn_rad)`` arrays of ``n`` actions: integers in {0, 1, 2} (:class:`envs.robot.Action`),
+    or with ``continuous`` rows ``(linear, angular)`` in ``[-1, 1]`` mapped to the velocities held
+    for ``dt_s``. Anything else is refused, naming the first bad action.
+    """
+    cfg = config
+    if not cfg.continuous:
+        a = np.asarray(actions)
+        if a.dtype.kind not in "iu" or a.shape != (n,):
+            raise TypeError(f"actions must be {n} integers in {{0, 1, 2}}, got {actions!r}")
+        bad = np.flatnonzero((a < Action.FORWARD) | (a > Action.RIGHT))
+        if bad.size:
+            raise ValueError(f"action must be 0 (forward), 1 (turn left) or 2 (turn right), got {a[bad[0]]}")
+        distance = np.where(a == Action.FORWARD, cfg.step_m, 0.0)
+        turn = np.where(a == Action.LEFT, cfg.turn_rad, np.where(a == Action.RIGHT, -cfg.turn_rad, 0.0))
+        return distance, turn
+    a = np.asarray(actions, dtype=np.float64)
+    if a.shape != (n, 2) or not np.all(np.isfinite(a)):
+        raise ValueError(f"actions must be {n} pairs of finite numbers in [-1, 1] (linear, angular), got {actions!r}")
+    out = np.abs(a) > 1.0 + 1e-6
+    if np.any(out):
+        raise ValueError(f"action must lie in [-1, 1]^2, got {a[np.flatnonzero(out.any(axis=1))[0]].tolist()}")
+    a = np.clip(a, -1.0, 1.0)  # float32 rounding at the bounds
+    v = cfg.v_min_mps + 0.5 * (a[:, 0] + 1.0) * (cfg.v_max_mps - cfg.v_min_mps)
+    return v * cfg.dt_s, a[:, 1] * cfg.omega_max_radps * cfg.dt_s
+
+
+def observation_arrays(state: EpisodeState, shape: tuple[int, int]) -> dict[str, np.ndarray]:
+    """The observation of every slot, fresh arrays: ``"map"`` float32 ``(N, 1, rows, cols)``,
+    ``"pose"`` float32 ``(N, 4)`` of ``(x_m, y_m, cos heading, sin heading)``."""
+    pose = state.pose
+    xy_cs = np.empty((state.n, 4), dtype=np.float32)
+    xy_cs[:, 0], xy_cs[:, 1] = pose[:, 0], pose[:, 1]
+    xy_cs[:, 2], xy_cs[:, 3] = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    return {"map": state.obs_map.reshape(state.n, 1, *shape).copy(), "pose": xy_cs}
+
+
+def info_arrays(state: EpisodeState, removed_bits: np.ndarray, collided: np.ndarray) -> dict[str, np.ndarray]:
+    """The info of every slot as arrays (the keys of the single env's info)."""
+    m = state.metrics
+    observed = m[:, 3]
+    loss = np.full(state.n, math.nan)
+    np.divide(m[:, 2], observed, out=loss, where=observed > 0)
+    return {
+        "entropy_bits": state.entropy_bits.copy(),
+        "entropy_removed_bits": np.asarray(removed_bits, dtype=np.float64).copy(),
+        "region_entropy_bits": m[:, 0].copy(),
+        "coverage": m[:, 4] / np.maximum(state.free_cells, 1),
+        "brier": m[:, 1] / np.maximum(state.region_cells, 1),
+        "log_loss_bits": loss,
+        "collided": np.asarray(collided, dtype=np.bool_).copy(),
+        "collisions": state.collisions.copy(),
+        "path_length_m": state.path_length_m.copy(),
+        "steps": state.steps.copy(),
+        "map_name": np.array([m.name for m in state.maps], dtype=object),
+    }
+
+
+def render_frame(state: EpisodeState, i: int, config: EnvConfig) -> np.ndarray:
+    """Slot ``i`` as an RGB frame: the belief, the robot, the last scan's rays, the truth beside."""
+    sim = config.sim
+    x, y, th = state.pose[i]
+    readings = state.readings_m[i]
+    r = np.minimum(np.nan_to_num(readings, nan=sim.z_max_m), sim.z_max_m)
+    a = th + sim.angles()
+    ends = np.stack([x + r * np.cos(a), y + r * np.sin(a)], axis=1)
+    grids = state.grids
+    return render_rgb(
+        grids.prob[i],
+        grids.origin_m,
+        grids.resolution_m,
+        (float(x), float(y), float(th)),
+        config.robot_radius_m,
+        ends,
+        ~sim.is_max_reading(readings),
+        state.maps[i].occupied if config.render_truth else None,
+        config.render_cell_px,
+    )
