@@ -16,7 +16,6 @@ import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from ism.sampling import pcg64_state, set_pcg64_state
 
 from envs.config import EnvConfig
 from envs.episodes import EpisodeSource, decode_actions, info_arrays, observation_arrays, render_frame
@@ -24,6 +23,7 @@ from envs.sim import SCAN_ONLY, SKIP, STEP, Workspace, make_spec, run_step
 from envs.state import EpisodeState
 from ism._checks import check_positive_int
 from ism.batch import method_kernel_args
+from ism.sampling import pcg64_state, set_pcg64_state
 
 __all__ = ["ActiveMappingVectorEnv"]
 
