@@ -7,16 +7,16 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from ism.sampling import pcg64_state, set_pcg64_state
 
 from envs.config import EnvConfig
-from envs.episodes import EpisodeSource, decode_actions, info_arrays, observation_arrays, render_frame
+from envs.episodes import EpisodeSource, decode_actions, observation_arrays, render_frame, slot_info
 from envs.maps import GridMap, ReachableRegion
 from envs.render import HumanViewer
 from envs.sim import SCAN_ONLY, STEP, Workspace, make_spec, run_step
 from envs.state import EpisodeState
 from ism import OccupancyGrid
 from ism.batch import method_kernel_args
+from ism.sampling import pcg64_state, set_pcg64_state
 
 __all__ = ["ActiveMappingEnv"]
 
@@ -75,6 +75,8 @@ class ActiveMappingEnv(gym.Env):
         self._spec = make_spec(cfg, code, mparams)
         self._work = Workspace(1, self.angles_rad.size)
         self._mode = np.zeros(1, dtype=np.int64)
+        # The three discrete moves, decoded once by the vector env's decoder.
+        self._moves = decode_actions(cfg, np.arange(3), 3) if not cfg.continuous else None
         #: The episode state, a batch of one slot (:class:`envs.state.EpisodeState`); built by reset.
         self.state: EpisodeState | None = None
         #: The belief, an :class:`ism.OccupancyGrid` whose ``prob`` is a view of the state's.
@@ -191,7 +193,10 @@ class ActiveMappingEnv(gym.Env):
                 )
             ):
                 raise TypeError(f"action must be an integer in {{0, 1, 2}}, got {action!r}")
-            return decode_actions(self.config, np.array([int(action)]), 1)
+            if not 0 <= action <= 2:
+                raise ValueError(f"action must be 0 (forward), 1 (turn left) or 2 (turn right), got {int(action)}")
+            a = int(action)
+            return self._moves[0][a : a + 1], self._moves[1][a : a + 1]
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"action must be two finite numbers in [-1, 1] (linear, angular), got {action!r}")
@@ -207,10 +212,8 @@ class ActiveMappingEnv(gym.Env):
         return {"map": obs["map"][0], "pose": obs["pose"][0]}
 
     def _info(self) -> dict[str, Any]:
-        """The info of the last kernel call (:func:`envs.episodes.info_arrays`) as Python scalars."""
-        w = self._work
-        return {key: value[0].item() if key != "map_name" else value[0] for key, value in
-                info_arrays(self.state, w.removed, w.collided).items()}  # fmt: skip
+        """The info of the last kernel call (:func:`envs.episodes.slot_info`)."""
+        return slot_info(self.state, self._work, 0)
 
     # ------------------------------------------------- the episode state, by name
     @property

@@ -19,9 +19,18 @@ from envs.loaders import MapFolder
 from envs.maps import GridMap, ReachableRegion, check_start, draw_start, reachable_region
 from envs.render import render_rgb
 from envs.robot import Action, disk_fits
+from envs.sim import INFO_COLUMNS, Workspace, info_table
 from envs.state import EpisodeState
 
-__all__ = ["RESET_OPTIONS", "EpisodeSource", "decode_actions", "info_arrays", "observation_arrays", "render_frame"]
+__all__ = [
+    "RESET_OPTIONS",
+    "EpisodeSource",
+    "decode_actions",
+    "info_arrays",
+    "observation_arrays",
+    "render_frame",
+    "slot_info",
+]
 
 #: The keys ``reset(options=...)`` accepts.
 RESET_OPTIONS = ("map", "map_index", "start_pose")
@@ -150,25 +159,32 @@ def observation_arrays(state: EpisodeState, shape: tuple[int, int]) -> dict[str,
     return {"map": state.obs_map.reshape(state.n, 1, *shape).copy(), "pose": xy_cs}
 
 
-def info_arrays(state: EpisodeState, removed_bits: np.ndarray, collided: np.ndarray) -> dict[str, np.ndarray]:
-    """The info of every slot as arrays (the keys of the single env's info)."""
-    m = state.metrics
-    observed = m[:, 3]
-    loss = np.full(state.n, math.nan)
-    np.divide(m[:, 2], observed, out=loss, where=observed > 0)
-    return {
-        "entropy_bits": state.entropy_bits.copy(),
-        "entropy_removed_bits": np.asarray(removed_bits, dtype=np.float64).copy(),
-        "region_entropy_bits": m[:, 0].copy(),
-        "coverage": m[:, 4] / np.maximum(state.free_cells, 1),
-        "brier": m[:, 1] / np.maximum(state.region_cells, 1),
-        "log_loss_bits": loss,
-        "collided": np.asarray(collided, dtype=np.bool_).copy(),
-        "collisions": state.collisions.copy(),
-        "path_length_m": state.path_length_m.copy(),
-        "steps": state.steps.copy(),
-        "map_name": np.array([m.name for m in state.maps], dtype=object),
-    }
+def _info_table(state: EpisodeState, work: Workspace) -> np.ndarray:
+    """Every slot's :data:`envs.sim.INFO_COLUMNS` after a step kernel call (in ``work.info``)."""
+    info_table(state.metrics, state.free_cells, state.region_cells, state.entropy_bits, work.removed, work.collided,
+               state.collisions, state.path_length_m, state.steps, work.info)  # fmt: skip
+    return work.info
+
+
+def info_arrays(state: EpisodeState, work: Workspace) -> dict[str, np.ndarray]:
+    """The info of every slot after a step kernel call, as arrays with the single env's keys."""
+    table = _info_table(state, work)
+    info: dict[str, np.ndarray] = {key: table[:, k].copy() for k, key in enumerate(INFO_COLUMNS)}
+    info["collided"] = info["collided"] > 0.0
+    for key in ("collisions", "steps"):
+        info[key] = info[key].astype(np.int64)
+    info["map_name"] = np.array([m.name for m in state.maps], dtype=object)
+    return info
+
+
+def slot_info(state: EpisodeState, work: Workspace, i: int) -> dict[str, Any]:
+    """Slot ``i``'s info as Python scalars (what the single env returns)."""
+    row = _info_table(state, work)[i].tolist()
+    info: dict[str, Any] = dict(zip(INFO_COLUMNS, row))
+    info["collided"] = row[6] > 0.0
+    info["collisions"], info["steps"] = int(row[7]), int(row[9])
+    info["map_name"] = state.maps[i].name
+    return info
 
 
 def render_frame(state: EpisodeState, i: int, config: EnvConfig) -> np.ndarray:

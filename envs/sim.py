@@ -24,10 +24,25 @@ from ism.raycast import cast_scan
 from ism.sampling import sample_into
 from ism.sensor import BeamModel, SensorParams, _normalize_readings
 
-__all__ = ["SCAN_ONLY", "SKIP", "STEP", "SimSpec", "StepParams", "StepResult", "run_step"]
+__all__ = ["INFO_COLUMNS", "SCAN_ONLY", "SKIP", "STEP", "SimSpec", "StepParams", "Workspace", "info_table", "run_step"]
 
 #: What a slot does in a call: nothing, move then scan, or scan where it stands (a reset).
 SKIP, STEP, SCAN_ONLY = 0, 1, 2
+
+
+#: Columns of :func:`info_table`, the numeric part of the env's info.
+INFO_COLUMNS = (
+    "entropy_bits",
+    "entropy_removed_bits",
+    "region_entropy_bits",
+    "coverage",
+    "brier",
+    "log_loss_bits",
+    "collided",
+    "collisions",
+    "path_length_m",
+    "steps",
+)
 
 
 class StepParams(NamedTuple):
@@ -55,17 +70,6 @@ class SimSpec(NamedTuple):
     angles_rad: np.ndarray
     sim_sensor: SensorParams
     map_sensor: SensorParams
-
-
-class StepResult(NamedTuple):
-    """Per slot: ``reward``, ``terminated``, ``truncated``, ``collided``, ``removed_bits`` (the
-    entropy the scan removed from the whole map)."""
-
-    reward: np.ndarray
-    terminated: np.ndarray
-    truncated: np.ndarray
-    collided: np.ndarray
-    removed_bits: np.ndarray
 
 
 def make_spec(config, method_code: int, method_params: np.ndarray) -> SimSpec:
@@ -229,9 +233,12 @@ def step_slots_parallel(mode, distance_m, turn_rad, p, geometry, code, mparams, 
 
 
 class Workspace:
-    """The per-call scratch and outputs of :func:`run_step` for N slots of ``n_rays`` rays."""
+    """The per-call scratch and outputs of :func:`run_step` for N slots of ``n_rays`` rays, and the
+    kernel's argument tuples (made once per state, as its arrays are fixed objects)."""
 
     def __init__(self, n: int, n_rays: int) -> None:
+        self._args: tuple | None = None
+        self._args_of: tuple = ()
         self.first_hit = np.empty((n, n_rays))
         self.ranges = np.empty((n, n_rays))
         self.u_pick = np.empty((n, n_rays))
@@ -242,6 +249,32 @@ class Workspace:
         self.collided = np.zeros(n, dtype=np.bool_)
         self.removed = np.zeros(n)
         self.counts = np.zeros(n, dtype=np.int64)
+        self.info = np.zeros((n, len(INFO_COLUMNS)))
+
+    def kernel_args(self, state: EpisodeState, method: str) -> tuple:
+        """``(state arrays, grid arrays, scratch, outputs)`` as the step kernels take them."""
+        of = self._args_of
+        if self._args is None or of[0] is not state or of[1] is not state.grids or of[2] != method:
+            g = state.grids
+            arrays = (
+                state.truth, state.region, state.free, state.free_cells, state.observed, state.seen_prob,
+                state.obs_map, state.pose, state.steps, state.collisions, state.path_length_m, state.entropy_bits,
+                state.prior_region_entropy_bits, state.metrics, state.rng, state.readings_m,
+            )  # fmt: skip
+            grids = (g.prob.reshape(g.n, -1), g.p_min, g.p_max, g.outside_prior, *g.scratch(method))
+            scratch = (self.first_hit, self.ranges, self.u_pick, self.u)
+            out = (self.reward, self.terminated, self.truncated, self.collided, self.removed, self.counts)
+            self._args, self._args_of = (arrays, grids, scratch, out), (state, state.grids, method)
+        return self._args
+
+    def forget(self) -> None:
+        """Drop the cached argument tuples (after a failed call, or when the state is replaced)."""
+        self._args, self._args_of = None, ()
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_args"], state["_args_of"] = None, ()  # tuples of another object's arrays
+        return state
 
 
 def run_step(
@@ -253,31 +286,50 @@ def run_step(
     turn_rad: np.ndarray,
     parallel: bool,
     method: str,
-) -> StepResult:
-    """Advance the slots of ``state`` by one call of the step kernel; the results are fresh arrays.
+) -> None:
+    """Advance the slots of ``state`` by one call of the step kernel; the per-slot results
+    (reward, terminated, truncated, collided, removed bits) are left in ``work``.
 
     :param mode: int64 ``(N,)`` of :data:`SKIP`, :data:`STEP`, :data:`SCAN_ONLY`.
     :param distance_m: ``(N,)`` arc lengths of the moves; ``turn_rad`` their heading changes.
     :param parallel: spread the slots over numba's threads.
     :param method: the update method's name (for its scratch arrays).
     """
-    g = state.grids
-    n = g.n
-    arrays = (
-        state.truth, state.region, state.free, state.free_cells, state.observed, state.seen_prob, state.obs_map,
-        state.pose, state.steps, state.collisions, state.path_length_m, state.entropy_bits,
-        state.prior_region_entropy_bits, state.metrics, state.rng, state.readings_m,
-    )  # fmt: skip
-    grids = (g.prob.reshape(n, -1), g.p_min, g.p_max, g.outside_prior, *g.scratch(method))
-    scratch = (work.first_hit, work.ranges, work.u_pick, work.u)
-    out = (work.reward, work.terminated, work.truncated, work.collided, work.removed, work.counts)
+    args = work.kernel_args(state, method)
     kernel = step_slots_parallel if parallel else step_slots
     try:
-        kernel(mode, distance_m, turn_rad, spec.params, g.geometry(), spec.method_code, spec.method_params,
-               spec.angles_rad, spec.sim_sensor, spec.map_sensor, arrays, grids, scratch, out)  # fmt: skip
+        kernel(mode, distance_m, turn_rad, spec.params, state.grids.geometry(), spec.method_code, spec.method_params,
+               spec.angles_rad, spec.sim_sensor, spec.map_sensor, *args)  # fmt: skip
     except BaseException:
-        g.drop_scratch()
+        state.grids.drop_scratch()
+        work.forget()
         raise
-    return StepResult(
-        work.reward.copy(), work.terminated.copy(), work.truncated.copy(), work.collided.copy(), work.removed.copy()
-    )
+
+
+@njit(cache=True, nogil=True)
+def info_table(
+    metrics: np.ndarray,
+    free_cells: np.ndarray,
+    region_cells: np.ndarray,
+    entropy_bits: np.ndarray,
+    removed: np.ndarray,
+    collided: np.ndarray,
+    collisions: np.ndarray,
+    path_length_m: np.ndarray,
+    steps: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """``out[i]``: slot ``i``'s :data:`INFO_COLUMNS` from the running sums (log-loss NaN before
+    any region cell is observed)."""
+    for i in range(out.shape[0]):
+        m = metrics[i]
+        out[i, 0] = entropy_bits[i]
+        out[i, 1] = removed[i]
+        out[i, 2] = m[0]
+        out[i, 3] = m[4] / max(free_cells[i], 1)
+        out[i, 4] = m[1] / max(region_cells[i], 1)
+        out[i, 5] = m[2] / m[3] if m[3] > 0.0 else math.nan
+        out[i, 6] = 1.0 if collided[i] else 0.0
+        out[i, 7] = collisions[i]
+        out[i, 8] = path_length_m[i]
+        out[i, 9] = steps[i]

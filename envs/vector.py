@@ -156,7 +156,7 @@ class ActiveMappingVectorEnv(VectorEnv):
         self._reset_slots(slots, seeds, options)
         reset = np.zeros(self.num_envs, dtype=np.bool_)
         reset[slots] = True
-        return observation_arrays(self.state, self.map_shape), self._infos(np.zeros(self.num_envs, np.bool_), reset)
+        return observation_arrays(self.state, self.map_shape), self._infos(reset)
 
     # ------------------------------------------------------------------ steps
     def step(self, actions: Any) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -165,9 +165,11 @@ class ActiveMappingVectorEnv(VectorEnv):
             raise RuntimeError("call reset() before step()")
         distance, turn = decode_actions(self.config, actions, self.num_envs)
         mode = np.full(self.num_envs, STEP, dtype=np.int64)
-        result = run_step(self.state, self._spec, self._work, mode, distance, turn, True, self.config.ism)
-        infos = self._infos(result.collided)
-        done = result.terminated | result.truncated
+        w = self._work
+        run_step(self.state, self._spec, w, mode, distance, turn, True, self.config.ism)
+        rewards, terminated, truncated = w.reward.copy(), w.terminated.copy(), w.truncated.copy()
+        infos = self._infos()
+        done = terminated | truncated
         if done.any():
             slots = np.flatnonzero(done)
             final_obs = np.full(self.num_envs, None, dtype=object)
@@ -178,17 +180,17 @@ class ActiveMappingVectorEnv(VectorEnv):
             for key in [k for k in final_info if k.startswith("_")]:
                 final_info[key] = done.copy()
             self._reset_slots(slots, [None] * self.num_envs, {})
-            reset_infos = self._infos(np.zeros(self.num_envs, dtype=np.bool_))
+            reset_infos = self._infos()
             for key in infos:
                 if not key.startswith("_"):
                     infos[key][slots] = reset_infos[key][slots]
             infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
             infos["final_info"], infos["_final_info"] = final_info, done.copy()
-        return observation_arrays(self.state, self.map_shape), result.reward, result.terminated, result.truncated, infos
+        return observation_arrays(self.state, self.map_shape), rewards, terminated, truncated, infos
 
-    def _infos(self, collided: np.ndarray, mask: np.ndarray | None = None) -> dict[str, Any]:
-        """The info arrays with their ``_key`` masks (every slot, or those of ``mask``)."""
-        info = info_arrays(self.state, self._work.removed, collided)
+    def _infos(self, mask: np.ndarray | None = None) -> dict[str, Any]:
+        """The info arrays of the last kernel call with their ``_key`` masks (every slot, or those of ``mask``)."""
+        info = info_arrays(self.state, self._work)
         mask = np.ones(self.num_envs, dtype=np.bool_) if mask is None else mask
         for key in list(info):
             info[f"_{key}"] = mask.copy()
