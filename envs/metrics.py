@@ -10,7 +10,7 @@ from numba import njit
 
 from ism.grid import binary_entropy_bits
 
-__all__ = ["MapMetrics", "map_metrics", "region_sums"]
+__all__ = ["MapMetrics", "cell_terms", "map_metrics", "region_sums"]
 
 
 class MapMetrics(NamedTuple):
@@ -27,6 +27,17 @@ class MapMetrics(NamedTuple):
     coverage: float
     brier: float
     log_loss_bits: float
+
+
+@njit(cache=True, nogil=True, inline="always")
+def cell_terms(p: float, occupied: bool) -> tuple:
+    """``(entropy bits, log-loss bits)`` of a cell at probability ``p`` whose truth is ``occupied``;
+    both from the same two logs."""
+    if p <= 0.0 or p >= 1.0:
+        return 0.0, 0.0 if (p >= 1.0) == occupied else math.inf
+    l1 = math.log2(p)
+    l0 = math.log2(1.0 - p)
+    return -(p * l1 + (1.0 - p) * l0), -(l1 if occupied else l0)
 
 
 @njit(cache=True)

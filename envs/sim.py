@@ -16,10 +16,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from envs.metrics import cell_terms
 from envs.robot import MAX_CHORD_RAD, move_kernel
 from envs.state import EpisodeState
 from ism.batch import scan_slot
-from ism.grid import binary_entropy_bits
 from ism.raycast import cast_scan
 from ism.sampling import sample_into
 from ism.sensor import BeamModel, SensorParams, _normalize_readings
@@ -107,23 +107,25 @@ def _update_metrics(
     free_threshold: float,
 ) -> None:
     """The running region sums (:data:`envs.state.METRIC_FIELDS`) moved by the touched cells only:
-    each cell's old contribution (from ``seen``) out, its new one in."""
+    each cell's old contribution (``seen[c]``: probability, entropy, log-loss) out, its new one in."""
     for j in range(nt):
         c = touched[j]
         p1 = prob[c]
-        p0 = seen[c]
-        seen[c] = p1
+        p0 = seen[c, 0]
+        seen[c, 0] = p1
         obs_map[c] = np.float32(p1)
         if region[c]:
             t = 1.0 if truth[c] else 0.0
-            metrics[0] += binary_entropy_bits(p1) - binary_entropy_bits(p0)
+            h1, loss1 = cell_terms(p1, truth[c])
+            metrics[0] += h1 - seen[c, 1]
             metrics[1] += (p1 - t) * (p1 - t) - (p0 - t) * (p0 - t)
-            new_loss = -math.log2(p1 if truth[c] else 1.0 - p1)
             if observed[c]:
-                metrics[2] += new_loss + math.log2(p0 if truth[c] else 1.0 - p0)
+                metrics[2] += loss1 - seen[c, 2]
             else:
-                metrics[2] += new_loss
+                metrics[2] += loss1
                 metrics[3] += 1.0
+            seen[c, 1] = h1
+            seen[c, 2] = loss1
         if free[c]:
             metrics[4] += (1.0 if p1 < free_threshold else 0.0) - (1.0 if p0 < free_threshold else 0.0)
         observed[c] = True
@@ -257,7 +259,7 @@ class Workspace:
         if self._args is None or of[0] is not state or of[1] is not state.grids or of[2] != method:
             g = state.grids
             arrays = (
-                state.truth, state.region, state.free, state.free_cells, state.observed, state.seen_prob,
+                state.truth, state.region, state.free, state.free_cells, state.observed, state.seen,
                 state.obs_map, state.pose, state.steps, state.collisions, state.path_length_m, state.entropy_bits,
                 state.prior_region_entropy_bits, state.metrics, state.rng, state.readings_m,
             )  # fmt: skip

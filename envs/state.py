@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from envs.maps import GridMap, ReachableRegion
-from envs.metrics import region_sums
+from envs.metrics import cell_terms, region_sums
 from ism import GridBatch
 
 __all__ = ["EpisodeState", "METRIC_FIELDS"]
@@ -35,8 +35,9 @@ class EpisodeState:
     :param free: bool ``(N, cells)``, the reachable free cells (coverage).
     :param region_cells: int64 ``(N,)``, cells in the region; ``free_cells`` likewise.
     :param observed: bool ``(N, cells)``, cells some scan of the episode has updated.
-    :param seen_prob: float64 ``(N, cells)``, each cell's probability when the metrics last saw
-        it, so that a scan's touched cells update the running sums without a full pass.
+    :param seen: float64 ``(N, cells, 3)``, each cell's probability, entropy and log-loss when the
+        metrics last saw it, so that a scan's touched cells update the running sums without a
+        full pass (and without recomputing the old terms).
     :param obs_map: float32 ``(N, cells)``, the belief as the observation gives it.
     :param pose: float64 ``(N, 3)``, ``(x_m, y_m, heading_rad)``.
     :param steps: int64 ``(N,)``; ``collisions`` likewise; ``path_length_m`` float64.
@@ -56,7 +57,7 @@ class EpisodeState:
     region_cells: np.ndarray
     free_cells: np.ndarray
     observed: np.ndarray
-    seen_prob: np.ndarray
+    seen: np.ndarray
     obs_map: np.ndarray
     pose: np.ndarray
     steps: np.ndarray
@@ -97,7 +98,7 @@ class EpisodeState:
             region_cells=zeros(np.int64),
             free_cells=zeros(np.int64),
             observed=zeros(np.bool_, cells),
-            seen_prob=grids.prob.reshape(n, cells).copy(),
+            seen=np.zeros((n, cells, 3)),
             obs_map=grids.prob.reshape(n, cells).astype(np.float32),
             pose=zeros(np.float64, 3),
             steps=zeros(np.int64),
@@ -138,7 +139,13 @@ class EpisodeState:
         self.region_cells[i] = np.count_nonzero(self.region[i])
         self.free_cells[i] = np.count_nonzero(self.free[i])
         self.observed[i] = False
-        self.seen_prob[i] = flat
+        self.seen[i, :, 0] = flat
+        # A blank belief: every cell at the same probability, so two sets of terms cover the map.
+        p = float(flat[0])
+        h, loss_occupied = cell_terms(p, True)
+        _, loss_free = cell_terms(p, False)
+        self.seen[i, :, 1] = h
+        self.seen[i, :, 2] = np.where(self.truth[i], loss_occupied, loss_free)
         self.obs_map[i] = flat
         self.pose[i] = start
         self.steps[i] = self.collisions[i] = 0

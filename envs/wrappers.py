@@ -135,9 +135,7 @@ def egocentric_crop_batch(
     :param out: uint8 ``(N, channels, size, size)``; overwritten.
     """
     for n in prange(beliefs.shape[0]):
-        egocentric_crop(
-            beliefs[n], poses[n], origin_x_m, origin_y_m, resolution_m, rotate, outside, visited[n], out[n]
-        )
+        egocentric_crop(beliefs[n], poses[n], origin_x_m, origin_y_m, resolution_m, rotate, outside, visited[n], out[n])
 
 
 def _image_space(size: object, trail: bool) -> tuple[int, spaces.Box]:

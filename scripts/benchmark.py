@@ -4,6 +4,10 @@ rate of the environments, and the planners (time per decision, candidate views p
 
     python scripts/benchmark.py [--json PATH] [--quick]
 
+It also measures the native vector env (``gymnasium.make_vec``, 32 slots) against the single env,
+profiles one batched step, and times PPO training through the SB3 adapter over the batch and
+through SB3's ``DummyVecEnv``.
+
 Figures are ratios measured in the same process on the same inputs; absolute times depend on
 the machine. No test asserts on them.
 """
@@ -19,15 +23,25 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
+import numba
 import numpy as np
+import torch
+from numba import njit
 
 import envs  # noqa: F401  (registers the exactmap/ ids)
 import ism
 from agents.frontier import FrontierAgent
 from agents.infogain import InfoGainAgent
+from agents.sb3 import DEFAULT_HYPERPARAMS, make_model, make_training_vec_env
+from agents.training import default_torch_threads
+from envs.robot import move_kernel
+from envs.sim import STEP, step_slots
+from ism.batch import scan_slot
 from ism.gain import scan_gains
 from ism.paper1d import PAPER_1D, best_time, time_1d
+from ism.raycast import cast_scan
 from ism.reference import synergistic_update_numpy
+from ism.sampling import sample_into
 
 
 def rooms_truth(cells: int, seed: int) -> np.ndarray:
@@ -107,6 +121,151 @@ def time_env(env_id: str, steps: int, passes: int) -> dict:
         if k:
             best = min(best, time.perf_counter() - t0)
     return {"steps_per_s": steps / best, "us_per_step": best * 1e6 / steps}
+
+
+def time_vector(env_id: str, num_envs: int, steps: int, passes: int) -> dict:
+    """Env-steps per second of ``gymnasium.make_vec(env_id, num_envs)`` under seeded random actions
+    (autoresets included), best of ``passes``."""
+    venv = gym.make_vec(env_id, num_envs=num_envs)
+    venv.reset(seed=0)
+    venv.action_space.seed(0)
+    actions = [venv.action_space.sample() for _ in range(steps)]
+    best = math.inf
+    for k in range(passes + 1):  # the first pass compiles and warms up
+        t0 = time.perf_counter()
+        for a in actions:
+            venv.step(a)
+        if k:
+            best = min(best, time.perf_counter() - t0)
+    return {"env_steps_per_s": num_envs * steps / best, "us_per_batch_step": best * 1e6 / steps}
+
+
+@njit(cache=False)
+def _motion_only(occ, geometry, pose, radius, out):
+    for i in range(pose.shape[0]):
+        out[i] = move_kernel(occ[i], geometry, pose[i, 0], pose[i, 1], pose[i, 2], 0.2, 0.0, radius, 0.05)[0]
+
+
+@njit(cache=False)
+def _cast_only(occ, geometry, pose, angles, z_max, out):
+    for i in range(pose.shape[0]):
+        cast_scan(occ[i], geometry, pose[i, 0], pose[i, 1], pose[i, 2], angles, z_max, out[i])
+
+
+@njit(cache=False)
+def _sample_only(first_hit, s, rng, u_pick, u, out):
+    for i in range(first_hit.shape[0]):
+        sample_into(first_hit[i], s.z_min_m, s.z_max_m, s.w_hit, s.sigma_a_m, s.sigma_b_per_m, s.w_max, s.q_max,
+                    s.w_short, s.lambda_short_per_m, rng[i], u_pick[i], u[i], out[i])  # fmt: skip
+
+
+@njit(cache=False)
+def _update_only(code, mparams, prob, geometry, pose, angles, ranges, s, p_min, p_max, outside, grids):
+    ratio, expo, delta, weight, mark, touched, before = grids
+    for i in range(pose.shape[0]):
+        scan_slot(code, mparams, prob[i], geometry, pose[i, 0], pose[i, 1], pose[i, 2], angles, ranges[i], s,
+                  p_min[i], p_max[i], outside[i], ratio[i], expo[i], delta[i], weight[i], mark[i], touched[i],
+                  before[i])  # fmt: skip
+
+
+def profile_batch(num_envs: int, rounds: int) -> dict:
+    """Where the time of a batched step of Explore-v0 goes, in microseconds per env-step.
+
+    Each stage of the step kernel is timed on its own over the slots, one thread; "metrics and the
+    rest" is the serial kernel's time less those stages. The Python side (actions, observation,
+    info, autoresets) is a whole ``step`` less the parallel kernel call.
+    """
+    venv = gym.make_vec("exactmap/Explore-v0", num_envs=num_envs)
+    venv.reset(seed=0)
+    venv.action_space.seed(0)
+    for _ in range(30):  # a few steps into the episodes, so the maps are partly known
+        venv.step(venv.action_space.sample())
+    u = venv.unwrapped
+    st, spec, work = u.state, u._spec, u._work
+    g = st.grids
+    geometry = g.geometry()
+    mode = np.full(num_envs, STEP, dtype=np.int64)
+    still = np.zeros(num_envs)
+    prob0, rng0 = g.prob.copy(), st.rng.copy()
+    state0 = st.copy()
+
+    def best(fn, restore=None) -> float:
+        times = []
+        for _ in range(rounds):
+            if restore is not None:
+                restore()
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        return min(times) * 1e6 / num_envs
+
+    def restore_all() -> None:
+        # Every array of the state back to where the profile started.
+        for name in ("truth", "observed", "seen_prob", "obs_map", "pose", "steps", "collisions", "path_length_m",
+                     "entropy_bits", "metrics", "rng", "readings_m"):  # fmt: skip
+            np.copyto(getattr(st, name), getattr(state0, name))
+        np.copyto(g.prob, prob0)
+
+    first_hit = np.empty_like(work.first_hit)
+    readings = np.empty_like(work.first_hit)
+    ranges = np.empty_like(work.first_hit)
+    rng = rng0.copy()
+    moved = np.empty(num_envs)
+    stages = {
+        "motion check": lambda: _motion_only(st.truth, geometry, st.pose, spec.params.robot_radius_m, moved),
+        "truth cast": lambda: _cast_only(
+            st.truth, geometry, st.pose, spec.angles_rad, spec.params.sim_z_max_m, first_hit
+        ),
+        "sampling": lambda: _sample_only(first_hit, spec.sim_sensor, rng, work.u_pick, work.u, readings),
+    }
+    out = {}
+    for name, fn in stages.items():
+        fn()  # compiles
+        out[name] = best(fn)
+    ranges[:] = np.where(readings >= spec.map_sensor.z_max_m, np.inf, readings)
+    scratch = g.scratch(u.config.ism)
+
+    def update() -> None:
+        _update_only(spec.method_code, spec.method_params, g.prob.reshape(num_envs, -1), geometry, st.pose,
+                     spec.angles_rad, ranges, spec.map_sensor, g.p_min, g.p_max, g.outside_prior, scratch)  # fmt: skip
+
+    update()
+    out["belief update"] = best(update, lambda: np.copyto(g.prob, prob0))
+    args = work.kernel_args(st, u.config.ism)
+
+    def kernel(parallel: bool):
+        from envs.sim import step_slots_parallel
+
+        k = step_slots_parallel if parallel else step_slots
+        return lambda: k(mode, venv.action_space.sample() * 0.0 + 0.2, still, spec.params, geometry,
+                         spec.method_code, spec.method_params, spec.angles_rad, spec.sim_sensor, spec.map_sensor,
+                         *args)  # fmt: skip
+
+    serial = best(kernel(False), restore_all)
+    out["metrics and the rest"] = max(serial - sum(out.values()), 0.0)
+    parallel = best(kernel(True), restore_all)
+    whole = best(lambda: venv.step(venv.action_space.sample()), restore_all)
+    out["Python (actions, obs, info, resets)"] = max(whole - parallel, 0.0)
+    return {"us_per_env_step": out, "serial_kernel_us": serial, "parallel_kernel_us": parallel, "step_us": whole}
+
+
+def time_ppo(vec: str, torch_threads: int, steps: int) -> float:
+    """Frames per second of PPO with the shipped configuration (8 envs, :data:`DEFAULT_HYPERPARAMS`)
+    on Explore-v0, after one rollout of warm-up."""
+    saved = torch.get_num_threads()
+    torch.set_num_threads(torch_threads)
+    try:
+        venv = make_training_vec_env("exactmap/Explore-v0", 8, 0, vec=vec)
+        model = make_model("ppo", venv, 0)
+        rollout = DEFAULT_HYPERPARAMS["ppo"]["n_steps"] * 8
+        model.learn(rollout)
+        t0 = time.perf_counter()
+        model.learn(steps, reset_num_timesteps=False)
+        fps = steps / (time.perf_counter() - t0)
+        venv.close()
+    finally:
+        torch.set_num_threads(saved)
+    return fps
 
 
 def time_planning(quick: bool) -> dict:
@@ -212,6 +371,24 @@ def run(quick: bool) -> dict:
         results["envs"][env_id] = rate
         print(f"  {env_id:<28} {rate['steps_per_s']:>8.0f} steps/s", file=sys.stderr)
     results["env_steps_per_s"] = results["envs"][ENV_IDS[0]]["steps_per_s"]
+    results["env_steps_per_s_raw"] = results["env_steps_per_s"]
+    vec = time_vector(ENV_IDS[0], 32, 20 if quick else 200, passes if quick else 3)
+    results["vec_env_steps_per_s_32"] = vec["env_steps_per_s"]
+    results["vec_over_single_32"] = vec["env_steps_per_s"] / results["env_steps_per_s_raw"]
+    results["numba_threads"] = numba.get_num_threads()
+    results["numba_threading_layer"] = numba.threading_layer()
+    print(f"  vector env, 32 slots        {vec['env_steps_per_s']:>8.0f} env-steps/s", file=sys.stderr)
+    results["batch_profile"] = profile_batch(32, 3 if quick else 15)
+    ppo_steps = 1024 if quick else 8192
+    results["ppo"] = {}
+    for vec_kind in ("native", "dummy"):
+        for threads in sorted({default_torch_threads(vec_kind), 1, 2}):
+            fps = time_ppo(vec_kind, threads, ppo_steps)
+            results["ppo"][f"{vec_kind}_torch{threads}"] = fps
+            print(f"  PPO {vec_kind:<6} torch threads {threads}  {fps:>8.0f} fps", file=sys.stderr)
+    results["ppo_fps_vec"] = results["ppo"][f"native_torch{default_torch_threads('native')}"]
+    results["ppo_fps_dummy"] = results["ppo"][f"dummy_torch{default_torch_threads('dummy')}"]
+    results["ppo_vec_over_dummy"] = results["ppo_fps_vec"] / results["ppo_fps_dummy"]
     results["planning"] = time_planning(quick)
     return results
 
@@ -239,6 +416,32 @@ def table(results: dict) -> str:
     ]
     for env_id, rate in results["envs"].items():
         lines.append(f"| {env_id} | {rate['steps_per_s']:.0f} | {rate['us_per_step']:.0f} |")
+    lines += [
+        "",
+        f"Vector env (make_vec, 32 slots, {results['numba_threads']} numba threads, "
+        f"{results['numba_threading_layer']}): {results['vec_env_steps_per_s_32']:.0f} env-steps/s, "
+        f"{results['vec_over_single_32']:.1f}x the single env",
+        "",
+        "| stage of a batched step (32 slots) | us per env-step |",
+        "|---|---:|",
+    ]
+    prof = results["batch_profile"]
+    for stage, us in prof["us_per_env_step"].items():
+        lines.append(f"| {stage} | {us:.1f} |")
+    lines += [
+        f"| (step kernel on one thread / on all threads) | {prof['serial_kernel_us']:.1f} / "
+        f"{prof['parallel_kernel_us']:.1f} |",
+        "",
+        "| PPO, shipped configuration (8 envs) | fps |",
+        "|---|---:|",
+    ]
+    for key, fps in results["ppo"].items():
+        vec_kind, threads = key.split("_torch")
+        lines.append(f"| {vec_kind}, {threads} torch thread{'s' if threads != '1' else ''} | {fps:.0f} |")
+    lines.append(
+        f"\nPPO through the adapter over the batch / through DummyVecEnv (default torch threads): "
+        f"{results['ppo_vec_over_dummy']:.2f}x"
+    )
     p = results["planning"]
     lines += [
         "",
