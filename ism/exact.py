@@ -14,6 +14,8 @@ the ray continues through virtual cells at ``grid.outside_prior``, which are not
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 from numba import njit
@@ -33,7 +35,7 @@ from ism.scan import (
     scratch_guard,
     touch,
 )
-from ism.sensor import BeamModel, SensorParams, likelihood_into
+from ism.sensor import BeamModel, SensorParams, reading_density, return_likelihood, return_terms
 
 __all__ = ["ray_posterior", "synergistic_update", "sequential_update"]
 
@@ -157,6 +159,11 @@ def exact_scan(
     A ray's reduced map holds every cell it crosses up to ``z_max``: blind-zone cells (entered
     before ``z_min``) block it like any other, and so do cells beyond the grid at
     ``outside_prior`` (skipped when it is 0). Only the observable grid cells are written.
+
+    Each ray takes two passes over its cells, with the results of :func:`likelihood_into`
+    followed by :func:`ray_posterior_odds`, bit for bit: the traversal's cells forward (prior,
+    likelihood, the prefix ``a_k``, recording the cell), then backward (the suffix and the odds,
+    fused into the map or the scan's product).
     """
     z_min = sensor_params.z_min_m
     z_max = sensor_params.z_max_m
@@ -164,14 +171,13 @@ def exact_scan(
     cells, entry, exit_ = ray_buffers(geometry, z_max, outside)
     m = cells.size
     prior = np.empty(m, dtype=np.float64)
-    lik = np.empty(m + 1, dtype=np.float64)
-    w = np.empty(m + 1, dtype=np.float64)
-    bf = np.empty(m + 1, dtype=np.float64)
-    out = np.empty(m, dtype=np.float64)
+    a_ = np.empty(m, dtype=np.float64)
+    bf = np.empty(m, dtype=np.float64)
     if sequential:
         lo, hi = p_min / (1.0 - p_min), p_max / (1.0 - p_max)
     else:
         lo, hi = _FACTOR_LO, _FACTOR_HI
+    terms = return_terms(sensor_params)
     nt = 0
     for r in range(angles_rad.size):
         z = ranges_m[r]
@@ -182,23 +188,54 @@ def exact_scan(
         )
         if n == 0:
             continue
+        is_return = z < z_max
+        # Forward: b_k, w_k = b_k p_k f_k and the prefix a_k (eqs. 6-8); the observable cells are
+        # recorded in ray order, and forgotten again if the evidence is 0.
+        nt_ray = nt
+        b = 1.0
+        z_total = 0.0
         for k in range(n):
             c = cells[k]
-            prior[k] = prob_flat[c] if c >= 0 else outside_prior
-        likelihood_into(entry, n, z, sensor_params, lik)
-        if not ray_posterior_odds(prior, lik, n, w, bf, out, lo, hi, not sequential):
+            d = entry[k]
+            p = prob_flat[c] if c >= 0 else outside_prior
+            f = return_likelihood(z, d, sensor_params, terms) if is_return else reading_density(z, d, sensor_params)
+            prior[k] = p
+            a_[k] = z_total
+            bf[k] = b * f
+            z_total += p * bf[k]
+            b *= 1.0 - p
+            if c >= 0 and d >= z_min:
+                if sequential and mark[c] == 0:
+                    before[nt] = p
+                nt = touch(c, nt, mark, touched)
+        w_none = b * reading_density(z, math.inf, sensor_params)
+        z_total += w_none
+        if not z_total > 0.0:  # the reading is impossible under the model: the ray changes nothing
+            for j in range(nt_ray, nt):
+                mark[touched[j]] = 0
+            nt = nt_ray
             continue
-        for k in range(n):
-            c = cells[k]
-            if c < 0 or entry[k] < z_min:
-                continue
-            if sequential and mark[c] == 0:
-                before[nt] = prob_flat[c]
-            nt = touch(c, nt, mark, touched)
+        # Backward: the suffix S_k, the posterior odds or the odds ratio, into the map or the product.
+        suffix = w_none
+        for k in range(n - 1, -1, -1):
+            a = a_[k]
+            p = prior[k]
             if sequential:
-                prob_flat[c] = clamp(out[k] / (1.0 + out[k]), p_min, p_max)
+                free = (1.0 - p) * a + suffix
+                value = p * (a + bf[k]) / free if free > 0.0 else hi
+            elif 0.0 < p < 1.0:
+                free = a + suffix / (1.0 - p)
+                value = (a + bf[k]) / free if free > 0.0 else hi
             else:
-                multiply_odds(c, out[k], ratio, expo)
+                value = 1.0
+            odds = clamp(value, lo, hi)  # inf / inf from overflowing likelihoods lands on lo
+            suffix += p * bf[k]
+            c = cells[k]
+            if c >= 0 and entry[k] >= z_min:
+                if sequential:
+                    prob_flat[c] = clamp(odds / (1.0 + odds), p_min, p_max)
+                else:
+                    multiply_odds(c, odds, ratio, expo)
     if sequential:
         return nt, finish_in_place(prob_flat, mark, touched, before, nt)
     return nt, finish_odds(prob_flat, ratio, expo, mark, touched, nt, p_min, p_max)

@@ -182,11 +182,15 @@ def finish_odds(
     # [1 - p_max, 1 + odds_max], within 1e+-16, so a product of 16 cannot overflow.
     product = 1.0
     terms = 0
+    p0_last = -1.0  # cells that share a prior (unexplored, or at a clamp) share its odds and their log
+    o0 = ln_o0 = 0.0
     for j in range(nt):
         c = touched[j]
         p0 = prob_flat[c]
-        o0 = p0 / (1.0 - p0)
-        ln_o0 = math.log(o0)
+        if p0 != p0_last:
+            o0 = p0 / (1.0 - p0)
+            ln_o0 = math.log(o0)
+            p0_last = p0
         e = expo[c]
         if e == 0:
             o1 = o0 * ratio[c]

@@ -71,11 +71,13 @@ def _w_rand(w_hit: float, w_short: float) -> float:
 
 
 @njit(cache=True, inline="always")
-def _obstacle_terms(z: float, d: float, params: SensorParams, uniform: float) -> float:
+def _obstacle_terms(z: float, d: float, params: SensorParams, uniform: float, reach: float) -> float:
     """``w_hit Nt(z; d) + w_short Short(z; d)`` for a return ``z`` and a hit at ``d`` in ``[z_min, z_max)``.
 
     Where ``d = z_min`` leaves the short term no room, its weight goes to the uniform term.
-    ``params.cut_x2`` skips the Gaussian where it is below rounding against the uniform floor.
+    ``params.cut_x2`` skips the Gaussian where it is below rounding against the uniform floor;
+    ``reach`` (:func:`gaussian_reach`, or inf) skips it sooner, without a division, where the cut
+    certainly would.
     """
     z_min = params.z_min_m
     z_max = params.z_max_m
@@ -91,7 +93,7 @@ def _obstacle_terms(z: float, d: float, params: SensorParams, uniform: float) ->
             value = w_short * uniform
     if w_hit > 0.0:
         s = params.sigma_a_m + params.sigma_b_per_m * d * d
-        x = (z - d) / s
+        x = (z - d) / s if abs(z - d) < reach * s else math.inf
         if x * x < params.cut_x2:
             norm = 1.0
             if z_max - d < _UNIT_NORM * s or d - z_min < _UNIT_NORM * s:
@@ -123,7 +125,38 @@ def reading_density(z: float, d: float, params: SensorParams) -> float:
     if d < z_min:
         return 0.0
     floor = (1.0 - params.w_max) * (_w_rand(params.w_hit, params.w_short) * uniform)
-    return floor + (1.0 - params.w_max) * _obstacle_terms(z, d, params, uniform)
+    return floor + (1.0 - params.w_max) * _obstacle_terms(z, d, params, uniform, math.inf)
+
+
+@njit(cache=True, inline="always")
+def gaussian_reach(params: SensorParams) -> float:
+    """Distance from the reading, in sigmas, from which on the cut certainly skips the Gaussian term.
+
+    ``|z - d| >= reach * sigma(d)`` implies ``((z - d) / sigma(d))^2 >= cut_x2`` in floating point:
+    ``reach = sqrt(cut_x2) (1 + 1e-6)``, a margin far above the few roundings of either test
+    (inf where nothing is cut). Testing it first spares the division for the cells far from the
+    reading and changes no result.
+    """
+    return math.sqrt(params.cut_x2) * (1.0 + 1e-6)
+
+
+@njit(cache=True, inline="always")
+def return_terms(params: SensorParams) -> tuple:
+    """What the likelihood of a return shares across the cells of its ray:
+    ``(uniform density, uniform floor (1 - w_max) w_rand U, gaussian_reach)``."""
+    uniform = 1.0 / (params.z_max_m - params.z_min_m)
+    floor = (1.0 - params.w_max) * (_w_rand(params.w_hit, params.w_short) * uniform)
+    return uniform, floor, gaussian_reach(params)
+
+
+@njit(cache=True, inline="always")
+def return_likelihood(z: float, d: float, params: SensorParams, terms: tuple) -> float:
+    """:func:`reading_density` of a return ``z`` in ``[z_min, z_max)``, bit for bit, with the terms
+    of :func:`return_terms` computed once per reading."""
+    if d < params.z_min_m or not d < params.z_max_m:
+        return reading_density(z, d, params)
+    uniform, floor, reach = terms
+    return floor + (1.0 - params.w_max) * _obstacle_terms(z, d, params, uniform, reach)
 
 
 @njit(cache=True, inline="always")
@@ -191,20 +224,13 @@ def likelihood_into(entry_m: np.ndarray, n: int, z: float, params: SensorParams,
     """``out[k] = f_{k+1}(z)`` for the ``n`` ray cells with entry distances ``entry_m[:n]``, and
     ``out[n] = f_{n+1}(z)`` (nothing within range); equal to :func:`reading_density` cell by cell,
     with the terms that depend only on ``z`` computed once."""
-    z_min = params.z_min_m
-    z_max = params.z_max_m
-    if not z < z_max or z < z_min:
+    if not z < params.z_max_m or z < params.z_min_m:
         for k in range(n):
             out[k] = reading_density(z, entry_m[k], params)
     else:
-        uniform = 1.0 / (z_max - z_min)
-        floor = (1.0 - params.w_max) * (_w_rand(params.w_hit, params.w_short) * uniform)
+        terms = return_terms(params)
         for k in range(n):
-            d = entry_m[k]
-            if d < z_min or not d < z_max:
-                out[k] = reading_density(z, d, params)
-            else:
-                out[k] = floor + (1.0 - params.w_max) * _obstacle_terms(z, d, params, uniform)
+            out[k] = return_likelihood(z, entry_m[k], params, terms)
     out[n] = reading_density(z, math.inf, params)
 
 

@@ -185,7 +185,7 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
     g = st.grids
     geometry = g.geometry()
     mode = np.full(num_envs, STEP, dtype=np.int64)
-    still = np.zeros(num_envs)
+    forward, still = np.full(num_envs, 0.2), np.zeros(num_envs)
     prob0, rng0 = g.prob.copy(), st.rng.copy()
     state0 = st.copy()
 
@@ -201,7 +201,7 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
 
     def restore_all() -> None:
         # Every array of the state back to where the profile started.
-        for name in ("truth", "observed", "seen_prob", "obs_map", "pose", "steps", "collisions", "path_length_m",
+        for name in ("truth", "observed", "seen", "obs_map", "pose", "steps", "collisions", "path_length_m",
                      "entropy_bits", "metrics", "rng", "readings_m"):  # fmt: skip
             np.copyto(getattr(st, name), getattr(state0, name))
         np.copyto(g.prob, prob0)
@@ -234,10 +234,8 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
     args = work.kernel_args(st, u.config.ism)
 
     def kernel(parallel: bool):
-        from envs.sim import step_slots_parallel
-
         k = step_slots_parallel if parallel else step_slots
-        return lambda: k(mode, venv.action_space.sample() * 0.0 + 0.2, still, spec.params, geometry,
+        return lambda: k(mode, forward, still, spec.params, geometry,
                          spec.method_code, spec.method_params, spec.angles_rad, spec.sim_sensor, spec.map_sensor,
                          *args)  # fmt: skip
 
