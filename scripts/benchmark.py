@@ -35,7 +35,7 @@ from agents.infogain import InfoGainAgent
 from agents.sb3 import DEFAULT_HYPERPARAMS, make_model, make_training_vec_env
 from agents.training import default_torch_threads
 from envs.robot import move_kernel
-from envs.sim import STEP, step_slots
+from envs.sim import STEP, step_slots, step_slots_parallel
 from ism.batch import scan_slot
 from ism.gain import scan_gains
 from ism.paper1d import PAPER_1D, best_time, time_1d
