@@ -105,6 +105,34 @@ def test_tiny_cnn_and_the_factories():
     venv.close()
 
 
+@pytest.mark.parametrize("env_id", ["exactmap/Explore-v0", "exactmap/ExploreContinuous-v0"])
+def test_the_native_training_stack_equals_the_dummy_one(env_id):
+    # The batch behind the adapter and the batched crop against single cropped envs in
+    # DummyVecEnv: the same observations, rewards, dones and terminal observations, across
+    # autoresets (max_steps 15).
+    kwargs = {"max_steps": 15}
+    native = make_training_vec_env(env_id, n_envs=3, seed=4, env_kwargs=kwargs, vec="native")
+    dummy = make_training_vec_env(env_id, n_envs=3, seed=4, env_kwargs=kwargs, vec="dummy")
+    assert native.observation_space == dummy.observation_space and native.action_space == dummy.action_space
+    assert np.array_equal(native.reset(), dummy.reset())
+    native.action_space.seed(0)
+    ends = 0
+    for _ in range(40):
+        actions = np.stack([native.action_space.sample() for _ in range(3)])
+        o1, r1, d1, i1 = native.step(actions)
+        o2, r2, d2, i2 = dummy.step(actions)
+        assert np.array_equal(o1, o2) and np.array_equal(r1, r2) and np.array_equal(d1, d2)
+        for a, b in zip(i1, i2):
+            assert a["TimeLimit.truncated"] == b["TimeLimit.truncated"]
+            if "terminal_observation" in b:
+                ends += 1
+                assert np.array_equal(a["terminal_observation"], b["terminal_observation"])
+                assert a["episode"]["r"] == pytest.approx(b["episode"]["r"], rel=1e-6)
+    assert ends >= 3
+    with pytest.raises(ValueError, match="vec must be one of"):
+        make_training_vec_env(env_id, n_envs=1, vec="subproc")
+
+
 @pytest.mark.parametrize("algo", ["ppo", "dqn"])
 def test_an_sb3_model_acts_through_the_agent_interface(algo):
     venv = make_training_vec_env("exactmap/Explore-v0", n_envs=2, seed=0)

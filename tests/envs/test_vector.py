@@ -174,3 +174,27 @@ def test_render_get_attr_call_and_copies():
     a, b, c = venv.step(actions), twin.step(actions), other.step(actions)
     assert_obs_equal(a[0], b[0])
     assert_obs_equal(a[0], c[0])
+
+
+def test_draws_from_np_random_between_steps_are_part_of_the_stream():
+    # The readings come from the PCG64 state in the episode state; np_random shares it, so a
+    # draw made from it moves the readings as it would with a NumPy sampler, and after a step it
+    # stands where the step's draws (two uniforms per ray) left it.
+    def readings(draw: bool) -> np.ndarray:
+        env = envs.ActiveMappingEnv()
+        env.reset(seed=3)
+        if draw:
+            env.np_random.random(5)
+        env.step(0)
+        return env.readings_m.copy()
+
+    assert np.array_equal(readings(True), readings(True))
+    assert not np.array_equal(readings(True), readings(False))
+    env = envs.ActiveMappingEnv()
+    env.reset(seed=3)
+    expected = copy.deepcopy(env.np_random)
+    expected.random(2 * env.angles_rad.size)
+    env.step(1)
+    assert env.np_random.bit_generator.state == expected.bit_generator.state
+    with pytest.raises(TypeError, match="generator"):
+        env.np_random = np.random.Generator(np.random.MT19937(0))
