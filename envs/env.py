@@ -20,6 +20,9 @@ from ism.sampling import pcg64_state, set_pcg64_state
 
 __all__ = ["ActiveMappingEnv"]
 
+#: gymnasium's own ``np_random`` property, which ours wraps.
+_ENV_NP_RANDOM: property = gym.Env.__dict__["np_random"]
+
 
 class ActiveMappingEnv(gym.Env):
     """Explore an unknown map; the observation is the exact-ISM belief, the reward the entropy removed.
@@ -76,7 +79,7 @@ class ActiveMappingEnv(gym.Env):
         self._work = Workspace(1, self.angles_rad.size)
         self._mode = np.zeros(1, dtype=np.int64)
         # The three discrete moves, decoded once by the vector env's decoder.
-        self._moves = decode_actions(cfg, np.arange(3), 3) if not cfg.continuous else None
+        self._moves = decode_actions(cfg, np.arange(3), 3) if not cfg.continuous else (np.zeros(0),) * 2
         #: The episode state, a batch of one slot (:class:`envs.state.EpisodeState`); built by reset.
         self.state: EpisodeState | None = None
         #: The belief, an :class:`ism.OccupancyGrid` whose ``prob`` is a view of the state's.
@@ -91,7 +94,7 @@ class ActiveMappingEnv(gym.Env):
     @property
     def np_random(self) -> np.random.Generator:
         """The env's random generator (gymnasium's), in step with the stream the readings use."""
-        gen = gym.Env.np_random.fget(self)
+        gen = _ENV_NP_RANDOM.__get__(self)
         if self.state is not None and not self._rng_lent:
             set_pcg64_state(gen, self.state.rng[0])
         self._rng_lent = True
@@ -100,13 +103,13 @@ class ActiveMappingEnv(gym.Env):
     @np_random.setter
     def np_random(self, value: np.random.Generator) -> None:
         pcg64_state(value)  # refuses anything but a PCG64 Generator, naming it
-        gym.Env.np_random.fset(self, value)
+        _ENV_NP_RANDOM.__set__(self, value)
         self._rng_lent = True
 
     def _take_rng(self) -> None:
         """Read the Generator's state back into the episode state if it was handed out."""
         if self._rng_lent:
-            self.state.rng[0] = pcg64_state(self._np_random)
+            self._st.rng[0] = pcg64_state(_ENV_NP_RANDOM.__get__(self))
             self._rng_lent = False
 
     # ----------------------------------------------------------------- gym API
@@ -124,7 +127,7 @@ class ActiveMappingEnv(gym.Env):
             saved = (copy.deepcopy(saved[0]), saved[1])
         super().reset(seed=seed)
         try:
-            grid_map, start, region = self.episodes.draw(gym.Env.np_random.fget(self), options)
+            grid_map, start, region = self.episodes.draw(_ENV_NP_RANDOM.__get__(self), options)
         except Exception:
             self._np_random, self._np_random_seed = saved
             raise
@@ -158,7 +161,7 @@ class ActiveMappingEnv(gym.Env):
         """One call of the step kernel on this env's slot (:func:`envs.sim.run_step`)."""
         self._take_rng()
         self._mode[0] = mode
-        run_step(self.state, self._spec, self._work, self._mode, distance_m, turn_rad, False, self.config.ism)
+        run_step(self._st, self._spec, self._work, self._mode, distance_m, turn_rad, False, self.config.ism)
 
     def render(self) -> np.ndarray | None:
         """``"rgb_array"``: an RGB frame (belief, robot, last rays, truth beside); ``"human"``: a window."""
@@ -196,7 +199,8 @@ class ActiveMappingEnv(gym.Env):
             if not 0 <= action <= 2:
                 raise ValueError(f"action must be 0 (forward), 1 (turn left) or 2 (turn right), got {int(action)}")
             a = int(action)
-            return self._moves[0][a : a + 1], self._moves[1][a : a + 1]
+            forward, turns = self._moves
+            return forward[a : a + 1], turns[a : a + 1]
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"action must be two finite numbers in [-1, 1] (linear, angular), got {action!r}")
@@ -208,64 +212,70 @@ class ActiveMappingEnv(gym.Env):
         return float(distance[0]), float(turn[0])
 
     def _obs(self) -> dict[str, np.ndarray]:
-        obs = observation_arrays(self.state, self.map_shape)
+        obs = observation_arrays(self._st, self.map_shape)
         return {"map": obs["map"][0], "pose": obs["pose"][0]}
 
     def _info(self) -> dict[str, Any]:
         """The info of the last kernel call (:func:`envs.episodes.slot_info`)."""
-        return slot_info(self.state, self._work, 0)
+        return slot_info(self._st, self._work, 0)
 
     # ------------------------------------------------- the episode state, by name
     @property
+    def _st(self) -> EpisodeState:
+        if self.state is None:
+            raise RuntimeError("call reset() first: the env has no episode yet")
+        return self.state
+
+    @property
     def pose(self) -> tuple[float, float, float]:
         """The robot's ``(x_m, y_m, heading_rad)``."""
-        x, y, th = self.state.pose[0]
+        x, y, th = self._st.pose[0]
         return float(x), float(y), float(th)
 
     @property
     def map(self) -> GridMap:
         """The episode's ground truth."""
-        return self.state.maps[0]
+        return self._st.maps[0]
 
     @property
     def region(self) -> ReachableRegion:
         """What the robot can reach from its start (:class:`envs.maps.ReachableRegion`)."""
-        return self.state.regions[0]
+        return self._st.regions[0]
 
     @property
     def observed(self) -> np.ndarray:
         """Bool ``(rows, cols)``: cells some scan of the episode has updated (a view)."""
-        return self.state.observed[0].reshape(self.map_shape)
+        return self._st.observed[0].reshape(self.map_shape)
 
     @property
     def steps(self) -> int:
         """Steps taken in this episode."""
-        return int(self.state.steps[0])
+        return int(self._st.steps[0])
 
     @property
     def collisions(self) -> int:
         """Blocked moves in this episode."""
-        return int(self.state.collisions[0])
+        return int(self._st.collisions[0])
 
     @property
     def path_length_m(self) -> float:
         """Distance driven in this episode."""
-        return float(self.state.path_length_m[0])
+        return float(self._st.path_length_m[0])
 
     @property
     def entropy_bits(self) -> float:
         """The whole map's entropy."""
-        return float(self.state.entropy_bits[0])
+        return float(self._st.entropy_bits[0])
 
     @property
     def prior_region_entropy_bits(self) -> float:
         """The region's entropy before the first scan."""
-        return float(self.state.prior_region_entropy_bits[0])
+        return float(self._st.prior_region_entropy_bits[0])
 
     @property
     def readings_m(self) -> np.ndarray:
         """The last scan's readings as sampled (a max reading is ``z_max``)."""
-        return self.state.readings_m[0]
+        return self._st.readings_m[0]
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()

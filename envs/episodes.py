@@ -96,14 +96,14 @@ class EpisodeSource:
         start = options.get("start_pose")
         if start is None:
             start = grid_map.start_pose or draw_start(grid_map, radius, rng)
-        start = check_start(start)
-        if len(start) == 2:  # a place without a heading (a start marker)
-            start = (*start, float(rng.uniform(-math.pi, math.pi)))
-        if not disk_fits(grid_map, start[0], start[1], radius):
+        place = check_start(start)
+        heading = place[2] if len(place) == 3 else float(rng.uniform(-math.pi, math.pi))  # a marker gives a place
+        pose = (place[0], place[1], heading)
+        if not disk_fits(grid_map, pose[0], pose[1], radius):
             raise ValueError(
-                f"start pose {start} of map {grid_map.name!r} puts the robot (radius {radius} m) into an obstacle"
+                f"start pose {pose} of map {grid_map.name!r} puts the robot (radius {radius} m) into an obstacle"
             )
-        return grid_map, start, reachable_region(grid_map, radius, start[:2])
+        return grid_map, pose, reachable_region(grid_map, radius, (pose[0], pose[1]))
 
     def spaces(self) -> tuple[spaces.Dict, spaces.Space]:
         """The single env's observation and action spaces."""

@@ -197,7 +197,7 @@ class ActiveMappingVectorEnv(VectorEnv):
         return info
 
     # -------------------------------------------------------------- the rest
-    def render(self) -> np.ndarray | None:
+    def render(self) -> np.ndarray | None:  # type: ignore[override]  # one frame (slot 0), not one per slot
         """``"rgb_array"``: the frame of slot 0, as the single env draws it."""
         if self.render_mode is None:
             gym.logger.warn("render() was called without a render_mode; pass render_mode='rgb_array'")

@@ -269,7 +269,7 @@ def _update_batch(
     poses: np.ndarray,
     angles_rad: np.ndarray,
     ranges_m: np.ndarray,
-    sensor_params: tuple,
+    sensor_params: SensorParams,
     p_min: np.ndarray,
     p_max: np.ndarray,
     outside_prior: np.ndarray,
