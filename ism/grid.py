@@ -271,6 +271,11 @@ class OccupancyGrid:
     def _scratch(self, name: str) -> np.ndarray:
         """A scratch array of the grid's size that the scan kernels reuse and reset after every
         scan; made on first use, so each grid holds only what its methods need."""
+        work = self._work
+        if work is not None:  # every array in it has one size (the map's when it was last checked)
+            arr = work.get(name)
+            if arr is not None and arr.size == self.prob.size:
+                return arr
         if self._work is None or any(a.size != self.prob.size for a in self._work.values()):
             self._work = {}
         if name not in self._work:

@@ -133,11 +133,17 @@ def traverse(
 
     step_x = 1 if dx > 0.0 else -1
     step_y = 1 if dy > 0.0 else -1
+    next_x = 1 if dx > 0.0 else 0  # the cell's next boundary: col + 1 heading up, col heading down
+    next_y = 1 if dy > 0.0 else 0
     inv_dx = 1.0 / dx if dx != 0.0 else math.inf
     inv_dy = 1.0 / dy if dy != 0.0 else math.inf
     # Boundary crossings are computed from integer boundaries, never accumulated, so they do not drift.
-    t_x = ((col + 1 if dx > 0.0 else col) - gx) * inv_dx if dx != 0.0 else math.inf
-    t_y = ((row + 1 if dy > 0.0 else row) - gy) * inv_dy if dy != 0.0 else math.inf
+    t_x = (col + next_x - gx) * inv_dx if dx != 0.0 else math.inf
+    t_y = (row + next_y - gy) * inv_dy if dy != 0.0 else math.inf
+    # Clipped to the grid, the ray leaves it when a step reaches the column or row past the edge it
+    # heads to (a clipped start lies inside, and every step moves by one).
+    end_col = cols if step_x > 0 else -1
+    end_row = rows if step_y > 0 else -1
 
     n = 0
     t = t_lo
@@ -157,16 +163,16 @@ def traverse(
             break
         if t_x < t_y:
             col += step_x
-            t_x = ((col + 1 if dx > 0.0 else col) - gx) * inv_dx
+            t_x = (col + next_x - gx) * inv_dx
         elif t_y < t_x:
             row += step_y
-            t_y = ((row + 1 if dy > 0.0 else row) - gy) * inv_dy
+            t_y = (row + next_y - gy) * inv_dy
         else:
             col += step_x
             row += step_y
-            t_x = ((col + 1 if dx > 0.0 else col) - gx) * inv_dx
-            t_y = ((row + 1 if dy > 0.0 else row) - gy) * inv_dy
-        if not outside and (col < 0 or col >= cols or row < 0 or row >= rows):
+            t_x = (col + next_x - gx) * inv_dx
+            t_y = (row + next_y - gy) * inv_dy
+        if not outside and (col == end_col or row == end_row):
             break
         t = t_next
     return n

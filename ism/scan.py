@@ -11,8 +11,7 @@ clamp, fuse and count entropy the same way.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -108,14 +107,21 @@ def prepare_scan(
     return ScanInput(prob_flat, grid.geometry(), x, y, heading, angles, ranges, grid._scratch("touched"))
 
 
-@contextmanager
-def scratch_guard(grid: OccupancyGrid) -> Iterator[None]:
+class scratch_guard:  # a class, not a @contextmanager generator: a scan pays its entry and exit
     """Drop the grid's scratch arrays if a kernel fails, so that no half-reset state survives."""
-    try:
-        yield
-    except BaseException:
-        grid._work = None
-        raise
+
+    __slots__ = ("grid",)
+
+    def __init__(self, grid: OccupancyGrid) -> None:
+        self.grid = grid
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: object) -> bool:
+        if exc_type is not None:
+            self.grid._work = None
+        return False  # the error propagates
 
 
 @njit(cache=True, inline="always")
@@ -148,11 +154,12 @@ _LN_RESCALE = 512.0 * _LN2
 def multiply_odds(c: int, factor: float, ratio: np.ndarray, expo: np.ndarray) -> None:
     """``ratio[c] * 2^(512 expo[c]) *= factor`` without overflow."""
     v = ratio[c] * factor
-    hi = v > _RESCALE_HI
-    lo = v < _RESCALE_LO
-    # Branch-free: a rarely taken branch with a store costs more here than the arithmetic.
-    ratio[c] = v * (1.0 / _RESCALE if hi else (_RESCALE if lo else 1.0))
-    expo[c] += np.int64(hi) - np.int64(lo)
+    if v > _RESCALE_HI or v < _RESCALE_LO:  # rare: leave expo alone otherwise
+        hi = v > _RESCALE_HI
+        ratio[c] = v * (1.0 / _RESCALE if hi else _RESCALE)
+        expo[c] += 1 if hi else -1
+    else:
+        ratio[c] = v
 
 
 @njit(cache=True)
@@ -171,7 +178,8 @@ def finish_odds(
 
     The change of a cell is ``H1 - H0`` with ``H = ln(1 + o) - p ln o`` for odds ``o``:
     ``ln o1 = ln o0 + ln ratio``, and the ``ln((1 + o1) / (1 + o0))`` of 16 cells share one log,
-    so a cell costs two logs where two entropies cost four.
+    so a cell costs two logs where two entropies cost four, and one where it shares its prior
+    with the cell touched before it (unexplored cells, cells at a clamp).
     """
     odds_min = p_min / (1.0 - p_min)
     odds_max = p_max / (1.0 - p_max)
@@ -242,18 +250,24 @@ def finish_weighted_logodds(
     """``logit p <- logit p + delta / weight`` (a weighted mean of the rays' log-odds) for every
     touched cell, clamped; resets the scratch arrays and returns the entropy change in bits."""
     dh = 0.0
+    p_last = -1.0  # cells that share a prior share its log-odds and entropy
+    logit_p = h_p = 0.0
     for j in range(nt):
         c = touched[j]
         p = prob_flat[c]
+        if p != p_last:
+            logit_p = math.log(p / (1.0 - p))
+            h_p = binary_entropy_bits(p)
+            p_last = p
         add = delta[c] / weight[c] if weight[c] > 0.0 else 0.0
-        logit = math.log(p / (1.0 - p)) + add
+        logit = logit_p + add
         # exp overflows to inf for very negative logits, which yields 0 and is clamped.
         post = clamp(1.0 / (1.0 + math.exp(-logit)), p_min, p_max)
         prob_flat[c] = post
         delta[c] = 0.0
         weight[c] = 0.0
         mark[c] = 0
-        dh += binary_entropy_bits(post) - binary_entropy_bits(p)
+        dh += binary_entropy_bits(post) - h_p
     return dh
 
 
@@ -261,10 +275,20 @@ def finish_weighted_logodds(
 def finish_in_place(prob_flat: np.ndarray, mark: np.ndarray, touched: np.ndarray, before: np.ndarray, nt: int) -> float:
     """For methods that wrote the grid ray by ray: reset ``mark``, return the entropy change."""
     dh = 0.0
+    p0_last = p1_last = -1.0  # runs of equal values (a shared prior, a clamp) share their entropy
+    h0 = h1 = 0.0
     for j in range(nt):
         c = touched[j]
         mark[c] = 0
-        dh += binary_entropy_bits(prob_flat[c]) - binary_entropy_bits(before[j])
+        p0 = before[j]
+        if p0 != p0_last:
+            h0 = binary_entropy_bits(p0)
+            p0_last = p0
+        p1 = prob_flat[c]
+        if p1 != p1_last:
+            h1 = binary_entropy_bits(p1)
+            p1_last = p1
+        dh += h1 - h0
     return dh
 
 
