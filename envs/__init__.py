@@ -9,6 +9,7 @@ from envs.config import EnvConfig
 from envs.env import ActiveMappingEnv
 from envs.generators import GENERATORS, hall_map, maze_map, paper_map, rooms_map
 from envs.loaders import MapFolder, load_image_map, load_ros_map, save_image_map, save_ros_map
+from envs.mapfiles import load_map
 from envs.maps import GridMap, ReachableRegion, reachable_region
 from envs.registration import VARIANTS, register_envs
 from envs.robot import Action
@@ -29,6 +30,7 @@ __all__ = [
     "ReachableRegion",
     "hall_map",
     "load_image_map",
+    "load_map",
     "load_ros_map",
     "maze_map",
     "paper_map",

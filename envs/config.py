@@ -2,19 +2,31 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
+import warnings
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 from envs.generators import GENERATORS
+from envs.keys import check_keys, keyword_names
+from envs.loaders import MapFolder
+from envs.mapfiles import load_map
 from envs.maps import GridMap
 from ism import METHODS, BeamModel, OccupancyGrid, hokuyo, kinect, lidar, update_scan, xtion
 from ism._checks import check_finite_scalar, check_fraction, check_positive_int
 
-__all__ = ["SENSORS", "EnvConfig", "make_sensor"]
+__all__ = ["ISM_OPTIONS", "SENSORS", "EnvConfig", "make_sensor"]
 
 #: Sensor preset name -> factory (:mod:`ism.sensor`); keyword arguments go to the factory.
 SENSORS = {"lidar": lidar, "kinect": kinect, "xtion": xtion, "hokuyo": hokuyo}
+
+#: Method -> the options it takes in ``ism_options`` (after the five arguments every update takes).
+ISM_OPTIONS: dict[str, list[str]] = {name: keyword_names(fn, skip=5) for name, fn in METHODS.items()}
+
+# The fields a preset's ``**overrides`` may set (every init field of the beam model).
+_BEAM_FIELDS = [f.name for f in dataclasses.fields(BeamModel) if f.init]
 
 
 def make_sensor(spec: BeamModel | str | dict, name: str = "sensor") -> BeamModel:
@@ -24,8 +36,11 @@ def make_sensor(spec: BeamModel | str | dict, name: str = "sensor") -> BeamModel
     if isinstance(spec, str):
         spec = {"preset": spec}
     if isinstance(spec, dict) and spec.get("preset") in SENSORS:
+        factory = SENSORS[spec["preset"]]
         kwargs = {k: v for k, v in spec.items() if k != "preset"}
-        return SENSORS[spec["preset"]](**kwargs)
+        allowed = ["preset", *keyword_names(factory), *(f for f in _BEAM_FIELDS if f not in keyword_names(factory))]
+        check_keys(spec, allowed, f"key(s) of {name} (preset {spec['preset']!r})")
+        return factory(**kwargs)
     raise ValueError(
         f"{name} must be an ism.BeamModel, one of {sorted(SENSORS)} or a dict with 'preset' set to one of them, "
         f"got {spec!r}"
@@ -39,11 +54,16 @@ class EnvConfig:
     Map
         :param map_source: a generator name from :data:`envs.generators.GENERATORS` (``"rooms"``,
             ``"hall"``, ``"maze"``, ``"paper"``) or a fixed :class:`envs.GridMap`.
-        :param map_kwargs: keyword arguments of the generator, e.g. ``{"shape": (96, 96)}``.
+        :param map_kwargs: keyword arguments of the generator, e.g. ``{"shape": (96, 96)}`` (with
+            ``map_path``: of its loader).
         :param map_dir: a folder of map images; when set, each reset draws one of its maps (this
             overrides ``map_source``).
         :param map_dir_kwargs: keyword arguments of :class:`envs.MapFolder` (``pixel_m``,
-            ``resolution_m``, ``threshold``, ``marker_rgb``).
+            ``resolution_m``, ``threshold``, ``marker_rgb`` for images; ``unknown_is_obstacle`` for
+            a folder of ROS YAML files, which carry their own scale and thresholds).
+        :param map_path: one map file, a ROS ``map_server`` YAML or an image (:func:`envs.load_map`);
+            it replaces ``map_source``, and ``map_kwargs`` are its loader's options (an image needs
+            ``{"pixel_m": ...}``).
 
     Belief map
         :param prior: prior occupancy of every cell, in ``(0, 1)``. 0.1 suits fine cells: with 0.5
@@ -52,7 +72,9 @@ class EnvConfig:
         :param p_max: upper clamp of the belief.
         :param ism: the update method: ``"exact"`` (synergistic exact ISM), ``"sequential"``,
             ``"logodds"`` or ``"approx"``.
-        :param ism_options: keyword arguments of the method (e.g. ``{"p_hit": 0.7}`` for logodds).
+        :param ism_options: keyword arguments of the method (e.g. ``{"p_hit": 0.7}`` for logodds;
+            :data:`ISM_OPTIONS`). Log-odds with ``p_hit >= 1 - prior`` warns: one spurious reading
+            then takes a cell from the prior to 0.5 or above (README, Choose the log-odds settings).
 
     Sensor
         :param sensor: the beam model the map is updated with: an :class:`ism.BeamModel`, a preset
@@ -93,6 +115,7 @@ class EnvConfig:
     map_kwargs: dict[str, Any] = field(default_factory=dict)
     map_dir: str | None = None
     map_dir_kwargs: dict[str, Any] = field(default_factory=dict)
+    map_path: str | None = None
     prior: float = 0.1
     p_min: float = 1e-4
     p_max: float = 1.0 - 1e-4
@@ -125,11 +148,14 @@ class EnvConfig:
         for name in ("map_kwargs", "map_dir_kwargs", "ism_options"):
             if not isinstance(getattr(self, name), dict):
                 raise TypeError(f"{name} must be a dict, got {type(getattr(self, name)).__name__}")
+        self._check_map_settings()
         prior = check_fraction(self.prior, "prior", open_low=True, open_high=True)
         if self.ism not in METHODS:
             raise ValueError(f"ism must be one of {sorted(METHODS)}, got {self.ism!r}")
         object.__setattr__(self, "sensor", make_sensor(self.sensor, "sensor"))
+        check_keys(self.ism_options, ISM_OPTIONS[self.ism], f"key(s) of ism_options for ism={self.ism!r}")
         self._check_ism_options()
+        self._warn_degenerate(prior)
         if self.sim_sensor is not None:
             object.__setattr__(self, "sim_sensor", make_sensor(self.sim_sensor, "sim_sensor"))
         for name in ("robot_radius_m", "step_m", "dt_s"):
@@ -152,6 +178,42 @@ class EnvConfig:
             raise TypeError("continuous and render_truth must be bools")
         if self.render_cell_px is not None:
             check_positive_int(self.render_cell_px, "render_cell_px")
+
+    def _check_map_settings(self) -> None:
+        """The map settings' keys checked, and ``map_path`` read (it becomes ``map_source``)."""
+        check_keys(self.map_dir_kwargs, keyword_names(MapFolder, skip=1), "key(s) of map_dir_kwargs")
+        if self.map_path is not None:
+            if not isinstance(self.map_path, (str, os.PathLike)):
+                raise TypeError(f"map_path must be a path to a map file, got {type(self.map_path).__name__}")
+            if self.map_dir is not None:
+                raise ValueError(f"pass map_path or map_dir, not both (got {self.map_path!r} and {self.map_dir!r})")
+            object.__setattr__(self, "map_path", os.fspath(self.map_path))
+            object.__setattr__(self, "map_source", load_map(self.map_path, **self.map_kwargs))
+        elif self.map_kwargs and self.map_dir is not None:
+            raise ValueError("map_kwargs do not apply to a map folder; pass the folder's options as map_dir_kwargs")
+        elif self.map_kwargs and isinstance(self.map_source, GridMap):
+            raise ValueError("map_kwargs do not apply to a fixed GridMap map_source (they are generator arguments)")
+        elif isinstance(self.map_source, str):
+            check_keys(
+                self.map_kwargs,
+                keyword_names(GENERATORS[self.map_source], skip=1),
+                f"key(s) of map_kwargs for the {self.map_source!r} generator",
+            )
+
+    def _warn_degenerate(self, prior: float) -> None:
+        """Warn about log-odds settings that fill the map with phantom obstacles (README, Choose
+        the log-odds settings): with ``p_hit >= 1 - prior`` a single spurious reading takes a cell
+        from the prior to 0.5 or above, and far behind walls nothing clears it again."""
+        if self.ism != "logodds":
+            return
+        p_hit = float(self.ism_options.get("p_hit", 0.7))
+        if p_hit >= 1.0 - prior:
+            warnings.warn(
+                f"ism='logodds' with p_hit={p_hit} >= 1 - prior = {1.0 - prior:.3g}: one spurious reading takes a "
+                f"cell from the prior to P >= 0.5, so random readings leave phantom obstacles; keep p_hit < 1 - prior",
+                UserWarning,
+                stacklevel=4,
+            )
 
     def _check_ism_options(self) -> None:
         """Run the method once on a 3 x 3 probe map, so that bad ``ism_options`` fail here, not at reset."""
@@ -177,8 +239,5 @@ class EnvConfig:
         elif config is not None:
             raise TypeError(f"config must be an EnvConfig, a dict or None, got {type(config).__name__}")
         merged = {**base, **overrides}
-        allowed = {f.name for f in fields(cls)}
-        unknown = sorted(set(merged) - allowed)
-        if unknown:
-            raise TypeError(f"unknown env setting(s) {unknown}; allowed: {sorted(allowed)}")
+        check_keys(merged, [f.name for f in fields(cls)], "env setting(s)")
         return cls(**merged)

@@ -23,6 +23,8 @@ __all__ = ["MapFolder", "load_image_map", "load_ros_map", "save_image_map", "sav
 #: The start marker of the DungeonMaps floor plans (a yellow square).
 DUNGEON_MARKER_RGB = (255, 216, 0)
 IMAGE_SUFFIXES = (".png", ".pgm", ".ppm", ".bmp", ".tif", ".tiff")
+#: Suffixes of ROS ``map_server`` map files (YAML naming an image).
+ROS_SUFFIXES = (".yaml", ".yml")
 
 
 _WIDE_GREY = ("I;16", "I;16B", "I;16L", "I;16N", "I")
@@ -196,13 +198,19 @@ def _natural_key(path: Path) -> list:
 
 
 class MapFolder:
-    """The image maps of a folder, loaded on demand and padded to one common shape.
+    """The maps of a folder, padded to one common shape: images loaded on demand, or ROS map files.
 
-    :param path: a folder of images (suffixes in :data:`IMAGE_SUFFIXES`), sorted in natural order.
+    A folder that holds ROS ``map_server`` YAML files (:data:`ROS_SUFFIXES`) is read through them
+    (:func:`load_ros_map`: resolution, origin and thresholds from each file; the maps must share
+    one resolution); the image options below then do not apply. :meth:`describe` says which.
+
+    :param path: a folder of images (suffixes in :data:`IMAGE_SUFFIXES`) or of YAML files, sorted
+        in natural order.
     :param pixel_m: side of one image pixel in metres.
     :param resolution_m: cell side of the maps (resampled as in :func:`load_image_map`).
     :param threshold: grey level below which a pixel is an obstacle.
     :param marker_rgb: start-marker colour, or None.
+    :param unknown_is_obstacle: for ROS maps, whether unknown pixels are obstacles (:func:`load_ros_map`).
     :raises ValueError: when the folder holds no image.
     """
 
@@ -213,10 +221,21 @@ class MapFolder:
         resolution_m: float = 0.1,
         threshold: float = 128.0,
         marker_rgb: tuple[int, int, int] | None = DUNGEON_MARKER_RGB,
+        unknown_is_obstacle: bool = True,
     ) -> None:
         self.path = Path(path)
         if not self.path.is_dir():
-            raise ValueError(f"map_dir must be a folder of map images, got {str(self.path)!r}")
+            raise ValueError(f"map_dir must be a folder of map images or ROS map files, got {str(self.path)!r}")
+        self.unknown_is_obstacle = bool(unknown_is_obstacle)
+        ros = sorted((p for p in self.path.iterdir() if p.suffix.lower() in ROS_SUFFIXES), key=_natural_key)
+        #: ``"ros"`` when the folder holds ``map_server`` YAML files (each read with its own
+        #: resolution, origin and thresholds; the image options do not apply), else ``"image"``.
+        self.kind = "ros" if ros else "image"
+        self._cache: dict[int, GridMap] = {}
+        if ros:
+            self.files = ros
+            self._init_ros()
+            return
         self.files = sorted((p for p in self.path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES), key=_natural_key)
         if not self.files:
             raise ValueError(f"map_dir {str(self.path)!r} holds no image with a suffix in {IMAGE_SUFFIXES}")
@@ -235,7 +254,54 @@ class MapFolder:
         #: ``(rows, cols)`` every map is padded to: the largest resampled image.
         shapes = [resampled_shape(h, w, factor) for w, h in sizes]
         self.shape = (max(r for r, _ in shapes), max(c for _, c in shapes))
-        self._cache: dict[int, GridMap] = {}
+        self.common_origin = True  # every image map starts at (0, 0)
+
+    def _init_ros(self) -> None:
+        """Read every YAML map now: resolution and origin come from each file, so the folder's
+        common geometry is known only from all of them (a ROS folder holds a handful of maps)."""
+        maps = [load_ros_map(f, self.unknown_is_obstacle) for f in self.files]
+        if len({m.resolution_m for m in maps}) > 1:
+            listing = ", ".join(f"{f.name}: {m.resolution_m} m" for f, m in zip(self.files, maps))
+            raise ValueError(
+                f"the ROS maps of map_dir {str(self.path)!r} must share one resolution (the env has one "
+                f"observation space), got {listing}"
+            )
+        self.resolution_m = self.pixel_m = maps[0].resolution_m
+        self.threshold = self.marker_rgb = None  # the files' own thresholds apply
+        self.shape = (max(m.shape[0] for m in maps), max(m.shape[1] for m in maps))
+        #: True when every map has the same origin: the maps keep their world coordinates.
+        self.common_origin = len({m.origin_m for m in maps}) == 1
+        self._cache = {i: self._fit(m) for i, m in enumerate(maps)}
+
+    def _fit(self, m: GridMap) -> GridMap:
+        """``m`` on the folder's common canvas of :attr:`shape` cells, padded with obstacles."""
+        if self.kind == "image":
+            return m.padded(self.shape)
+        if self.common_origin:  # grown beyond the top and right edges: world coordinates stay as in the YAML
+            canvas = np.ones(self.shape, dtype=bool)
+            canvas[: m.shape[0], : m.shape[1]] = m.occupied
+            return GridMap(canvas, m.resolution_m, m.origin_m, m.start_pose, m.name)
+        # Origins differ: one frame cannot hold them all, so each map is centred at origin (0, 0), as images are.
+        return GridMap(m.occupied, m.resolution_m, (0.0, 0.0), None, m.name).padded(self.shape)
+
+    def describe(self) -> str:
+        """What was read and how: the loader, the scale and the common shape (scripts print it)."""
+        n, (rows, cols) = len(self), self.shape
+        if self.kind == "ros":
+            frame = (
+                f"origin {self[0].origin_m} from the files"
+                if self.common_origin
+                else "origins differ between the files, so each map is centred in a frame with origin (0, 0)"
+            )
+            return (
+                f"{n} ROS map_server file(s) (YAML) in {str(self.path)!r}: resolution {self.resolution_m} m, "
+                f"{frame}; occupied/free thresholds from each file; padded to {rows} x {cols} cells"
+            )
+        return (
+            f"{n} map image(s) in {str(self.path)!r}: pixels of {self.pixel_m} m resampled to cells of "
+            f"{self.resolution_m} m, pixels darker than {self.threshold} are obstacles, origin (0, 0); padded "
+            f"to {rows} x {cols} cells"
+        )
 
     def __len__(self) -> int:
         return len(self.files)
@@ -246,10 +312,13 @@ class MapFolder:
             raise IndexError(f"map index must be an integer in [0, {len(self)}), got {index!r}")
         index = int(index) % len(self)
         if index not in self._cache:
-            m = load_image_map(
-                self.files[index], self.pixel_m, self.resolution_m, self.threshold, (0.0, 0.0), self.marker_rgb
-            )
-            self._cache[index] = m.padded(self.shape)
+            if self.kind == "ros":
+                m = load_ros_map(self.files[index], self.unknown_is_obstacle)
+            else:
+                m = load_image_map(
+                    self.files[index], self.pixel_m, self.resolution_m, self.threshold, (0.0, 0.0), self.marker_rgb
+                )
+            self._cache[index] = self._fit(m)
         return self._cache[index]
 
     def __getstate__(self) -> dict:
