@@ -62,14 +62,16 @@ class StepParams(NamedTuple):
 
 
 class SimSpec(NamedTuple):
-    """What stays fixed over a run: the step's scalars, the update method, the two sensors."""
+    """What stays fixed over a run: the step's scalars (:class:`StepParams`), the update method,
+    the two sensors (:class:`ism.sensor.SensorParams`); the three as plain tuples, in their fields'
+    order, which is how the step kernels take them."""
 
-    params: StepParams
+    params: tuple
     method_code: int
     method_params: np.ndarray
     angles_rad: np.ndarray
-    sim_sensor: SensorParams
-    map_sensor: SensorParams
+    sim_sensor: tuple
+    map_sensor: tuple
 
 
 def make_spec(config, method_code: int, method_params: np.ndarray) -> SimSpec:
@@ -89,7 +91,14 @@ def make_spec(config, method_code: int, method_params: np.ndarray) -> SimSpec:
         map_z_max_m=float(sensor.z_max_m),
         map_no_return=math.nan if sensor.no_return is None else float(sensor.no_return),
     )
-    return SimSpec(params, method_code, method_params, sim.angles(), sim.kernel_params(), sensor.kernel_params())
+    return SimSpec(
+        tuple(params),
+        method_code,
+        method_params,
+        sim.angles(),
+        tuple(sim.kernel_params()),
+        tuple(sensor.kernel_params()),
+    )
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -175,9 +184,16 @@ def advance_slot(
     hit = False
     if mode[i] == STEP:
         x, y, th, hit = move_kernel(
-            truth[i], geometry, pose[i, 0], pose[i, 1], pose[i, 2], distance_m[i], turn_rad[i], p.robot_radius_m,
+            truth[i],
+            geometry,
+            pose[i, 0],
+            pose[i, 1],
+            pose[i, 2],
+            distance_m[i],
+            turn_rad[i],
+            p.robot_radius_m,
             p.max_chord_rad,
-        )  # fmt: skip
+        )
         if hit:
             collisions[i] += 1
         else:
@@ -188,14 +204,44 @@ def advance_slot(
     cast_scan(truth[i], geometry, pose[i, 0], pose[i, 1], pose[i, 2], angles, p.sim_z_max_m, first_hit[i])
     s = sim_sensor
     sample_into(
-        first_hit[i], s.z_min_m, s.z_max_m, s.w_hit, s.sigma_a_m, s.sigma_b_per_m, s.w_max, s.q_max, s.w_short,
-        s.lambda_short_per_m, rng[i], u_pick[i], u[i], readings[i],
-    )  # fmt: skip
+        first_hit[i],
+        s.z_min_m,
+        s.z_max_m,
+        s.w_hit,
+        s.sigma_a_m,
+        s.sigma_b_per_m,
+        s.w_max,
+        s.q_max,
+        s.w_short,
+        s.lambda_short_per_m,
+        rng[i],
+        u_pick[i],
+        u[i],
+        readings[i],
+    )
     _normalize_readings(readings[i], p.map_z_max_m, p.map_no_return, ranges[i])
     nt, dh = scan_slot(
-        code, mparams, prob[i], geometry, pose[i, 0], pose[i, 1], pose[i, 2], angles, ranges[i], map_sensor,
-        p_min[i], p_max[i], outside[i], ratio[i], expo[i], delta[i], weight[i], mark[i], touched[i], before[i],
-    )  # fmt: skip
+        code,
+        mparams,
+        prob[i],
+        geometry,
+        pose[i, 0],
+        pose[i, 1],
+        pose[i, 2],
+        angles,
+        ranges[i],
+        map_sensor,
+        p_min[i],
+        p_max[i],
+        outside[i],
+        ratio[i],
+        expo[i],
+        delta[i],
+        weight[i],
+        mark[i],
+        touched[i],
+        before[i],
+    )
     counts[i] = nt
     entropy_bits[i] += dh
     removed[i] = -dh
@@ -215,23 +261,61 @@ def advance_slot(
 
 
 @njit(cache=True, nogil=True)
-def step_slots(mode, distance_m, turn_rad, p, geometry, code, mparams, angles, sim_sensor, map_sensor, state, grids,
-               work, out):  # fmt: skip
-    """Every slot's step, one after another (no thread pool: the single env)."""
+def step_slots(
+    mode, distance_m, turn_rad, p, geometry, code, mparams, angles, sim_sensor, map_sensor, state, grids, work, out
+):
+    """Every slot's step, one after another (no thread pool: the single env).
+
+    ``p``, ``sim_sensor`` and ``map_sensor`` come as plain tuples (:class:`SimSpec`) and are
+    named here: numba types a plain tuple argument four times faster than a NamedTuple.
+    """
+    params, sim, sensor = StepParams(*p), SensorParams(*sim_sensor), SensorParams(*map_sensor)
     for i in range(mode.size):
         if mode[i] != SKIP:
-            advance_slot(i, mode, distance_m, turn_rad, p, geometry, code, mparams, angles, sim_sensor, map_sensor,
-                         state, grids, work, out)  # fmt: skip
+            advance_slot(
+                i,
+                mode,
+                distance_m,
+                turn_rad,
+                params,
+                geometry,
+                code,
+                mparams,
+                angles,
+                sim,
+                sensor,
+                state,
+                grids,
+                work,
+                out,
+            )
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def step_slots_parallel(mode, distance_m, turn_rad, p, geometry, code, mparams, angles, sim_sensor, map_sensor, state,
-                        grids, work, out):  # fmt: skip
-    """Every slot's step, the slots spread over numba's threads (the vector env)."""
+def step_slots_parallel(
+    mode, distance_m, turn_rad, p, geometry, code, mparams, angles, sim_sensor, map_sensor, state, grids, work, out
+):
+    """Every slot's step, the slots spread over numba's threads (the vector env); as :func:`step_slots`."""
+    params, sim, sensor = StepParams(*p), SensorParams(*sim_sensor), SensorParams(*map_sensor)
     for i in prange(mode.size):
         if mode[i] != SKIP:
-            advance_slot(i, mode, distance_m, turn_rad, p, geometry, code, mparams, angles, sim_sensor, map_sensor,
-                         state, grids, work, out)  # fmt: skip
+            advance_slot(
+                i,
+                mode,
+                distance_m,
+                turn_rad,
+                params,
+                geometry,
+                code,
+                mparams,
+                angles,
+                sim,
+                sensor,
+                state,
+                grids,
+                work,
+                out,
+            )
 
 
 class Workspace:
@@ -259,10 +343,23 @@ class Workspace:
         if self._args is None or of[0] is not state or of[1] is not state.grids or of[2] != method:
             g = state.grids
             arrays = (
-                state.truth, state.region, state.free, state.free_cells, state.observed, state.seen,
-                state.obs_map, state.pose, state.steps, state.collisions, state.path_length_m, state.entropy_bits,
-                state.prior_region_entropy_bits, state.metrics, state.rng, state.readings_m,
-            )  # fmt: skip
+                state.truth,
+                state.region,
+                state.free,
+                state.free_cells,
+                state.observed,
+                state.seen,
+                state.obs_map,
+                state.pose,
+                state.steps,
+                state.collisions,
+                state.path_length_m,
+                state.entropy_bits,
+                state.prior_region_entropy_bits,
+                state.metrics,
+                state.rng,
+                state.readings_m,
+            )
             grids = (g.prob.reshape(g.n, -1), g.p_min, g.p_max, g.outside_prior, *g.scratch(method))
             scratch = (self.first_hit, self.ranges, self.u_pick, self.u)
             out = (self.reward, self.terminated, self.truncated, self.collided, self.removed, self.counts)
@@ -300,8 +397,19 @@ def run_step(
     args = work.kernel_args(state, method)
     kernel = step_slots_parallel if parallel else step_slots
     try:
-        kernel(mode, distance_m, turn_rad, spec.params, state.grids.geometry(), spec.method_code, spec.method_params,
-               spec.angles_rad, spec.sim_sensor, spec.map_sensor, *args)  # fmt: skip
+        kernel(
+            mode,
+            distance_m,
+            turn_rad,
+            spec.params,
+            state.grids.geometry(),
+            spec.method_code,
+            spec.method_params,
+            spec.angles_rad,
+            spec.sim_sensor,
+            spec.map_sensor,
+            *args,
+        )
     except BaseException:
         state.grids.drop_scratch()
         work.forget()

@@ -35,13 +35,14 @@ from agents.infogain import InfoGainAgent
 from agents.sb3 import DEFAULT_HYPERPARAMS, make_model, make_training_vec_env
 from agents.training import default_torch_threads
 from envs.robot import move_kernel
-from envs.sim import STEP, step_slots, step_slots_parallel
+from envs.sim import STEP, StepParams, step_slots, step_slots_parallel
 from ism.batch import scan_slot
 from ism.gain import scan_gains
 from ism.paper1d import PAPER_1D, best_time, time_1d
 from ism.raycast import cast_scan
 from ism.reference import synergistic_update_numpy
 from ism.sampling import sample_into
+from ism.sensor import SensorParams
 
 
 def rooms_truth(cells: int, seed: int) -> np.ndarray:
@@ -155,17 +156,50 @@ def _cast_only(occ, geometry, pose, angles, z_max, out):
 @njit(cache=False)
 def _sample_only(first_hit, s, rng, u_pick, u, out):
     for i in range(first_hit.shape[0]):
-        sample_into(first_hit[i], s.z_min_m, s.z_max_m, s.w_hit, s.sigma_a_m, s.sigma_b_per_m, s.w_max, s.q_max,
-                    s.w_short, s.lambda_short_per_m, rng[i], u_pick[i], u[i], out[i])  # fmt: skip
+        sample_into(
+            first_hit[i],
+            s.z_min_m,
+            s.z_max_m,
+            s.w_hit,
+            s.sigma_a_m,
+            s.sigma_b_per_m,
+            s.w_max,
+            s.q_max,
+            s.w_short,
+            s.lambda_short_per_m,
+            rng[i],
+            u_pick[i],
+            u[i],
+            out[i],
+        )
 
 
 @njit(cache=False)
 def _update_only(code, mparams, prob, geometry, pose, angles, ranges, s, p_min, p_max, outside, grids):
     ratio, expo, delta, weight, mark, touched, before = grids
     for i in range(pose.shape[0]):
-        scan_slot(code, mparams, prob[i], geometry, pose[i, 0], pose[i, 1], pose[i, 2], angles, ranges[i], s,
-                  p_min[i], p_max[i], outside[i], ratio[i], expo[i], delta[i], weight[i], mark[i], touched[i],
-                  before[i])  # fmt: skip
+        scan_slot(
+            code,
+            mparams,
+            prob[i],
+            geometry,
+            pose[i, 0],
+            pose[i, 1],
+            pose[i, 2],
+            angles,
+            ranges[i],
+            s,
+            p_min[i],
+            p_max[i],
+            outside[i],
+            ratio[i],
+            expo[i],
+            delta[i],
+            weight[i],
+            mark[i],
+            touched[i],
+            before[i],
+        )
 
 
 def profile_batch(num_envs: int, rounds: int) -> dict:
@@ -182,6 +216,7 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
         venv.step(venv.action_space.sample())
     u = venv.unwrapped
     st, spec, work = u.state, u._spec, u._work
+    named = StepParams(*spec.params)
     g = st.grids
     geometry = g.geometry()
     mode = np.full(num_envs, STEP, dtype=np.int64)
@@ -201,8 +236,20 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
 
     def restore_all() -> None:
         # Every array of the state back to where the profile started.
-        for name in ("truth", "observed", "seen", "obs_map", "pose", "steps", "collisions", "path_length_m",
-                     "entropy_bits", "metrics", "rng", "readings_m"):  # fmt: skip
+        for name in (
+            "truth",
+            "observed",
+            "seen",
+            "obs_map",
+            "pose",
+            "steps",
+            "collisions",
+            "path_length_m",
+            "entropy_bits",
+            "metrics",
+            "rng",
+            "readings_m",
+        ):
             np.copyto(getattr(st, name), getattr(state0, name))
         np.copyto(g.prob, prob0)
 
@@ -212,22 +259,32 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
     rng = rng0.copy()
     moved = np.empty(num_envs)
     stages = {
-        "motion check": lambda: _motion_only(st.truth, geometry, st.pose, spec.params.robot_radius_m, moved),
-        "truth cast": lambda: _cast_only(
-            st.truth, geometry, st.pose, spec.angles_rad, spec.params.sim_z_max_m, first_hit
-        ),
-        "sampling": lambda: _sample_only(first_hit, spec.sim_sensor, rng, work.u_pick, work.u, readings),
+        "motion check": lambda: _motion_only(st.truth, geometry, st.pose, named.robot_radius_m, moved),
+        "truth cast": lambda: _cast_only(st.truth, geometry, st.pose, spec.angles_rad, named.sim_z_max_m, first_hit),
+        "sampling": lambda: _sample_only(first_hit, SensorParams(*spec.sim_sensor), rng, work.u_pick, work.u, readings),
     }
     out = {}
     for name, fn in stages.items():
         fn()  # compiles
         out[name] = best(fn)
-    ranges[:] = np.where(readings >= spec.map_sensor.z_max_m, np.inf, readings)
+    ranges[:] = np.where(readings >= SensorParams(*spec.map_sensor).z_max_m, np.inf, readings)
     scratch = g.scratch(u.config.ism)
 
     def update() -> None:
-        _update_only(spec.method_code, spec.method_params, g.prob.reshape(num_envs, -1), geometry, st.pose,
-                     spec.angles_rad, ranges, spec.map_sensor, g.p_min, g.p_max, g.outside_prior, scratch)  # fmt: skip
+        _update_only(
+            spec.method_code,
+            spec.method_params,
+            g.prob.reshape(num_envs, -1),
+            geometry,
+            st.pose,
+            spec.angles_rad,
+            ranges,
+            SensorParams(*spec.map_sensor),
+            g.p_min,
+            g.p_max,
+            g.outside_prior,
+            scratch,
+        )
 
     update()
     out["belief update"] = best(update, lambda: np.copyto(g.prob, prob0))
@@ -235,9 +292,19 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
 
     def kernel(parallel: bool):
         k = step_slots_parallel if parallel else step_slots
-        return lambda: k(mode, forward, still, spec.params, geometry,
-                         spec.method_code, spec.method_params, spec.angles_rad, spec.sim_sensor, spec.map_sensor,
-                         *args)  # fmt: skip
+        return lambda: k(
+            mode,
+            forward,
+            still,
+            spec.params,
+            geometry,
+            spec.method_code,
+            spec.method_params,
+            spec.angles_rad,
+            spec.sim_sensor,
+            spec.map_sensor,
+            *args,
+        )
 
     serial = best(kernel(False), restore_all)
     out["metrics and the rest"] = max(serial - sum(out.values()), 0.0)
