@@ -62,11 +62,13 @@ def default_torch_threads(vec: str) -> int:
 
     A small convolution takes 100x longer when one of torch's OpenMP threads shares a core with
     another busy thread (its barrier waits for the descheduled thread; ``../shared/docs/design.md``).
-    The native batch (``vec="native"``) steps on ``numba.get_num_threads()`` threads, whose pool
-    stays awake between steps, so torch gets the cores beyond those, at least one.
+    The native batch (``vec="native"``) steps on ``numba.get_num_threads()`` threads: the main
+    thread, which torch shares, and the pool's workers, which spin for a while after each step.
+    Torch gets the main thread's core and the cores beyond the workers', at least one (one on two
+    cores); with ``vec="dummy"`` numba starts no pool and torch gets every core.
     """
-    busy = numba.get_num_threads() if vec == "native" else 0
-    return max(1, (os.cpu_count() or 1) - busy)
+    workers = numba.get_num_threads() - 1 if vec == "native" else 0
+    return max(1, (os.cpu_count() or 1) - workers)
 
 
 def latest_checkpoint(run_dir: str | Path) -> tuple[Path, int] | None:
