@@ -71,7 +71,8 @@ def main(argv: list[str] | None = None) -> int:
         "--torch-threads",
         type=positive_int,
         default=None,
-        help="torch threads (default: the CPUs beyond numba's threads for --vec native, at least 1)",
+        help="torch threads (default: the CPUs numba's pool workers leave free with --vec native, at least 1; "
+        "all CPUs with --vec dummy)",
     )
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
