@@ -86,6 +86,8 @@ class ActiveMappingEnv(gym.Env):
         self.grid: OccupancyGrid | None = None
         self._rng_lent = True
         self._viewer: HumanViewer | None = None
+        # The robot's path for the rendered frames, kept only when there are frames to draw.
+        self._trail: list[tuple[float, float]] = []
 
     # ------------------------------------------------------------ random state
     # The readings are drawn inside the step kernel from the PCG64 state in ``state.rng``; the
@@ -134,13 +136,21 @@ class ActiveMappingEnv(gym.Env):
         cfg = self.config
         if self.state is None:
             self.state = EpisodeState.empty(
-                1, self.map_shape, self.resolution_m, self.origin_m, self.angles_rad.size, cfg.prior, cfg.p_min,
+                1,
+                self.map_shape,
+                self.resolution_m,
+                self.origin_m,
+                self.angles_rad.size,
+                cfg.prior,
+                cfg.p_min,
                 cfg.p_max,
-            )  # fmt: skip
+            )
             self.grid = self.state.grids.grid(0)
         self.state.load_episode(0, grid_map, start, region, cfg.prior, cfg.free_threshold)
         self._rng_lent = True  # the draws above advanced the Generator
         self._advance(SCAN_ONLY, np.zeros(1), np.zeros(1))
+        if self.render_mode is not None:
+            self._trail = [(float(self.state.pose[0, 0]), float(self.state.pose[0, 1]))]
         info = self._info()
         if self.render_mode == "human":
             self.render()
@@ -152,6 +162,8 @@ class ActiveMappingEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         distance, turn = self._decode(action)
         self._advance(STEP, distance, turn)
+        if self.render_mode is not None:
+            self._trail.append((float(self.state.pose[0, 0]), float(self.state.pose[0, 1])))
         w = self._work
         if self.render_mode == "human":
             self.render()
@@ -170,7 +182,7 @@ class ActiveMappingEnv(gym.Env):
             return None
         if self.state is None:
             raise RuntimeError("call reset() before render()")
-        frame = render_frame(self.state, 0, self.config)
+        frame = render_frame(self.state, 0, self.config, np.asarray(self._trail))
         if self.render_mode == "rgb_array":
             return frame
         if self._viewer is None:

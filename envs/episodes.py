@@ -17,10 +17,11 @@ from envs.config import EnvConfig
 from envs.generators import GENERATORS
 from envs.loaders import MapFolder
 from envs.maps import GridMap, ReachableRegion, check_start, draw_start, reachable_region
-from envs.render import render_rgb
+from envs.render import classify_rays, render_rgb
 from envs.robot import Action, disk_fits
 from envs.sim import INFO_COLUMNS, Workspace, info_table
 from envs.state import EpisodeState
+from ism import cast_ranges
 
 __all__ = [
     "RESET_OPTIONS",
@@ -161,8 +162,18 @@ def observation_arrays(state: EpisodeState, shape: tuple[int, int]) -> dict[str,
 
 def _info_table(state: EpisodeState, work: Workspace) -> np.ndarray:
     """Every slot's :data:`envs.sim.INFO_COLUMNS` after a step kernel call (in ``work.info``)."""
-    info_table(state.metrics, state.free_cells, state.region_cells, state.entropy_bits, work.removed, work.collided,
-               state.collisions, state.path_length_m, state.steps, work.info)  # fmt: skip
+    info_table(
+        state.metrics,
+        state.free_cells,
+        state.region_cells,
+        state.entropy_bits,
+        work.removed,
+        work.collided,
+        state.collisions,
+        state.path_length_m,
+        state.steps,
+        work.info,
+    )
     return work.info
 
 
@@ -187,14 +198,28 @@ def slot_info(state: EpisodeState, work: Workspace, i: int) -> dict[str, Any]:
     return info
 
 
-def render_frame(state: EpisodeState, i: int, config: EnvConfig) -> np.ndarray:
-    """Slot ``i`` as an RGB frame: the belief, the robot, the last scan's rays, the truth beside."""
+def render_frame(state: EpisodeState, i: int, config: EnvConfig, trajectory: np.ndarray | None = None) -> np.ndarray:
+    """Slot ``i`` as an RGB frame (:func:`envs.render.render_rgb`): the belief, the robot and its
+    heading, its ``trajectory`` (world ``(x, y)`` points, oldest first) when given, the last scan's
+    rays drawn to their readings (returns, spurious readings and max readings apart), the truth
+    beside, a caption (map, step, coverage, region entropy) and a colour key."""
     sim = config.sim
     x, y, th = state.pose[i]
     readings = state.readings_m[i]
-    r = np.minimum(np.nan_to_num(readings, nan=sim.z_max_m), sim.z_max_m)
-    a = th + sim.angles()
+    grid_map = state.maps[i]
+    angles = sim.angles()
+    is_max = sim.is_max_reading(readings)
+    # The true first hits tell a return from a spurious reading; only a frame needs them, so they are cast here.
+    first_hit = cast_ranges(grid_map.occupied, state.grids.grid(i), (x, y, th), angles, sim.z_max_m)
+    kinds = classify_rays(readings, first_hit, is_max, sim.sigma_m(np.minimum(first_hit, sim.z_max_m)))
+    r = np.where(is_max, sim.z_max_m, readings)
+    a = th + angles
     ends = np.stack([x + r * np.cos(a), y + r * np.sin(a)], axis=1)
+    coverage = state.metrics[i, 4] / max(int(state.free_cells[i]), 1)
+    caption = (
+        f"map {grid_map.name!r}, step {int(state.steps[i])}, coverage {coverage:.2f}, "
+        f"region entropy {state.metrics[i, 0]:.0f} bits"
+    )
     grids = state.grids
     return render_rgb(
         grids.prob[i],
@@ -203,7 +228,11 @@ def render_frame(state: EpisodeState, i: int, config: EnvConfig) -> np.ndarray:
         (float(x), float(y), float(th)),
         config.robot_radius_m,
         ends,
-        ~sim.is_max_reading(readings),
-        state.maps[i].occupied if config.render_truth else None,
+        kinds,
+        grid_map.occupied if config.render_truth else None,
         config.render_cell_px,
+        prior=config.prior,
+        free_threshold=config.free_threshold,
+        trajectory_m=trajectory,
+        caption=caption,
     )

@@ -1,18 +1,34 @@
-"""Pictures of the belief: an RGB array (Pillow) and a live window (matplotlib)."""
+"""Pictures of the belief: an RGB array (Pillow) and a live window (matplotlib).
+
+A frame reads on its own: a title over each panel, a caption (step, coverage, entropy) and a key
+to every colour under them. The belief is drawn on three stops, so that a cell nobody has seen
+(at the prior) is never mistaken for a free one: white free, slate unknown, black occupied.
+"""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from PIL import Image, ImageDraw
+from PIL import Image, ImageDraw, ImageFont
 
-__all__ = ["HumanViewer", "render_rgb"]
+__all__ = ["HEADER_PX", "MAX_READING", "RETURN", "SPURIOUS", "HumanViewer", "belief_rgb", "classify_rays", "render_rgb"]
 
-_RAY_RGB = (70, 150, 255)
-_MAX_RAY_RGB = (200, 220, 250)  # no return: drawn to full range, faint, so it is not taken for a hit
-_ROBOT_RGB = (220, 40, 40)
+#: Ray classes of :func:`classify_rays`.
+RETURN, SPURIOUS, MAX_READING = 0, 1, 2
+
+FREE_RGB = (255, 255, 255)
+UNKNOWN_RGB = (150, 160, 178)  # slate: far from both white and black, and not a shade of "occupied"
+OCCUPIED_RGB = (0, 0, 0)
+_HALF_RGB = (72, 72, 84)  # P = 0.5: as likely occupied as not
+_RAY_RGB = {RETURN: (30, 120, 255), SPURIOUS: (255, 140, 0), MAX_READING: (120, 215, 255)}
+_ROBOT_RGB = (220, 30, 30)
+_PATH_RGB = (225, 0, 170)
+_TEXT_RGB = (20, 20, 20)
 _GAP_PX = 4
+_FONT_PX = 11
+#: Height of the strip of panel titles above the panels, in pixels.
+HEADER_PX = _FONT_PX + 6
 
 
 def default_cell_px(shape: tuple[int, int], target_px: int = 384) -> int:
@@ -20,10 +36,111 @@ def default_cell_px(shape: tuple[int, int], target_px: int = 384) -> int:
     return max(1, target_px // max(shape))
 
 
-def _panel(grey: np.ndarray, cell_px: int) -> Image.Image:
-    # Row 0 is the lowest y; images put it at the bottom.
-    img = np.repeat(np.repeat(grey[::-1], cell_px, axis=0), cell_px, axis=1)
-    return Image.fromarray(np.stack([img] * 3, axis=-1), mode="RGB")
+def _logit(p: np.ndarray | float) -> np.ndarray:
+    p = np.clip(np.asarray(p, dtype=np.float64), 1e-12, 1.0 - 1e-12)
+    return np.log(p) - np.log1p(-p)
+
+
+def belief_rgb(prob: np.ndarray, prior: float, free_threshold: float) -> np.ndarray:
+    """uint8 ``(rows, cols, 3)`` colours of a belief: white at or below ``free_threshold``, slate at
+    the ``prior``, dark grey at 0.5 and black from 0.95, interpolated in log-odds between the stops
+    (so the colour moves as evidence does, not as the probability's tiny steps near 0)."""
+    stops = [(free_threshold, FREE_RGB), (prior, UNKNOWN_RGB)]
+    for p, rgb in ((0.5, _HALF_RGB), (0.95, OCCUPIED_RGB)):
+        if p > prior:
+            stops.append((p, rgb))
+    if len(stops) == 2:  # a prior at or above 0.95: occupied is only what lies above it
+        stops.append(((1.0 + prior) / 2.0, OCCUPIED_RGB))
+    xs = _logit([p for p, _ in stops])
+    x = _logit(prob)
+    out = np.empty((*prob.shape, 3), dtype=np.uint8)
+    for ch in range(3):
+        out[..., ch] = np.round(np.interp(x, xs, [float(rgb[ch]) for _, rgb in stops]))
+    return out
+
+
+def classify_rays(
+    readings_m: np.ndarray, first_hit_m: np.ndarray, is_max: np.ndarray, sigma_m: np.ndarray
+) -> np.ndarray:
+    """Each ray's class: :data:`MAX_READING` (no return), :data:`RETURN` (a reading within three
+    standard deviations of the true first hit) or :data:`SPURIOUS` (any other reading: the beam
+    model's random and short readings, which may lie before a wall or beyond it)."""
+    near = np.abs(np.nan_to_num(readings_m, nan=np.inf) - first_hit_m) <= 3.0 * sigma_m + 1e-9
+    return np.where(is_max, MAX_READING, np.where(near, RETURN, SPURIOUS)).astype(np.int8)
+
+
+def _font() -> ImageFont.ImageFont:
+    return ImageFont.load_default(size=_FONT_PX)
+
+
+def _dotted(draw: ImageDraw.ImageDraw, a: tuple[float, float], b: tuple[float, float], fill, step_px: float = 4.0):
+    """A dotted segment: the max readings' style, so that "no return" never looks like a hit."""
+    n = max(1, int(math.hypot(b[0] - a[0], b[1] - a[1]) / step_px))
+    for k in range(0, n, 2):
+        t0, t1 = k / n, min(k + 1, n) / n
+        draw.line([(a[0] + t0 * (b[0] - a[0]), a[1] + t0 * (b[1] - a[1])),
+                   (a[0] + t1 * (b[0] - a[0]), a[1] + t1 * (b[1] - a[1]))], fill=fill, width=1)  # fmt: skip
+
+
+def _robot(draw: ImageDraw.ImageDraw, cx: float, cy: float, heading: float, r_px: float, px: int) -> None:
+    """The disk and a heading arrow that reaches beyond it, so the heading reads at any scale."""
+    draw.ellipse([cx - r_px, cy - r_px, cx + r_px, cy + r_px], outline=_ROBOT_RGB, width=max(1, px // 2))
+    c, s = math.cos(heading), -math.sin(heading)  # image y points down
+    tip = (cx + 1.9 * r_px * c, cy + 1.9 * r_px * s)
+    back = 0.5 * r_px
+    wing = (-s * back, c * back)
+    base = (cx + 0.6 * r_px * c, cy + 0.6 * r_px * s)
+    draw.polygon([tip, (base[0] + wing[0], base[1] + wing[1]), (base[0] - wing[0], base[1] - wing[1])], fill=_ROBOT_RGB)
+
+
+def _legend(width: int, caption: str | None, rays: bool, path: bool) -> Image.Image:
+    """The strip under the panels: the caption, then a key to every colour, wrapped to ``width``."""
+    font = _font()
+    items: list[tuple[str, str, tuple]] = [
+        ("cell", "free", FREE_RGB),
+        ("cell", "unknown (prior)", UNKNOWN_RGB),
+        ("cell", "occupied", OCCUPIED_RGB),
+    ]
+    if rays:
+        items += [
+            ("line", "return", _RAY_RGB[RETURN]),
+            ("line", "spurious reading", _RAY_RGB[SPURIOUS]),
+            ("dots", "no return (max range)", _RAY_RGB[MAX_READING]),
+        ]
+    if path:
+        items.append(("line", "path", _PATH_RGB))
+    items.append(("robot", "robot, heading", _ROBOT_RGB))
+    line_h, pad = _FONT_PX + 5, 4
+    # Flow layout: items left to right, a new line when the next one would not fit.
+    rows: list[list[tuple[int, tuple]]] = [[]]
+    x = pad
+    for item in items:
+        w = 16 + int(font.getlength(item[1])) + 12
+        if x + w > width and rows[-1]:
+            rows.append([])
+            x = pad
+        rows[-1].append((x, item))
+        x += w
+    top = line_h if caption else 0
+    img = Image.new("RGB", (width, top + len(rows) * line_h + pad), (255, 255, 255))
+    draw = ImageDraw.Draw(img)
+    if caption:
+        draw.text((pad, 2), caption, fill=_TEXT_RGB, font=font)
+    for j, row in enumerate(rows):
+        y = top + j * line_h + 2
+        for x, (kind, label, rgb) in row:
+            mid = y + line_h // 2 - 1
+            if kind == "cell":
+                draw.rectangle([x, mid - 5, x + 11, mid + 5], fill=rgb, outline=(110, 110, 110))
+            elif kind == "line":
+                draw.line([(x, mid), (x + 12, mid)], fill=rgb, width=2)
+            elif kind == "dots":
+                _dotted(draw, (x, mid), (x + 13, mid), rgb, step_px=2.0)
+            else:
+                draw.ellipse([x + 1, mid - 5, x + 11, mid + 5], outline=rgb, width=1)
+                draw.polygon([(x + 13, mid), (x + 7, mid - 3), (x + 7, mid + 3)], fill=rgb)
+            draw.text((x + 16, y), label, fill=_TEXT_RGB, font=font)
+    return img
 
 
 def render_rgb(
@@ -33,48 +150,84 @@ def render_rgb(
     pose: tuple[float, float, float],
     radius_m: float,
     ray_ends_m: np.ndarray | None = None,
-    ray_returned: np.ndarray | None = None,
+    ray_kinds: np.ndarray | None = None,
     truth: np.ndarray | None = None,
     cell_px: int | None = None,
+    *,
+    prior: float = 0.5,
+    free_threshold: float = 0.05,
+    trajectory_m: np.ndarray | None = None,
+    caption: str | None = None,
 ) -> np.ndarray:
-    """The belief in grey (white free, black occupied), the robot, the last scan's rays, and the truth beside it.
+    """The belief (white free, slate unknown, black occupied), the robot and its heading, its path,
+    the last scan's rays, the truth beside it, titles, a caption and a colour key.
 
     :param prob: belief ``(rows, cols)`` in ``[0, 1]``.
     :param origin_m: world corner of cell ``(0, 0)``.
     :param resolution_m: cell side.
     :param pose: robot ``(x_m, y_m, heading_rad)``.
     :param radius_m: robot radius.
-    :param ray_ends_m: ``(n, 2)`` world end points of the last scan's rays, or None.
-    :param ray_returned: ``(n,)`` bool, False for a max reading (drawn faint, to full range).
+    :param ray_ends_m: ``(n, 2)`` world end points of the last scan's rays (at each reading; at
+        ``z_max`` for a max reading), or None.
+    :param ray_kinds: ``(n,)`` :data:`RETURN`, :data:`SPURIOUS` or :data:`MAX_READING`
+        (:func:`classify_rays`); None: every ray a return.
     :param truth: boolean ground truth to draw beside the belief, or None.
     :param cell_px: pixels per cell (None: :func:`default_cell_px`).
+    :param prior: the belief's prior, drawn as "unknown".
+    :param free_threshold: the probability below which a cell counts as free (drawn white).
+    :param trajectory_m: ``(k, 2)`` world points the robot has been at, oldest first, or None.
+    :param caption: a line of text under the panels (e.g. step, coverage, entropy), or None.
     :return: uint8 ``(height, width, 3)``.
     """
     rows, cols = prob.shape
     px = default_cell_px(prob.shape) if cell_px is None else cell_px
-    belief = _panel(np.round(255.0 * (1.0 - prob)).astype(np.uint8), px)
+
+    def panel(rgb: np.ndarray) -> Image.Image:
+        # Row 0 is the lowest y; images put it at the bottom.
+        return Image.fromarray(np.repeat(np.repeat(rgb[::-1], px, axis=0), px, axis=1), mode="RGB")
 
     def to_px(x: float, y: float) -> tuple[float, float]:
         return ((x - origin_m[0]) / resolution_m * px, (rows - (y - origin_m[1]) / resolution_m) * px)
 
-    draw = ImageDraw.Draw(belief)
     x, y, heading = pose
     cx, cy = to_px(x, y)
+    r_px = max(radius_m / resolution_m * px, 2.5)
+    path = None
+    if trajectory_m is not None and len(trajectory_m) > 1:
+        path = [to_px(float(a), float(b)) for a, b in trajectory_m]
+
+    belief = panel(belief_rgb(prob, prior, free_threshold))
+    draw = ImageDraw.Draw(belief)
     if ray_ends_m is not None:
-        returned = np.ones(len(ray_ends_m), bool) if ray_returned is None else ray_returned
-        order = np.argsort(returned, kind="stable")  # faint max readings first, returns on top
-        for k in order:
-            colour = _RAY_RGB if returned[k] else _MAX_RAY_RGB
-            draw.line([(cx, cy), to_px(*ray_ends_m[k])], fill=colour, width=1)
-    r_px = max(radius_m / resolution_m * px, 2.0)
-    draw.ellipse([cx - r_px, cy - r_px, cx + r_px, cy + r_px], outline=_ROBOT_RGB, width=max(1, px // 2))
-    draw.line([(cx, cy), (cx + r_px * math.cos(heading), cy - r_px * math.sin(heading))], fill=_ROBOT_RGB, width=2)
-    if truth is None:
-        return np.asarray(belief)
-    both = Image.new("RGB", (2 * cols * px + _GAP_PX, rows * px), (255, 255, 255))
-    both.paste(belief, (0, 0))
-    both.paste(_panel(np.where(truth, 0, 255).astype(np.uint8), px), (cols * px + _GAP_PX, 0))
-    return np.asarray(both)
+        kinds = np.full(len(ray_ends_m), RETURN) if ray_kinds is None else np.asarray(ray_kinds)
+        for kind in (MAX_READING, RETURN, SPURIOUS):  # the rare spurious readings on top
+            for k in np.flatnonzero(kinds == kind):
+                end = to_px(*ray_ends_m[k])
+                if kind == MAX_READING:
+                    _dotted(draw, (cx, cy), end, _RAY_RGB[kind])
+                else:
+                    draw.line([(cx, cy), end], fill=_RAY_RGB[kind], width=1)
+    panels = [(belief, "belief")]
+    if truth is not None:
+        panels.append((panel(np.where(truth[..., None], 0, 255).astype(np.uint8).repeat(3, axis=-1)), "ground truth"))
+    for img, _ in panels:
+        d = ImageDraw.Draw(img)
+        if path is not None:
+            d.line(path, fill=_PATH_RGB, width=2 if px >= 3 else 1, joint="curve")
+        _robot(d, cx, cy, heading, r_px, px)
+
+    font = _font()
+    header_h = HEADER_PX
+    width = len(panels) * cols * px + (len(panels) - 1) * _GAP_PX
+    legend = _legend(width, caption, ray_ends_m is not None, path is not None)
+    frame = Image.new("RGB", (width, header_h + rows * px + legend.height), (255, 255, 255))
+    dframe = ImageDraw.Draw(frame)
+    for j, (img, title) in enumerate(panels):
+        left = j * (cols * px + _GAP_PX)
+        dframe.text((left + 2, 2), title, fill=_TEXT_RGB, font=font)
+        frame.paste(img, (left, header_h))
+    frame.paste(legend, (0, header_h + rows * px))
+    return np.asarray(frame)
 
 
 class HumanViewer:

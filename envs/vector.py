@@ -95,6 +95,7 @@ class ActiveMappingVectorEnv(VectorEnv):
         self._slot_rngs: list[np.random.Generator | None] = [None] * n
         self._started = np.zeros(n, dtype=np.bool_)
         self._zeros = np.zeros(n)
+        self._trail: list[tuple[float, float]] = []  # slot 0's path, for the frames (render_mode set)
 
     # ----------------------------------------------------------------- resets
     def _seeds(self, seed: int | list | None) -> list:
@@ -127,6 +128,8 @@ class ActiveMappingVectorEnv(VectorEnv):
             self.state.rng[i] = pcg64_state(gen)
             self._slot_rngs[i] = gen
         self._started[slots] = True
+        if self.render_mode is not None and 0 in slots:
+            self._trail = [(float(self.state.pose[0, 0]), float(self.state.pose[0, 1]))]
         mode = np.full(self.num_envs, SKIP, dtype=np.int64)
         mode[slots] = SCAN_ONLY
         run_step(self.state, self._spec, self._work, mode, self._zeros, self._zeros, True, cfg.ism)
@@ -167,6 +170,8 @@ class ActiveMappingVectorEnv(VectorEnv):
         mode = np.full(self.num_envs, STEP, dtype=np.int64)
         w = self._work
         run_step(self.state, self._spec, w, mode, distance, turn, True, self.config.ism)
+        if self.render_mode is not None:
+            self._trail.append((float(self.state.pose[0, 0]), float(self.state.pose[0, 1])))
         rewards, terminated, truncated = w.reward.copy(), w.terminated.copy(), w.truncated.copy()
         infos = self._infos()
         done = terminated | truncated
@@ -204,7 +209,7 @@ class ActiveMappingVectorEnv(VectorEnv):
             return None
         if not self._started[0]:
             raise RuntimeError("call reset() before render()")
-        return render_frame(self.state, 0, self.config)
+        return render_frame(self.state, 0, self.config, np.asarray(self._trail))
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         """One value per slot: the slot's own for what differs between slots (``pose``, ``map``,
