@@ -21,6 +21,8 @@ Per episode (the columns of ``episodes.csv``, :data:`COLUMNS`):
 
 Each finished episode is appended to ``episodes.csv`` (the file is rewritten atomically) with its
 curves in ``traces/<agent>/<episode>.npz``; a rerun of the same command skips what is there.
+``run.json`` (the settings, :mod:`agents.records`) is written with the first finished episode, so
+a run refused before it (bad settings, a model that does not fit the env) leaves the folder as it was.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -44,7 +47,9 @@ from agents.base import Agent, RandomAgent, base_env
 from agents.files import write_atomic, write_csv_atomic, write_text_atomic
 from agents.frontier import FrontierAgent
 from agents.infogain import InfoGainAgent
+from agents.records import comparable, describe_settings
 from agents.sb3 import SB3Agent
+from envs.mapfiles import describe_map_source
 
 __all__ = [
     "AGENTS",
@@ -132,6 +137,7 @@ def run_episode(
     entropy = [info["region_entropy_bits"]]
     coverage = [info["coverage"]]
     path = [info["path_length_m"]]
+    xy = [obs["pose"][:2].copy()]
     think = 0.0
     terminated = False
     while True:
@@ -142,6 +148,7 @@ def run_episode(
         entropy.append(info["region_entropy_bits"])
         coverage.append(info["coverage"])
         path.append(info["path_length_m"])
+        xy.append(obs["pose"][:2].copy())
         if terminated or truncated:
             break
     wall = time.perf_counter() - t_start
@@ -177,6 +184,7 @@ def run_episode(
         "region_entropy_bits": np.asarray(entropy),
         "coverage": cov,
         "path_length_m": np.asarray(path),
+        "xy_m": np.asarray(xy, dtype=np.float32),
         "prior_entropy_bits": np.float64(prior_h),
     }
     return EpisodeResult(row, trace, frame)
@@ -218,6 +226,8 @@ def evaluate(
     ppo_model: str | Path = SHIPPED_PPO,
     progress: bool = True,
     command: str | None = None,
+    map_path: str | None = None,
+    log: Callable[[str], None] | None = lambda message: print(message, file=sys.stderr),
 ) -> list[dict[str, Any]]:
     """Run every agent on the same ``episodes`` seeded episodes; write the results into ``out``.
 
@@ -226,10 +236,14 @@ def evaluate(
     :param agents: names from :data:`AGENTS` (default: random, frontier, infogain, ppo).
     :param episodes: episodes per agent.
     :param seed: episode ``i`` uses seed ``seed + i``.
-    :param map_dir: a folder of map images (sets the env's ``map_dir``; episode ``i`` takes map
-        ``i % len(folder)``).
-    :param env_kwargs: more settings for ``gymnasium.make``.
+    :param map_dir: a folder of map images or of ROS map files (sets the env's ``map_dir``;
+        episode ``i`` takes map ``i % len(folder)``).
+    :param env_kwargs: more settings for ``gymnasium.make``; any of them may hold a map (a
+        ``GridMap`` ``map_source``, ``map_path``, ``map_dir``), recorded by its hash (:mod:`agents.records`).
     :param ppo_model: a run folder of ``scripts/train.py`` for the ``ppo`` agent.
+    :param map_path: one map file, a ROS ``map_server`` YAML or an image (sets the env's
+        ``map_path``; an image needs ``env_kwargs={"map_kwargs": {"pixel_m": ...}}``).
+    :param log: where to say which maps are read and how (None: nowhere).
     :return: every row of ``episodes.csv`` (old and new).
     """
     agents = list(agents or ["random", "frontier", "infogain", "ppo"])
@@ -239,34 +253,40 @@ def evaluate(
     if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     kwargs = dict(env_kwargs or {})
-    if map_dir is not None:
-        kwargs["map_dir"] = str(map_dir)
+    for key, value in (("map_dir", map_dir), ("map_path", map_path)):
+        if value is not None:
+            kwargs[key] = str(value)
     env = gym.make(env_id, render_mode="rgb_array", **kwargs)  # bad settings fail here, before any file
     run = Path(out)
-    settings = {"env_id": env_id, "env_kwargs": kwargs, "seed": seed}
+    settings = {"env_id": env_id, "env_kwargs": describe_settings(kwargs), "seed": seed}
     if "ppo" in agents:  # finished ppo episodes of another model must not be mixed in
         settings["ppo_model"] = model_fingerprint(ppo_model)
-    settings = json.loads(json.dumps(settings))  # as it reads back (tuples become lists)
     settings_path = run / "run.json"
     saved = json.loads(settings_path.read_text()).get("settings", {}) if settings_path.is_file() else {}
-    same = {k: v for k, v in saved.items() if k != "ppo_model"} == {
-        k: v for k, v in settings.items() if k != "ppo_model"
-    }
+    same = comparable({k: v for k, v in saved.items() if k != "ppo_model"}) == comparable(
+        {k: v for k, v in settings.items() if k != "ppo_model"}
+    )
     model, saved_model = settings.get("ppo_model"), saved.get("ppo_model")
     if saved and (not same or (model and saved_model and model != saved_model)):
         raise ValueError(f"{run} holds results of other settings {saved}; use another --out or the same settings")
     if saved_model and not model:
         settings["ppo_model"] = saved_model  # keep the record of the model behind earlier ppo rows
-    record = {"settings": settings, "agents": agents, "episodes": episodes, "command": command}
-    run.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(settings_path, json.dumps(record, indent=2) + "\n")
+    base = base_env(env)
+    maps = describe_map_source(base.config, base.folder)
+    if log is not None:
+        log(f"maps: {maps}")
+    record = {"settings": settings, "agents": agents, "episodes": episodes, "command": command, "maps": maps}
+    try:  # every agent now, so that one that cannot act in this env fails before any file is written
+        built = {name: make_agent(name, env, ppo_model) for name in agents}
+    except BaseException:
+        env.close()
+        raise
 
     csv_path = run / "episodes.csv"
     rows = read_episodes(csv_path) if csv_path.is_file() else []
     done = {(r["agent"], r["episode"]) for r in rows if (run / "traces" / r["agent"] / f"{r['episode']}.npz").is_file()}
     rows = [r for r in rows if (r["agent"], r["episode"]) in done]
     todo = [(a, i) for a in agents for i in range(episodes) if (a, i) not in done]
-    base = base_env(env)
     n_maps = len(base.folder) if base.folder is not None else 0
     bar = tqdm(
         total=len(agents) * episodes,
@@ -276,14 +296,16 @@ def evaluate(
         disable=not progress,
         dynamic_ncols=True,
     )
+    recorded = False
     try:
-        current: Agent | None = None
         for name, i in todo:
-            if current is None or current.name != name:
-                current = make_agent(name, env, ppo_model)
             bar.set_postfix_str(name)
             options = {"map_index": i % n_maps} if n_maps else None
-            result = run_episode(env, current, seed + i, options, env_id, i)
+            result = run_episode(env, built[name], seed + i, options, env_id, i)
+            if not recorded:  # the settings go in with the first result, never into a folder without one
+                run.mkdir(parents=True, exist_ok=True)
+                write_text_atomic(settings_path, json.dumps(record, indent=2) + "\n")
+                recorded = True
             trace_dir = run / "traces" / name
             trace_dir.mkdir(parents=True, exist_ok=True)
             write_atomic(trace_dir / f"{i}.npz", lambda tmp, t=result.trace: np.savez(tmp, **t))

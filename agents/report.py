@@ -6,13 +6,17 @@
 - ``summary.md``: the same as a Markdown table (mean +- CI half-width), the best mean of each
   metric in bold (for T90 only among the agents that reached 90 % coverage most often), and a
   paired comparison of the entropy AUC (wins and a one-sided Wilcoxon test per pair of agents).
-- ``entropy.png``: mean region entropy (fraction of the prior) against steps, with the 95 % band.
-- ``coverage.png``: mean coverage against path length.
-- ``final_maps.png``: the final belief of episode 0 of every agent, side by side.
+- ``entropy.png``: mean region entropy (fraction of the prior) against steps, with the 95 % band,
+  to the longest episode; an episode that ended early is held at its final value (the caption says so).
+- ``coverage.png``: mean coverage against path length, with its band, held likewise.
+- ``final_maps.png``: the final frame of episode 0 of every agent (belief, path, truth, key), tiled.
+
+:func:`plot_learning_curve` draws a training run's ``learning_curve.png``.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -22,12 +26,13 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-from PIL import Image
+from PIL import Image, ImageDraw, ImageFont
 from scipy import stats
 
 from agents.files import write_atomic, write_csv_atomic, write_text_atomic
+from agents.training import read_learning_curve
 
-__all__ = ["METRICS", "summarize", "write_report"]
+__all__ = ["METRICS", "plot_curves", "plot_learning_curve", "summarize", "tile_frames", "write_report"]
 
 #: Metric -> (label, lower is better).
 METRICS: dict[str, tuple[str, bool]] = {
@@ -150,21 +155,149 @@ def _save_figure(fig: plt.Figure, path: Path) -> None:
     plt.close(fig)
 
 
-def _curves(out: Path, rows: list[dict[str, Any]], agent: str, budget: int) -> tuple[np.ndarray, list]:
-    """Entropy fraction per step (held to the budget) of every episode, and (path, coverage) pairs."""
-    fracs, cov_paths = [], []
+def _traces(out: Path, rows: list[dict[str, Any]], agent: str) -> list[dict[str, np.ndarray]]:
+    """The curves of the agent's episodes in ``rows`` whose trace file is there."""
+    found = []
     for r in rows:
-        if r["agent"] != agent:
-            continue
         path = out / "traces" / agent / f"{r['episode']}.npz"
-        if not path.is_file():
-            continue
-        with np.load(path, allow_pickle=False) as t:
-            h = t["region_entropy_bits"] / max(float(t["prior_entropy_bits"]), 1e-300)
-            held = np.concatenate([h, np.full(max(budget + 1 - h.size, 0), h[-1])])[: budget + 1]
-            fracs.append(held)
-            cov_paths.append((t["path_length_m"].copy(), t["coverage"].copy()))
-    return (np.array(fracs) if fracs else np.zeros((0, budget + 1))), cov_paths
+        if r["agent"] == agent and path.is_file():
+            with np.load(path, allow_pickle=False) as t:
+                found.append({k: t[k] for k in t.files})
+    return found
+
+
+def _held(curve: np.ndarray, length: int) -> np.ndarray:
+    """``curve`` held at its last value to ``length`` points: an episode that ended stays where it ended."""
+    return np.concatenate([curve, np.full(max(length - curve.size, 0), curve[-1])])[:length]
+
+
+def _mean_band(curves: np.ndarray, low: float, high: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """The mean over episodes and its 95 % band (Student's t; None for one episode), the band
+    clipped at the quantity's physical bounds ``[low, high]``."""
+    mean = curves.mean(axis=0)
+    if curves.shape[0] < 2:
+        return mean, None
+    half = stats.t.ppf(0.975, curves.shape[0] - 1) * curves.std(axis=0, ddof=1) / math.sqrt(curves.shape[0])
+    return mean, np.clip(np.stack([mean - half, mean + half]), low, high)
+
+
+def _caption(fig: plt.Figure, text: str) -> None:
+    fig.text(0.01, 0.015, text, fontsize=7.5, color="0.25", ha="left", va="bottom", wrap=True)
+
+
+def plot_curves(out: Path, rows: list[dict[str, Any]], agents: list[str], budget: int, title: str) -> dict[str, Path]:
+    """``entropy.png`` and ``coverage.png`` of the module docstring; return their paths."""
+    traces = {a: _traces(out, rows, a) for a in agents}
+    traces = {a: t for a, t in traces.items() if t}
+    if not traces:
+        return {}
+    longest = max(t["region_entropy_bits"].size for ts in traces.values() for t in ts)
+    longest_path = max(float(t["path_length_m"][-1]) for ts in traces.values() for t in ts) or 1.0
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig_h, ax_h = plt.subplots(figsize=(6.4, 4.4))
+    fig_c, ax_c = plt.subplots(figsize=(6.4, 4.4))
+    top = 1.0
+    steps = np.arange(longest)
+    grid = np.linspace(0.0, longest_path, 200)
+    for j, (agent, ts) in enumerate(traces.items()):
+        color = colors[j % len(colors)]
+        frac = np.array(
+            [_held(t["region_entropy_bits"] / max(float(t["prior_entropy_bits"]), 1e-300), longest) for t in ts]
+        )
+        # Entropy is never negative; above, a belief can pass its prior's entropy (towards 0.5), so no clip there.
+        mean, band = _mean_band(frac, 0.0, np.inf)
+        ax_h.plot(steps, mean, color=color, label=f"{agent} (n={len(ts)})")
+        cov = np.array([np.interp(grid, t["path_length_m"], t["coverage"], right=t["coverage"][-1]) for t in ts])
+        cmean, cband = _mean_band(cov, 0.0, 1.0)
+        ax_c.plot(grid, cmean, color=color, label=f"{agent} (n={len(ts)})")
+        if band is not None:
+            ax_h.fill_between(steps, band[0], band[1], color=color, alpha=0.2, lw=0)
+            ax_c.fill_between(grid, cband[0], cband[1], color=color, alpha=0.2, lw=0)
+            top = max(top, float(band[1].max()))
+    ended = "every episode had ended by then" if longest - 1 < budget else f"the step budget is {budget}"
+    held = (
+        "An episode that ended early (its goal reached) is held at its final value up to the right edge, "
+        "so every point averages all episodes. "
+    )
+    ax_h.set(xlim=(0, longest - 1), ylim=(0, 1.05 * top), xlabel="step", ylabel="region entropy / prior entropy")
+    ax_h.set_title(title or "entropy against steps", fontsize=10)
+    _caption(
+        fig_h,
+        f"Lines: mean over episodes; bands: its 95 % confidence interval (Student's t, clipped at 0). {held}"
+        f"The axis ends at the longest episode, step {longest - 1} ({ended}).",
+    )
+    ax_c.set(xlim=(0, longest_path), ylim=(0, 1.0), xlabel="path length (m)", ylabel="coverage (reachable free cells)")
+    ax_c.set_title(title or "coverage against path length", fontsize=10)
+    _caption(
+        fig_c,
+        f"Lines: mean over episodes; bands: its 95 % confidence interval (Student's t, clipped to [0, 1]). {held}"
+        "The axis ends at the longest path driven.",
+    )
+    for fig, ax, loc in ((fig_h, ax_h, "upper right"), (fig_c, ax_c, "lower right")):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc=loc)
+        fig.subplots_adjust(left=0.11, right=0.97, top=0.93, bottom=0.24)
+    paths = {"entropy_png": out / "entropy.png", "coverage_png": out / "coverage.png"}
+    _save_figure(fig_h, paths["entropy_png"])
+    _save_figure(fig_c, paths["coverage_png"])
+    return paths
+
+
+def tile_frames(frames: list[tuple[str, Path]], path: Path) -> Path:
+    """The frames under their titles at their own pixels, with no empty cell: in two columns for an
+    even count above two, in one column for an odd count, side by side for one or two."""
+    images = [Image.open(p).convert("RGB") for _, p in frames]
+    n = len(images)
+    cols = n if n <= 2 else (2 if n % 2 == 0 else 1)
+    title_h, gap = 18, 6
+    w = max(im.width for im in images)
+    h = max(im.height for im in images) + title_h
+    rows = math.ceil(n / cols)
+    canvas = Image.new("RGB", (cols * w + (cols - 1) * gap, rows * h + (rows - 1) * gap), (255, 255, 255))
+    draw = ImageDraw.Draw(canvas)
+    font = ImageFont.load_default(size=13)
+    for k, ((title, _), im) in enumerate(zip(frames, images)):
+        x, y = (k % cols) * (w + gap), (k // cols) * (h + gap)
+        draw.text((x + 2, y + 2), title, fill=(0, 0, 0), font=font)
+        canvas.paste(im, (x, y + title_h))
+    write_atomic(path, lambda tmp: canvas.save(tmp, format="PNG", optimize=True))
+    return path
+
+
+def plot_learning_curve(run_dir: str | Path) -> Path | None:
+    """``learning_curve.png`` of a training run (:mod:`agents.training`): the mean evaluation return
+    against env steps, with the spread over the evaluation episodes; None without a curve."""
+    run_dir = Path(run_dir)
+    curve = read_learning_curve(run_dir) if (run_dir / "learning_curve.csv").is_file() else {}
+    if not curve:
+        return None
+    config_path = run_dir / "config.json"
+    config = json.loads(config_path.read_text()) if config_path.is_file() else {}
+    n_eval = config.get("eval_episodes")
+    episodes = f"{n_eval} evaluation episodes" if n_eval else "the evaluation episodes"
+    t, mean, std = curve["timesteps"], curve["mean_return"], curve["std_return"]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.fill_between(t, mean - std, mean + std, alpha=0.25, lw=0, label="± 1 standard deviation over them")
+    ax.plot(t, mean, marker="o", ms=3, label=f"mean return of {episodes}")
+    handles, labels = ax.get_legend_handles_labels()
+    ax.set_xlabel("env steps trained (all envs together)")
+    ax.set_ylabel("episode return (summed reward)")
+    what = f"{config['algo'].upper()} on {config['env_id']}" if {"algo", "env_id"} <= set(config) else run_dir.name
+    fig.suptitle(f"learning curve: {what}", fontsize=10, y=0.985)
+    ax.grid(alpha=0.3)
+    # Above the axes: inside, any corner may hide a point of a noisy curve.
+    ax.legend(
+        handles[::-1], labels[::-1], fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, frameon=False
+    )
+    _caption(
+        fig,
+        "Each point runs the model of that moment on a separately seeded env, sampling its actions as in "
+        "training. The band is the spread of single episodes, not a confidence interval of the mean.",
+    )
+    fig.subplots_adjust(left=0.11, right=0.97, top=0.86, bottom=0.22)
+    path = run_dir / "learning_curve.png"
+    _save_figure(fig, path)
+    return path
 
 
 def write_report(out: str | Path, rows: list[dict[str, Any]], budget: int, title: str = "") -> dict[str, Path]:
@@ -187,43 +320,8 @@ def write_report(out: str | Path, rows: list[dict[str, Any]], budget: int, title
     )
     write_text_atomic(paths["summary_md"], heading + note + markdown_table(summary) + paired)
 
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    fig_h, ax_h = plt.subplots(figsize=(6.4, 4), constrained_layout=True)
-    fig_c, ax_c = plt.subplots(figsize=(6.4, 4), constrained_layout=True)
-    for j, agent in enumerate(agents):
-        fracs, cov_paths = _curves(run, rows, agent, budget)
-        if fracs.shape[0] == 0:
-            continue
-        color = colors[j % len(colors)]
-        steps = np.arange(fracs.shape[1])
-        mean = fracs.mean(axis=0)
-        ax_h.plot(steps, mean, color=color, label=f"{agent} (n={fracs.shape[0]})")
-        if fracs.shape[0] > 1:
-            half = stats.t.ppf(0.975, fracs.shape[0] - 1) * fracs.std(axis=0, ddof=1) / math.sqrt(fracs.shape[0])
-            ax_h.fill_between(steps, mean - half, mean + half, color=color, alpha=0.2, lw=0)
-        grid = np.linspace(0.0, max(p[-1] for p, _ in cov_paths) or 1.0, 200)
-        cov = np.array([np.interp(grid, p, c, right=c[-1]) for p, c in cov_paths])
-        # Past an episode's own path the coverage is held; each curve ends where the longest path ends.
-        ax_c.plot(grid, cov.mean(axis=0), color=color, label=agent)
-    for ax, xlabel, ylabel, top, what in (
-        (ax_h, "step", "region entropy / prior entropy", 1.02, "entropy against steps"),
-        (ax_c, "path length (m)", "coverage", 1.0, "coverage against path length"),
-    ):
-        ax.set(xlabel=xlabel, ylabel=ylabel, ylim=(0, top), title=title or what)
-        ax.grid(alpha=0.3)
-        ax.legend()
-    paths["entropy_png"] = run / "entropy.png"
-    paths["coverage_png"] = run / "coverage.png"
-    _save_figure(fig_h, paths["entropy_png"])
-    _save_figure(fig_c, paths["coverage_png"])
-
-    frames = [(a, run / f"final_map_{a}.png") for a in agents if (run / f"final_map_{a}.png").is_file()]
+    paths.update(plot_curves(run, rows, agents, budget, title))
+    frames = [(f"{a}, episode 0", run / f"final_map_{a}.png") for a in agents if (run / f"final_map_{a}.png").is_file()]
     if frames:
-        fig, axes = plt.subplots(1, len(frames), figsize=(3.6 * len(frames), 2.4), constrained_layout=True)
-        for ax, (agent, path) in zip(np.atleast_1d(axes), frames):
-            ax.imshow(np.asarray(Image.open(path)))
-            ax.set_title(f"{agent}: episode 0 (belief | truth)", fontsize=9)
-            ax.axis("off")
-        paths["final_maps_png"] = run / "final_maps.png"
-        _save_figure(fig, paths["final_maps_png"])
+        paths["final_maps_png"] = tile_frames(frames, run / "final_maps.png")
     return paths

@@ -3,10 +3,10 @@
 A run folder holds:
 
 - ``config.json``: env id and settings, algorithm, hyperparameters, crop, seed, total steps;
-- ``checkpoints/model_<steps>_steps.zip``: periodic checkpoints (``resume=True`` continues from the
-  last; DQN's replay buffer is saved beside it). A PPO checkpoint can fall inside a rollout: a run
-  resumed from it has counted, but not trained on, that partial rollout (at most ``n_steps * n_envs``
-  steps);
+- ``checkpoints/model_<steps>_steps.zip``: periodic checkpoints and one at the end of every session,
+  even one shorter than a rollout (``resume=True`` continues from the last; DQN's replay buffer is
+  saved beside it). A PPO checkpoint can fall inside a rollout: a run resumed from it has counted,
+  but not trained on, that partial rollout (at most ``n_steps * n_envs`` steps);
 - ``eval/evaluations.npz`` and ``best_model.zip``: SB3's evaluation callback on a separately seeded env;
 - ``learning_curve.csv``: every evaluation (timesteps, mean and std of the episode return);
 - ``model.zip``: the final model (and, for DQN, ``replay_buffer.pkl``).
@@ -18,9 +18,13 @@ import csv
 import json
 import os
 import re
+import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numba
 import numpy as np
 import stable_baselines3
@@ -29,32 +33,55 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from tqdm import tqdm
 
 from agents.files import write_atomic, write_text_atomic
+from agents.records import comparable, describe_settings
 from agents.sb3 import ALGORITHMS, CROP_KWARGS, DEFAULT_HYPERPARAMS, VEC_KINDS, make_model, make_training_vec_env
+from envs.mapfiles import describe_map_source
 
 __all__ = ["default_torch_threads", "latest_checkpoint", "read_learning_curve", "train"]
 
 _CHECKPOINT = re.compile(r"model_(\d+)_steps\.zip$")
 
 
-class _ProgressBar(BaseCallback):
-    """A tqdm bar over the run's total steps (SB3's own bar needs ``rich``)."""
+class _Progress(BaseCallback):
+    """Progress over the run's total steps, with the mean episode return and the env steps per
+    second: a tqdm bar (SB3's own needs ``rich``), or without one a plain line every twentieth of
+    the run (logs and CI have no terminal for a bar)."""
 
-    def __init__(self, total: int, done: int) -> None:
+    def __init__(self, total: int, done: int, bar: bool, log: Callable[[str], None] | None) -> None:
         super().__init__()
-        self.total, self.start = total, done
+        self.total, self.start, self.use_bar, self.log = total, done, bar, log
+        self.every = max((total - done) // 20, 1)
         self.bar: tqdm | None = None
 
     def _on_training_start(self) -> None:
-        self.bar = tqdm(total=self.total, initial=self.start, unit="step", desc="training", dynamic_ncols=True)
+        self.t0, self.n0 = time.perf_counter(), self.model.num_timesteps
+        self.next_mark = self.n0 + self.every
+        if self.use_bar:
+            self.bar = tqdm(total=self.total, initial=self.start, unit="step", desc="training", dynamic_ncols=True)
+
+    def _status(self) -> str:
+        episodes = self.model.ep_info_buffer
+        ret = f"return {np.mean([e['r'] for e in episodes]):.2f}" if episodes else "no episode finished yet"
+        fps = (self.model.num_timesteps - self.n0) / max(time.perf_counter() - self.t0, 1e-9)
+        return f"{ret} (last {len(episodes)} episodes), {fps:.0f} steps/s"
 
     def _on_step(self) -> bool:
-        assert self.bar is not None
-        self.bar.update(self.model.num_timesteps - self.bar.n)
+        n = self.model.num_timesteps
+        if self.bar is not None:
+            self.bar.update(n - self.bar.n)
+        if n >= self.next_mark:
+            self.next_mark += self.every
+            if self.bar is not None:
+                self.bar.set_postfix_str(self._status())
+            elif self.log is not None:
+                self.log(f"steps {n}/{self.total}: {self._status()}")
         return True
 
     def _on_training_end(self) -> None:
         if self.bar is not None:
             self.bar.close()
+        if self.log is not None:
+            self.log(f"trained to {self.model.num_timesteps} steps: {self._status()}")
 
 
 def default_torch_threads(vec: str) -> int:
@@ -110,6 +137,18 @@ def _restore_evaluations(callback: EvalCallback, npz: Path, up_to: int) -> None:
         callback.best_mean_reward = float(max(np.mean(r) for r in callback.evaluations_results))
 
 
+def _final_checkpoint(model: Any, run: Path, algo: str) -> None:
+    """A checkpoint of the model as training left it (the periodic ones fall where they fall, and a
+    session shorter than the checkpoint interval has none), so that any finished session resumes."""
+    n = model.num_timesteps
+    folder = run / "checkpoints"
+    folder.mkdir(parents=True, exist_ok=True)
+    if not (folder / f"model_{n}_steps.zip").is_file():
+        write_atomic(folder / f"model_{n}_steps.zip", model.save)
+    if algo == "dqn" and not (folder / f"model_replay_buffer_{n}_steps.pkl").is_file():
+        write_atomic(folder / f"model_replay_buffer_{n}_steps.pkl", model.save_replay_buffer)
+
+
 def read_learning_curve(run_dir: str | Path) -> dict[str, np.ndarray]:
     """``learning_curve.csv`` of a run as arrays (``timesteps``, ``mean_return``, ``std_return``, ``mean_length``)."""
     with open(Path(run_dir) / "learning_curve.csv", newline="") as fh:
@@ -135,6 +174,7 @@ def train(
     command: str | None = None,
     vec: str = "native",
     torch_threads: int | None = None,
+    log: Callable[[str], None] | None = lambda message: print(message, file=sys.stderr),
 ) -> Path:
     """Train ``algo`` on ``env_id`` (through the crop of :data:`agents.sb3.CROP_KWARGS`) into ``out``.
 
@@ -146,12 +186,14 @@ def train(
     :param checkpoint_every: env steps between checkpoints.
     :param eval_every: env steps between evaluations (``eval_episodes`` episodes each).
     :param resume: continue from the newest checkpoint of ``out``; its ``config.json`` must agree
-        with these arguments.
+        with these arguments, and ``total_steps`` must exceed the steps it has trained.
     :param tensorboard_log: a folder for TensorBoard logs (needs ``pip install tensorboard``).
     :param command: the command line, stored in ``config.json``.
     :param vec: ``"native"`` (the batched env) or ``"dummy"`` (SB3's ``DummyVecEnv`` of single
         envs); see :func:`agents.sb3.make_training_vec_env`. Both give the same episodes.
     :param torch_threads: torch's thread count; None: :func:`default_torch_threads`.
+    :param progress: a progress bar; without it, plain progress lines go to ``log``.
+    :param log: where the checkpoint a resume loads and the progress lines go (None: nowhere).
     :return: the path of the final ``model.zip``.
     """
     if algo not in ALGORITHMS:
@@ -173,10 +215,15 @@ def train(
             import tensorboard  # noqa: F401
         except ImportError:
             raise ValueError("tensorboard_log needs the tensorboard package: pip install tensorboard") from None
+    # Bad env settings fail here, before anything is written (a config.json would block the corrected command).
+    probe = gym.make(env_id, **(env_kwargs or {}))
+    if log is not None:
+        log(f"maps: {describe_map_source(probe.unwrapped.config, probe.unwrapped.folder)}")
+    probe.close()
     run = Path(out)
     config = {
         "env_id": env_id,
-        "env_kwargs": env_kwargs or {},
+        "env_kwargs": describe_settings(env_kwargs),
         "algo": algo,
         "hyperparams": {**DEFAULT_HYPERPARAMS[algo], **(hyperparams or {})},
         "crop_kwargs": CROP_KWARGS,
@@ -189,9 +236,14 @@ def train(
         if not cfg_path.is_file() or checkpoint is None:
             raise FileNotFoundError(f"resume=True needs {cfg_path} and a checkpoint in {run / 'checkpoints'}")
         saved = json.loads(cfg_path.read_text())
-        differ = sorted(k for k in config if saved.get(k) != json.loads(json.dumps(config[k])))
+        differ = sorted(k for k in config if comparable(saved.get(k)) != comparable(json.loads(json.dumps(config[k]))))
         if differ:
             raise ValueError(f"cannot resume {run}: its config differs in {differ}; use the same arguments")
+        if total_steps <= checkpoint[1]:
+            raise ValueError(
+                f"cannot resume {run} to {total_steps} steps: it has trained {checkpoint[1]} steps already "
+                f"({checkpoint[0].name}); pass a larger total (--steps) to train on"
+            )
     elif cfg_path.is_file():
         raise FileExistsError(f"{run} already holds a run; pass resume=True (--resume) or choose another folder")
     run.mkdir(parents=True, exist_ok=True)
@@ -199,6 +251,9 @@ def train(
         **config,
         "total_steps": total_steps,
         "command": command,
+        "checkpoint_every": checkpoint_every,
+        "eval_every": eval_every,
+        "eval_episodes": eval_episodes,
         "vec": vec,
         "torch_threads": default_torch_threads(vec) if torch_threads is None else torch_threads,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
@@ -213,6 +268,8 @@ def train(
         done = 0
     else:
         path, done = checkpoint
+        if log is not None:
+            log(f"resuming {run} from {path} ({done} steps trained)")
         model = ALGORITHMS[algo].load(path, env=venv, device="cpu", tensorboard_log=tensorboard_log)
         model.set_random_seed(seed + done)
         buffer = path.with_name(f"model_replay_buffer_{done}_steps.pkl")
@@ -237,15 +294,17 @@ def train(
     ]
     if checkpoint is not None:
         _restore_evaluations(callbacks[1], run / "eval" / "evaluations.npz", done)
-    if progress:
-        callbacks.append(_ProgressBar(total_steps, done))
+    callbacks.append(_Progress(total_steps, done, progress, log))
     try:
-        if done < total_steps:
-            model.learn(total_steps - done, callback=CallbackList(callbacks), reset_num_timesteps=checkpoint is None)
+        model.learn(total_steps - done, callback=CallbackList(callbacks), reset_num_timesteps=checkpoint is None)
+    except KeyboardInterrupt:  # keep what was trained: the interrupted session resumes from here
+        _final_checkpoint(model, run, algo)
+        raise
     finally:
         _write_learning_curve(run)
         venv.close()
         eval_env.close()
+    _final_checkpoint(model, run, algo)
     final = write_atomic(run / "model.zip", model.save)
     if algo == "dqn":  # for fine-tuning from the final model with the experience it had
         write_atomic(run / "replay_buffer.pkl", model.save_replay_buffer)

@@ -2,7 +2,8 @@
 
     python scripts/evaluate.py [--env exactmap/Explore-v0] [--agents random,frontier,infogain,ppo]
                                [--episodes 20] [--seed 0] [--out results/default]
-                               [--map-dir DIR] [--env-kwargs JSON] [--ppo-model RUN_DIR]
+                               [--map FILE | --map-dir DIR] [--pixel-m M] [--env-kwargs JSON]
+                               [--ppo-model RUN_DIR]
 
 With no arguments it runs the default comparison (four agents, 20 episodes of Explore-v0, about
 two minutes here) into ``results/default``. It writes ``episodes.csv`` (one row per agent and
@@ -10,6 +11,10 @@ episode), ``summary.csv`` and ``summary.md`` (mean and 95 % confidence interval 
 metric), ``entropy.png``, ``coverage.png``, ``final_maps.png`` and the curves of every episode
 (``traces/``). Results are written as each episode finishes; rerunning an interrupted command
 continues where it stopped. Agents: see ``agents.evaluation.AGENTS``.
+
+Your own maps: ``--map room.yaml`` (a ROS map_server file), ``--map plan.png --pixel-m 0.05`` (an
+image and its scale), ``--map-dir DIR`` (a folder of images or of ROS YAML files); the run says
+which loader read them.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ from pathlib import Path
 import gymnasium as gym
 
 import envs  # noqa: F401  (registers the ids)
-from agents.cli import json_object, positive_int
+from agents.cli import HelpFormatter, add_map_arguments, json_object, map_settings, positive_int, say
 from agents.evaluation import AGENTS, SHIPPED_PPO, evaluate
 from agents.report import write_report
 
@@ -36,19 +41,26 @@ def agent_list(text: str) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     parser.add_argument("--env", default="exactmap/Explore-v0", help="a registered env id")
-    parser.add_argument("--agents", type=agent_list, default=["random", "frontier", "infogain", "ppo"])
+    parser.add_argument(
+        "--agents",
+        type=agent_list,
+        default="random,frontier,infogain,ppo",
+        help=f"comma-separated names from {', '.join(AGENTS)}",
+    )
     parser.add_argument("--episodes", type=positive_int, default=20, help="episodes per agent")
     parser.add_argument("--seed", type=int, default=0, help="episode i uses seed SEED + i")
-    parser.add_argument("--out", type=Path, default=Path("results/default"))
-    parser.add_argument("--map-dir", default=None, help="a folder of map images (for exactmap/ExploreFolder-v0)")
+    parser.add_argument("--out", type=Path, default=Path("results/default"), help="the results folder")
     parser.add_argument("--env-kwargs", type=json_object, default=None, help="JSON settings for gymnasium.make")
     parser.add_argument("--ppo-model", type=Path, default=SHIPPED_PPO, help="a run folder of scripts/train.py")
-    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_map_arguments(parser)
     args = parser.parse_args(argv)
-    if args.map_dir is not None and not Path(args.map_dir).is_dir():
-        parser.error(f"--map-dir {args.map_dir} is not a folder")
+    try:
+        kwargs = map_settings(args, args.env, args.env_kwargs)
+    except ValueError as err:
+        parser.error(str(err))
     command = "python scripts/evaluate.py " + shlex.join(sys.argv[1:] if argv is None else argv)
     try:
         rows = evaluate(
@@ -57,17 +69,14 @@ def main(argv: list[str] | None = None) -> int:
             agents=args.agents,
             episodes=args.episodes,
             seed=args.seed,
-            map_dir=args.map_dir,
-            env_kwargs=args.env_kwargs,
+            env_kwargs=kwargs,
             ppo_model=args.ppo_model,
             progress=not args.no_progress,
             command=command,
+            log=say,
         )
-    except (ValueError, FileNotFoundError, gym.error.Error) as err:
+    except (ValueError, TypeError, FileNotFoundError, gym.error.Error) as err:
         parser.error(str(err))
-    kwargs = dict(args.env_kwargs or {})
-    if args.map_dir is not None:
-        kwargs["map_dir"] = args.map_dir
     budget = gym.make(args.env, **kwargs).unwrapped.config.max_steps
     wanted = sorted(
         (r for r in rows if r["agent"] in args.agents and r["episode"] < args.episodes),
