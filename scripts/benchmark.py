@@ -30,6 +30,7 @@ from numba import njit
 
 import envs  # noqa: F401  (registers the exactmap/ ids)
 import ism
+from agents.cli import HelpFormatter
 from agents.frontier import FrontierAgent
 from agents.infogain import InfoGainAgent
 from agents.sb3 import DEFAULT_HYPERPARAMS, make_model, make_training_vec_env
@@ -530,9 +531,7 @@ def table(results: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     parser.add_argument("--quick", action="store_true", help="short timing rounds (for smoke tests)")
     args = parser.parse_args(argv)

@@ -4,7 +4,8 @@
                               [--heldout-every K] [--json PATH] [--no-return-m 50]
 
 For each method it writes ``DIR/<log>_<method>.npz`` (an ``ism.OccupancyGrid``) and a PNG
-(white free, black occupied), with several methods also ``DIR/<log>_side_by_side.png``, and
+(8-bit grey, white free, black occupied), with several methods also ``DIR/<log>_side_by_side.png``
+(the maps in the env's colours, white free, slate unknown, black occupied, with a key), and
 prints the map's entropy and the time the updates took. With ``--heldout-every K`` every K-th
 scan is kept out of the maps, and each map is scored by the mean log-likelihood per ray of those
 readings (the evidence ``Z``, with one sensor model for every map); a map at the prior is scored
@@ -15,14 +16,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, ImageDraw
+from PIL import Image, ImageDraw, ImageFont
 from tqdm import tqdm
 
+from agents.cli import HelpFormatter
+from agents.files import write_atomic, write_text_atomic
+from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb
 from ism import METHODS
 from ism.io import read_carmen
 from ism.logmap import grid_for_log, heldout_log_likelihood, log_sensor, map_log, split_scans
@@ -39,43 +42,46 @@ def parse_methods(text: str) -> list[str]:
 def save_png(prob: np.ndarray, path: Path) -> None:
     """The map as 8-bit grey (white free, black occupied), top row = largest y; written atomically."""
     img = np.round(255.0 * (1.0 - prob[::-1])).astype(np.uint8)
-    tmp = path.with_name(path.name + ".tmp")
-    Image.fromarray(img, mode="L").save(tmp, format="PNG")
-    os.replace(tmp, path)
+    write_atomic(path, lambda tmp: Image.fromarray(img, mode="L").save(tmp, format="PNG"))
 
 
-def save_side_by_side(images: dict[str, Path], path: Path, scale: float = 0.5) -> None:
-    """The maps' PNGs next to each other, each labelled with its method, scaled by ``scale``."""
+def save_side_by_side(probs: dict[str, np.ndarray], prior: float, path: Path, scale: float = 0.5) -> None:
+    """The maps next to each other in the env's colours (a cell at the prior, never seen, is slate,
+    apart from free white), each labelled with its method, scaled by ``scale``, with a colour key."""
+    font = ImageFont.load_default(size=16)
     tiles = []
-    for method, png in images.items():
-        with Image.open(png) as im:
-            tile = im.convert("L").resize((max(1, round(im.width * scale)), max(1, round(im.height * scale))))
-        ImageDraw.Draw(tile).text((8, 8), method, fill=0, font_size=max(12, tile.height // 30))
+    for method, prob in probs.items():
+        im = Image.fromarray(belief_rgb(prob[::-1], prior, prior / 2.0))
+        tile = im.resize((max(1, round(im.width * scale)), max(1, round(im.height * scale))), Image.Resampling.BOX)
+        ImageDraw.Draw(tile).text((8, 8), method, fill=(0, 0, 0), font=font)
         tiles.append(tile)
-    gap = 8
-    canvas = Image.new("L", (sum(t.width for t in tiles) + gap * (len(tiles) - 1), max(t.height for t in tiles)), 255)
+    gap, key_h = 8, 26
+    width = sum(t.width for t in tiles) + gap * (len(tiles) - 1)
+    canvas = Image.new("RGB", (width, max(t.height for t in tiles) + key_h), (255, 255, 255))
     x = 0
     for tile in tiles:
         canvas.paste(tile, (x, 0))
         x += tile.width + gap
-    tmp = path.with_name(path.name + ".tmp")
-    canvas.save(tmp, format="PNG", optimize=True)
-    os.replace(tmp, path)
+    draw = ImageDraw.Draw(canvas)
+    x, y = 8, canvas.height - key_h + 5
+    for rgb, label in ((FREE_RGB, "free"), (UNKNOWN_RGB, f"unknown (prior {prior:g})"), (OCCUPIED_RGB, "occupied")):
+        draw.rectangle([x, y, x + 14, y + 14], fill=rgb, outline=(110, 110, 110))
+        draw.text((x + 20, y - 1), label, fill=(0, 0, 0), font=font)
+        x += 40 + int(font.getlength(label))
+    write_atomic(path, lambda tmp: canvas.save(tmp, format="PNG", optimize=True))
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     parser.add_argument("log", type=Path, help="a CARMEN log (plain or .gz) with FLASER lines")
-    parser.add_argument("--ism", type=parse_methods, default=["exact", "logodds"], help="methods, comma-separated")
-    parser.add_argument("--resolution-m", type=float, default=0.05, help="cell side in metres (default 0.05)")
+    parser.add_argument("--ism", type=parse_methods, default="exact,logodds", help="methods, comma-separated")
+    parser.add_argument("--resolution-m", type=float, default=0.05, help="cell side in metres")
     parser.add_argument("--out", type=Path, default=Path("results/logs"), help="output folder")
     parser.add_argument("--heldout-every", type=int, default=None, help="keep every K-th scan out of the maps")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
     parser.add_argument("--no-return-m", type=float, default=50.0, help="readings >= this are no-return codes")
-    parser.add_argument("--max-range-m", type=float, default=30.0, help="the beam model's z_max (default 30)")
-    parser.add_argument("--prior", type=float, default=0.1, help="prior occupancy of every cell (default 0.1)")
+    parser.add_argument("--max-range-m", type=float, default=30.0, help="the beam model's z_max")
+    parser.add_argument("--prior", type=float, default=0.1, help="prior occupancy of every cell")
     args = parser.parse_args(argv)
     try:
         log = read_carmen(args.log, no_return_m=args.no_return_m)
@@ -102,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         ll, n_rays = heldout_log_likelihood(blank, log, held, sensor)
         results["prior_heldout_loglik_per_ray"] = ll
         print(f"  {'prior':<10} held-out log-likelihood {ll:+.4f} nats/ray over {n_rays} rays")
-    pngs: dict[str, Path] = {}
+    probs: dict[str, np.ndarray] = {}
     for method in args.ism:
         grid = blank.copy()
         with tqdm(total=mapped.size, desc=method, unit="scan", file=sys.stderr, leave=False) as bar:
@@ -121,18 +127,16 @@ def main(argv: list[str] | None = None) -> int:
             line += f", held-out log-likelihood {ll:+.4f} nats/ray"
         grid.save(args.out / f"{stem}_{method}.npz")
         save_png(grid.prob, args.out / f"{stem}_{method}.png")
-        pngs[method] = args.out / f"{stem}_{method}.png"
+        probs[method] = grid.prob
         results["models"][method] = entry
         print(line)
-    if len(pngs) > 1:
-        save_side_by_side(pngs, args.out / f"{stem}_side_by_side.png")
+    if len(probs) > 1:
+        save_side_by_side(probs, args.prior, args.out / f"{stem}_side_by_side.png")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.json.with_name(args.json.name + ".tmp")
         # JSON has no NaN: a figure that could not be computed (no usable held-out ray) is null.
         clean = json.loads(json.dumps(results), parse_constant=lambda _: None)
-        tmp.write_text(json.dumps(clean, indent=2, allow_nan=False))
-        tmp.replace(args.json)
+        write_text_atomic(args.json, json.dumps(clean, indent=2, allow_nan=False))
     print(f"maps written to {args.out}")
     return 0
 

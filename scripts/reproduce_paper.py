@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -21,10 +20,14 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from agents.cli import HelpFormatter  # noqa: E402
+from agents.files import write_atomic, write_text_atomic  # noqa: E402
 from envs.generators import paper_map  # noqa: E402
 from envs.paper import MODELS, kinect_640, run_figure_eight, single_scan  # noqa: E402
+from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb  # noqa: E402
 from ism.paper1d import PAPER_1D, speedup_table, time_1d  # noqa: E402
 
 #: The paper's single-scan entropy changes (bits).
@@ -47,17 +50,18 @@ def density_prior(resolution_m: float) -> float:
     return 1.0 - 0.9 ** (resolution_m / 0.075)
 
 
-def write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+#: What ``--quick`` changes, said in its report: its numbers are not the full run's.
+QUICK_NOTE = (
+    "**Quick run (`--quick`): not comparable to the full run.** The drive is 15 scans per lap instead of 60 "
+    "and the timings are shorter, so the maps see a quarter of the readings: the final entropies, Brier "
+    "scores and log-losses (above all the approximate and log-odds models', which converge slowly) and the "
+    "timings differ from the full run's and from the README's. Run without `--quick` for those."
+)
 
 
 def save_figure(fig, path: Path) -> None:
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, bbox_inches="tight"))
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def plot_entropy(run, out: Path) -> None:
@@ -70,7 +74,7 @@ def plot_entropy(run, out: Path) -> None:
     ax.set_xlabel("time (s), one scan per second")
     ax.set_ylabel("map entropy (bits)")
     ax.set_title("Figure-eight drive: map entropy (the paper's Fig. 2a)")
-    ax.legend()
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9)  # beside the axes: covers no curve or label
     save_figure(fig, out)
 
 
@@ -83,24 +87,29 @@ def plot_error(run, out: Path) -> None:
     b.set_ylabel("log-loss (bits per observed cell)")
     for ax in (a, b):
         ax.set_xlabel("time (s)")
-    a.legend()
+    fig.legend(*a.get_legend_handles_labels(), loc="upper center", ncol=4, bbox_to_anchor=(0.5, 0.0), fontsize=9)
     fig.suptitle("Error against the ground truth (not in the paper)")
     save_figure(fig, out)
 
 
-def plot_maps(run, out: Path) -> None:
+def plot_maps(run, out: Path, prior: float) -> None:
     truth = paper_map()
-    fig, axes = plt.subplots(1, len(run.grids) + 1, figsize=(3.0 * (len(run.grids) + 1), 3.3))
+    fig, axes = plt.subplots(1, len(run.grids) + 1, figsize=(2.8 * (len(run.grids) + 1), 3.6))
     extent = truth.extent_m
     axes[0].imshow(truth.occupied, origin="lower", cmap="gray_r", extent=extent)
     axes[0].plot(run.poses[:, 0], run.poses[:, 1], color="tab:green", lw=1)
-    axes[0].set_title("ground truth and path")
+    axes[0].set_title("ground truth and path", fontsize=10)
     for ax, (m, grid) in zip(axes[1:], run.grids.items()):
-        ax.imshow(grid.prob, origin="lower", cmap="gray_r", vmin=0, vmax=1, extent=extent)
-        ax.set_title(f"{LABELS[m]}\n{grid.entropy():.0f} bits")
+        # The env's colours: a cell at the prior (never seen) is slate, not the near-white of a grey ramp.
+        ax.imshow(belief_rgb(grid.prob, prior, prior / 2.0), origin="lower", extent=extent)
+        ax.set_title(f"{LABELS[m]}\n{grid.entropy():.0f} bits", fontsize=10)
     for ax in axes:
         ax.set_axis_off()  # a frame would hide the one-cell outer walls
-    fig.suptitle("Final maps (white free, black occupied; the paper's Fig. 1 / 2b-c)")
+    colours = ((FREE_RGB, "free"), (UNKNOWN_RGB, f"unknown (prior {prior:.3f})"), (OCCUPIED_RGB, "occupied"))
+    key = [Patch(facecolor=np.array(rgb) / 255.0, edgecolor="0.5", label=label) for rgb, label in colours]
+    fig.subplots_adjust(left=0.01, right=0.99, top=0.80, bottom=0.09, wspace=0.08)
+    fig.legend(handles=key, loc="lower center", ncol=3, fontsize=9, frameon=False, bbox_to_anchor=(0.5, 0.0))
+    fig.suptitle("Final maps (the paper's Fig. 1 / 2b-c)", y=0.98)
     save_figure(fig, out)
 
 
@@ -123,6 +132,7 @@ def report(summary: dict, table: list[dict]) -> str:
         "",
         f"Command: `{summary['command']}`",
         "",
+        *([QUICK_NOTE, ""] if summary.get("quick") else []),
         "## 1-D example (10 visible cells, one reading)",
         "",
         "| | paper (MATLAB) | exactmap (numba) |",
@@ -191,9 +201,7 @@ def report(summary: dict, table: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     parser.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder")
     parser.add_argument("--quick", action="store_true", help="short timings and a short drive (under a minute)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the simulated readings")
@@ -213,6 +221,7 @@ def main(argv: list[str] | None = None) -> int:
     below = float(np.mean(run.entropy_bits["exact"] < run.entropy_bits["approx"]))
     summary = {
         "command": "python scripts/reproduce_paper.py" + (" --quick" if args.quick else "") + f" --seed {args.seed}",
+        "quick": bool(args.quick),
         "speedup_1d": one["ratio"],
         "max_abs_diff_1d": one["max_abs_diff"],
         "one_d": one,
@@ -241,12 +250,14 @@ def main(argv: list[str] | None = None) -> int:
     }
     plot_entropy(run, args.out / "entropy.png")
     plot_error(run, args.out / "error.png")
-    plot_maps(run, args.out / "maps.png")
+    plot_maps(run, args.out / "maps.png", prior)
     plot_speedup(table, args.out / "speedup.png")
     text = report(summary, table)
-    write_atomic(args.out / "report.md", text)
-    write_atomic(args.out / "summary.json", json.dumps(summary, indent=2))
+    write_text_atomic(args.out / "report.md", text)
+    write_text_atomic(args.out / "summary.json", json.dumps(summary, indent=2))
     print(text)
+    if args.quick:
+        print(QUICK_NOTE.replace("**", ""), file=sys.stderr)
     print(f"report, figures and summary.json written to {args.out}", file=sys.stderr)
     return 0
 
