@@ -6,12 +6,14 @@ from pathlib import Path
 
 import pytest
 
-DUNGEON = Path(__file__).resolve().parents[3] / "shared" / "maps" / "dungeon"
+from envs.data import data_dir
+
+DUNGEON = data_dir() / "maps" / "dungeon"  # $EXACTMAP_DATA, or ../shared beside the repository
 
 
 @pytest.fixture(scope="session")
 def dungeon_dir() -> Path:
-    """../shared/maps/dungeon; the test is skipped when it is absent (a user's clone has no ../shared)."""
+    """``$EXACTMAP_DATA/maps/dungeon``; the test is skipped when it is absent (a user's clone has none)."""
     if not DUNGEON.is_dir():
-        pytest.skip(f"the DungeonMaps folder {DUNGEON} is absent (it lives in ../shared beside the repository)")
+        pytest.skip(f"the DungeonMaps folder {DUNGEON} is absent (set EXACTMAP_DATA to the shared data folder)")
     return DUNGEON

@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from envs.data import data_dir
 from ism.io import carmen_bearings, read_carmen
 
-SHARED = Path(__file__).resolve().parents[3] / "shared" / "data" / "carmen"
+SHARED = data_dir() / "data" / "carmen"  # $EXACTMAP_DATA, or ../shared beside the repository
 
 
 def flaser(ranges, pose=(1.0, 2.0, 0.5), t=10.0) -> str:
@@ -89,7 +90,7 @@ def test_a_log_without_scans_or_a_missing_file_is_an_error(tmp_path):
 
 def test_the_shared_logs_read_as_their_source_describes():
     if not SHARED.is_dir():
-        pytest.skip(f"the CARMEN logs {SHARED} are absent (they live in ../shared beside the repository)")
+        pytest.skip(f"the CARMEN logs {SHARED} are absent (set EXACTMAP_DATA to the shared data folder)")
     intel = read_carmen(SHARED / "intel" / "intel.gfs.log")
     assert len(intel) == 910 and intel.ranges_m.shape[1] == 180
     assert np.isinf(intel.ranges_m).sum() == 4172  # the 81.83 m code, SOURCE.txt
