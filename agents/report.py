@@ -32,7 +32,7 @@ from scipy import stats
 from agents.files import write_atomic, write_csv_atomic, write_text_atomic
 from agents.training import read_learning_curve
 
-__all__ = ["METRICS", "plot_curves", "plot_learning_curve", "summarize", "tile_frames", "write_report"]
+__all__ = ["METRICS", "mean_curves", "plot_curves", "plot_learning_curve", "summarize", "tile_frames", "write_report"]
 
 #: Metric -> (label, lower is better).
 METRICS: dict[str, tuple[str, bool]] = {
@@ -185,31 +185,49 @@ def _caption(fig: plt.Figure, text: str) -> None:
     fig.text(0.01, 0.015, text, fontsize=7.5, color="0.25", ha="left", va="bottom", wrap=True)
 
 
-def plot_curves(out: Path, rows: list[dict[str, Any]], agents: list[str], budget: int, title: str) -> dict[str, Path]:
-    """``entropy.png`` and ``coverage.png`` of the module docstring; return their paths."""
+def mean_curves(out: Path, rows: list[dict[str, Any]], agents: list[str]) -> dict[str, Any]:
+    """What the curve plots draw: ``steps`` (0 to the longest episode), ``path_m`` (0 to the longest
+    path), and per agent ``n`` and the ``entropy`` (fraction of the prior, against steps) and
+    ``coverage`` (against path length) as ``(mean, band)``; each episode held at its final value
+    past its end, the 95 % band (None for one episode) clipped at the physical bounds."""
     traces = {a: _traces(out, rows, a) for a in agents}
     traces = {a: t for a, t in traces.items() if t}
     if not traces:
-        return {}
+        return {"steps": np.zeros(0), "path_m": np.zeros(0), "agents": {}}
     longest = max(t["region_entropy_bits"].size for ts in traces.values() for t in ts)
     longest_path = max(float(t["path_length_m"][-1]) for ts in traces.values() for t in ts) or 1.0
+    grid = np.linspace(0.0, longest_path, 200)
+    result: dict[str, Any] = {"steps": np.arange(longest), "path_m": grid, "agents": {}}
+    for agent, ts in traces.items():
+        frac = np.array(
+            [_held(t["region_entropy_bits"] / max(float(t["prior_entropy_bits"]), 1e-300), longest) for t in ts]
+        )
+        cov = np.array([np.interp(grid, t["path_length_m"], t["coverage"], right=t["coverage"][-1]) for t in ts])
+        result["agents"][agent] = {
+            "n": len(ts),
+            # Entropy is never negative; above, a belief can pass its prior's entropy (towards 0.5): no clip there.
+            "entropy": _mean_band(frac, 0.0, np.inf),
+            "coverage": _mean_band(cov, 0.0, 1.0),
+        }
+    return result
+
+
+def plot_curves(out: Path, rows: list[dict[str, Any]], agents: list[str], budget: int, title: str) -> dict[str, Path]:
+    """``entropy.png`` and ``coverage.png`` of the module docstring (:func:`mean_curves`); return their paths."""
+    curves = mean_curves(out, rows, agents)
+    if not curves["agents"]:
+        return {}
+    steps, grid = curves["steps"], curves["path_m"]
+    longest, longest_path = steps.size, float(grid[-1])
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     fig_h, ax_h = plt.subplots(figsize=(6.4, 4.4))
     fig_c, ax_c = plt.subplots(figsize=(6.4, 4.4))
     top = 1.0
-    steps = np.arange(longest)
-    grid = np.linspace(0.0, longest_path, 200)
-    for j, (agent, ts) in enumerate(traces.items()):
+    for j, (agent, c) in enumerate(curves["agents"].items()):
         color = colors[j % len(colors)]
-        frac = np.array(
-            [_held(t["region_entropy_bits"] / max(float(t["prior_entropy_bits"]), 1e-300), longest) for t in ts]
-        )
-        # Entropy is never negative; above, a belief can pass its prior's entropy (towards 0.5), so no clip there.
-        mean, band = _mean_band(frac, 0.0, np.inf)
-        ax_h.plot(steps, mean, color=color, label=f"{agent} (n={len(ts)})")
-        cov = np.array([np.interp(grid, t["path_length_m"], t["coverage"], right=t["coverage"][-1]) for t in ts])
-        cmean, cband = _mean_band(cov, 0.0, 1.0)
-        ax_c.plot(grid, cmean, color=color, label=f"{agent} (n={len(ts)})")
+        (mean, band), (cmean, cband) = c["entropy"], c["coverage"]
+        ax_h.plot(steps, mean, color=color, label=f"{agent} (n={c['n']})")
+        ax_c.plot(grid, cmean, color=color, label=f"{agent} (n={c['n']})")
         if band is not None:
             ax_h.fill_between(steps, band[0], band[1], color=color, alpha=0.2, lw=0)
             ax_c.fill_between(grid, cband[0], cband[1], color=color, alpha=0.2, lw=0)

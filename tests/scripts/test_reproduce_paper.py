@@ -21,3 +21,6 @@ def test_quick_run_writes_report_and_summary(tmp_path, capsys, load_script):
         assert (tmp_path / name).stat().st_size > 1000, name
     out = capsys.readouterr().out
     assert f"{summary['speedup_1d']:.0f}x" in out and "874.77x" in out  # ours beside the paper's
+    # A quick run's numbers are not the full run's (the README's): its report says so, at the top.
+    report = (tmp_path / "report.md").read_text()
+    assert "not comparable to the full run" in report.split("## 1-D example")[0] and summary["quick"] is True
