@@ -24,10 +24,10 @@ import numpy as np
 from numba import njit
 
 from envs.maps import GridMap
-from envs.robot import fits_mask
+from envs.robot import fits_mask, segment_box_dist2
 from ism._checks import check_finite_scalar, check_fraction
 
-__all__ = ["PlanOptions", "dijkstra", "dijkstra_reference", "extract_path", "passable_cells"]
+__all__ = ["PlanOptions", "dijkstra", "dijkstra_reference", "extract_path", "mark_swept", "passable_cells"]
 
 _SQRT2 = math.sqrt(2.0)
 
@@ -45,6 +45,16 @@ class PlanOptions:
     :param blacklist_radius_m: targets within this distance of a blacklisted goal are skipped.
     :param min_frontier_cells: smaller frontier regions are ignored (sensor noise makes specks).
     :param target_reach_m: a frontier region can be seen from passable cells this close to it.
+    :param livelock_steps: steps with no progress in entropy, pose or goal distance that make a stall
+        (:mod:`agents.livelock`): the goal is blacklisted, the bumps forgotten, and the agent replans.
+        Thirty steps are over two full turns in place at the envs' 30 deg.
+    :param max_stalls: stalls in a row, with no entropy or pose progress between them, after which
+        the agent gives up (``done``) until progress resumes.
+    :param progress_bits: a drop of the belief's entropy that counts as progress. Repeated scans from
+        one place move the entropy of the generated maps by up to about 6 bits over 100 steps (sensor
+        noise on cells at the edge of being seen); ten bits is above that and below what one new view
+        of unexplored space gives (tens to hundreds of bits).
+    :param progress_m: a drop of the path length to the goal that counts as progress.
     """
 
     free_threshold: float | None = None
@@ -56,6 +66,10 @@ class PlanOptions:
     blacklist_radius_m: float = 0.3
     min_frontier_cells: int = 3
     target_reach_m: float = 0.3
+    livelock_steps: int = 30
+    max_stalls: int = 3
+    progress_bits: float = 10.0
+    progress_m: float = 0.1
 
     def __post_init__(self) -> None:
         if self.free_threshold is not None:
@@ -67,9 +81,16 @@ class PlanOptions:
                 f"got {self.free_threshold} >= {self.occupied_threshold}"
             )
         check_finite_scalar(self.clearance_m, "clearance_m", nonnegative=True)
-        for name in ("goal_tolerance_m", "lookahead_m", "blacklist_radius_m", "target_reach_m"):
+        for name in (
+            "goal_tolerance_m",
+            "lookahead_m",
+            "blacklist_radius_m",
+            "target_reach_m",
+            "progress_bits",
+            "progress_m",
+        ):
             check_finite_scalar(getattr(self, name), name, positive=True)
-        for name in ("stall_steps", "min_frontier_cells"):
+        for name in ("stall_steps", "min_frontier_cells", "livelock_steps", "max_stalls"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
@@ -87,6 +108,42 @@ def passable_cells(
     if occupied.all():
         return np.zeros_like(free)
     return fits_mask(GridMap(occupied, resolution_m, origin_m, name="belief"), radius_m) & free
+
+
+@njit(cache=True)
+def _mark_swept(mask: np.ndarray, geometry: tuple, ax: float, ay: float, bx: float, by: float, radius: float) -> None:
+    rows, cols, ox, oy, res = geometry
+    r2 = radius * radius
+    for row in range(
+        max(math.floor((min(ay, by) - radius - oy) / res), 0),
+        min(math.floor((max(ay, by) + radius - oy) / res) + 1, rows),
+    ):
+        for col in range(
+            max(math.floor((min(ax, bx) - radius - ox) / res), 0),
+            min(math.floor((max(ax, bx) + radius - ox) / res) + 1, cols),
+        ):
+            x0, y0 = ox + col * res, oy + row * res
+            if segment_box_dist2(ax, ay, bx, by, x0, y0, x0 + res, y0 + res) < r2:
+                mask[row, col] = True
+
+
+def mark_swept(
+    mask: np.ndarray,
+    resolution_m: float,
+    origin_m: tuple[float, float],
+    a_xy: tuple[float, float],
+    b_xy: tuple[float, float],
+    radius_m: float,
+) -> np.ndarray:
+    """Set, in place, every cell of ``mask`` that a disk of ``radius_m`` swept from ``a_xy`` to ``b_xy`` overlaps.
+
+    The test is the env's own (:func:`envs.robot.capsule_hits`): a cell is overlapped when the segment
+    comes closer than the radius to its square. With ``a_xy == b_xy`` it is the disk's footprint.
+    """
+    if radius_m > 0.0:
+        geometry = (mask.shape[0], mask.shape[1], float(origin_m[0]), float(origin_m[1]), float(resolution_m))
+        _mark_swept(mask, geometry, float(a_xy[0]), float(a_xy[1]), float(b_xy[0]), float(b_xy[1]), float(radius_m))
+    return mask
 
 
 @njit(cache=True)

@@ -10,6 +10,15 @@ When no goal is left, the blacklist is cleared and the choice repeated (the map 
 those goals failed, so the agent does not stop while something reachable is left); if there is
 still none, the agent is :attr:`~PlanningAgent.done` and turns in place.
 
+Every cell the robot's body has swept is known free and never blocks a move, whatever the belief
+or a bump says (:mod:`agents.body`): the robot's own pose and the way it came are always feasible
+in the belief it plans on. A bump marks the cells ahead as occupied, except those.
+
+On top of these rules, a livelock guard (:mod:`agents.livelock`) watches the outcome: no progress
+in entropy, pose or goal distance for ``livelock_steps`` steps is a stall, which blacklists the
+goal, forgets the bumps and replans; ``max_stalls`` stalls in a row make the agent give up
+(``done``) until progress resumes.
+
 The path is re-extracted from the fresh Dijkstra tree every step (so it follows the map as it is
 learnt) and is steered along with a lookahead point: discrete actions turn until the heading is
 within half a turn step of it, then drive forward unless the belief says the step would collide;
@@ -29,7 +38,9 @@ import numpy as np
 from scipy import ndimage
 
 from agents.base import Agent
+from agents.body import BodyMemory
 from agents.gridplan import PlanOptions, dijkstra, extract_path, passable_cells
+from agents.livelock import ProgressMonitor, belief_entropy_bits
 from envs.maps import GridMap
 from envs.robot import Action, capsule_hits, move
 
@@ -112,6 +123,11 @@ class PlanningAgent(Agent):
         sensor = cfg.sensor
         self.blind_m = sensor.z_min_m + self.radius_m if sensor.z_min_m > self.radius_m else 0.0
         self.full_view = sensor.fov_rad >= 2.0 * math.pi - 1e-9
+        max_move_m = cfg.step_m if not cfg.continuous else cfg.v_max_mps * cfg.dt_s
+        self.body = BodyMemory(self.shape, self.resolution_m, self.origin_m, self.radius_m, max_move_m)
+        self.monitor = ProgressMonitor(
+            self.shape, options.livelock_steps, options.max_stalls, options.progress_bits, options.progress_m
+        )
         self._reset_state()
 
     # ---------------------------------------------------------------- interface
@@ -122,13 +138,28 @@ class PlanningAgent(Agent):
     def _reset_state(self) -> None:
         self.goal: Goal | None = None
         self.blacklist: list[tuple[float, float]] = []
-        self.visited = np.zeros(self.shape, dtype=bool)
-        self.bumped = np.zeros(self.shape, dtype=bool)
+        self.body.reset()
         self._done = False
         self.decisions = 0
         self.decision_times_s: list[float] = []  # time of each goal choice (read_belief not included)
         self.last_path: np.ndarray = np.zeros((0, 2), dtype=np.int64)
         self._maneuver: float | None = None
+        self.monitor.reset()
+
+    @property
+    def visited(self) -> np.ndarray:
+        """Cells the robot's body has swept this episode: known free (:mod:`agents.body`)."""
+        return self.body.visited
+
+    @property
+    def bumped(self) -> np.ndarray:
+        """Cells blamed for blocked moves: occupied for planning (:mod:`agents.body`)."""
+        return self.body.bumped
+
+    @property
+    def livelocks(self) -> int:
+        """Stalls the livelock guard has seen this episode."""
+        return self.monitor.total_stalls
 
     @property
     def done(self) -> bool:
@@ -138,6 +169,20 @@ class PlanningAgent(Agent):
         if info is not None and info.get("collided"):
             self._note_bump(obs)
         belief = self.read_belief(obs)
+        goal = self.goal
+        self.monitor.observe(
+            belief_entropy_bits(belief.prob),
+            belief.cell,
+            None if goal is None else goal.cell,
+            math.inf if goal is None else float(belief.dist_m[goal.cell]),
+            active=goal is not None,
+        )
+        if self.monitor.stalled():
+            self._recover()
+        if self.monitor.given_up:
+            self.goal, self._done = None, True
+            self.last_path = np.zeros((0, 2), dtype=np.int64)
+            return self._spin()
         if not self._keep_goal(belief):
             self.goal = self._next_goal(belief)
             self._maneuver = None
@@ -147,6 +192,15 @@ class PlanningAgent(Agent):
             return self._spin()
         self._done = False
         return self._follow(belief)
+
+    def _recover(self) -> None:
+        """A stall (:mod:`agents.livelock`): blacklist the goal, forget the bumps, replan from scratch."""
+        if self.goal is not None:
+            self._blacklist(self.goal)
+        self.goal = None
+        self._maneuver = None
+        self.body.forget_bumps()  # the agent's guesses from bumps, not the sensor's evidence
+        self.monitor.note_stall()
 
     # ------------------------------------------------------ for the subclasses
     @abstractmethod
@@ -172,7 +226,7 @@ class PlanningAgent(Agent):
             min(max(math.floor((y - self.origin_m[1]) / res), 0), self.shape[0] - 1),
             min(max(math.floor((x - self.origin_m[0]) / res), 0), self.shape[1] - 1),
         )
-        self._mark_visited(x, y)
+        self.body.observe(pose)
         occupied = (prob > self.options.occupied_threshold) | self.bumped
         free = ((prob < self.free_threshold) | self.visited) & ~self.bumped
         if self.blind_m > 0.0:
@@ -185,18 +239,13 @@ class PlanningAgent(Agent):
         dist, parent = dijkstra(passable, cell)
         return Belief(prob, free, occupied, unknown, passable, dist * res, parent, cell, pose, blocking)
 
-    def _mark_visited(self, x: float, y: float) -> None:
-        # The cells under the robot are free whatever the belief says (the blind zone leaves them at the prior).
-        self.visited |= self.disk_cells(x, y, self.radius_m)
-
     def _note_bump(self, obs: dict[str, np.ndarray]) -> None:
         """The last move hit something the belief does not show (e.g. in a camera's blind zone):
-        the unvisited cells the robot would have entered count as occupied from now on."""
+        the cells ahead, except those the robot's body has swept, count as occupied from now on."""
         if self.goal is not None:
             self.goal.bumps += 1
         x, y, c, s = (float(v) for v in obs["pose"])
-        ahead = 0.5 * self.env.config.step_m + self.radius_m
-        self.bumped |= self.disk_cells(x + ahead * c, y + ahead * s, 0.5 * self.radius_m + 1e-9) & ~self.visited
+        self.body.note_bump((x, y, math.atan2(s, c)), self.env.config.step_m)
 
     def disk_cells(self, x: float, y: float, r: float) -> np.ndarray:
         """Bool mask of the cells whose centre lies within ``r`` of ``(x, y)``."""
@@ -305,7 +354,7 @@ class PlanningAgent(Agent):
         wx, wy = self._waypoint(belief)
         err = _wrap(math.atan2(wy - y, wx - x) - th)
         if cfg.continuous:
-            return self._velocity(err, math.hypot(wx - x, wy - y))
+            return self._velocity(err, math.hypot(wx - x, wy - y), belief)
         if self._maneuver is not None:  # a detour heading chosen when the straight step was blocked
             err = _wrap(self._maneuver - th)
             if abs(err) > self._heading_tolerance():
@@ -334,14 +383,24 @@ class PlanningAgent(Agent):
             return self._velocity(err, 0.0)
         return Action.LEFT if err > 0.0 else Action.RIGHT
 
-    def _velocity(self, err: float, distance_m: float) -> np.ndarray:
-        """Normalised ``(linear, angular)`` action that turns by ``err`` and drives at most ``distance_m``."""
+    def _velocity(self, err: float, distance_m: float, belief: Belief | None = None) -> np.ndarray:
+        """Normalised ``(linear, angular)`` action that turns by ``err`` and drives at most ``distance_m``.
+
+        With ``belief``, the speed is halved until the arc is free in the belief (at ``v_min_mps``,
+        0 by default, the robot only turns, which cannot collide): the discrete follower never
+        steps into what it believes occupied, and neither may the continuous one.
+        """
         cfg = self.env.config
         omega = max(-1.0, min(1.0, err / (cfg.dt_s * cfg.omega_max_radps))) if cfg.omega_max_radps > 0 else 0.0
         v = 0.0
         if abs(err) < math.pi / 4:
             v = min(cfg.v_max_mps, distance_m / cfg.dt_s) * math.cos(err)
         v = max(cfg.v_min_mps, min(cfg.v_max_mps, v))
+        if belief is not None and v > cfg.v_min_mps:
+            belief_map = GridMap(belief.blocking, self.resolution_m, self.origin_m, name="belief")
+            turn = omega * cfg.omega_max_radps * cfg.dt_s
+            while v > cfg.v_min_mps and move(belief_map, belief.pose, v * cfg.dt_s, turn, self.check_radius_m)[1]:
+                v = 0.5 * v if v * cfg.dt_s > 0.005 else cfg.v_min_mps
         span = cfg.v_max_mps - cfg.v_min_mps
         a0 = 2.0 * (v - cfg.v_min_mps) / span - 1.0 if span > 0 else 0.0
         return np.array([a0, omega], dtype=np.float32)
