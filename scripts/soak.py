@@ -27,7 +27,7 @@ import numpy as np
 from tqdm import tqdm
 
 import envs
-from agents.cli import positive_int
+from agents.cli import HelpFormatter, positive_int
 from agents.evaluation import AGENTS
 from agents.files import write_text_atomic
 from agents.soak import MODES, SoakResult, soak
@@ -97,7 +97,7 @@ def table(report: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
     parser.add_argument("--ids", type=id_list, default=list(envs.ENV_IDS), help="comma-separated ids (default all)")
     parser.add_argument("--steps", type=positive_int, default=100_000, help="steps of the random and vector runs")
     parser.add_argument(
