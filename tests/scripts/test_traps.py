@@ -132,7 +132,8 @@ def test_readme_commands_write_into_results_and_read_the_shared_data_from_one_pl
         if "regenerate_docs.py" in command:
             continue  # the one documented command that writes into docs/
         assert "docs/" not in command.split("#")[0], command  # tracked files are never overwritten
-        assert "../shared" not in command, command  # $EXACTMAP_DATA says where the shared data is
+        # $EXACTMAP_DATA says where the shared data is (../shared only as its documented default).
+        assert "../shared" not in command.replace("${EXACTMAP_DATA:-../shared}", ""), command
     assert any("$EXACTMAP_DATA" in c or "${EXACTMAP_DATA" in c for c in commands)
     assert any("regenerate_docs.py" in c for c in commands)
 
