@@ -15,7 +15,7 @@ import numpy as np
 import yaml
 from PIL import Image
 
-from envs.maps import GridMap
+from envs.maps import GridMap, check_cells
 from ism._checks import check_finite_scalar, check_fraction
 
 __all__ = ["MapFolder", "load_image_map", "load_ros_map", "save_image_map", "save_ros_map"]
@@ -29,19 +29,46 @@ ROS_SUFFIXES = (".yaml", ".yml")
 
 _WIDE_GREY = ("I;16", "I;16B", "I;16L", "I;16N", "I")
 
+#: The most pixels a map image may have (8192 x 8192), checked from its header before it is
+#: decoded: a small file can claim billions of pixels (a decompression bomb).
+MAX_IMAGE_PIXELS = 1 << 26
+#: The most bytes a ROS map YAML may have (a real one has a few hundred).
+MAX_YAML_BYTES = 1 << 20
+#: The image format each suffix promises; a file whose content is another format is refused.
+_SUFFIX_FORMATS = {
+    ".png": "PNG", ".pgm": "PPM", ".ppm": "PPM", ".bmp": "BMP", ".tif": "TIFF", ".tiff": "TIFF",
+    ".jpg": "JPEG", ".jpeg": "JPEG",
+}  # fmt: skip
+
+
+def check_image_header(path: Path, im: Image.Image) -> None:
+    """Refuse an opened image (header only) that claims more than :data:`MAX_IMAGE_PIXELS` pixels, or
+    whose content is not the format its suffix names."""
+    width, height = im.size
+    if width * height > MAX_IMAGE_PIXELS:
+        raise ValueError(
+            f"map image {str(path)!r} has {width} x {height} = {width * height} pixels, more than the "
+            f"{MAX_IMAGE_PIXELS} allowed (envs.loaders.MAX_IMAGE_PIXELS)"
+        )
+    expected = _SUFFIX_FORMATS.get(path.suffix.lower())
+    if expected is not None and im.format != expected:
+        raise ValueError(f"map image {str(path)!r} is named {path.suffix} but holds {im.format or 'unknown'} data")
+
 
 def read_pixels(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     """``(grey, rgb)`` of an image: grey levels as float64 in ``[0, 255]`` (16-bit images scaled
     down, not clipped; colour averaged over R, G, B as map_server does) and the RGB pixels (None
-    for a grey image)."""
+    for a grey image). A truncated, mislabelled or oversized image is a ValueError."""
+    path = Path(path)
     try:
         with Image.open(path) as im:
+            check_image_header(path, im)
             if im.mode in _WIDE_GREY:
                 return np.asarray(im, dtype=np.float64) * (255.0 / 65535.0), None
             if im.mode in ("1", "L", "LA"):
                 return np.asarray(im.convert("L"), dtype=np.float64), None
             rgb = np.asarray(im.convert("RGB"))
-    except (OSError, ValueError) as err:
+    except (OSError, ValueError, Image.DecompressionBombError) as err:  # truncated: OSError
         raise ValueError(f"cannot read map image {str(path)!r}: {err}") from err
     return rgb.astype(np.float64).mean(axis=-1), rgb
 
@@ -108,6 +135,7 @@ def load_image_map(
     if not 0.0 < threshold <= 255.0:
         raise ValueError(f"threshold must lie in (0, 255], got {threshold}")
     grey, rgb = read_pixels(path)
+    check_cells(resampled_shape(*grey.shape, res / pixel_m), f"map image {str(path)!r} at {res} m per cell")
     occupied = grey < threshold
     found = None if rgb is None else _marker_start(rgb, marker_rgb, pixel_m, origin_m)
     start = None
@@ -143,8 +171,11 @@ def load_ros_map(path: str | os.PathLike, unknown_is_obstacle: bool = True) -> G
     """
     path = Path(path)
     try:
+        if path.stat().st_size > MAX_YAML_BYTES:
+            raise ValueError(f"it has {path.stat().st_size} bytes, more than the {MAX_YAML_BYTES} a map YAML may have")
+        # safe_load builds plain data only: a tag that would build a Python object is a YAMLError.
         meta = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as err:
+    except (OSError, yaml.YAMLError, UnicodeDecodeError) as err:
         raise ValueError(f"cannot read ROS map file {str(path)!r}: {err}") from err
     if not isinstance(meta, dict):
         raise ValueError(f"ROS map file {str(path)!r} must hold a mapping, got {type(meta).__name__}")
@@ -248,12 +279,14 @@ class MapFolder:
         for f in self.files:
             try:
                 with Image.open(f) as im:  # reads the header only
+                    check_image_header(f, im)
                     sizes.append(im.size)
-            except OSError as err:
+            except (OSError, Image.DecompressionBombError) as err:
                 raise ValueError(f"cannot read map image {str(f)!r}: {err}") from err
         #: ``(rows, cols)`` every map is padded to: the largest resampled image.
         shapes = [resampled_shape(h, w, factor) for w, h in sizes]
         self.shape = (max(r for r, _ in shapes), max(c for _, c in shapes))
+        check_cells(self.shape, f"map_dir {str(self.path)!r} at {self.resolution_m} m per cell")
         self.common_origin = True  # every image map starts at (0, 0)
 
     def _init_ros(self) -> None:

@@ -16,7 +16,22 @@ from envs.robot import disk_fits, fits_mask, reachable_lattice
 from ism import OccupancyGrid
 from ism._checks import check_finite_scalar, check_pose
 
-__all__ = ["GridMap", "ReachableRegion", "reachable_region"]
+__all__ = ["MAX_MAP_CELLS", "GridMap", "ReachableRegion", "check_cells", "reachable_region"]
+
+#: The most cells a map may have (4096 x 4096). An env keeps about 40 bytes per cell (belief,
+#: metrics, truth, scratch), 0.7 GB at this size, and a planner's Dijkstra a few times more; a
+#: larger map is refused before anything of its size is allocated.
+MAX_MAP_CELLS = 1 << 24
+
+
+def check_cells(shape: tuple[int, int], what: str) -> None:
+    """Refuse a map shape of more than :data:`MAX_MAP_CELLS` cells, naming ``what`` it is."""
+    rows, cols = (int(v) for v in shape)
+    if rows * cols > MAX_MAP_CELLS:
+        raise ValueError(
+            f"{what} would have {rows} x {cols} = {rows * cols} cells, more than the {MAX_MAP_CELLS} allowed "
+            "(envs.maps.MAX_MAP_CELLS); use coarser cells or a smaller map"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,6 +59,7 @@ class GridMap:
             raise TypeError(f"occupied must be a boolean array, got dtype {occ.dtype}")
         if occ.ndim != 2 or occ.shape[0] < 1 or occ.shape[1] < 1:
             raise ValueError(f"occupied must be a 2-D array with at least one cell, got shape {occ.shape}")
+        check_cells(occ.shape, "occupied")
         occ = np.ascontiguousarray(occ).copy()
         occ.setflags(write=False)  # a map is shared by resets; nobody may edit it in place
         object.__setattr__(self, "occupied", occ)
