@@ -23,9 +23,14 @@ import numpy as np
 
 from ism._checks import check_finite_scalar
 
-__all__ = ["LaserLog", "carmen_bearings", "read_carmen"]
+__all__ = ["MAX_BEAMS", "MAX_LINE_CHARS", "LaserLog", "carmen_bearings", "read_carmen"]
 
 _TRAILER = 9  # x y theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp
+#: The longest line a log may have. A FLASER line of 1081 beams is about 8,000 characters; a
+#: longer line is refused as soon as this much of it has been read, never held whole in memory.
+MAX_LINE_CHARS = 1 << 20
+#: The most beams a FLASER scan may have (real scanners have up to a few thousand).
+MAX_BEAMS = 1 << 16
 
 
 def carmen_bearings(n_beams: int) -> np.ndarray:
@@ -74,6 +79,16 @@ def _open(path: Path):
     )
 
 
+def _bounded_lines(handle):
+    """The lines of a text handle, each read at most ``MAX_LINE_CHARS + 1`` characters at a time: a
+    longer line comes out cut at that length (the caller refuses it) instead of being read whole."""
+    while True:
+        line = handle.readline(MAX_LINE_CHARS + 1)
+        if not line:
+            return
+        yield line
+
+
 def read_carmen(path: str | os.PathLike, no_return_m: float | None = 50.0) -> LaserLog:
     """Read the ``FLASER`` scans of a CARMEN log (gzip-compressed or plain, told apart by content).
 
@@ -82,8 +97,9 @@ def read_carmen(path: str | os.PathLike, no_return_m: float | None = 50.0) -> La
         ``inf`` (max readings). The default 50 m suits the SICK scanners of the Radish logs: the
         Intel log writes 81.83 m, the ACES log 50.00 m, and neither has a real return above
         49.91 m. None keeps every reading as it is.
-    :raises ValueError: for a malformed ``FLASER`` line (with its line number), scans of different
-        beam counts, or a file with no scan.
+    :raises ValueError: for a malformed ``FLASER`` line (with its line number), a line longer than
+        :data:`MAX_LINE_CHARS`, more than :data:`MAX_BEAMS` beams, scans of different beam counts,
+        or a file with no scan.
     """
     path = Path(path)
     if no_return_m is not None:
@@ -96,7 +112,12 @@ def read_carmen(path: str | os.PathLike, no_return_m: float | None = 50.0) -> La
         raise ValueError(f"cannot read laser log {str(path)!r}: {err}") from err
     with handle:
         try:
-            for number, line in enumerate(handle, start=1):
+            for number, line in enumerate(_bounded_lines(handle), start=1):
+                if len(line) > MAX_LINE_CHARS:
+                    raise ValueError(
+                        f"{path.name}:{number}: line longer than {MAX_LINE_CHARS} characters (ism.io.MAX_LINE_CHARS); "
+                        "not a CARMEN log"
+                    )
                 tokens = line.split()
                 if not tokens or tokens[0] != "FLASER":
                     continue
@@ -105,6 +126,10 @@ def read_carmen(path: str | os.PathLike, no_return_m: float | None = 50.0) -> La
                     n = int(tokens[1])
                 except (IndexError, ValueError):
                     raise ValueError(f"{where}: FLASER must be followed by the beam count, got {line[:60]!r}") from None
+                if n > MAX_BEAMS:
+                    raise ValueError(
+                        f"{where}: FLASER with {n} beams, more than the {MAX_BEAMS} allowed (ism.io.MAX_BEAMS)"
+                    )
                 if n < 2 or len(tokens) != 2 + n + _TRAILER:
                     raise ValueError(
                         f"{where}: FLASER with {n} beams must have {2 + n + _TRAILER} fields, got {len(tokens)}"
