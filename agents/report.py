@@ -223,11 +223,16 @@ def plot_curves(out: Path, rows: list[dict[str, Any]], agents: list[str], budget
     fig_h, ax_h = plt.subplots(figsize=(6.4, 4.4))
     fig_c, ax_c = plt.subplots(figsize=(6.4, 4.4))
     top = 1.0
+    drawn: dict[str, np.ndarray] = {}
     for j, (agent, c) in enumerate(curves["agents"].items()):
         color = colors[j % len(colors)]
         (mean, band), (cmean, cband) = c["entropy"], c["coverage"]
-        ax_h.plot(steps, mean, color=color, label=f"{agent} (n={c['n']})")
-        ax_c.plot(grid, cmean, color=color, label=f"{agent} (n={c['n']})")
+        # An agent whose curves equal an earlier one's hides it: the legend says so, or it seems missing.
+        twin = next((a for a, m in drawn.items() if np.array_equal(m, np.concatenate([mean, cmean]))), None)
+        drawn[agent] = np.concatenate([mean, cmean])
+        label = f"{agent} (n={c['n']}" + (f"; identical to {twin}, drawn over it)" if twin else ")")
+        ax_h.plot(steps, mean, color=color, label=label)
+        ax_c.plot(grid, cmean, color=color, label=label)
         if band is not None:
             ax_h.fill_between(steps, band[0], band[1], color=color, alpha=0.2, lw=0)
             ax_c.fill_between(grid, cband[0], cband[1], color=color, alpha=0.2, lw=0)
