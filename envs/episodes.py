@@ -75,8 +75,17 @@ class EpisodeSource:
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
             raise ValueError(f"unknown reset option(s) {unknown}; allowed: {list(RESET_OPTIONS)}")
-        if options.get("map_index") is not None and self.folder is None:
-            raise ValueError("options['map_index'] needs a map folder (map_dir=...)")
+        index = options.get("map_index")
+        if index is not None:
+            if self.folder is None:
+                raise ValueError("options['map_index'] needs a map folder (map_dir=...)")
+            if isinstance(index, (bool, np.bool_)) or not isinstance(index, (int, np.integer)):
+                raise TypeError(f"options['map_index'] must be an integer, got {index!r}")
+            if not 0 <= index < len(self.folder):
+                raise ValueError(
+                    f"options['map_index'] must lie in [0, {len(self.folder) - 1}] (the folder has "
+                    f"{len(self.folder)} maps), got {index}"
+                )
         m = options.get("map")
         if m is not None:
             if not isinstance(m, GridMap):
