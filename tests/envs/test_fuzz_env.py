@@ -355,10 +355,9 @@ VectorEnvMachine.TestCase.settings = fuzz_settings(max_examples=8, stateful_step
 TestVectorEnvFuzz = VectorEnvMachine.TestCase
 
 
-@pytest.mark.xfail(strict=True, raises=IndexError, reason="reset lets MapFolder's IndexError through (reported)")
-@pytest.mark.parametrize("index", [99, "0"])
-def test_a_bad_map_index_is_a_value_error(index):
+@pytest.mark.parametrize(("index", "error"), [(99, ValueError), (-1, ValueError), ("0", TypeError), (True, TypeError)])
+def test_a_bad_map_index_is_refused_and_names_the_option(index, error):
     env = gym.make("exactmap/ExploreFolder-v0", map_dir=map_folder())
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="map_index"):
+    with pytest.raises(error, match="map_index"):
         env.reset(options={"map_index": index})
