@@ -25,6 +25,7 @@ from torch import nn
 
 import envs  # noqa: F401  (registers the ids)
 from agents.base import Agent
+from agents.modelfiles import verify_model_dir
 from agents.vec_env import SB3VecEnvAdapter
 from envs import EgocentricCrop, EgocentricCropVector
 
@@ -217,11 +218,13 @@ class SB3Agent(Agent):
 
     @classmethod
     def load(cls, run_dir: str | Path, env: gym.Env, model_file: str = "model.zip", **kwargs: Any) -> SB3Agent:
-        """The model of a run folder of ``scripts/train.py`` (its ``config.json`` names the algorithm and crop)."""
-        config = load_run_config(run_dir)
-        path = Path(run_dir) / model_file
-        if not path.is_file():
-            raise FileNotFoundError(f"{path} not found")
+        """The model of a run folder of ``scripts/train.py`` (its ``config.json`` names the algorithm and crop).
+
+        The folder is checked first (:func:`agents.modelfiles.verify_model_dir`: the files it must
+        hold, their form, the shipped model's hash). Loading an SB3 model unpickles objects stored
+        in it, which can run code: load only models from sources you trust.
+        """
+        config, path = verify_model_dir(run_dir, model_file, ALGORITHMS)
         model = ALGORITHMS[config["algo"]].load(path, device="cpu")
         kwargs.setdefault("name", config["algo"])
         return cls(env, model, config.get("crop_kwargs", CROP_KWARGS), **kwargs)

@@ -1,0 +1,89 @@
+"""Model folders are checked before SB3 unpickles anything; the shipped model matches its recorded hash."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import zipfile
+
+import gymnasium as gym
+import pytest
+
+import agents.modelfiles as mf
+import envs  # noqa: F401
+from agents.modelfiles import SHIPPED_MODEL_DIR, SHIPPED_MODEL_SHA256, file_sha256, verify_model_dir
+from agents.sb3 import ALGORITHMS, SB3Agent
+
+
+@pytest.fixture
+def copy_of_shipped(tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(SHIPPED_MODEL_DIR, run)
+    return run
+
+
+def test_the_shipped_model_matches_the_hash_recorded_in_the_package():
+    assert file_sha256(SHIPPED_MODEL_DIR / "model.zip") == SHIPPED_MODEL_SHA256
+    config, path = verify_model_dir(SHIPPED_MODEL_DIR, "model.zip", ALGORITHMS)
+    assert config["algo"] == "ppo" and path == SHIPPED_MODEL_DIR / "model.zip"
+
+
+def test_a_changed_shipped_model_is_refused(copy_of_shipped, monkeypatch):
+    monkeypatch.setattr(mf, "SHIPPED_MODEL_DIR", copy_of_shipped.resolve())
+    verify_model_dir(copy_of_shipped, "model.zip", ALGORITHMS)  # the same bytes pass
+    with zipfile.ZipFile(copy_of_shipped / "model.zip", "a") as archive:
+        archive.writestr("extra.txt", "tampered")
+    with pytest.raises(ValueError, match="SHA-256 .* recorded in agents/modelfiles.py"):
+        SB3Agent.load(copy_of_shipped, gym.make("exactmap/Explore-v0"))
+
+
+def test_a_folder_missing_what_train_writes_is_refused(tmp_path, copy_of_shipped):
+    env = gym.make("exactmap/Explore-v0")
+    with pytest.raises(FileNotFoundError, match="model folder"):
+        SB3Agent.load(tmp_path / "nowhere", env)
+    (copy_of_shipped / "config.json").unlink()
+    with pytest.raises(FileNotFoundError, match="config.json not found"):
+        SB3Agent.load(copy_of_shipped, env)
+
+
+@pytest.mark.parametrize(
+    "config, match",
+    [
+        ("{not json", "not valid JSON"),
+        ("[1, 2]", "must hold a JSON object"),
+        (json.dumps({"algo": "a2c"}), "'algo' must be one of"),
+        (json.dumps({"algo": "ppo", "crop_kwargs": [48]}), "'crop_kwargs' must be a JSON object"),
+    ],
+)
+def test_a_malformed_config_is_refused(copy_of_shipped, config, match):
+    (copy_of_shipped / "config.json").write_text(config)
+    with pytest.raises(ValueError, match=match):
+        verify_model_dir(copy_of_shipped, "model.zip", ALGORITHMS)
+
+
+def test_a_model_file_that_is_not_an_sb3_archive_is_refused(copy_of_shipped, monkeypatch):
+    model = copy_of_shipped / "model.zip"
+    model.write_bytes(b"\x80\x04 a raw pickle, not a zip")
+    with pytest.raises(ValueError, match="not a zip archive"):
+        verify_model_dir(copy_of_shipped, "model.zip", ALGORITHMS)
+    with zipfile.ZipFile(model, "w") as archive:
+        archive.writestr("policy.pth", b"")
+    with pytest.raises(ValueError, match=r"lacks the SB3 member\(s\) \['data'\]"):
+        verify_model_dir(copy_of_shipped, "model.zip", ALGORITHMS)
+    with zipfile.ZipFile(model, "w") as archive:
+        for name in ("data", "policy.pth", "../escape.pth"):
+            archive.writestr(name, b"{}")
+    with pytest.raises(ValueError, match="outside the archive"):
+        verify_model_dir(copy_of_shipped, "model.zip", ALGORITHMS)
+    shutil.copy(SHIPPED_MODEL_DIR / "model.zip", model)
+    monkeypatch.setattr(mf, "MAX_MODEL_BYTES", 1000)
+    with pytest.raises(ValueError, match="uncompressed, more than the 1000 allowed"):
+        verify_model_dir(copy_of_shipped, "model.zip", ALGORITHMS)
+    with pytest.raises(FileNotFoundError, match="best_model.zip not found"):
+        verify_model_dir(copy_of_shipped, "best_model.zip", ALGORITHMS)
+
+
+def test_an_oversized_config_is_refused_unread(copy_of_shipped, monkeypatch):
+    monkeypatch.setattr(mf, "MAX_CONFIG_BYTES", 100)
+    with pytest.raises(ValueError, match="more than a config.json can be"):
+        verify_model_dir(copy_of_shipped, "model.zip", ALGORITHMS)
