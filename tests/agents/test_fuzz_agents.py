@@ -20,7 +20,9 @@ from tests.fuzzing import fuzz_settings
 
 SHAPE = (32, 32)
 GENERATORS = {"rooms": rooms_map, "hall": hall_map, "maze": maze_map}
-SEED = st.one_of(st.none(), st.integers(0, 2**31 - 1))
+# Always a seed: the env and agent are reused between examples and an unseeded reset draws from the
+# OS, so a failing example would not replay.
+SEED = st.integers(0, 2**31 - 1)
 
 
 def contains(space, action) -> bool:
