@@ -157,9 +157,7 @@ def env_machine(family: str) -> type[RuleBasedStateMachine]:
         def refused_reset(self, data):
             options = data.draw(st.sampled_from(bad_reset_options(self.env)))
             before = self._snap()
-            # A map index outside the folder raises MapFolder's IndexError, not a ValueError naming the
-            # option (test_a_bad_map_index_is_a_value_error below, reported); it changes nothing either way.
-            with pytest.raises((*REFUSED, IndexError)):
+            with pytest.raises(REFUSED):
                 self.env.reset(seed=data.draw(SEED), options=options)
             assert same(before, self._snap())
 
