@@ -34,6 +34,7 @@ from agents.evaluation import make_agent
 from envs.env import ActiveMappingEnv
 from envs.invariants import EpisodeLedger, batch_violations, info_violations, running_sum_violations, slot_violations
 from envs.sim import INFO_COLUMNS
+from envs.state import EpisodeState
 from envs.vector import ActiveMappingVectorEnv
 from ism._checks import check_positive_int
 
@@ -135,9 +136,13 @@ def _single_run(
             agent.reset(seed=seed + episode)
         obs, info = env.reset(seed=seed + episode)
         episode += 1
-        result.flag(result.steps, info_violations(info) + slot_violations(base.state, 0, cfg.robot_radius_m))
+        result.flag(result.steps, info_violations(info) + slot_violations(state(), 0, cfg.robot_radius_m))
         ledger.start(info["entropy_bits"])
         return obs, info
+
+    def state() -> EpisodeState:
+        assert base.state is not None  # reset built it
+        return base.state
 
     obs, info = start()
     for _ in range(steps):
@@ -149,10 +154,10 @@ def _single_run(
             action = int(action_rng.integers(3))
         obs, reward, terminated, truncated, info = env.step(action)
         result.steps += 1
-        ledger.add(reward, info)
-        problems = info_violations(info) + slot_violations(base.state, 0, cfg.robot_radius_m)
+        ledger.add(float(reward), info)
+        problems = info_violations(info) + slot_violations(state(), 0, cfg.robot_radius_m)
         if result.steps % check_every == 0:
-            problems += running_sum_violations(base.state, 0, cfg.free_threshold)
+            problems += running_sum_violations(state(), 0, cfg.free_threshold)
         if terminated or truncated:
             problems += ledger.finish(info)
             result.episodes += 1
@@ -186,15 +191,14 @@ def _vector_run(
         ledgers[i].start(float(info["entropy_bits"][i]))
     calls = math.ceil(steps / n)
     for call in range(calls):
-        if cfg.continuous:
-            actions = rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32)
-        else:
-            actions = rng.integers(3, size=n)
+        actions: np.ndarray = (
+            rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32) if cfg.continuous else rng.integers(3, size=n)
+        )
         _, rewards, terminated, truncated, info = venv.step(actions)
         result.steps += n
         st = venv.state
         ended = terminated | truncated
-        final = info.get("final_info")
+        final: dict[str, Any] = info.get("final_info") or {}
         for i in range(n):
             step_info = _slot_info(final, i) if ended[i] else _slot_info(info, i)
             ledgers[i].add(float(rewards[i]), step_info)

@@ -122,7 +122,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.json is not None and not args.json.parent.is_dir():
         parser.error(f"--json {args.json}: the folder {args.json.parent} does not exist")
     if args.threads is not None:
-        numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
+        try:
+            numba.set_num_threads(args.threads)
+        except ValueError as err:  # more than numba's pool
+            parser.error(f"--threads {args.threads}: {err}")
     overrides = dict(args.steps_for)
     report: dict = {
         "command": "python scripts/soak.py " + shlex.join(sys.argv[1:] if argv is None else argv),
