@@ -315,15 +315,16 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
     return {"us_per_env_step": out, "serial_kernel_us": serial, "parallel_kernel_us": parallel, "step_us": whole}
 
 
-def time_ppo(vec: str, torch_threads: int, steps: int) -> float:
+def time_ppo(vec: str, torch_threads: int, steps: int, n_steps: int | None = None) -> float:
     """Frames per second of PPO with the shipped configuration (8 envs, :data:`DEFAULT_HYPERPARAMS`)
     on Explore-v0, after one rollout of warm-up."""
     saved = torch.get_num_threads()
     torch.set_num_threads(torch_threads)
     try:
         venv = make_training_vec_env("exactmap/Explore-v0", 8, 0, vec=vec)
-        model = make_model("ppo", venv, 0)
-        rollout = DEFAULT_HYPERPARAMS["ppo"]["n_steps"] * 8
+        hyper = {} if n_steps is None else {"n_steps": n_steps, "batch_size": n_steps * 2}
+        model = make_model("ppo", venv, 0, **hyper)
+        rollout = (n_steps or DEFAULT_HYPERPARAMS["ppo"]["n_steps"]) * 8
         model.learn(rollout)
         t0 = time.perf_counter()
         model.learn(steps, reset_num_timesteps=False)
@@ -445,11 +446,12 @@ def run(quick: bool) -> dict:
     results["numba_threading_layer"] = numba.threading_layer()
     print(f"  vector env, 32 slots        {vec['env_steps_per_s']:>8.0f} env-steps/s", file=sys.stderr)
     results["batch_profile"] = profile_batch(32, 3 if quick else 15)
-    ppo_steps = 1024 if quick else 8192
+    # Quick mode (the smoke test) times one short run per path, with the default threads only.
+    ppo_steps = 256 if quick else 8192
     results["ppo"] = {}
     for vec_kind in ("native", "dummy"):
-        for threads in sorted({default_torch_threads(vec_kind), 1, 2}):
-            fps = time_ppo(vec_kind, threads, ppo_steps)
+        for threads in [default_torch_threads(vec_kind)] if quick else sorted({default_torch_threads(vec_kind), 1, 2}):
+            fps = time_ppo(vec_kind, threads, ppo_steps, 32 if quick else None)
             results["ppo"][f"{vec_kind}_torch{threads}"] = fps
             print(f"  PPO {vec_kind:<6} torch threads {threads}  {fps:>8.0f} fps", file=sys.stderr)
     results["ppo_fps_vec"] = results["ppo"][f"native_torch{default_torch_threads('native')}"]
