@@ -98,24 +98,26 @@ def table(report: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
-    parser.add_argument("--ids", type=id_list, default=list(envs.ENV_IDS), help="comma-separated ids (default all)")
+    parser.add_argument("--ids", type=id_list, default=list(envs.ENV_IDS), help="comma-separated ids")
     parser.add_argument("--steps", type=positive_int, default=100_000, help="steps of the random and vector runs")
     parser.add_argument(
         "--steps-for", type=steps_for, action="append", default=[], metavar="ID=N", help="steps for one id"
     )
     parser.add_argument(
-        "--planner-steps", type=positive_int, default=None, help="steps of the planner run (default: a tenth)"
+        "--planner-steps", type=positive_int, default=None, help="steps of the planner run (None: a tenth of --steps)"
     )
     parser.add_argument("--modes", type=mode_list, default=list(MODES), help=f"comma-separated, from {MODES}")
     parser.add_argument("--num-envs", type=positive_int, default=16, help="slots of the vector env")
     parser.add_argument(
-        "--threads", type=positive_int, default=None, help="numba threads of the vector env (default: numba's)"
+        "--threads", type=positive_int, default=None, help="numba threads of the vector env (None: numba's own count)"
     )
-    parser.add_argument("--agent", choices=sorted(set(AGENTS) - {"random", "ppo"}), default="frontier")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--agent", choices=sorted(set(AGENTS) - {"random", "ppo"}), default="frontier", help="the planner run's agent"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seeds the actions; episode i is reset with seed + i")
     parser.add_argument("--map-dir", type=Path, default=None, help=f"map folder for {FOLDER_ID}")
     parser.add_argument("--json", type=Path, default=None, help="write the report here")
-    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.map_dir is not None and not args.map_dir.is_dir():
         parser.error(f"--map-dir {args.map_dir} is not a folder")
