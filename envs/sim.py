@@ -146,20 +146,16 @@ def advance_slot(
     mode: np.ndarray,
     distance_m: np.ndarray,
     turn_rad: np.ndarray,
-    p: StepParams,
-    geometry: tuple,
-    code: int,
-    mparams: np.ndarray,
-    angles: np.ndarray,
-    sim_sensor: SensorParams,
-    map_sensor: SensorParams,
+    setup: tuple,
     state: tuple,
     grids: tuple,
     work: tuple,
     out: tuple,
 ) -> None:
     """Slot ``i``'s step: motion (mode :data:`STEP`), truth cast, sampled readings, belief update,
-    metrics, reward and episode end."""
+    metrics, reward and episode end. ``setup`` is what every slot shares: ``(StepParams, geometry,
+    method code, method params, ray angles, simulation SensorParams, mapping SensorParams)``."""
+    p, geometry, code, mparams, angles, sim_sensor, map_sensor = setup
     (
         truth,
         region,
@@ -269,53 +265,33 @@ def step_slots(
     ``p``, ``sim_sensor`` and ``map_sensor`` come as plain tuples (:class:`SimSpec`) and are
     named here: numba types a plain tuple argument four times faster than a NamedTuple.
     """
-    params, sim, sensor = StepParams(*p), SensorParams(*sim_sensor), SensorParams(*map_sensor)
+    setup = (StepParams(*p), geometry, code, mparams, angles, SensorParams(*sim_sensor), SensorParams(*map_sensor))
     for i in range(mode.size):
         if mode[i] != SKIP:
-            advance_slot(
-                i,
-                mode,
-                distance_m,
-                turn_rad,
-                params,
-                geometry,
-                code,
-                mparams,
-                angles,
-                sim,
-                sensor,
-                state,
-                grids,
-                work,
-                out,
-            )
+            advance_slot(i, mode, distance_m, turn_rad, setup, state, grids, work, out)
 
 
 @njit(cache=True, nogil=True, parallel=True)
 def step_slots_parallel(
     mode, distance_m, turn_rad, p, geometry, code, mparams, angles, sim_sensor, map_sensor, state, grids, work, out
 ):
-    """Every slot's step, the slots spread over numba's threads (the vector env); as :func:`step_slots`."""
-    params, sim, sensor = StepParams(*p), SensorParams(*sim_sensor), SensorParams(*map_sensor)
+    """Every slot's step, the slots spread over numba's threads (the vector env); as :func:`step_slots`.
+
+    The setup tuple is made inside the loop: numba cannot hand a tuple holding NamedTuples to the
+    threads of a parallel loop (it is a few register moves per slot, no allocation).
+    """
     for i in prange(mode.size):
         if mode[i] != SKIP:
-            advance_slot(
-                i,
-                mode,
-                distance_m,
-                turn_rad,
-                params,
+            setup = (
+                StepParams(*p),
                 geometry,
                 code,
                 mparams,
                 angles,
-                sim,
-                sensor,
-                state,
-                grids,
-                work,
-                out,
+                SensorParams(*sim_sensor),
+                SensorParams(*map_sensor),
             )
+            advance_slot(i, mode, distance_m, turn_rad, setup, state, grids, work, out)
 
 
 class Workspace:
