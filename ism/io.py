@@ -1,4 +1,5 @@
-"""Reading real laser logs: CARMEN ``FLASER`` messages (plain or gzip-compressed).
+"""Reading real laser logs: CARMEN ``FLASER`` messages (plain or gzip-compressed); ROS bags are
+read into the same :class:`LaserLog` by :mod:`ism.bags`.
 
 A CARMEN log is one message per line. ``FLASER n r_1 .. r_n x y theta odom_x odom_y odom_theta
 ipc_timestamp ipc_hostname logger_timestamp`` is a front laser scan: ``n`` ranges in metres and
@@ -49,8 +50,12 @@ class LaserLog:
     :param poses: ``(n_scans, 3)`` sensor poses ``(x_m, y_m, heading_rad)``.
     :param bearings_rad: ``(n_beams,)`` beam angles relative to the heading.
     :param times_s: ``(n_scans,)`` logger timestamps, in file order (not sorted).
-    :param line_numbers: ``(n_scans,)`` the 1-based line of each scan in the file.
+    :param line_numbers: ``(n_scans,)`` the 1-based line of each scan in the file (in a ROS bag,
+        :mod:`ism.bags`, the scan's 1-based message number on its topic).
     :param name: the file's name.
+    :param range_min_m: the scanner's shortest valid reading, where the log states it (a ROS
+        ``LaserScan`` does; a CARMEN log does not: None).
+    :param range_max_m: the scanner's longest valid reading, where the log states it.
     """
 
     ranges_m: np.ndarray
@@ -59,6 +64,8 @@ class LaserLog:
     times_s: np.ndarray
     line_numbers: np.ndarray
     name: str
+    range_min_m: float | None = None
+    range_max_m: float | None = None
 
     def __len__(self) -> int:
         return self.ranges_m.shape[0]
