@@ -1,34 +1,17 @@
-"""Atomic writes for everything the agents package saves: results, reports, models."""
+"""What the agents package and the scripts save through: the atomic writes of :mod:`ism.files`
+(re-exported here) and a CSV writer built on them."""
 
 from __future__ import annotations
 
 import csv
 import math
-import os
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from ism.files import write_atomic, write_text_atomic
+
 __all__ = ["write_atomic", "write_csv_atomic", "write_text_atomic"]
-
-
-def write_atomic(path: str | Path, write: Callable[[Path], object]) -> Path:
-    """``write(tmp)`` to a temporary file beside ``path``, then rename it over ``path``.
-
-    The temporary name keeps the suffix (``name.tmp.png``), so writers that choose a format or
-    append an extension from it (matplotlib, Pillow, numpy, SB3) behave as for ``path`` itself.
-    A reader never sees a half-written file.
-    """
-    path = Path(path)
-    tmp = path.with_name(f"{path.stem}.tmp{path.suffix}")
-    write(tmp)
-    os.replace(tmp, path)
-    return path
-
-
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    """``path.write_text(text)``, atomically."""
-    return write_atomic(path, lambda tmp: tmp.write_text(text))
 
 
 def _cell(value: Any) -> Any:

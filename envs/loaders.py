@@ -17,6 +17,7 @@ from PIL import Image
 
 from envs.maps import GridMap, check_cells
 from ism._checks import check_finite_scalar, check_fraction
+from ism.files import write_atomic, write_text_atomic
 
 __all__ = ["MapFolder", "load_image_map", "load_ros_map", "save_image_map", "save_ros_map"]
 
@@ -149,14 +150,12 @@ def load_image_map(
 def save_image_map(grid_map: GridMap, path: str | os.PathLike) -> Path:
     """Write the map as an 8-bit grey image (obstacles 0, free 255), top row = largest ``y``.
 
-    The format follows the suffix (``.png`` or ``.pgm``). Written to a temporary file, then renamed.
+    The format follows the suffix (``.png`` or ``.pgm``). Written atomically (:func:`ism.files.write_atomic`).
     """
     path = Path(path)
     img = np.where(grid_map.occupied[::-1], 0, 255).astype(np.uint8)
-    tmp = path.with_name(path.name + ".tmp")
-    Image.fromarray(img, mode="L").save(tmp, format=Image.registered_extensions().get(path.suffix.lower(), "PNG"))
-    os.replace(tmp, path)
-    return path
+    fmt = Image.registered_extensions().get(path.suffix.lower(), "PNG")
+    return write_atomic(path, lambda tmp: Image.fromarray(img, mode="L").save(tmp, format=fmt))
 
 
 def load_ros_map(path: str | os.PathLike, unknown_is_obstacle: bool = True) -> GridMap:
@@ -218,10 +217,7 @@ def save_ros_map(grid_map: GridMap, path: str | os.PathLike) -> Path:
         "free_thresh": 0.196,
         "mode": "trinary",
     }
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(yaml.safe_dump(meta, sort_keys=False))
-    os.replace(tmp, path)
-    return path
+    return write_text_atomic(path, yaml.safe_dump(meta, sort_keys=False))
 
 
 def _natural_key(path: Path) -> list:

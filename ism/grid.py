@@ -26,6 +26,7 @@ from ism._checks import (
     check_positive_int,
     check_probability_array,
 )
+from ism.files import write_atomic
 
 __all__ = ["OccupancyGrid", "cell_entropy_bits", "entropy_bits"]
 
@@ -212,19 +213,18 @@ class OccupancyGrid:
 
         ``.npz`` is appended to ``path`` unless it already ends so (in any case).
         """
-        path = _npz_path(path)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(
-            tmp,
-            format_version=np.int64(_FORMAT_VERSION),
-            prob=self.prob,
-            resolution_m=np.float64(self.resolution_m),
-            origin_m=np.asarray(self.origin_m, dtype=np.float64),
-            clamps=np.asarray((self.p_min, self.p_max), dtype=np.float64),
-            outside_prior=np.float64(self.outside_prior),
+        return write_atomic(
+            _npz_path(path),
+            lambda tmp: np.savez_compressed(
+                tmp,
+                format_version=np.int64(_FORMAT_VERSION),
+                prob=self.prob,
+                resolution_m=np.float64(self.resolution_m),
+                origin_m=np.asarray(self.origin_m, dtype=np.float64),
+                clamps=np.asarray((self.p_min, self.p_max), dtype=np.float64),
+                outside_prior=np.float64(self.outside_prior),
+            ),
         )
-        tmp.replace(path)
-        return path
 
     @classmethod
     def load(cls, path: str | Path) -> OccupancyGrid:

@@ -38,6 +38,7 @@ from agents.training import default_torch_threads
 from envs.robot import move_kernel
 from envs.sim import STEP, StepParams, step_slots, step_slots_parallel
 from ism.batch import scan_slot
+from ism.files import write_text_atomic
 from ism.gain import scan_gains
 from ism.paper1d import PAPER_1D, best_time, time_1d
 from ism.raycast import cast_scan
@@ -164,6 +165,7 @@ def _sample_only(first_hit, s, rng, u_pick, u, out):
             s.w_hit,
             s.sigma_a_m,
             s.sigma_b_per_m,
+            s.sigma_linear,
             s.w_max,
             s.q_max,
             s.w_short,
@@ -542,9 +544,7 @@ def main(argv: list[str] | None = None) -> int:
     print(table(results))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.json.with_name(args.json.name + ".tmp")
-        tmp.write_text(json.dumps(results, indent=2))
-        tmp.replace(args.json)
+        write_text_atomic(args.json, json.dumps(results, indent=2))
         print(f"wrote {args.json}", file=sys.stderr)
     return 0
 
