@@ -206,6 +206,7 @@ def advance_slot(
         s.w_hit,
         s.sigma_a_m,
         s.sigma_b_per_m,
+        s.sigma_linear,
         s.w_max,
         s.q_max,
         s.w_short,

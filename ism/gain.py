@@ -46,6 +46,7 @@ from numba import njit
 from ism._checks import check_pose, check_vector
 from ism.grid import OccupancyGrid, binary_entropy_bits
 from ism.raycast import NO_STOP, ray_buffers, traverse
+from ism.sampling import sigma_at
 from ism.sensor import _UNIT_NORM, BeamModel, SensorParams, _phi_between, max_reading_mass, return_mass
 
 __all__ = ["GAIN_METHODS", "Gain", "ray_gain", "scan_gain", "scan_gains"]
@@ -254,12 +255,12 @@ def _gauss_scales(entry: np.ndarray, n: int, params: SensorParams, work: np.ndar
     with the truncation normaliser once per cell; no cell's CDF value is cached yet."""
     sig, g_scale, cdf_at = work[_SIG], work[_G_SCALE], work[_CDF_AT]
     z_min, z_max, w_hit = params.z_min_m, params.z_max_m, params.w_hit
-    sigma_a, sigma_b = params.sigma_a_m, params.sigma_b_per_m
+    sigma_a, sigma_lin, sigma_b = params.sigma_a_m, params.sigma_linear, params.sigma_b_per_m
     for k in range(n):
         cdf_at[k] = -1.0
         if entry[k] >= z_min and w_hit > 0.0:
             d = entry[k]
-            sd_k = sigma_a + sigma_b * d * d
+            sd_k = sigma_at(d, sigma_a, sigma_lin, sigma_b)
             sig[k] = 1.0 / (_SQRT2 * sd_k)
             norm = 1.0  # the truncation normaliser is 1.0 in double this far from both ends
             if z_max - d < _UNIT_NORM * sd_k or d - z_min < _UNIT_NORM * sd_k:
@@ -522,7 +523,8 @@ def _band_m(sensor: BeamModel, tolerance: float = BAND_TOLERANCE) -> float:
 
     The truncated Gaussian's density is at most ``2 w_hit / (sqrt(2 pi) sigma_min)`` (its normaliser
     is >= 1/2 for a mean in range) times ``exp(-t^2 / (2 sigma^2))`` at distance ``t``, with
-    ``sigma <= sigma(z_max)``; the floor's density is ``w_rand / (z_max - z_min)``.
+    ``sigma <= sigma(z_max)`` (every term of ``sigma(d)`` grows with ``d``, so ``sigma(z_min)`` is its
+    least value and ``sigma(z_max)`` its largest); the floor's density is ``w_rand / (z_max - z_min)``.
     """
     w_hit = sensor.w_hit
     w_rand = max(1.0 - w_hit - sensor.w_short, 0.0)

@@ -86,7 +86,7 @@ def likelihood_numpy(sensor: BeamModel, entry_m: np.ndarray, z: float) -> np.nda
         return np.concatenate([np.where(blind, 1.0, s.w_max), [s.q_max]])
     uniform = 1.0 / (s.z_max_m - s.z_min_m)
     d = entry_m
-    sig = s.sigma_a_m + s.sigma_b_per_m * d**2
+    sig = s.sigma_a_m + s.sigma_linear * d + s.sigma_b_per_m * d**2
     norm = 0.5 * (erf((s.z_max_m - d) / (sig * np.sqrt(2.0))) - erf((s.z_min_m - d) / (sig * np.sqrt(2.0))))
     with np.errstate(invalid="ignore", divide="ignore"):  # blind cells may have norm 0; masked below
         gauss = np.exp(-0.5 * ((z - d) / sig) ** 2) / (sig * np.sqrt(2.0 * np.pi) * norm)

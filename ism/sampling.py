@@ -48,6 +48,7 @@ __all__ = [
     "sample_from_uniforms_into",
     "sample_into",
     "set_pcg64_state",
+    "sigma_at",
 ]
 
 
@@ -699,6 +700,16 @@ def expm1_numpy(x: float) -> float:
 
 
 # -------------------------------------------------------------------------------- the sampler
+@njit(cache=True, inline="always")
+def sigma_at(d: float, sigma_a: float, sigma_linear: float, sigma_b: float) -> float:
+    """The hit noise ``sigma(d) = sigma_a + sigma_linear d + sigma_b d^2`` at a finite ``d >= 0``.
+
+    Summed as ``(sigma_a + sigma_b d d) + sigma_linear d``: with ``sigma_linear = 0`` the last term
+    adds an exact 0.0, so the value is, bit for bit, the quadratic model's ``sigma_a + sigma_b d d``.
+    """
+    return sigma_a + sigma_b * d * d + sigma_linear * d
+
+
 @njit(cache=True, nogil=True)
 def _sample_core(
     d: np.ndarray,
@@ -709,6 +720,7 @@ def _sample_core(
     w_hit: float,
     sigma_a: float,
     sigma_b: float,
+    sigma_linear: float,
     w_max: float,
     q_max: float,
     w_short: float,
@@ -735,7 +747,7 @@ def _sample_core(
             v = (pick - w_max) / keep if w_max < 1.0 else pick
             returned = True
             if v < w_hit:  # the truncated Gaussian, by inverting its CDF
-                s = sigma_a + sigma_b * di * di
+                s = sigma_at(di, sigma_a, sigma_linear, sigma_b)
                 lo = ndtr((z_min - di) / s)
                 hi = ndtr((z_max - di) / s)
                 z = di + s * ndtri(lo + ui * (hi - lo))
@@ -759,6 +771,7 @@ def sample_into(
     w_hit: float,
     sigma_a: float,
     sigma_b: float,
+    sigma_linear: float,
     w_max: float,
     q_max: float,
     w_short: float,
@@ -781,6 +794,7 @@ def sample_into(
     :param w_hit: ``w_hit``.
     :param sigma_a: ``sigma_a_m``.
     :param sigma_b: ``sigma_b_per_m``.
+    :param sigma_linear: ``sigma_linear``.
     :param w_max: ``w_max``.
     :param q_max: ``q_max``.
     :param w_short: ``w_short``.
@@ -800,7 +814,20 @@ def sample_into(
     for i in range(n):
         u[i] = next_double(state)
     _sample_core(
-        first_hit_m, u_pick, u, z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, out
+        first_hit_m,
+        u_pick,
+        u,
+        z_min,
+        z_max,
+        w_hit,
+        sigma_a,
+        sigma_b,
+        sigma_linear,
+        w_max,
+        q_max,
+        w_short,
+        lambda_short,
+        out,
     )
 
 
@@ -812,6 +839,7 @@ def sample_from_uniforms_into(
     w_hit: float,
     sigma_a: float,
     sigma_b: float,
+    sigma_linear: float,
     w_max: float,
     q_max: float,
     w_short: float,
@@ -827,5 +855,18 @@ def sample_from_uniforms_into(
     if u_pick.shape[0] < n or u.shape[0] < n or out.shape[0] < n:
         raise ValueError("u_pick, u and out must have at least first_hit_m.shape[0] entries")
     _sample_core(
-        first_hit_m, u_pick, u, z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lambda_short, out
+        first_hit_m,
+        u_pick,
+        u,
+        z_min,
+        z_max,
+        w_hit,
+        sigma_a,
+        sigma_b,
+        sigma_linear,
+        w_max,
+        q_max,
+        w_short,
+        lambda_short,
+        out,
     )

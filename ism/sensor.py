@@ -9,9 +9,10 @@ of the first occupied cell of the ray):
 with ``w_rand = 1 - w_hit - w_short``, ``Nt`` the Gaussian truncated to ``[z_min, z_max]``,
 ``U`` uniform on ``[z_min, z_max)``, ``Short`` the exponential of Thrun et al. (2005, sec. 6.3)
 on ``[z_min, d)`` (its weight joins ``w_rand`` when ``d = z_min`` leaves it no room) and
-``sigma(d) = sigma_a_m + sigma_b_per_m * d**2``. A max reading (no return) has mass ``w_max``
-given a hit and ``q_max`` given nothing in range. Returns and the max mass integrate to 1 for
-every ``d``.
+``sigma(d) = sigma_a_m + sigma_linear * d + sigma_b_per_m * d**2`` (a floor, a term that grows with
+range as a heading error makes it, and the quadratic term of depth cameras). A max reading (no
+return) has mass ``w_max`` given a hit and ``q_max`` given nothing in range. Returns and the max
+mass integrate to 1 for every ``d``.
 
 Readings: ``z >= z_max``, ``+inf``, ``NaN`` and the sensor's ``no_return`` code are max
 readings. A first hit closer than ``z_min`` (inside the blind zone) gives no return, as depth
@@ -28,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from ism._checks import as_real_array, check_finite_scalar, check_fraction, check_positive_int, check_vector
-from ism.sampling import pcg64_state, sample_from_uniforms_into, sample_into, set_pcg64_state
+from ism.sampling import pcg64_state, sample_from_uniforms_into, sample_into, set_pcg64_state, sigma_at
 
 __all__ = ["BeamModel", "SensorParams", "lidar", "kinect", "xtion", "hokuyo"]
 
@@ -57,6 +58,7 @@ class SensorParams(NamedTuple):
     w_hit: float
     sigma_a_m: float
     sigma_b_per_m: float
+    sigma_linear: float
     w_max: float
     q_max: float
     w_short: float
@@ -92,7 +94,7 @@ def _obstacle_terms(z: float, d: float, params: SensorParams, uniform: float, re
         else:
             value = w_short * uniform
     if w_hit > 0.0:
-        s = params.sigma_a_m + params.sigma_b_per_m * d * d
+        s = sigma_at(d, params.sigma_a_m, params.sigma_linear, params.sigma_b_per_m)
         x = (z - d) / s if abs(z - d) < reach * s else math.inf
         if x * x < params.cut_x2:
             norm = 1.0
@@ -202,7 +204,7 @@ def return_mass(lo: float, hi: float, d: float, params: SensorParams) -> float:
         else:
             mass += w_short * (hi - lo) / span
     if w_hit > 0.0:
-        s = params.sigma_a_m + params.sigma_b_per_m * d * d
+        s = sigma_at(d, params.sigma_a_m, params.sigma_linear, params.sigma_b_per_m)
         xa, xb = (lo - d) / s, (hi - d) / s
         cut_x2 = params.cut_x2
         if not (xa * xa >= cut_x2 and xb * xb >= cut_x2 and xa * xb > 0.0):
@@ -260,6 +262,7 @@ _FLOAT_FIELDS = (
     "w_hit",
     "sigma_a_m",
     "sigma_b_per_m",
+    "sigma_linear",
     "w_max",
     "q_max",
     "w_short",
@@ -275,8 +278,11 @@ class BeamModel:
     :param z_min_m: minimum range; cells entered closer than this are not observable.
     :param z_max_m: maximum range; rays end here and readings at or beyond it are max readings.
     :param w_hit: weight of the Gaussian hit term among the returns given an obstacle.
-    :param sigma_a_m: constant part of the hit noise ``sigma(d) = a + b d^2``, > 0 (the floor).
-    :param sigma_b_per_m: quadratic part of the hit noise, >= 0 (depth cameras).
+    :param sigma_a_m: constant part of the hit noise
+        ``sigma(d) = sigma_a_m + sigma_linear d + sigma_b_per_m d^2``, > 0 (the floor), metres.
+    :param sigma_b_per_m: quadratic part of the hit noise, >= 0 (depth cameras), 1/m.
+    :param sigma_linear: linear part of the hit noise, >= 0, metres of noise per metre of range
+        (dimensionless; a heading error of ``e`` rad moves a return at ``d`` by about ``e d``).
     :param w_max: probability of a max reading (no return) given an obstacle in range.
     :param q_max: probability of a max reading given nothing in range (close to 1).
     :param w_short: weight of the short-reading exponential term (0 disables it).
@@ -300,6 +306,7 @@ class BeamModel:
     n_rays: int = 360
     fov_rad: float = 2.0 * math.pi
     name: str = "beam"
+    sigma_linear: float = 0.0
     _cut_x2: float = field(init=False, repr=False, compare=False, default=math.inf)
 
     def __post_init__(self) -> None:
@@ -318,6 +325,9 @@ class BeamModel:
             raise ValueError(
                 f"sigma_b_per_m * z_max_m**2 must be < {_SIGMA_CEILING_M:.0e} m, got {sigma_b * z_max * z_max}"
             )
+        sigma_lin = check_finite_scalar(self.sigma_linear, "sigma_linear", nonnegative=True)
+        if not sigma_lin * z_max < _SIGMA_CEILING_M:
+            raise ValueError(f"sigma_linear * z_max_m must be < {_SIGMA_CEILING_M:.0e} m, got {sigma_lin * z_max}")
         check_fraction(self.w_max, "w_max")
         check_fraction(self.q_max, "q_max")
         check_finite_scalar(self.lambda_short_per_m, "lambda_short_per_m", positive=True)
@@ -336,7 +346,7 @@ class BeamModel:
         floor = _w_rand(w_hit, w_short) / (z_max - z_min)
         if w_hit > 0.0 and floor > 0.0:
             # The truncated Gaussian's normaliser is >= 1/2 for a mean inside [z_min, z_max].
-            s_min = self.sigma_a_m + self.sigma_b_per_m * z_min * z_min
+            s_min = float(self.sigma_m(z_min))  # sigma grows with d: its least value is at z_min
             peak = 2.0 * w_hit * _INV_SQRT_2PI / s_min
             object.__setattr__(self, "_cut_x2", 2.0 * (max(math.log(peak / floor), 0.0) + _BELOW_ROUNDING))
 
@@ -350,9 +360,10 @@ class BeamModel:
         return np.linspace(-0.5 * self.fov_rad, 0.5 * self.fov_rad, self.n_rays)
 
     def sigma_m(self, d_m: np.ndarray | float) -> np.ndarray:
-        """Hit noise ``sigma(d) = sigma_a_m + sigma_b_per_m * d**2`` in metres."""
+        """Hit noise ``sigma(d) = sigma_a_m + sigma_linear * d + sigma_b_per_m * d**2`` in metres
+        (summed as :func:`sigma_at` sums it)."""
         d = np.asarray(d_m, dtype=np.float64)
-        return self.sigma_a_m + self.sigma_b_per_m * d * d
+        return self.sigma_a_m + self.sigma_b_per_m * d * d + self.sigma_linear * d
 
     def kernel_params(self) -> SensorParams:
         """The scalars the numba kernels take, by name (:class:`SensorParams`)."""
@@ -362,6 +373,7 @@ class BeamModel:
             self.w_hit,
             self.sigma_a_m,
             self.sigma_b_per_m,
+            self.sigma_linear,
             self.w_max,
             self.q_max,
             self.w_short,
@@ -450,6 +462,7 @@ class BeamModel:
             self.w_hit,
             self.sigma_a_m,
             self.sigma_b_per_m,
+            self.sigma_linear,
             self.w_max,
             self.q_max,
             self.w_short,

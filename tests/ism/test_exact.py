@@ -202,6 +202,33 @@ def test_synergistic_one_ray_equals_ray_posterior(reading, seed):
     assert update.entropy_change_bits == pytest.approx(np.sum(h(expected) - h(before.ravel()[cells])), abs=1e-9)
 
 
+RANGE_SENSOR = ism.lidar(n_rays=1, max_range_m=1.2, z_min_m=0.05, sigma_a_m=0.01, sigma_linear=0.04, sigma_b_per_m=0.03)
+
+
+@pytest.mark.parametrize("method", ["exact", "sequential"])
+@pytest.mark.parametrize("reading", [0.31, 0.77, 1.05, np.inf])
+def test_update_with_range_noise_equals_enumeration(method, reading):
+    """A 12-cell ray under sigma(d) = a + b d + c d^2: the kernel's posterior equals enumeration of
+    eq. 5 over the NumPy reference likelihood (which computes sigma on its own)."""
+    from ism.reference import likelihood_numpy
+
+    rng = np.random.default_rng(int(100 * min(reading, 9.0)))
+    grid = OccupancyGrid((1, 12), 0.1, prior=rng.uniform(0.05, 0.9, (1, 12)), outside_prior=0.0)
+    pose = (0.02, 0.05, 0.0)
+    ray = traverse_ray(grid, pose[0], pose[1], pose[2], RANGE_SENSOR.z_max_m)  # the first cell is blind
+    prior = grid.prob[ray.rows, ray.cols].copy()
+    brute, _ = ray_posterior_bruteforce(prior, likelihood_numpy(RANGE_SENSOR, ray.entry_m, reading))
+    update_scan(grid, pose, [0.0], [reading], RANGE_SENSOR, method=method)
+    seen = ray.entry_m >= RANGE_SENSOR.z_min_m
+    got = grid.prob[ray.rows, ray.cols]
+    np.testing.assert_allclose(got[seen], np.clip(brute, grid.p_min, grid.p_max)[seen], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(got[~seen], prior[~seen])
+    if np.isfinite(reading):  # the linear term matters for a return: without it the posterior differs
+        flat = ism.lidar(n_rays=1, max_range_m=1.2, z_min_m=0.05, sigma_a_m=0.01, sigma_b_per_m=0.03)
+        other, _ = ray_posterior_bruteforce(prior, likelihood_numpy(flat, ray.entry_m, reading))
+        assert np.max(np.abs(other - brute)) > 1e-3
+
+
 def test_synergistic_two_rays_equals_product_formula():
     grid = random_grid(7)
     before = grid.prob.ravel().copy()

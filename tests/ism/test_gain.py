@@ -18,6 +18,8 @@ SENSORS = {
     "no_floor": ism.lidar(max_range_m=1.0, w_hit=1.0),  # every return from a hit is Gaussian
     "kinect": ism.kinect(max_range_m=1.3),
     "short": ism.lidar(max_range_m=1.0, w_short=0.1, lambda_short_per_m=2.0),
+    # sigma(d) = 1 cm + 5 cm per m + 2 cm per m^2: all three terms matter within the metre
+    "range_noise": ism.lidar(max_range_m=1.0, sigma_a_m=0.01, sigma_linear=0.05, sigma_b_per_m=0.02),
 }
 
 
@@ -68,7 +70,7 @@ def test_exact_gain_equals_brute_force(name, mixed):
         assert got.bits >= -1e-12
 
 
-@pytest.mark.parametrize("name", ["lidar", "kinect", "no_floor"])
+@pytest.mark.parametrize("name", ["lidar", "kinect", "no_floor", "range_noise"])
 @pytest.mark.parametrize("mixed", [False, True])
 def test_banded_gain_stays_within_its_bound(name, mixed):
     sensor = SENSORS[name]

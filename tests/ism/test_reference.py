@@ -17,8 +17,9 @@ from ism.reference import synergistic_update_numpy
         ism.lidar(n_rays=48, max_range_m=4.0),
         ism.kinect(n_rays=32),
         ism.lidar(n_rays=16, max_range_m=3.0, w_short=0.1, z_min_m=0.0),
+        ism.lidar(n_rays=40, max_range_m=4.0, sigma_a_m=0.01, sigma_linear=0.02, sigma_b_per_m=0.005),
     ],
-    ids=["lidar", "kinect", "lidar_short"],
+    ids=["lidar", "kinect", "lidar_short", "range_noise"],
 )
 def test_numba_scan_equals_numpy_reference(seed, sensor):
     rng = np.random.default_rng(seed)

@@ -220,6 +220,9 @@ SENSORS = {
     "no_blind_zone": ism.lidar(z_min_m=0.0, sigma_a_m=0.5, q_max=0.5),
     "wide_noise": ism.kinect(sigma_a_m=2.0, sigma_b_per_m=0.5, w_hit=1.0, w_max=0.0, q_max=0.0),
     "hokuyo": ism.hokuyo(),
+    "range_noise": ism.lidar(
+        max_range_m=30.0, sigma_a_m=0.01, sigma_linear=0.01, sigma_b_per_m=1e-4, w_hit=0.8, w_short=0.1
+    ),
 }
 
 
@@ -241,6 +244,7 @@ def sensor_args(sensor: ism.BeamModel) -> tuple[float, ...]:
         sensor.w_hit,
         sensor.sigma_a_m,
         sensor.sigma_b_per_m,
+        sensor.sigma_linear,
         sensor.w_max,
         sensor.q_max,
         sensor.w_short,
@@ -268,13 +272,14 @@ def test_sample_equals_numpy_sampler_bit_for_bit(name):
     short_share=st.floats(0.0, 1.0),
     sigma_a=st.floats(1e-9, 3.0),
     sigma_b=st.floats(0.0, 0.5),
+    sigma_lin=st.floats(0.0, 0.5),
     w_max=st.floats(0.0, 1.0),
     q_max=st.floats(0.0, 1.0),
     lam=st.floats(1e-3, 1e3),
     seed=st.integers(0, 2**32 - 1),
 )
 def test_sample_equals_numpy_sampler_for_any_parameters(
-    z_min, span, w_hit, short_share, sigma_a, sigma_b, w_max, q_max, lam, seed
+    z_min, span, w_hit, short_share, sigma_a, sigma_b, sigma_lin, w_max, q_max, lam, seed
 ):
     w_short = (1.0 - w_hit) * short_share
     assume(w_hit + w_short <= 1.0)  # rounding can push the sum an ulp past 1
@@ -285,6 +290,7 @@ def test_sample_equals_numpy_sampler_for_any_parameters(
         w_short=w_short,
         sigma_a_m=sigma_a,
         sigma_b_per_m=sigma_b,
+        sigma_linear=sigma_lin,
         w_max=w_max,
         q_max=q_max,
         lambda_short_per_m=lam,
@@ -348,10 +354,10 @@ def test_kernels_refuse_short_scratch_arrays():
 @njit
 def _sample_envs(first_hit, params, states, u_pick, u, out):
     """A batch as the simulation runs it: one state row and one row of rays per env."""
-    z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lam = params
+    z_min, z_max, w_hit, sigma_a, sigma_b, sigma_lin, w_max, q_max, w_short, lam = params
     for k in range(first_hit.shape[0]):
         sampling.sample_into(
-            first_hit[k], z_min, z_max, w_hit, sigma_a, sigma_b, w_max, q_max, w_short, lam,
+            first_hit[k], z_min, z_max, w_hit, sigma_a, sigma_b, sigma_lin, w_max, q_max, w_short, lam,
             states[k], u_pick, u, out[k],
         )  # fmt: skip
 

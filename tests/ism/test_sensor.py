@@ -18,6 +18,10 @@ MODELS = {
     "kinect": ism.kinect(),
     "xtion": ism.xtion(),
     "hokuyo": ism.hokuyo(),
+    # all three noise terms: 2 cm + 1 cm per m + 0.5 mm per m^2, as a scanner with heading error
+    "range_noise": ism.lidar(
+        max_range_m=30.0, sigma_a_m=0.02, sigma_linear=0.01, sigma_b_per_m=5e-4, w_hit=0.8, w_short=0.1
+    ),
 }
 
 
@@ -150,6 +154,9 @@ def test_presets_carry_cited_parameters():
         (dict(w_hit=0.8, w_short=0.3), "w_hit \\+ w_short"),
         (dict(sigma_a_m=0.0), "sigma_a_m"),
         (dict(sigma_b_per_m=-1.0), "sigma_b_per_m"),
+        (dict(sigma_linear=-0.01), "sigma_linear"),
+        (dict(sigma_linear=float("inf")), "sigma_linear"),
+        (dict(sigma_linear=1e99, z_max_m=100.0), "sigma_linear"),
         (dict(q_max=float("nan")), "q_max"),
         (dict(n_rays=0), "n_rays"),
         (dict(lambda_short_per_m=0.0), "lambda_short_per_m"),
@@ -214,3 +221,26 @@ def test_kernel_params_name_every_field():
         assert getattr(params, name) == getattr(sensor, name), name
     assert math.isfinite(params.cut_x2) and params.cut_x2 > 0.0
     assert ism.lidar(w_hit=0.0).kernel_params().cut_x2 == math.inf
+
+
+def test_sigma_has_a_floor_a_linear_and_a_quadratic_term():
+    sensor = ism.lidar(max_range_m=30.0, sigma_a_m=0.02, sigma_linear=0.01, sigma_b_per_m=5e-4)
+    d = np.array([0.0, 1.0, 10.0, 20.0])
+    np.testing.assert_allclose(sensor.sigma_m(d), 0.02 + 0.01 * d + 5e-4 * d**2, rtol=1e-15)
+    # Without the linear term sigma is the quadratic model's, bit for bit (the frozen kernels rely on it).
+    quad = ism.kinect()
+    np.testing.assert_array_equal(quad.sigma_m(d), quad.sigma_a_m + quad.sigma_b_per_m * d * d)
+    with pytest.raises(TypeError, match="sigma_linear"):
+        ism.BeamModel(sigma_linear="0.1")
+
+
+def test_linear_noise_widens_the_hit_peak_with_range():
+    flat = ism.lidar(max_range_m=30.0, sigma_a_m=0.02, w_hit=1.0, w_max=0.0)
+    grows = ism.lidar(max_range_m=30.0, sigma_a_m=0.02, sigma_linear=0.01, w_hit=1.0, w_max=0.0)
+    for d in (1.0, 10.0, 20.0):
+        s = 0.02 + 0.01 * d
+        # the peak of a Gaussian of that sigma (the truncation is 1 this far from both ends)
+        assert float(grows.pdf(d, d)) == pytest.approx(1.0 / (s * math.sqrt(2.0 * math.pi)), rel=1e-12)
+        # one sigma out it keeps exp(-1/2) of the peak
+        assert float(grows.pdf(d + s, d)) == pytest.approx(float(grows.pdf(d, d)) * math.exp(-0.5), rel=1e-12)
+    assert float(flat.pdf(10.0, 10.0)) == pytest.approx(1.0 / (0.02 * math.sqrt(2.0 * math.pi)), rel=1e-12)
