@@ -1,4 +1,5 @@
-"""Mapping a recorded laser log with any scan-update method, and scoring maps on held-out scans."""
+"""Mapping a recorded laser log (a CARMEN log or a ROS bag) with any scan-update method, and scoring
+maps on held-out scans."""
 
 from __future__ import annotations
 
@@ -10,13 +11,43 @@ from dataclasses import dataclass
 import numpy as np
 
 from ism._checks import check_finite_scalar, check_positive_int
+from ism.bags import is_bag, read_bag
 from ism.evidence import scan_log_evidence
 from ism.grid import OccupancyGrid
-from ism.io import LaserLog
+from ism.io import LaserLog, read_carmen
 from ism.sensor import BeamModel, lidar
 from ism.update import METHODS, update_scan
 
-__all__ = ["LogMapResult", "grid_for_log", "heldout_log_likelihood", "log_sensor", "map_log", "split_scans"]
+__all__ = [
+    "LogMapResult",
+    "grid_for_log",
+    "heldout_log_likelihood",
+    "log_sensor",
+    "map_log",
+    "read_log",
+    "sensor_for_log",
+    "split_scans",
+]
+
+
+def read_log(path, no_return_m: float | None = 50.0, **bag_options) -> LaserLog:
+    """A laser log: a ROS bag (:func:`ism.bags.read_bag`, given ``bag_options``) or a CARMEN log
+    (:func:`ism.io.read_carmen`), told apart by the path (:func:`ism.bags.is_bag`).
+
+    :param no_return_m: a CARMEN log's no-return code (a bag's messages state their own limits).
+    :param bag_options: ``scan_topic``, ``odom_topic``, ``base_frame``, ``laser_frame``,
+        ``fixed_frame``; those that are None are left at :func:`~ism.bags.read_bag`'s defaults.
+    :raises ValueError: for a bad log, or bag options given with a CARMEN log.
+    """
+    given = {k: v for k, v in bag_options.items() if v is not None}
+    if is_bag(path):
+        return read_bag(path, **given)
+    if given:
+        raise ValueError(
+            f"{', '.join(sorted(given))} apply to ROS bags only (a .bag, .db3 or .mcap file or a ROS 2 bag "
+            f"folder); {str(path)!r} is read as a CARMEN log"
+        )
+    return read_carmen(path, no_return_m=no_return_m)
 
 
 def log_sensor(bearings_rad: np.ndarray, max_range_m: float = 30.0, **overrides) -> BeamModel:
@@ -31,6 +62,15 @@ def log_sensor(bearings_rad: np.ndarray, max_range_m: float = 30.0, **overrides)
     span = float(np.max(bearings_rad) - np.min(bearings_rad)) if len(bearings_rad) > 1 else 0.0
     params = dict(w_hit=0.8, sigma_a_m=0.05, w_short=0.1, lambda_short_per_m=0.5, w_max=0.02, q_max=0.98)
     return lidar(len(bearings_rad), max(span, 1e-6), max_range_m, **{**params, "name": "sick-lms", **overrides})
+
+
+def sensor_for_log(log: LaserLog, max_range_m: float | None = None, **overrides) -> BeamModel:
+    """:func:`log_sensor` for ``log``: ``z_max`` is ``max_range_m``, else the log's own ``range_max_m``
+    (a ROS bag states it), else 30 m; ``z_min`` the log's ``range_min_m`` where it states one."""
+    z_max = max_range_m if max_range_m is not None else (log.range_max_m or 30.0)
+    if log.range_min_m is not None:
+        overrides = {"z_min_m": log.range_min_m, **overrides}
+    return log_sensor(log.bearings_rad, max_range_m=z_max, **overrides)
 
 
 def grid_for_log(

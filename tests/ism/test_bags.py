@@ -15,8 +15,9 @@ import pytest
 from envs.env import ActiveMappingEnv
 from ism.bags import BagError, bag_topics, compose, interpolate_poses, is_bag, read_bag, yaw_from_quaternion
 from ism.io import LaserLog
-from ism.logmap import grid_for_log, log_sensor, map_log
+from ism.logmap import grid_for_log, log_sensor, map_log, read_log, sensor_for_log
 from tests.ism.bagfiles import KINDS, BagSpec, planar_inverse, write_bag
+from tests.ism.test_io import flaser
 
 T0_NS = 1_700_000_000 * 10**9  # stamps since 1970, as a robot's clock gives them
 PERIOD_NS = 100_000_000  # 10 Hz scans
@@ -271,3 +272,17 @@ def test_a_path_that_is_no_bag_is_refused(tmp_path, episode):
     path = write_bag(tmp_path / "ok", "mcap", spec_of(episode))
     shutil.copy(next(path.glob("*.mcap")), tmp_path / "single.mcap")  # a ROS 2 storage file on its own reads too
     assert len(read_bag(tmp_path / "single.mcap", odom_topic="/odom")) == len(episode[0])
+
+
+def test_read_log_tells_bags_from_carmen_logs_and_the_sensor_takes_the_bag_limits(tmp_path, episode):
+    path = write_bag(tmp_path / "r2", "sqlite3", spec_of(episode))
+    log = read_log(path, odom_topic="/odom", scan_topic=None, base_frame=None)
+    np.testing.assert_array_equal(log.ranges_m, direct_log(episode).ranges_m)
+    sensor = sensor_for_log(log)
+    assert sensor.z_max_m == 3.0 and sensor.z_min_m == float(np.float32(0.1))
+    assert sensor_for_log(log, max_range_m=2.0).z_max_m == 2.0
+    carmen = tmp_path / "one.log"
+    carmen.write_text(flaser([1.0, 2.0, 3.0]))
+    assert sensor_for_log(read_log(carmen)).z_max_m == 30.0  # a CARMEN log states no limits
+    with pytest.raises(ValueError, match="odom_topic, scan_topic apply to ROS bags only"):
+        read_log(carmen, scan_topic="/scan", odom_topic="/odom")
