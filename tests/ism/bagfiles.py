@@ -1,4 +1,5 @@
-"""Writing small ROS bags for the tests, with rosbags' own writers: ROS 1, ROS 2 sqlite3, ROS 2 MCAP.
+"""Writing small ROS bags for the tests, with rosbags' own writers: ROS 1, ROS 2 sqlite3, ROS 2 MCAP;
+and the simulated episode of the env they are written from.
 
 A bag is written from arrays whose values are known, so that what :func:`ism.bags.read_bag`
 reads back can be compared with them: scans (``LaserScan``), poses as ``nav_msgs/Odometry`` or as
@@ -19,7 +20,9 @@ from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from envs.env import ActiveMappingEnv
 from ism.bags import yaw_from_quaternion
+from ism.io import LaserLog
 
 #: The three kinds of bag: ROS 1, and ROS 2 in each storage format.
 KINDS = ("ros1", "sqlite3", "mcap")
@@ -215,3 +218,49 @@ def write_bag(path: Path, kind: str, spec: BagSpec) -> Path:
             latest = max(latest, int(stamp))
             out.write(spec.scan_topic, latest, _scan(out, spec, stamp, ranges))
     return path
+
+
+T0_NS = 1_700_000_000 * 10**9  # stamps since 1970, as a robot's clock gives them
+PERIOD_NS = 100_000_000  # 10 Hz scans
+
+
+def simulated_episode() -> tuple:
+    """A short episode of the default env with random actions: the sensor's poses, readings and angles."""
+    env = ActiveMappingEnv()
+    env.reset(seed=3)
+    rng = np.random.default_rng(3)
+    poses, readings = [env.pose], [env.readings_m.copy()]
+    for _ in range(24):
+        env.step(int(rng.integers(3)))
+        poses.append(env.pose)
+        readings.append(env.readings_m.copy())
+    sensor = env.config.sensor
+    env.close()
+    stamps = T0_NS + PERIOD_NS * np.arange(len(poses), dtype=np.int64)
+    return np.array(poses), np.array(readings), env.angles_rad.copy(), sensor, stamps
+
+
+def spec_of(episode, **changes) -> BagSpec:
+    poses, readings, angles, sensor, stamps = episode
+    fields = dict(
+        scan_stamps_ns=list(stamps),
+        ranges=list(readings),
+        pose_stamps_ns=list(stamps),
+        base_poses=poses,
+        angle_min=float(angles[0]),
+        angle_increment=float(angles[1] - angles[0]),
+        range_min=sensor.z_min_m,
+        range_max=sensor.z_max_m,
+    )
+    return BagSpec(**{**fields, **changes})
+
+
+def direct_log(episode) -> LaserLog:
+    """The episode's own readings and poses, fed straight to the mapper: the readings as a LaserScan
+    holds them (float32), a reading at the sensor's maximum a max reading (inf), the bearings
+    those of float32 ``angle_min`` and ``angle_increment``."""
+    poses, readings, angles, sensor, stamps = episode
+    ranges = readings.astype(np.float32).astype(np.float64)
+    ranges[ranges >= np.float32(sensor.z_max_m)] = np.inf
+    bearings = float(np.float32(angles[0])) + np.arange(angles.size) * float(np.float32(angles[1] - angles[0]))
+    return LaserLog(ranges, poses, bearings, stamps * 1e-9, np.arange(len(poses)) + 1, "direct")

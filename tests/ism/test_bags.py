@@ -12,15 +12,11 @@ import shutil
 import numpy as np
 import pytest
 
-from envs.env import ActiveMappingEnv
 from ism.bags import BagError, bag_topics, compose, interpolate_poses, is_bag, read_bag, yaw_from_quaternion
 from ism.io import LaserLog
 from ism.logmap import grid_for_log, log_sensor, map_log, read_log, sensor_for_log
-from tests.ism.bagfiles import KINDS, BagSpec, planar_inverse, write_bag
+from tests.ism.bagfiles import KINDS, direct_log, planar_inverse, simulated_episode, spec_of, write_bag
 from tests.ism.test_io import flaser
-
-T0_NS = 1_700_000_000 * 10**9  # stamps since 1970, as a robot's clock gives them
-PERIOD_NS = 100_000_000  # 10 Hz scans
 
 
 def bag_path(tmp_path, kind: str, name: str = "episode"):
@@ -29,50 +25,12 @@ def bag_path(tmp_path, kind: str, name: str = "episode"):
 
 @pytest.fixture(scope="module")
 def episode():
-    """A short episode of the default env with random actions: the sensor's poses, readings and angles."""
-    env = ActiveMappingEnv()
-    env.reset(seed=3)
-    rng = np.random.default_rng(3)
-    poses, readings = [env.pose], [env.readings_m.copy()]
-    for _ in range(24):
-        env.step(int(rng.integers(3)))
-        poses.append(env.pose)
-        readings.append(env.readings_m.copy())
-    sensor = env.config.sensor
-    env.close()
-    stamps = T0_NS + PERIOD_NS * np.arange(len(poses), dtype=np.int64)
-    return np.array(poses), np.array(readings), env.angles_rad.copy(), sensor, stamps
+    return simulated_episode()
 
 
-def spec_of(episode, **changes) -> BagSpec:
-    poses, readings, angles, sensor, stamps = episode
-    fields = dict(
-        scan_stamps_ns=list(stamps),
-        ranges=list(readings),
-        pose_stamps_ns=list(stamps),
-        base_poses=poses,
-        angle_min=float(angles[0]),
-        angle_increment=float(angles[1] - angles[0]),
-        range_min=sensor.z_min_m,
-        range_max=sensor.z_max_m,
-    )
-    return BagSpec(**{**fields, **changes})
-
-
-def direct_log(episode) -> LaserLog:
-    """The episode's own readings and poses, fed straight to the mapper: the readings as a LaserScan
-    holds them (float32), a reading at the sensor's maximum a max reading (inf), the bearings
-    those of float32 ``angle_min`` and ``angle_increment``."""
-    poses, readings, angles, sensor, stamps = episode
-    ranges = readings.astype(np.float32).astype(np.float64)
-    ranges[ranges >= np.float32(sensor.z_max_m)] = np.inf
-    bearings = float(np.float32(angles[0])) + np.arange(angles.size) * float(np.float32(angles[1] - angles[0]))
-    return LaserLog(ranges, poses, bearings, stamps * 1e-9, np.arange(len(poses)) + 1, "direct")
-
-
-def mapped(log: LaserLog, method: str, frame: LaserLog | None = None) -> np.ndarray:
+def mapped(log: LaserLog, method: str) -> np.ndarray:
     sensor = log_sensor(log.bearings_rad, max_range_m=3.0)
-    grid = grid_for_log(frame or log, 0.05, sensor)
+    grid = grid_for_log(log, 0.05, sensor)
     map_log(log, method, grid, sensor)
     return grid.prob
 
