@@ -1,7 +1,8 @@
 """exactmap's core: occupancy grids updated by the exact inverse sensor model.
 
 Kaufman, Lee, Ai, Moskowitz, "Bayesian Occupancy Grid Mapping via an Exact Inverse Sensor
-Model", ACC 2016. Imports numpy, scipy and numba only.
+Model", ACC 2016. Imports numpy, scipy and numba only; ``ism.bags`` reads ROS bags with
+``rosbags``, which it imports inside its functions, so ``import ism`` does not load it.
 """
 
 from ism.approx import approx_update, logodds_update
