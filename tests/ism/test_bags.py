@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -244,3 +246,12 @@ def test_read_log_tells_bags_from_carmen_logs_and_the_sensor_takes_the_bag_limit
     assert sensor_for_log(read_log(carmen)).z_max_m == 30.0  # a CARMEN log states no limits
     with pytest.raises(ValueError, match="odom_topic, scan_topic apply to ROS bags only"):
         read_log(carmen, scan_topic="/scan", odom_topic="/odom")
+
+
+def test_import_ism_does_not_load_rosbags():
+    """The layering rule (ism imports numpy and numba): rosbags is imported inside ism.bags' functions only."""
+    code = (
+        "import sys, ism, ism.bags, ism.logmap, envs; print(sorted(m for m in sys.modules if m.startswith('rosbags')))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
