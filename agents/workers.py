@@ -1,0 +1,183 @@
+"""What an evaluation worker holds and does, whatever runs it: this process, a local worker
+process (:mod:`agents.process_pool`) or a Ray task (:mod:`agents.ray_backend`).
+
+An evaluation travels to its workers as an :class:`EvalSpec`: the env id and settings, the agent
+names, the seed and the PPO model's folder and fingerprint, never a live env or agent. Each worker
+process re-creates the env and the agents from it once (:class:`WorkerState`, cached per process
+by :func:`worker_state`, so the PPO model is loaded once per worker) and runs episodes by their
+``(agent, episode)`` index (:meth:`WorkerState.run`). A worker on another machine checks that the
+maps and the model it reads there are the ones the run was started with (by their hashes).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import traceback
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+
+from agents.base import Agent, base_env
+from agents.evaluation import SHIPPED_PPO, EpisodeResult, make_agent, model_fingerprint, run_episode
+from agents.records import comparable, describe_settings
+
+__all__ = ["EvalSpec", "Outcome", "WorkerState", "describe_error", "limit_threads", "run_task", "worker_state"]
+
+
+@dataclass(frozen=True)
+class EvalSpec:
+    """Everything a worker needs to run any episode of an evaluation (small and picklable).
+
+    :param env_id: a registered id.
+    :param env_kwargs: the settings for ``gymnasium.make`` (maps by path, or as a ``GridMap``).
+    :param agents: the agent names (keys of :data:`agents.evaluation.AGENTS`).
+    :param seed: episode ``i`` uses ``seed + i``.
+    :param ppo_model: the PPO run folder; None: the model shipped with the worker's own install.
+    :param ppo_fingerprint: :func:`agents.evaluation.model_fingerprint` of the model at the head,
+        checked by the workers (None when no agent is ``ppo``).
+    :param record: :func:`agents.records.describe_settings` of ``env_kwargs`` at the head, checked
+        by the workers (their map files must hash the same).
+    :param threads: torch and numba threads per worker process.
+    """
+
+    env_id: str
+    env_kwargs: dict[str, Any]
+    agents: tuple[str, ...]
+    seed: int
+    ppo_model: str | None
+    ppo_fingerprint: str | None
+    record: dict[str, Any]
+    threads: int = 1
+    key: str = field(init=False)
+
+    def __post_init__(self) -> None:
+        text = json.dumps([self.env_id, self.record, self.agents, self.seed, self.ppo_fingerprint], sort_keys=True)
+        object.__setattr__(self, "key", hashlib.sha256(text.encode()).hexdigest()[:16])
+
+
+@dataclass
+class Outcome:
+    """One finished task: the episode's result, or why it failed (``error``), and where it ran."""
+
+    agent: str
+    episode: int
+    result: EpisodeResult | None = None
+    error: str | None = None
+    where: str = ""
+
+
+def limit_threads(threads: int) -> None:
+    """Let torch and numba use at most ``threads`` threads in this process.
+
+    Workers that share the CPUs must not each start a pool as large as the machine: a small
+    convolution is about 100x slower when one of torch's threads waits for a descheduled one
+    (``agents.training.default_torch_threads``).
+    """
+    import numba
+    import torch
+
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    torch.set_num_threads(max(1, threads))
+
+
+def describe_error(err: BaseException) -> str:
+    """``Type: message`` of an exception and the line of the project's code that raised it."""
+    frames = [f for f in traceback.extract_tb(err.__traceback__) if f"{os.sep}site-packages{os.sep}" not in f.filename]
+    where = f" (at {os.path.basename(frames[-1].filename)}:{frames[-1].lineno})" if frames else ""
+    return f"{type(err).__name__}: {err}{where}"
+
+
+class WorkerState:
+    """The env and agents of one evaluation in one process, made from an :class:`EvalSpec`.
+
+    :param spec: the evaluation.
+    :param check_files: compare the maps and the model read here with the hashes in ``spec``
+        (for workers, which may run on other machines; the head made the hashes itself).
+    """
+
+    def __init__(self, spec: EvalSpec, check_files: bool = True) -> None:
+        self.spec = spec
+        if check_files:
+            here = describe_settings(spec.env_kwargs)
+            if comparable(here) != comparable(spec.record):
+                raise ValueError(
+                    f"the env settings read on this worker ({here}) differ from the run's ({spec.record}): "
+                    "every machine must hold the same map files at the same paths"
+                )
+        self.env = gym.make(spec.env_id, render_mode="rgb_array", **spec.env_kwargs)
+        base = base_env(self.env)
+        self.folder = base.folder
+        self._agents: dict[str, Agent] = {}
+        self._check_model = check_files
+
+    @property
+    def model_dir(self) -> str:
+        return str(SHIPPED_PPO if self.spec.ppo_model is None else self.spec.ppo_model)
+
+    def agent(self, name: str) -> Agent:
+        """The agent ``name``, made on first use (the PPO model is loaded once per process)."""
+        if name not in self._agents:
+            if name == "ppo" and self._check_model and self.spec.ppo_fingerprint is not None:
+                found = model_fingerprint(self.model_dir)
+                if found != self.spec.ppo_fingerprint:
+                    raise ValueError(
+                        f"the PPO model at {self.model_dir} on this worker is {found}, the run's is "
+                        f"{self.spec.ppo_fingerprint}: every machine must hold the same model"
+                    )
+            self._agents[name] = make_agent(name, self.env, self.model_dir)
+        return self._agents[name]
+
+    def map_name(self, episode: int) -> str:
+        """The file name of episode ``episode``'s map, or the env's own map (for failure reports)."""
+        if self.folder is not None:
+            return self.folder.files[episode % len(self.folder)].name
+        config = base_env(self.env).config
+        return str(config.map_path or getattr(config.map_source, "name", config.map_source))
+
+    def run(self, name: str, episode: int) -> EpisodeResult:
+        """Episode ``episode`` of agent ``name``: seed ``seed + episode``, map ``episode`` mod the folder's
+        size; the final frame is kept for episode 0 only (the one the report shows)."""
+        options = {"map_index": episode % len(self.folder)} if self.folder is not None else None
+        result = run_episode(self.env, self.agent(name), self.spec.seed + episode, options, self.spec.env_id, episode)
+        if episode != 0:
+            result.frame = None  # about 1 MB that nobody reads
+        return result
+
+    def outcome(self, name: str, episode: int, where: str = "") -> Outcome:
+        """:meth:`run` as an :class:`Outcome`: an exception from the episode's own input (a bad map
+        file, an agent that fails there) becomes its ``error``, naming the map."""
+        try:
+            return Outcome(name, episode, self.run(name, episode), where=where)
+        except Exception as err:  # noqa: BLE001  (any failure of one episode is reported, the others go on)
+            return Outcome(name, episode, error=f"map {self.map_name(episode)}: {describe_error(err)}", where=where)
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def run_task(spec: EvalSpec, name: str, episode: int, where: str = "") -> Outcome:
+    """Episode ``episode`` of agent ``name`` in this worker process, as an :class:`Outcome`; a worker
+    that cannot make the env or the agent here reports that as the episode's error."""
+    try:
+        state = worker_state(spec)
+    except Exception as err:  # noqa: BLE001  (reported per episode, like an episode's own failure)
+        return Outcome(name, episode, error=f"worker setup: {describe_error(err)}", where=where)
+    return state.outcome(name, episode, where)
+
+
+_STATE: dict[str, WorkerState] = {}
+
+
+def worker_state(spec: EvalSpec) -> WorkerState:
+    """This process's :class:`WorkerState` for ``spec``: made on the first task, reused by the next."""
+    state = _STATE.get(spec.key)
+    if state is None:
+        for old in _STATE.values():
+            old.close()
+        _STATE.clear()
+        limit_threads(spec.threads)
+        state = _STATE[spec.key] = WorkerState(spec)
+    return state
