@@ -290,6 +290,11 @@ class _Scans:
         if self.geometry is None:
             self._check_geometry(geometry, where)
             self.geometry, self.frame = geometry, _frame(msg.header.frame_id)
+        elif _frame(msg.header.frame_id) != self.frame:
+            raise BagError(
+                f"{where}: frame_id {msg.header.frame_id!r}, but the first scan's is {self.frame!r}; "
+                "one scan topic must come from one laser"
+            )
         elif ranges.size != self.geometry[0]:
             raise BagError(f"{where}: {ranges.size} ranges, but the first scan has {self.geometry[0]}")
         elif geometry != self.geometry:

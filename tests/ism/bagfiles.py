@@ -27,13 +27,15 @@ from ism.io import LaserLog
 #: The three kinds of bag: ROS 1, and ROS 2 in each storage format.
 KINDS = ("ros1", "sqlite3", "mcap")
 TF = "tf2_msgs/msg/TFMessage"
+OLD_TF = "tf/msg/tfMessage"
 
 
 def typestore(kind: str):
     """The message types of ROS 1 Noetic (with tf2's TFMessage, which rosbags' Noetic store lacks) or ROS 2 Humble."""
     if kind == "ros1":
         store = get_typestore(Stores.ROS1_NOETIC)
-        store.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", TF))
+        for name in (TF, OLD_TF):  # tf2's and ROS 1's older tf, the same fields
+            store.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", name))
         return store
     return get_typestore(Stores.ROS2_HUMBLE)
 
@@ -97,6 +99,8 @@ class BagSpec:
     laser_frame: str = "laser"
     odom_frame: str = "odom"
     extra_topics: dict = field(default_factory=dict)  # topic -> msgtype, written with no message
+    tf_msgtype: str = TF  # /tf's type (ROS 1 bags may have the older tf's)
+    frame_ids: Sequence[str] | None = None  # each scan's frame_id (default: laser_frame)
 
 
 class _Out:
@@ -148,9 +152,9 @@ class _Out:
         )
 
 
-def _scan(out: _Out, spec: BagSpec, stamp_ns: int, ranges: np.ndarray):
+def _scan(out: _Out, spec: BagSpec, stamp_ns: int, ranges: np.ndarray, frame: str):
     return out.store.types["sensor_msgs/msg/LaserScan"](
-        header=out.header(stamp_ns, spec.laser_frame),
+        header=out.header(stamp_ns, frame),
         angle_min=spec.angle_min,
         angle_max=spec.angle_min + (len(ranges) - 1) * spec.angle_increment,
         angle_increment=spec.angle_increment,
@@ -192,7 +196,7 @@ def write_bag(path: Path, kind: str, spec: BagSpec) -> Path:
         if spec.poses_as == "odom":
             out.connect(spec.odom_topic, "nav_msgs/msg/Odometry")
         if spec.poses_as == "tf" or spec.map_to_odom is not None:
-            out.connect("/tf", TF)
+            out.connect("/tf", spec.tf_msgtype)
         if spec.mount is not None:
             out.connect("/tf_static", TF)
         for topic, msgtype in spec.extra_topics.items():
@@ -212,11 +216,12 @@ def write_bag(path: Path, kind: str, spec: BagSpec) -> Path:
             elif spec.poses_as == "tf":
                 transforms.append(out.transform(stamp, spec.odom_frame, spec.base_frame, pose))
             if transforms:
-                out.write("/tf", latest, out.store.types[TF](transforms=transforms))
+                out.write("/tf", latest, out.store.types[spec.tf_msgtype](transforms=transforms))
         latest = -1
-        for stamp, ranges in zip(spec.scan_stamps_ns, spec.ranges):
+        frames = spec.frame_ids or [spec.laser_frame] * len(spec.ranges)
+        for stamp, ranges, frame in zip(spec.scan_stamps_ns, spec.ranges, frames):
             latest = max(latest, int(stamp))
-            out.write(spec.scan_topic, latest, _scan(out, spec, stamp, ranges))
+            out.write(spec.scan_topic, latest, _scan(out, spec, stamp, ranges, frame))
     return path
 
 

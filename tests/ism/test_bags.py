@@ -206,6 +206,19 @@ def test_scans_of_another_length_or_geometry_are_refused(tmp_path, episode):
         read_bag(write_bag(tmp_path / "r", "mcap", spec_of(episode, range_min=5.0)), odom_topic="/odom")
 
 
+def test_ros1_frames_with_a_slash_and_the_older_tf_message(tmp_path, episode):
+    """ROS 1 bags often write "/base_link" and may carry tf/tfMessage: both read as tf2 would."""
+    spec = spec_of(episode, poses_as="tf", tf_msgtype="tf/msg/tfMessage", base_frame="/base_link", laser_frame="/laser")
+    log = read_bag(write_bag(tmp_path / "old.bag", "ros1", spec), base_frame="base_link")
+    np.testing.assert_array_equal(log.poses, episode[0])
+
+
+def test_a_scan_topic_from_two_lasers_is_refused(tmp_path, episode):
+    frames = ["laser"] * 10 + ["laser_rear"] * 15
+    with pytest.raises(BagError, match=r"message 11: frame_id 'laser_rear', but the first scan's is 'laser'"):
+        read_bag(write_bag(tmp_path / "two.bag", "ros1", spec_of(episode, frame_ids=frames)), odom_topic="/odom")
+
+
 @pytest.mark.parametrize("kind", KINDS)
 def test_a_truncated_or_corrupt_bag_is_refused_naming_the_file(tmp_path, episode, kind):
     path = write_bag(bag_path(tmp_path, kind), kind, spec_of(episode))
