@@ -107,6 +107,10 @@ def interpolate_poses(times_ns: np.ndarray, poses: np.ndarray, query_ns: np.ndar
     times_ns = np.asarray(times_ns, dtype=np.int64)
     poses = np.asarray(poses, dtype=np.float64)
     query_ns = np.asarray(query_ns, dtype=np.int64)
+    if times_ns.ndim != 1 or times_ns.size < 1 or poses.shape != (times_ns.size, 3):
+        raise ValueError(f"times_ns must be (n,) with n >= 1 and poses (n, 3), got {times_ns.shape} and {poses.shape}")
+    if np.any(np.diff(times_ns) <= 0):
+        raise ValueError("times_ns must be strictly increasing")
     inside = (query_ns >= times_ns[0]) & (query_ns <= times_ns[-1])
     out = np.full((query_ns.size, 3), np.nan)
     k = np.clip(np.searchsorted(times_ns, query_ns, side="right") - 1, 0, times_ns.size - 1)

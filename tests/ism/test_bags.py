@@ -101,6 +101,10 @@ def test_interpolate_poses_goes_the_short_way_round_and_hits_stamps_exactly():
     np.testing.assert_array_equal(out[[1, 3, 5]], poses)
     np.testing.assert_allclose(out[2], [0.5, 1.0, math.pi])  # across the cut, not through 0
     np.testing.assert_allclose(out[4], [2.0, 2.0, 0.5 * (-math.pi + 0.1 - 1.0)])
+    with pytest.raises(ValueError, match="strictly increasing"):
+        interpolate_poses(times[::-1], poses, times)
+    with pytest.raises(ValueError, match=r"poses \(n, 3\)"):
+        interpolate_poses(times, poses[:2], times)
 
 
 def test_yaw_from_quaternion_matches_rotations_about_any_axis():
