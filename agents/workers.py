@@ -107,11 +107,13 @@ class WorkerState:
                     f"the env settings read on this worker ({here}) differ from the run's ({spec.record}): "
                     "every machine must hold the same map files at the same paths"
                 )
-        self.env = gym.make(spec.env_id, render_mode="rgb_array", **spec.env_kwargs)
-        base = base_env(self.env)
-        self.folder = base.folder
-        self._agents: dict[str, Agent] = {}
         self._check_model = check_files
+        self._make_env()
+
+    def _make_env(self) -> None:
+        self.env = gym.make(self.spec.env_id, render_mode="rgb_array", **self.spec.env_kwargs)
+        self.folder = base_env(self.env).folder
+        self._agents: dict[str, Agent] = {}
 
     @property
     def model_dir(self) -> str:
@@ -152,7 +154,12 @@ class WorkerState:
         try:
             return Outcome(name, episode, self.run(name, episode), where=where)
         except Exception as err:  # noqa: BLE001  (any failure of one episode is reported, the others go on)
-            return Outcome(name, episode, error=f"map {self.map_name(episode)}: {describe_error(err)}", where=where)
+            error = f"map {self.map_name(episode)}: {describe_error(err)}"
+            # The failure may have left the env or the agents half-way (a reset that raised leaves
+            # gymnasium's env checker in a state where the next step returns None): start afresh.
+            self.close()
+            self._make_env()
+            return Outcome(name, episode, error=error, where=where)
 
     def close(self) -> None:
         self.env.close()
