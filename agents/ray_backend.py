@@ -35,7 +35,7 @@ from typing import Any
 from agents.process_pool import MAX_ATTEMPTS
 from agents.workers import EvalSpec, Outcome, run_task
 
-__all__ = ["INSTALL_HINT", "import_ray", "ray_session", "run_on_ray"]
+__all__ = ["INSTALL_HINT", "connect_ray", "import_ray", "ray_session", "run_on_ray"]
 
 INSTALL_HINT = "pip install -e '.[ray]' (in a clone of exactmap) or pip install 'ray>=2.40,<3'"
 
@@ -57,17 +57,15 @@ def _local_instance_environment() -> None:
         os.environ["RAY_AUTH_TOKEN"] = secrets.token_hex(32)
 
 
-@contextmanager
-def ray_session(address: str | None = None, num_cpus: int | None = None, what: str = "backend='ray'") -> Iterator[Any]:
-    """This process connected to Ray for the block: the existing connection, a new local instance
-    (``address=None``, ``num_cpus`` CPUs, default every CPU), or a cluster (``"auto"``, ``"ray://..."``).
+def connect_ray(address: str | None = None, num_cpus: int | None = None, what: str = "backend='ray'") -> bool:
+    """Connect this process to Ray unless it is connected: a new local instance (``address=None``,
+    ``num_cpus`` CPUs, default every CPU) or a cluster (``"auto"``, ``"ray://host:port"``).
 
-    A connection made here is closed (and a local instance stopped) when the block ends.
+    :return: whether a connection was made here (its maker closes it with ``ray.shutdown()``).
     """
     ray = import_ray(what)
     if ray.is_initialized():
-        yield ray
-        return
+        return False
     if address is None:
         _local_instance_environment()
         ray.init(
@@ -78,10 +76,20 @@ def ray_session(address: str | None = None, num_cpus: int | None = None, what: s
         )
     else:
         ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
+    return True
+
+
+@contextmanager
+def ray_session(address: str | None = None, num_cpus: int | None = None, what: str = "backend='ray'") -> Iterator[Any]:
+    """The ``ray`` module, connected for the block (:func:`connect_ray`); a connection made here is
+    closed (and a local instance stopped) when the block ends."""
+    owned = connect_ray(address, num_cpus, what)
+    ray = import_ray(what)
     try:
         yield ray
     finally:
-        ray.shutdown()
+        if owned:
+            ray.shutdown()
 
 
 def _node() -> str:
