@@ -1,7 +1,13 @@
-"""Build occupancy maps from a CARMEN laser log with one or more scan-update methods.
+"""Build occupancy maps from a CARMEN laser log or a ROS bag with one or more scan-update methods.
 
     python scripts/map_log.py LOG [--ism exact,logodds] [--resolution-m 0.05] [--out DIR]
                               [--heldout-every K] [--json PATH] [--no-return-m 50]
+    python scripts/map_log.py BAG --scan-topic /scan --odom-topic /odom [...]
+    python scripts/map_log.py BAG --scan-topic /scan --base-frame base_link [--laser-frame laser] [...]
+
+A BAG is a ROS 1 ``.bag`` file, a ROS 2 bag folder, or a ROS 2 ``.db3``/``.mcap`` file
+(``ism.bags.read_bag``: the scans' poses from the Odometry topic or from /tf, interpolated at each
+scan's stamp, the laser's mount from /tf_static); it is mapped as a log is.
 
 For each method it writes ``DIR/<log>_<method>.npz`` (an ``ism.OccupancyGrid``) and a PNG
 (8-bit grey, white free, black occupied), with several methods also ``DIR/<log>_side_by_side.png``
@@ -27,8 +33,7 @@ from agents.cli import HelpFormatter
 from agents.files import write_atomic, write_text_atomic
 from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb
 from ism import METHODS
-from ism.io import read_carmen
-from ism.logmap import grid_for_log, heldout_log_likelihood, log_sensor, map_log, split_scans
+from ism.logmap import grid_for_log, heldout_log_likelihood, map_log, read_log, sensor_for_log, split_scans
 
 
 def parse_methods(text: str) -> list[str]:
@@ -73,19 +78,42 @@ def save_side_by_side(probs: dict[str, np.ndarray], prior: float, path: Path, sc
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
-    parser.add_argument("log", type=Path, help="a CARMEN log (plain or .gz) with FLASER lines")
+    parser.add_argument(
+        "log",
+        type=Path,
+        help="a CARMEN log (plain or .gz) with FLASER lines, or a ROS bag (a ROS 1 .bag file, a ROS 2 bag folder "
+        "or its .db3/.mcap file)",
+    )
     parser.add_argument("--ism", type=parse_methods, default="exact,logodds", help="methods, comma-separated")
     parser.add_argument("--resolution-m", type=float, default=0.05, help="cell side in metres")
     parser.add_argument("--out", type=Path, default=Path("results/logs"), help="output folder")
     parser.add_argument("--heldout-every", type=int, default=None, help="keep every K-th scan out of the maps")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
     parser.add_argument("--no-return-m", type=float, default=50.0, help="readings >= this are no-return codes")
-    parser.add_argument("--max-range-m", type=float, default=30.0, help="the beam model's z_max")
+    parser.add_argument(
+        "--max-range-m", type=float, default=None, help="the beam model's z_max; None: a bag's range_max, else 30"
+    )
     parser.add_argument("--prior", type=float, default=0.1, help="prior occupancy of every cell")
+    bag = parser.add_argument_group("ROS bags")
+    bag.add_argument("--scan-topic", default=None, help="the sensor_msgs/LaserScan topic; None: /scan")
+    bag.add_argument("--odom-topic", default=None, help="poses from this nav_msgs/Odometry topic")
+    bag.add_argument("--base-frame", default=None, help="or: poses of this frame from /tf")
+    bag.add_argument("--laser-frame", default=None, help="the laser's frame; None: the scans' frame_id")
+    bag.add_argument(
+        "--fixed-frame", default=None, help="with --base-frame, the poses' frame; None: the root of its tf tree"
+    )
     args = parser.parse_args(argv)
     try:
-        log = read_carmen(args.log, no_return_m=args.no_return_m)
-        sensor = log_sensor(log.bearings_rad, max_range_m=args.max_range_m)
+        log = read_log(
+            args.log,
+            no_return_m=args.no_return_m,
+            scan_topic=args.scan_topic,
+            odom_topic=args.odom_topic,
+            base_frame=args.base_frame,
+            laser_frame=args.laser_frame,
+            fixed_frame=args.fixed_frame,
+        )
+        sensor = sensor_for_log(log, max_range_m=args.max_range_m)
         mapped, held = split_scans(len(log), args.heldout_every)
         blank = grid_for_log(log, args.resolution_m, sensor, prior=args.prior)
     except ValueError as err:
