@@ -101,6 +101,7 @@ class BagSpec:
     extra_topics: dict = field(default_factory=dict)  # topic -> msgtype, written with no message
     tf_msgtype: str = TF  # /tf's type (ROS 1 bags may have the older tf's)
     frame_ids: Sequence[str] | None = None  # each scan's frame_id (default: laser_frame)
+    angle_increments: Sequence[float] | None = None  # each scan's angle_increment (default: angle_increment)
 
 
 class _Out:
@@ -152,12 +153,12 @@ class _Out:
         )
 
 
-def _scan(out: _Out, spec: BagSpec, stamp_ns: int, ranges: np.ndarray, frame: str):
+def _scan(out: _Out, spec: BagSpec, stamp_ns: int, ranges: np.ndarray, frame: str, increment: float):
     return out.store.types["sensor_msgs/msg/LaserScan"](
         header=out.header(stamp_ns, frame),
         angle_min=spec.angle_min,
-        angle_max=spec.angle_min + (len(ranges) - 1) * spec.angle_increment,
-        angle_increment=spec.angle_increment,
+        angle_max=spec.angle_min + (len(ranges) - 1) * increment,
+        angle_increment=increment,
         time_increment=0.0,
         scan_time=0.1,
         range_min=spec.range_min,
@@ -219,9 +220,10 @@ def write_bag(path: Path, kind: str, spec: BagSpec) -> Path:
                 out.write("/tf", latest, out.store.types[spec.tf_msgtype](transforms=transforms))
         latest = -1
         frames = spec.frame_ids or [spec.laser_frame] * len(spec.ranges)
-        for stamp, ranges, frame in zip(spec.scan_stamps_ns, spec.ranges, frames):
+        increments = spec.angle_increments or [spec.angle_increment] * len(spec.ranges)
+        for stamp, ranges, frame, increment in zip(spec.scan_stamps_ns, spec.ranges, frames, increments):
             latest = max(latest, int(stamp))
-            out.write(spec.scan_topic, latest, _scan(out, spec, stamp, ranges, frame))
+            out.write(spec.scan_topic, latest, _scan(out, spec, stamp, ranges, frame, increment))
     return path
 
 
