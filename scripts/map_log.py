@@ -1,7 +1,7 @@
 """Build occupancy maps from a CARMEN laser log or a ROS bag with one or more scan-update methods.
 
     python scripts/map_log.py LOG [--ism exact,logodds] [--resolution-m 0.05] [--out DIR]
-                              [--heldout-every K] [--json PATH] [--no-return-m 50]
+                              [--heldout-every K] [--json PATH] [--no-return auto] [--calibrate]
     python scripts/map_log.py BAG --scan-topic /scan --odom-topic /odom [...]
     python scripts/map_log.py BAG --scan-topic /scan --base-frame base_link [--laser-frame laser] [...]
 
@@ -16,6 +16,13 @@ prints the map's entropy and the time the updates took. With ``--heldout-every K
 scan is kept out of the maps, and each map is scored by the mean log-likelihood per ray of those
 readings (the evidence ``Z``, with one sensor model for every map); a map at the prior is scored
 too, as a reference.
+
+With ``--calibrate`` the beam model and the prior are first fitted to the mapping scans
+(``ism.calibrate.calibrate_log``; the held-out scans are never used), and every method maps the
+log twice, with the default model and with the fitted one, each map scored under its own model;
+the calibrated maps are ``DIR/<log>_<method>_calibrated.npz`` and ``.png``. The no-return code is
+the log's commonest top reading (``ism.calibrate.find_no_return_code``) unless ``--no-return``
+gives it.
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ from agents.cli import HelpFormatter
 from agents.files import write_atomic, write_text_atomic
 from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb
 from ism import METHODS
+from ism.calibrate import apply_no_return, calibrate_log, calibration_record, describe_calibration, find_no_return_code
 from ism.logmap import grid_for_log, heldout_log_likelihood, map_log, read_log, sensor_for_log, split_scans
 
 
@@ -76,6 +84,41 @@ def save_side_by_side(probs: dict[str, np.ndarray], prior: float, path: Path, sc
     write_atomic(path, lambda tmp: canvas.save(tmp, format="PNG", optimize=True))
 
 
+def no_return_arg(text: str) -> str | float:
+    """``auto`` or a positive number of metres."""
+    if text == "auto":
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not value > 0.0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"--no-return takes 'auto' or a positive number of metres, got {text!r}")
+    return value
+
+
+def map_and_score(log, method: str, blank, sensor, prior: float, mapped, held, label: str) -> tuple:
+    """One method's map of the mapping scans at ``prior`` with ``sensor``, and its figures."""
+    grid = blank.copy()
+    grid.prob[:] = prior
+    with tqdm(total=mapped.size, desc=label, unit="scan", file=sys.stderr, leave=False) as bar:
+        res = map_log(log, method, grid, sensor, mapped, progress=bar.update)
+    entry = {
+        "entropy_bits": grid.entropy(),
+        "n_scans_mapped": res.n_scans_mapped,
+        "n_scans_heldout": int(held.size),
+        "seconds": res.seconds,
+    }
+    line = f"  {label:<21} entropy {entry['entropy_bits']:>12.0f} bits, {res.seconds:6.2f} s"
+    if held.size:
+        ll, n_rays = heldout_log_likelihood(grid, log, held, sensor)
+        entry["heldout_loglik_per_ray"] = ll
+        entry["heldout_rays"] = n_rays
+        line += f", held-out log-likelihood {ll:+.4f} nats/ray"
+    print(line)
+    return grid, entry
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     parser.add_argument(
@@ -89,11 +132,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("results/logs"), help="output folder")
     parser.add_argument("--heldout-every", type=int, default=None, help="keep every K-th scan out of the maps")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
-    parser.add_argument("--no-return-m", type=float, default=50.0, help="readings >= this are no-return codes")
+    parser.add_argument(
+        "--no-return",
+        "--no-return-m",
+        dest="no_return",
+        type=no_return_arg,
+        default="auto",
+        help="a CARMEN log's no-return code in metres (readings >= it are max readings); auto: the commonest top "
+        "reading, if nothing lies above it",
+    )
     parser.add_argument(
         "--max-range-m", type=float, default=None, help="the beam model's z_max; None: a bag's range_max, else 30"
     )
     parser.add_argument("--prior", type=float, default=0.1, help="prior occupancy of every cell")
+    parser.add_argument(
+        "--calibrate",
+        action="store_true",
+        help="fit the beam model and the prior to the mapping scans, and map with both models",
+    )
     bag = parser.add_argument_group("ROS bags")
     bag.add_argument("--scan-topic", default=None, help="the sensor_msgs/LaserScan topic; None: /scan")
     bag.add_argument("--odom-topic", default=None, help="poses from this nav_msgs/Odometry topic")
@@ -106,13 +162,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         log = read_log(
             args.log,
-            no_return_m=args.no_return_m,
+            no_return_m=None,  # the code is applied below, found from the readings unless given
             scan_topic=args.scan_topic,
             odom_topic=args.odom_topic,
             base_frame=args.base_frame,
             laser_frame=args.laser_frame,
             fixed_frame=args.fixed_frame,
         )
+        code = find_no_return_code(log.ranges_m) if args.no_return == "auto" else args.no_return
+        log = apply_no_return(log, code)
         sensor = sensor_for_log(log, max_range_m=args.max_range_m)
         mapped, held = split_scans(len(log), args.heldout_every)
         blank = grid_for_log(log, args.resolution_m, sensor, prior=args.prior)
@@ -122,7 +180,8 @@ def main(argv: list[str] | None = None) -> int:
     stem = log.name.split(".")[0]
     print(
         f"{log.name}: {len(log)} scans of {log.ranges_m.shape[1]} beams, "
-        f"{100 * log.no_return_fraction:.1f}% no return; grid {blank.shape} at {args.resolution_m} m; "
+        f"{100 * log.no_return_fraction:.1f}% no return (code {'none' if code is None else f'{code:g} m'}"
+        f"{', found' if args.no_return == 'auto' else ''}); grid {blank.shape} at {args.resolution_m} m; "
         f"mapping {mapped.size} scans, holding out {held.size}"
     )
     results: dict = {
@@ -130,36 +189,43 @@ def main(argv: list[str] | None = None) -> int:
         "resolution_m": args.resolution_m,
         "sensor": {k: getattr(sensor, k) for k in ("z_min_m", "z_max_m", "w_hit", "sigma_a_m", "w_short", "w_max")},
         "heldout_every": args.heldout_every,
+        "no_return_m": code,
+        "no_return_found": args.no_return == "auto",
         "models": {},
     }
+    cal = None
+    if args.calibrate:
+        print("calibrating on the mapping scans (ism.calibrate.calibrate_log)...")
+        try:
+            with tqdm(desc="calibration", unit="scan", file=sys.stderr, leave=False) as bar:
+                cal = calibrate_log(log, mapped, blank, sensor, progress=bar.update)
+        except ValueError as err:
+            parser.error(f"--calibrate: {err}")
+        print(describe_calibration(cal))
+        results["calibration"] = calibration_record(cal)
     if held.size:
         ll, n_rays = heldout_log_likelihood(blank, log, held, sensor)
         results["prior_heldout_loglik_per_ray"] = ll
         print(f"  {'prior':<10} held-out log-likelihood {ll:+.4f} nats/ray over {n_rays} rays")
     probs: dict[str, np.ndarray] = {}
+    calibrated: dict[str, np.ndarray] = {}
     for method in args.ism:
-        grid = blank.copy()
-        with tqdm(total=mapped.size, desc=method, unit="scan", file=sys.stderr, leave=False) as bar:
-            res = map_log(log, method, grid, sensor, mapped, progress=bar.update)
-        entry = {
-            "entropy_bits": grid.entropy(),
-            "n_scans_mapped": res.n_scans_mapped,
-            "n_scans_heldout": int(held.size),
-            "seconds": res.seconds,
-        }
-        line = f"  {method:<10} entropy {entry['entropy_bits']:>12.0f} bits, {res.seconds:6.2f} s"
-        if held.size:
-            ll, n_rays = heldout_log_likelihood(grid, log, held, sensor)
-            entry["heldout_loglik_per_ray"] = ll
-            entry["heldout_rays"] = n_rays
-            line += f", held-out log-likelihood {ll:+.4f} nats/ray"
+        grid, entry = map_and_score(log, method, blank, sensor, args.prior, mapped, held, method)
         grid.save(args.out / f"{stem}_{method}.npz")
         save_png(grid.prob, args.out / f"{stem}_{method}.png")
         probs[method] = grid.prob
+        if cal is not None:
+            grid, entry["calibrated"] = map_and_score(
+                log, method, blank, cal.sensor, cal.prior, mapped, held, f"{method} (calibrated)"
+            )
+            grid.save(args.out / f"{stem}_{method}_calibrated.npz")
+            save_png(grid.prob, args.out / f"{stem}_{method}_calibrated.png")
+            calibrated[method] = grid.prob
         results["models"][method] = entry
-        print(line)
     if len(probs) > 1:
         save_side_by_side(probs, args.prior, args.out / f"{stem}_side_by_side.png")
+    if len(calibrated) > 1:
+        save_side_by_side(calibrated, cal.prior, args.out / f"{stem}_calibrated_side_by_side.png")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         # JSON has no NaN: a figure that could not be computed (no usable held-out ray) is null.
