@@ -35,7 +35,7 @@ from typing import Any
 from agents.process_pool import MAX_ATTEMPTS
 from agents.workers import EvalSpec, Outcome, run_task
 
-__all__ = ["INSTALL_HINT", "connect_ray", "import_ray", "ray_session", "run_on_ray"]
+__all__ = ["INSTALL_HINT", "connect_ray", "import_ray", "local_instance_environment", "ray_session", "run_on_ray"]
 
 INSTALL_HINT = "pip install -e '.[ray]' (in a clone of exactmap) or pip install 'ray>=2.40,<3'"
 
@@ -49,7 +49,7 @@ def import_ray(what: str = "backend='ray'") -> Any:
     return ray
 
 
-def _local_instance_environment() -> None:
+def local_instance_environment() -> None:
     """The environment variables a local instance needs in a sandbox (module docstring)."""
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     has_token = os.environ.get("RAY_AUTH_TOKEN") or os.environ.get("RAY_AUTH_TOKEN_PATH")
@@ -67,7 +67,7 @@ def connect_ray(address: str | None = None, num_cpus: int | None = None, what: s
     if ray.is_initialized():
         return False
     if address is None:
-        _local_instance_environment()
+        local_instance_environment()
         ray.init(
             num_cpus=num_cpus or os.cpu_count() or 1,
             include_dashboard=False,

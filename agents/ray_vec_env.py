@@ -24,7 +24,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from agents.ray_backend import connect_ray, import_ray
-from agents.vec_env import SB3VecEnvAdapter
+from agents.vec_env import SB3VecEnvAdapter, _copy_obs
 
 __all__ = ["RayVecEnv"]
 
@@ -59,7 +59,9 @@ class _EnvActor:
 
 
 def _concat(parts: list[Any]) -> Any:
-    """The actors' batched observations as one batch (arrays, or dicts / tuples of them)."""
+    """The actors' batched observations as one writable batch (arrays, or dicts / tuples of them)."""
+    if len(parts) == 1:
+        return _copy_obs(parts[0])  # writable (Ray hands out read-only arrays)
     if isinstance(parts[0], dict):
         return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
     if isinstance(parts[0], tuple):
@@ -149,7 +151,11 @@ class RayVecEnv(VecEnv):
         results, self._pending = self._ray.get(self._pending), None
         obs, rewards, dones, infos, reset_infos = zip(*results)
         self.reset_infos = [info for part in reset_infos for info in part]
-        return _concat(list(obs)), np.concatenate(rewards), np.concatenate(dones), [i for part in infos for i in part]
+        infos = [info for part in infos for info in part]
+        for info in infos:
+            if "terminal_observation" in info:  # writable, as SB3 expects (Ray hands out read-only arrays)
+                info["terminal_observation"] = _copy_obs(info["terminal_observation"])
+        return _concat(list(obs)), np.concatenate(rewards), np.concatenate(dones), infos
 
     def close(self) -> None:
         """Stop the actors (and the Ray connection this env made)."""
