@@ -24,7 +24,7 @@ def write_csv_atomic(path: str | Path, fieldnames: list[str], rows: Iterable[dic
     """A CSV of ``rows`` with these columns, atomically: floats to 6 significant digits, None and NaN empty."""
 
     def write(tmp: Path) -> None:
-        with open(tmp, "w", newline="") as fh:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=fieldnames)
             writer.writeheader()
             for row in rows:

@@ -29,6 +29,7 @@ __all__ = [
     "MAX_MODEL_BYTES",
     "SHIPPED_MODEL_DIR",
     "SHIPPED_MODEL_SHA256",
+    "check_model_archive",
     "file_sha256",
     "verify_model_dir",
 ]
@@ -73,7 +74,8 @@ def _read_config(path: Path, algorithms: Iterable[str]) -> dict[str, Any]:
     return config
 
 
-def _check_archive(path: Path) -> None:
+def check_model_archive(path: Path) -> None:
+    """Refuse (``FileNotFoundError``, ``ValueError``) a file that is not an SB3 model archive (module docstring)."""
     if not path.is_file():
         raise FileNotFoundError(f"{path} not found")
     if not zipfile.is_zipfile(path):
@@ -110,7 +112,7 @@ def verify_model_dir(run_dir: str | Path, model_file: str, algorithms: Iterable[
         raise FileNotFoundError(f"model folder {str(folder)!r} not found (a run folder of scripts/train.py)")
     config = _read_config(folder / "config.json", algorithms)
     model = folder / model_file
-    _check_archive(model)
+    check_model_archive(model)
     if folder.resolve() == SHIPPED_MODEL_DIR and model_file == "model.zip":
         digest = file_sha256(model)
         if digest != SHIPPED_MODEL_SHA256:

@@ -14,13 +14,11 @@ the machine. No test asserts on them.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import platform
 import sys
 import time
-from pathlib import Path
 
 import gymnasium as gym
 import numba
@@ -30,9 +28,10 @@ from numba import njit
 
 import envs  # noqa: F401  (registers the exactmap/ ids)
 import ism
-from agents.cli import HelpFormatter
+from agents.cli import ArgumentParser, HelpFormatter, output_file
 from agents.frontier import FrontierAgent
 from agents.infogain import InfoGainAgent
+from agents.interrupt import interruptible
 from agents.sb3 import DEFAULT_HYPERPARAMS, make_model, make_training_vec_env
 from agents.training import default_torch_threads
 from envs.robot import move_kernel
@@ -534,9 +533,10 @@ def table(results: dict) -> str:
     return "\n".join(lines)
 
 
+@interruptible("benchmark.py", "nothing is kept, the timings run again")
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
-    parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    parser = ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
+    parser.add_argument("--json", type=output_file, help="also write the figures to this JSON file")
     parser.add_argument("--quick", action="store_true", help="short timing rounds (for smoke tests)")
     args = parser.parse_args(argv)
     print("timing (best of several rounds per figure)...", file=sys.stderr)

@@ -11,14 +11,14 @@ evaluations keep their finished episodes), then copies what the README shows int
 
 from __future__ import annotations
 
-import argparse
 import shlex
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-from agents.cli import HelpFormatter, say
+from agents.cli import ArgumentParser, HelpFormatter, say
+from agents.interrupt import interruptible
 from envs.data import data_dir
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,8 +68,9 @@ def copy_into_docs(source: Path, target: Path) -> None:
             shutil.copy2(f, target / f.name)
 
 
+@interruptible("regenerate_docs.py", "the scripts it runs keep what they finished")
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
+    parser = ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     parser.add_argument("--only", default=None, help="comma-separated jobs (paper, logs, default, explore-v0, dungeon)")
     parser.add_argument("--dry-run", action="store_true", help="print the commands and copies, run nothing")
     args = parser.parse_args(argv)

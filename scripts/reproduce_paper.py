@@ -10,7 +10,6 @@ timings and a shorter drive (under a minute); the full run takes a few minutes.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -23,8 +22,9 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from agents.cli import HelpFormatter  # noqa: E402
+from agents.cli import ArgumentParser, HelpFormatter, output_folder  # noqa: E402
 from agents.files import write_atomic, write_text_atomic  # noqa: E402
+from agents.interrupt import interruptible  # noqa: E402
 from envs.generators import paper_map  # noqa: E402
 from envs.paper import MODELS, kinect_640, run_figure_eight, single_scan  # noqa: E402
 from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb  # noqa: E402
@@ -200,9 +200,10 @@ def report(summary: dict, table: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+@interruptible("reproduce_paper.py", "it starts again")
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
-    parser.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder")
+    parser = ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
+    parser.add_argument("--out", type=output_folder, default=Path("results/paper"), help="output folder")
     parser.add_argument("--quick", action="store_true", help="short timings and a short drive (under a minute)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the simulated readings")
     args = parser.parse_args(argv)

@@ -27,9 +27,10 @@ import numpy as np
 from tqdm import tqdm
 
 import envs
-from agents.cli import HelpFormatter, positive_int
+from agents.cli import ArgumentParser, HelpFormatter, input_folder, output_file, positive_int
 from agents.evaluation import AGENTS
 from agents.files import write_text_atomic
+from agents.interrupt import interruptible
 from agents.soak import MODES, SoakResult, soak
 from envs.generators import rooms_map
 from envs.loaders import save_image_map
@@ -96,8 +97,9 @@ def table(report: dict) -> str:
     return "\n".join(lines)
 
 
+@interruptible("soak.py", "the soak starts again")
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
+    parser = ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
     parser.add_argument("--ids", type=id_list, default=list(envs.ENV_IDS), help="comma-separated ids")
     parser.add_argument("--steps", type=positive_int, default=100_000, help="steps of the random and vector runs")
     parser.add_argument(
@@ -115,14 +117,10 @@ def main(argv: list[str] | None = None) -> int:
         "--agent", choices=sorted(set(AGENTS) - {"random", "ppo"}), default="frontier", help="the planner run's agent"
     )
     parser.add_argument("--seed", type=int, default=0, help="seeds the actions; episode i is reset with seed + i")
-    parser.add_argument("--map-dir", type=Path, default=None, help=f"map folder for {FOLDER_ID}")
-    parser.add_argument("--json", type=Path, default=None, help="write the report here")
+    parser.add_argument("--map-dir", type=input_folder, default=None, help=f"map folder for {FOLDER_ID}")
+    parser.add_argument("--json", type=output_file, default=None, help="write the report here")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-    if args.map_dir is not None and not args.map_dir.is_dir():
-        parser.error(f"--map-dir {args.map_dir} is not a folder")
-    if args.json is not None and not args.json.parent.is_dir():
-        parser.error(f"--json {args.json}: the folder {args.json.parent} does not exist")
     if args.threads is not None:
         try:
             numba.set_num_threads(args.threads)
@@ -161,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
                     )
             report["ids"][env_id] = summarise(env_id, runs)
             if args.json is not None:  # after every id, so an interrupted soak keeps what it finished
+                args.json.parent.mkdir(parents=True, exist_ok=True)
                 write_text_atomic(args.json, json.dumps(report, indent=2) + "\n")
     print(table(report))
     total = sum(e["violations"] for e in report["ids"].values())

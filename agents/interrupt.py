@@ -1,0 +1,118 @@
+"""Stopping a run cleanly: Ctrl-C (SIGINT) and SIGTERM take the same path, and the script says how to resume.
+
+Every script's ``main`` is wrapped by :func:`interruptible`. While it runs, SIGINT and SIGTERM
+raise :class:`Interrupted` (a ``KeyboardInterrupt``) wherever the script is, so the cleanup that
+Ctrl-C already ran (``finally`` blocks, the last checkpoint of a training) runs for a ``kill`` or a
+job scheduler's stop too. The wrapper then prints one line on stderr, naming the signal and the
+command that continues the run, and returns the shell's convention for a run stopped by a signal:
+``128 + signal number``, so **130 for SIGINT, 143 for SIGTERM**.
+
+Code that must not be cut in the middle (saving a checkpoint with a library that does not write
+atomically) runs inside :func:`deferred`: a signal that arrives there is held and raised when the
+block ends, or earlier at an :func:`interruption_point` inside it (the steps of an evaluation
+between the saves).
+"""
+
+from __future__ import annotations
+
+import functools
+import shlex
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from types import FrameType
+
+__all__ = ["SIGNALS", "Interrupted", "deferred", "interruptible", "interruption_point", "stop_signals"]
+
+#: The signals that stop a run the way Ctrl-C does.
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+_deferring = 0  # depth of nested deferred() blocks
+_pending: list[int] = []  # the signal held by a deferred() block
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by SIGINT or SIGTERM; ``exit_status`` is ``128 + signum`` (130, 143)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+        self.signal_name = signal.Signals(signum).name
+        self.exit_status = 128 + self.signum
+
+
+def _handle(signum: int, frame: FrameType | None) -> None:
+    if _deferring:
+        if not _pending:
+            _pending.append(signum)
+        return
+    raise Interrupted(signum)
+
+
+def interruption_point() -> None:
+    """Raise the signal a :func:`deferred` block holds, if any (a point where stopping is safe)."""
+    if _pending:
+        signum = _pending.pop()
+        raise Interrupted(signum)
+
+
+@contextmanager
+def deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM until the block ends (then raise :class:`Interrupted`)."""
+    global _deferring
+    _deferring += 1
+    try:
+        yield
+    finally:
+        _deferring -= 1
+    if not _deferring:
+        interruption_point()
+
+
+@contextmanager
+def stop_signals() -> Iterator[None]:
+    """SIGINT and SIGTERM raise :class:`Interrupted` inside the block; the previous handlers after it.
+
+    Signal handlers belong to the main thread: called from another thread, the block changes nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, _handle) for s in SIGNALS}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        _pending.clear()
+
+
+def interruptible(
+    script: str, note: str, add: tuple[str, ...] = ()
+) -> Callable[[Callable[..., int]], Callable[..., int]]:
+    """Wrap a script's ``main(argv=None) -> int`` so that SIGINT and SIGTERM stop it cleanly.
+
+    :param script: the script's file name in ``scripts/``, for the command that continues the run.
+    :param note: what a rerun keeps or redoes (``"the finished episodes are kept"``).
+    :param add: flags the rerun needs and the interrupted command may lack (``("--resume",)``).
+    :return: the wrapper: ``main``'s own status, or 130 / 143 after one line on stderr, e.g.
+        ``interrupted by SIGTERM; to continue, rerun: python scripts/train.py --out r --resume (...)``.
+    """
+
+    def wrap(main: Callable[..., int]) -> Callable[..., int]:
+        @functools.wraps(main)
+        def run(argv: list[str] | None = None) -> int:
+            try:
+                with stop_signals():
+                    return main(argv)
+            except Interrupted as stop:
+                given = sys.argv[1:] if argv is None else list(argv)
+                command = shlex.join(["python", f"scripts/{script}", *given, *(a for a in add if a not in given)])
+                print(f"interrupted by {stop.signal_name}; to continue, rerun: {command} ({note})", file=sys.stderr)
+                return stop.exit_status
+
+        return run
+
+    return wrap
