@@ -98,9 +98,16 @@ class InfoGainAgent(PlanningAgent):
 
     def candidates(self, belief: Belief, allowed: np.ndarray) -> np.ndarray:
         """Candidate cells ``(k, 2)``: one per frontier region, then seeded samples of ``allowed`` cells."""
+        return self.candidate_places(belief, allowed)[0]
+
+    def candidate_places(self, belief: Belief, allowed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`candidates` and, for each, the size in cells of the frontier region it was chosen
+        for (0 for a sampled place): what the view-level env (:mod:`agents.views`) shows its policy."""
         regions = frontier_regions(belief, self.options.min_frontier_cells)
         cells, dist = frontier_targets(belief, regions, allowed, self.options.target_reach_m / self.resolution_m)
-        front = cells[np.isfinite(dist)]
+        reached = np.isfinite(dist)
+        front = cells[reached]
+        front_sizes = regions.sizes[reached][: self.n_candidates]
         x, y, _ = belief.pose
         pool = allowed.copy()
         pool[tuple(front.T)] = False
@@ -111,7 +118,11 @@ class InfoGainAgent(PlanningAgent):
         picked = self.rng.choice(flat, size=n_sample, replace=False) if n_sample else np.zeros(0, dtype=np.int64)
         sampled = np.stack(np.unravel_index(picked, self.shape), axis=1) if n_sample else np.zeros((0, 2), np.int64)
         out = np.concatenate([front[: self.n_candidates], sampled]).astype(np.int64)
-        return out[~near[tuple(out.T)]] if out.size else out.reshape(0, 2)
+        sizes = np.concatenate([front_sizes, np.zeros(len(sampled), dtype=np.int64)]).astype(np.int64)
+        if not out.size:
+            return out.reshape(0, 2), sizes
+        keep = ~near[tuple(out.T)]
+        return out[keep], sizes[keep]
 
     def view_gains(self, belief: Belief, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Best gain over the headings of each cell, and that heading."""

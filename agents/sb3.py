@@ -16,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 from gymnasium import spaces
+from sb3_contrib import MaskablePPO
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.monitor import Monitor
@@ -33,6 +34,7 @@ __all__ = [
     "ALGORITHMS",
     "CROP_KWARGS",
     "DEFAULT_HYPERPARAMS",
+    "POLICIES",
     "SB3Agent",
     "TinyCNN",
     "load_run_config",
@@ -44,7 +46,12 @@ __all__ = [
 #: The crop the models see (see :class:`envs.EgocentricCrop`).
 CROP_KWARGS: dict[str, Any] = {"size": 48, "rotate": True, "trail": True}
 
-ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "dqn": DQN}
+#: The algorithms a run folder may name. ``maskable-ppo`` (sb3-contrib) trains the view-level env
+#: (:mod:`agents.views`), built by :mod:`agents.views_agent`, not by :func:`make_model`.
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "dqn": DQN, "maskable-ppo": MaskablePPO}
+
+#: The SB3 policy each algorithm is trained with (what a hyperparameter file's ``policy`` must say).
+POLICIES: dict[str, str] = {"ppo": "CnnPolicy", "dqn": "CnnPolicy", "maskable-ppo": "ViewPolicy"}
 
 #: Hyperparameters per algorithm; PPO's are the ones the shipped model was trained with.
 DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
@@ -54,6 +61,16 @@ DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
         "n_epochs": 4,
         "learning_rate": 3e-4,
         "gamma": 0.99,
+        "gae_lambda": 0.95,
+        "ent_coef": 0.01,
+        "clip_range": 0.2,
+    },
+    "maskable-ppo": {
+        "n_steps": 64,
+        "batch_size": 64,
+        "n_epochs": 4,
+        "learning_rate": 3e-4,
+        "gamma": 0.95,
         "gae_lambda": 0.95,
         "ent_coef": 0.01,
         "clip_range": 0.2,
@@ -154,8 +171,11 @@ def make_model(
     :param tensorboard_log: a folder for TensorBoard logs (needs the ``tensorboard`` package).
     :param hyperparams: override :data:`DEFAULT_HYPERPARAMS`.
     """
-    if algo not in ALGORITHMS:
-        raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}, got {algo!r}")
+    if algo not in ALGORITHMS or algo == "maskable-ppo":
+        raise ValueError(
+            f"algo must be one of ['dqn', 'ppo'] (maskable-ppo is built by agents.views_agent.make_views_model), "
+            f"got {algo!r}"
+        )
     if algo == "dqn" and not isinstance(venv.action_space, spaces.Discrete):
         raise ValueError(f"algo 'dqn' needs a Discrete action space, the env has {venv.action_space}")
     params = {**DEFAULT_HYPERPARAMS[algo], **hyperparams}

@@ -11,7 +11,7 @@ from envs.generators import GENERATORS, hall_map, maze_map, paper_map, rooms_map
 from envs.loaders import MapFolder, load_image_map, load_ros_map, save_image_map, save_ros_map
 from envs.mapfiles import load_map
 from envs.maps import GridMap, ReachableRegion, reachable_region
-from envs.registration import VARIANTS, register_envs
+from envs.registration import VARIANTS, VIEW_VARIANTS, register_envs, register_view_envs
 from envs.robot import Action
 from envs.vector import ActiveMappingVectorEnv
 from envs.wrappers import EgocentricCrop, EgocentricCropVector
@@ -19,6 +19,7 @@ from envs.wrappers import EgocentricCrop, EgocentricCropVector
 __all__ = [
     "GENERATORS",
     "VARIANTS",
+    "VIEW_VARIANTS",
     "Action",
     "ActiveMappingEnv",
     "ActiveMappingVectorEnv",
@@ -36,9 +37,13 @@ __all__ = [
     "paper_map",
     "reachable_region",
     "register_envs",
+    "register_view_envs",
     "rooms_map",
     "save_image_map",
     "save_ros_map",
 ]
 
 ENV_IDS = register_envs()
+#: The decision-level ids (:data:`envs.registration.VIEW_VARIANTS`), apart from :data:`ENV_IDS`:
+#: they are not :class:`envs.ActiveMappingEnv` and have no vector entry point.
+VIEW_ENV_IDS = register_view_envs()

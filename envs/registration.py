@@ -15,7 +15,14 @@ import gymnasium as gym
 from envs.env import ActiveMappingEnv
 from envs.vector import ActiveMappingVectorEnv
 
-__all__ = ["VARIANTS", "make_folder_env", "make_folder_vector_env", "register_envs"]
+__all__ = [
+    "VARIANTS",
+    "VIEW_VARIANTS",
+    "make_folder_env",
+    "make_folder_vector_env",
+    "register_envs",
+    "register_view_envs",
+]
 
 NAMESPACE = "exactmap"
 
@@ -51,6 +58,24 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
 }
 
 
+#: The decision-level ids (choose among candidate views; a planner drives): id -> (what it is,
+#: entry point, settings). The env is defined in :mod:`agents.views`, beside the planners it drives
+#: with (``envs`` cannot import ``agents``), so it is registered by a string entry point that imports
+#: that module only when one of these ids is made. They have no vector entry point.
+VIEW_VARIANTS: dict[str, tuple[str, str, dict[str, Any]]] = {
+    "ExploreViews-v0": (
+        "Explore-v0's maps and physics; the action chooses one of 16 candidate views, a planner drives there",
+        "agents.views:make_views_env",
+        {"base_id": f"{NAMESPACE}/Explore-v0"},
+    ),
+    "ExploreViewsFolder-v0": (
+        "as ExploreViews-v0 on ExploreFolder-v0 (map_dir=..., required), e.g. the DungeonMaps",
+        "agents.views:make_views_folder_env",
+        {"base_id": f"{NAMESPACE}/ExploreFolder-v0"},
+    ),
+}
+
+
 def make_folder_env(map_dir: str | None = None, **settings: Any) -> ActiveMappingEnv:
     """The ``ExploreFolder-v0`` entry point: like :class:`envs.ActiveMappingEnv`, with ``map_dir`` required."""
     if map_dir is None:
@@ -82,4 +107,15 @@ def register_envs() -> list[str]:
             ),
             kwargs=dict(kwargs),
         )
+    return ids
+
+
+def register_view_envs() -> list[str]:
+    """Register every id of :data:`VIEW_VARIANTS` that is not registered yet; return the full ids."""
+    ids = []
+    for name, (_, entry_point, kwargs) in VIEW_VARIANTS.items():
+        env_id = f"{NAMESPACE}/{name}"
+        ids.append(env_id)
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point=entry_point, kwargs=dict(kwargs))
     return ids

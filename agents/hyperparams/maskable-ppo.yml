@@ -1,0 +1,27 @@
+# MaskablePPO (sb3-contrib) on the view-level envs, in the RL Zoo's format (agents/zoo.py).
+# Read by: python scripts/train.py --algo maskable-ppo --hyperparams agents/hyperparams/maskable-ppo.yml
+# The first entry is the shipped model's run (agents/models/ppo-views); see the README.
+exactmap/ExploreViews-v0:
+  n_timesteps: 16000
+  n_envs: 4
+  policy: ViewPolicy  # agents.views_agent.ViewPolicy
+  n_steps: 32
+  batch_size: 64
+  n_epochs: 4
+  learning_rate: !!float 3e-4
+  gamma: 0.95
+  gae_lambda: 0.95
+  ent_coef: 0.01
+  clip_range: 0.2
+exactmap/ExploreViewsFolder-v0:
+  n_timesteps: 24000
+  n_envs: 4
+  policy: ViewPolicy  # agents.views_agent.ViewPolicy
+  n_steps: 64
+  batch_size: 64
+  n_epochs: 4
+  learning_rate: !!float 3e-4
+  gamma: 0.97
+  gae_lambda: 0.95
+  ent_coef: 0.01
+  clip_range: 0.2

@@ -1,0 +1,240 @@
+"""The learned view agent: a MaskablePPO policy over :mod:`agents.views`' candidates, and how it is trained.
+
+- :class:`ViewExtractor`: the features of the view-level observation (a small CNN on the crop,
+  another on the overview, one shared MLP per candidate row, concatenated).
+- :class:`ViewPolicy`: sb3-contrib's masked actor-critic whose action head scores every candidate
+  with one shared network (:class:`CandidateScorer`), so a slot is judged by what is in it, not
+  by its position: what is learnt about one slot holds for all.
+- :func:`make_views_vec_env` and :func:`make_views_model`: what ``scripts/train.py --algo
+  maskable-ppo`` trains (sb3-contrib's ``MaskablePPO`` with :class:`ViewPolicy` on SB3's
+  ``DummyVecEnv`` of view envs; the native batch steps the physics of all slots at once, but a
+  view-step runs the planner of one slot in Python, so there is nothing to batch).
+- :class:`ViewAgent`: the trained policy behind the :class:`agents.Agent` interface on the base
+  env's observation. At each decision it builds the candidates and features through the same
+  :class:`agents.views.ViewDriver` as the env, asks the policy (masked), and follows the path.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from gymnasium import spaces
+from sb3_contrib import MaskablePPO
+from sb3_contrib.common.maskable.policies import MaskableMultiInputActorCriticPolicy
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from torch import nn
+
+import envs  # noqa: F401  (registers the ids)
+from agents.base import Agent
+from agents.modelfiles import verify_model_dir
+from agents.sb3 import TinyCNN
+from agents.views import FEATURES, VIEW_DEFAULTS, ViewDriver
+
+__all__ = [
+    "VIEW_ALGORITHMS",
+    "CandidateScorer",
+    "ViewAgent",
+    "ViewExtractor",
+    "ViewPolicy",
+    "driver_settings",
+    "make_views_model",
+    "make_views_vec_env",
+]
+
+#: The algorithms a view-level run folder may name.
+VIEW_ALGORITHMS: dict[str, type] = {"maskable-ppo": MaskablePPO}
+
+#: The env settings that shape what the policy sees and how the driver drives (the rest is reward).
+DRIVER_KEYS = ("n_candidates", "max_sub_steps", "min_gain_bits", "crop_size", "overview_size")
+
+
+class ViewExtractor(BaseFeaturesExtractor):
+    """Features of ``{"crop", "overview", "candidates"}``: :class:`agents.TinyCNN` on each image and a
+    shared two-layer MLP on each candidate row (so every slot is read the same way), concatenated.
+
+    :param observation_space: the view env's ``Dict`` space.
+    :param crop_dim: features of the crop.
+    :param overview_dim: features of the overview.
+    :param candidate_dim: features per candidate.
+    """
+
+    def __init__(
+        self, observation_space: spaces.Dict, crop_dim: int = 128, overview_dim: int = 64, candidate_dim: int = 32
+    ) -> None:
+        n_features = len(FEATURES)
+        k = observation_space["candidates"].shape[0] // n_features
+        super().__init__(observation_space, crop_dim + overview_dim + k * candidate_dim)
+        #: The layout of the features: ``context_dim`` of context, then ``k`` rows of ``row_dim``.
+        self.context_dim, self.k, self.row_dim = crop_dim + overview_dim, k, candidate_dim
+        self.crop = TinyCNN(observation_space["crop"], crop_dim)
+        self.overview = TinyCNN(observation_space["overview"], overview_dim)
+        self.rows = nn.Sequential(
+            nn.Linear(n_features, candidate_dim), nn.ReLU(), nn.Linear(candidate_dim, candidate_dim), nn.ReLU()
+        )
+
+    def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
+        rows = self.rows(observations["candidates"].reshape(-1, self.k, len(FEATURES))).flatten(1)
+        return torch.cat([self.crop(observations["crop"]), self.overview(observations["overview"]), rows], dim=1)
+
+
+class CandidateScorer(nn.Module):
+    """One logit per slot: a shared MLP on the slot's row features beside a projection of the context.
+
+    :param context_dim: the context features at the start of the input.
+    :param k: the slots.
+    :param row_dim: the features of each slot, after the context.
+    :param hidden: hidden units of the scoring MLP.
+    """
+
+    def __init__(self, context_dim: int, k: int, row_dim: int, hidden: int = 64) -> None:
+        super().__init__()
+        self.context_dim, self.k, self.row_dim = context_dim, k, row_dim
+        self.context = nn.Sequential(nn.Linear(context_dim, row_dim), nn.ReLU())
+        self.score = nn.Sequential(nn.Linear(2 * row_dim, hidden), nn.ReLU(), nn.Linear(hidden, 1))
+        nn.init.orthogonal_(self.score[-1].weight, gain=0.01)  # near-uniform at the start, as SB3's heads
+        nn.init.zeros_(self.score[-1].bias)
+
+    def forward(self, latent: torch.Tensor) -> torch.Tensor:
+        context = self.context(latent[:, : self.context_dim])
+        rows = latent[:, self.context_dim :].reshape(-1, self.k, self.row_dim)
+        both = torch.cat([rows, context[:, None, :].expand(-1, self.k, -1)], dim=-1)
+        return self.score(both).squeeze(-1)
+
+
+class ViewPolicy(MaskableMultiInputActorCriticPolicy):
+    """``MaskableMultiInputActorCriticPolicy`` with :class:`CandidateScorer` as its action head.
+
+    It needs :class:`ViewExtractor` and an empty policy ``net_arch`` (``{"pi": [], ...}``), so that
+    the head reads the extractor's layout; the value head is SB3's.
+    """
+
+    def _build(self, lr_schedule: Any) -> None:
+        super()._build(lr_schedule)
+        extractor = self.features_extractor
+        if not isinstance(extractor, ViewExtractor) or self.mlp_extractor.latent_dim_pi != extractor.features_dim:
+            raise ValueError("ViewPolicy needs features_extractor_class=ViewExtractor and net_arch={'pi': [], ...}")
+        self.action_net = CandidateScorer(extractor.context_dim, extractor.k, extractor.row_dim)
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+
+def make_views_vec_env(env_id: str, n_envs: int = 4, seed: int = 0, env_kwargs: dict[str, Any] | None = None) -> VecEnv:
+    """``n_envs`` view envs (``gymnasium.make(env_id, **env_kwargs)`` in SB3's Monitor) in a ``DummyVecEnv``,
+    env ``i`` seeded with ``seed + i`` at the first reset (``MaskablePPO`` reads their ``action_masks``)."""
+    if not isinstance(n_envs, int) or isinstance(n_envs, bool) or n_envs < 1:
+        raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
+    kwargs = dict(env_kwargs or {})
+    venv = DummyVecEnv([lambda: Monitor(gym.make(env_id, **kwargs)) for _ in range(n_envs)])
+    venv.seed(seed)
+    return venv
+
+
+def make_views_model(
+    venv: VecEnv, seed: int = 0, tensorboard_log: str | None = None, **hyperparams: Any
+) -> MaskablePPO:
+    """A ``MaskablePPO`` with :class:`ViewPolicy` and :class:`ViewExtractor` on a view-level vector env.
+
+    :param hyperparams: ``MaskablePPO`` arguments (``policy_kwargs`` are merged over the extractor's).
+    """
+    policy_kwargs = {"features_extractor_class": ViewExtractor, "net_arch": {"pi": [], "vf": [128]}}
+    policy_kwargs.update(hyperparams.pop("policy_kwargs", None) or {})
+    return MaskablePPO(
+        ViewPolicy,
+        venv,
+        seed=seed,
+        policy_kwargs=policy_kwargs,
+        tensorboard_log=tensorboard_log,
+        verbose=0,
+        device="cpu",
+        **hyperparams,
+    )
+
+
+def driver_settings(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
+    """The :data:`DRIVER_KEYS` of a view env's settings, defaults filled in."""
+    given = env_kwargs or {}
+    return {key: given.get(key, VIEW_DEFAULTS[key]) for key in DRIVER_KEYS}
+
+
+class ViewAgent(Agent):
+    """A trained view-level policy on the base env (module docstring).
+
+    Each low-level step runs the driver (:meth:`agents.views.ViewDriver.next_action`); when it asks
+    for a decision, the policy picks a slot among the valid ones. With ``deterministic`` (the
+    default) the slot is the policy's most likely valid one: a decision sends the robot on a whole
+    trip, so a sampled poor choice costs many steps. Otherwise it is drawn from the masked
+    distribution with the agent's seeded generator.
+
+    :param env: the base env (``Dict`` belief and pose) the agent acts in, any ``exactmap/`` id.
+    :param model: a trained ``MaskablePPO`` on the view env.
+    :param view_settings: the driver settings it was trained with (:func:`driver_settings`).
+    :param deterministic: take the most likely slot.
+    :param name: label for tables.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        model: MaskablePPO,
+        view_settings: dict[str, Any] | None = None,
+        deterministic: bool = True,
+        name: str = "ppo-views",
+    ) -> None:
+        super().__init__(env)
+        self.model = model
+        self.name = name
+        self.deterministic = bool(deterministic)
+        self.driver = ViewDriver(self.env, **driver_settings(view_settings))
+        for key, space in self.driver.observation_space.spaces.items():
+            theirs = (
+                model.observation_space.spaces.get(key) if isinstance(model.observation_space, spaces.Dict) else None
+            )
+            if theirs is None or theirs.shape != space.shape:
+                raise ValueError(
+                    f"the model expects observations {model.observation_space}, the driver gives "
+                    f"{self.driver.observation_space}; pass the view settings it was trained with"
+                )
+        if model.action_space != self.driver.view_action_space:
+            raise ValueError(
+                f"the model chooses in {model.action_space}, the driver offers {self.driver.view_action_space}"
+            )
+
+    @classmethod
+    def load(cls, run_dir: str | Path, env: gym.Env, model_file: str = "model.zip", **kwargs: Any) -> ViewAgent:
+        """The model of a ``scripts/train.py --algo maskable-ppo`` run folder (checked first, as
+        :meth:`agents.SB3Agent.load` does; an SB3 model file can run code when loaded)."""
+        config, path = verify_model_dir(run_dir, model_file, VIEW_ALGORITHMS)
+        model = VIEW_ALGORITHMS[config["algo"]].load(path, device="cpu")
+        return cls(env, model, config.get("env_kwargs") or {}, **kwargs)
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.driver.reset(seed)
+
+    @property
+    def done(self) -> bool:
+        return self.driver.done
+
+    def choose_slot(self, view_obs: dict[str, np.ndarray], mask: np.ndarray) -> int:
+        """The policy's slot for a view-level observation and its mask."""
+        policy = self.model.policy
+        with torch.no_grad():
+            tensor, _ = policy.obs_to_tensor(view_obs)
+            dist = policy.get_distribution(tensor, action_masks=mask[None])
+            probs = dist.distribution.probs[0].numpy().astype(np.float64)
+        probs[~mask] = 0.0
+        if self.deterministic:
+            return int(np.argmax(probs))
+        return int(self.rng.choice(probs.size, p=probs / probs.sum()))
+
+    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> Any:
+        action = self.driver.next_action(obs, info)
+        if action is None:
+            view_obs = self.driver.observation(obs)
+            action = self.driver.choose(self.choose_slot(view_obs, self.driver.current.valid))
+        return action
