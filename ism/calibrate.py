@@ -32,6 +32,11 @@ re-mapping: the new beam model and prior make a new fitting map, whose expected 
 again, until the validation score stops improving. Maximising ``ln Z`` in all nine parameters
 directly would take one map per evaluation over hundreds of evaluations; EM needs none.
 
+The fitting maps are made by one scan-update method (``method``): each method's maps are
+calibrated on their own, as the prior, the expected ranges and the scores all depend on the map.
+The beam model enters the exact methods' updates; for log-odds and the approximate model it is
+the predictive model of their maps (the evidence that scores them).
+
 The held-out scans of :func:`ism.logmap.split_scans` are never passed here: the caller hands the
 mapping scans only. Nothing in this module depends on a particular log: the bounds are physical
 ranges of a laser scanner (:data:`BOUNDS`), the split is fixed, and the stopping rule is the
@@ -55,6 +60,7 @@ from ism.io import LaserLog
 from ism.logmap import heldout_log_likelihood, map_log
 from ism.raycast import cast_ranges
 from ism.sensor import BeamModel
+from ism.update import METHODS
 
 __all__ = [
     "BOUNDS",
@@ -343,7 +349,8 @@ class Calibration:
     :param n_validation_scans: validation scans (mapping scans kept out of the fitting map).
     :param history: one dict per round: the beam fit's figures, the prior and the validation score.
     :param seconds: wall time of the calibration.
-    :param maps_built: fitting maps built (each one exact-ISM map of the fitting scans).
+    :param maps_built: fitting maps built (each one map of the fitting scans).
+    :param method: the scan-update method of the fitting maps.
     """
 
     sensor: BeamModel
@@ -357,6 +364,7 @@ class Calibration:
     history: list = field(default_factory=list)
     seconds: float = 0.0
     maps_built: int = 0
+    method: str = "exact"
 
 
 def calibrate_log(
@@ -367,6 +375,7 @@ def calibrate_log(
     validation_every: int = 5,
     rounds: int = 4,
     progress: Callable[[int], None] | None = None,
+    method: str = "exact",
 ) -> Calibration:
     """Fit the beam model and the prior per cell to the mapping scans ``scans`` of ``log`` (module docstring).
 
@@ -377,7 +386,11 @@ def calibrate_log(
     :param validation_every: every this-many-th mapping scan is a validation scan.
     :param rounds: at most this many rounds of EM, prior search and re-mapping.
     :param progress: called with the number of scans fused, after every scan of every fitting map.
-    :raises ValueError: for fewer than two validation scans or too few returns to fit.
+    :param method: the scan-update method of the fitting maps (:data:`ism.METHODS`): the model is
+        fitted to the maps that method makes, and scores them. The beam model enters the exact
+        methods' maps and every method's evidence; the prior every method's maps.
+    :raises ValueError: for fewer than two validation scans or too few returns to fit, or an
+        unknown method.
     """
     t0 = time.perf_counter()
     scans = np.asarray(scans, dtype=np.int64)
@@ -387,6 +400,8 @@ def calibrate_log(
     if k < 2:
         raise ValueError(f"validation_every must be >= 2, got {k}")
     rounds = check_positive_int(rounds, "rounds")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
     is_val = (np.arange(scans.size) + 1) % k == 0
     fit_scans, val_scans = scans[~is_val], scans[is_val]
     if val_scans.size < 2:
@@ -401,7 +416,7 @@ def calibrate_log(
         nonlocal built
         grid = blank.copy()
         grid.prob[:] = prior  # within the grid's clamps (_best_prior keeps it there)
-        map_log(log, "exact", grid, model, fit_scans, progress=progress)
+        map_log(log, method, grid, model, fit_scans, progress=progress)
         built += 1
         return grid
 
@@ -447,6 +462,7 @@ def calibrate_log(
         history=history,
         seconds=time.perf_counter() - t0,
         maps_built=built,
+        method=method,
     )
 
 
@@ -526,6 +542,7 @@ def calibration_record(cal: Calibration) -> dict:
         "rounds": cal.history,
         "seconds": cal.seconds,
         "maps_built": cal.maps_built,
+        "method": cal.method,
     }
 
 
@@ -539,7 +556,8 @@ def describe_calibration(cal: Calibration) -> str:
             f"  sigma(d) = {s.sigma_a_m:.4f} m + {s.sigma_linear:.5f} d + {s.sigma_b_per_m:.6f} /m d^2 "
             f"({float(s.sigma_m(1.0)):.3f} m at 1 m, {float(s.sigma_m(10.0)):.3f} m at 10 m)",
             f"  prior {cal.prior:.4f} per {cal.resolution_m:g} m cell (obstacle density {cal.density_per_m:.3f}/m)",
-            f"  mapping scans (validation, {cal.n_validation_scans} scans against a map of {cal.n_fit_scans}): "
+            f"  mapping scans (validation, {cal.n_validation_scans} scans against a {cal.method} map of "
+            f"{cal.n_fit_scans}): "
             f"{cal.start_score:+.4f} -> {cal.score:+.4f} nats/ray; {len(cal.history)} round(s), "
             f"{cal.maps_built} maps, {cal.seconds:.0f} s",
         ]

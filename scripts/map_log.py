@@ -17,9 +17,10 @@ scan is kept out of the maps, and each map is scored by the mean log-likelihood 
 readings (the evidence ``Z``, with one sensor model for every map); a map at the prior is scored
 too, as a reference.
 
-With ``--calibrate`` the beam model and the prior are first fitted to the mapping scans
-(``ism.calibrate.calibrate_log``; the held-out scans are never used), and every method maps the
-log twice, with the default model and with the fitted one, each map scored under its own model;
+With ``--calibrate`` the beam model and the prior are also fitted to the mapping scans, for each
+method on its own maps (``ism.calibrate.calibrate_log``; the held-out scans are never used), and
+every method maps the log twice, with the default model and with its fitted one, each map scored
+under its own model;
 the calibrated maps are ``DIR/<log>_<method>_calibrated.npz`` and ``.png``. The no-return code is
 the log's commonest top reading (``ism.calibrate.find_no_return_code``) unless ``--no-return``
 gives it.
@@ -193,39 +194,32 @@ def main(argv: list[str] | None = None) -> int:
         "no_return_found": args.no_return == "auto",
         "models": {},
     }
-    cal = None
-    if args.calibrate:
-        print("calibrating on the mapping scans (ism.calibrate.calibrate_log)...")
-        try:
-            with tqdm(desc="calibration", unit="scan", file=sys.stderr, leave=False) as bar:
-                cal = calibrate_log(log, mapped, blank, sensor, progress=bar.update)
-        except ValueError as err:
-            parser.error(f"--calibrate: {err}")
-        print(describe_calibration(cal))
-        results["calibration"] = calibration_record(cal)
     if held.size:
         ll, n_rays = heldout_log_likelihood(blank, log, held, sensor)
         results["prior_heldout_loglik_per_ray"] = ll
         print(f"  {'prior':<10} held-out log-likelihood {ll:+.4f} nats/ray over {n_rays} rays")
     probs: dict[str, np.ndarray] = {}
-    calibrated: dict[str, np.ndarray] = {}
     for method in args.ism:
         grid, entry = map_and_score(log, method, blank, sensor, args.prior, mapped, held, method)
         grid.save(args.out / f"{stem}_{method}.npz")
         save_png(grid.prob, args.out / f"{stem}_{method}.png")
         probs[method] = grid.prob
-        if cal is not None:
+        if args.calibrate:
+            try:
+                with tqdm(desc=f"{method} calibration", unit="scan", file=sys.stderr, leave=False) as bar:
+                    cal = calibrate_log(log, mapped, blank, sensor, progress=bar.update, method=method)
+            except ValueError as err:
+                parser.error(f"--calibrate: {err}")
+            print(f"  {method} calibrated on the mapping scans:\n{describe_calibration(cal)}")
             grid, entry["calibrated"] = map_and_score(
                 log, method, blank, cal.sensor, cal.prior, mapped, held, f"{method} (calibrated)"
             )
             grid.save(args.out / f"{stem}_{method}_calibrated.npz")
             save_png(grid.prob, args.out / f"{stem}_{method}_calibrated.png")
-            calibrated[method] = grid.prob
+            entry["calibrated"]["calibration"] = calibration_record(cal)
         results["models"][method] = entry
     if len(probs) > 1:
         save_side_by_side(probs, args.prior, args.out / f"{stem}_side_by_side.png")
-    if len(calibrated) > 1:
-        save_side_by_side(calibrated, cal.prior, args.out / f"{stem}_calibrated_side_by_side.png")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         # JSON has no NaN: a figure that could not be computed (no usable held-out ray) is null.

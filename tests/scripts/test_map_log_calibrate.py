@@ -28,18 +28,18 @@ def test_calibrate_reports_both_models_and_the_fit(tmp_path, capsys, load_script
     assert code == 0
     data = json.loads((out / "r.json").read_text())
     assert data["no_return_m"] == 81.83 and data["no_return_found"] is True
-    cal = data["calibration"]
-    for name in FITTED_FIELDS:
-        lo, hi = BOUNDS[name]
-        assert lo <= cal["sensor"][name] <= hi, name
-    assert cal["n_fit_scans"] + cal["n_validation_scans"] == 32  # the 8 held-out scans are not among them
-    assert cal["mapping_scans_loglik_per_ray_after"] >= cal["mapping_scans_loglik_per_ray_before"]
     for method in ("exact", "logodds"):
         entry = data["models"][method]
+        cal = entry["calibrated"]["calibration"]
+        assert cal["method"] == method
+        for name in FITTED_FIELDS:
+            lo, hi = BOUNDS[name]
+            assert lo <= cal["sensor"][name] <= hi, name
+        assert cal["n_fit_scans"] + cal["n_validation_scans"] == 32  # the 8 held-out scans are not among them
+        assert cal["mapping_scans_loglik_per_ray_after"] >= cal["mapping_scans_loglik_per_ray_before"]
         assert {"heldout_loglik_per_ray", "entropy_bits"} <= set(entry["calibrated"])
         assert entry["calibrated"]["n_scans_mapped"] == entry["n_scans_mapped"] == 32
         assert (out / f"sim_{method}_calibrated.npz").exists() and (out / f"sim_{method}.npz").exists()
-    assert (out / "sim_calibrated_side_by_side.png").exists()
     printed = capsys.readouterr().out
     assert "sigma(d) =" in printed and "exact (calibrated)" in printed and "code 81.83 m, found" in printed
 
