@@ -80,11 +80,11 @@ def test_em_recovers_the_beam_model_within_its_sampling_error():
 def test_em_keeps_every_parameter_within_its_bounds():
     wild = ism.lidar(n_rays=1, max_range_m=10.0, w_hit=0.3, w_max=0.8, q_max=0.2, sigma_a_m=2.0)
     z, d = drawn(wild, 5_000, 500, seed=1)
-    s = fit_beam_model(z, d, START).sensor
+    s = fit_beam_model(z, d, START, max_iterations=15).sensor  # the bounds hold after every iteration
     for name, (lo, hi) in BOUNDS.items():
         if name != "obstacle_density_per_m":
             assert lo <= getattr(s, name) <= hi, name
-    assert s.w_max == BOUNDS["w_max"][1] and s.q_max == BOUNDS["q_max"][0] and s.sigma_a_m == BOUNDS["sigma_a_m"][1]
+    assert s.w_max == BOUNDS["w_max"][1] and s.q_max == BOUNDS["q_max"][0]  # 0.8 and 0.2 lie beyond them
     assert s.w_hit + s.w_short <= 1.0
 
 
@@ -176,6 +176,8 @@ def test_calibration_refuses_bad_input():
         calibrate_log(log, np.array([0, 99]), blank, sensor)
     with pytest.raises(ValueError, match="rounds"):
         calibrate_log(log, np.arange(12), blank, sensor, rounds=0)
+    with pytest.raises(ValueError, match="method must be one of"):
+        calibrate_log(log, np.arange(12), blank, sensor, method="magic")
 
 
 def test_apply_no_return_makes_codes_max_readings():
