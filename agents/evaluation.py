@@ -29,10 +29,12 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import json
+import os
 import sys
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,15 +49,20 @@ from agents.base import Agent, RandomAgent, base_env
 from agents.files import write_atomic, write_csv_atomic, write_text_atomic
 from agents.frontier import FrontierAgent
 from agents.infogain import InfoGainAgent
+from agents.interrupt import deferred
 from agents.records import comparable, describe_settings
 from agents.sb3 import SB3Agent
+from agents.views_agent import SHIPPED_VIEWS, ViewAgent
 from envs.mapfiles import describe_map_source
 
 __all__ = [
     "AGENTS",
+    "BACKENDS",
     "COLUMNS",
     "SHIPPED_PPO",
+    "EpisodeFailure",
     "EpisodeResult",
+    "EpisodesFailed",
     "evaluate",
     "make_agent",
     "model_fingerprint",
@@ -95,6 +102,7 @@ AGENTS: dict[str, Callable[[gym.Env, Path], Agent]] = {
     "infogain": lambda env, _: InfoGainAgent(env),
     "infogain-exact": lambda env, _: InfoGainAgent(env, method="exact", name="infogain-exact"),
     "ppo": lambda env, model: SB3Agent.load(model, env),
+    "ppo-views": lambda env, _: ViewAgent.load(SHIPPED_VIEWS, env),  # the shipped view model (agents.views_agent)
 }
 
 
@@ -195,24 +203,153 @@ def write_episodes(path: Path, rows: Iterable[dict[str, Any]]) -> None:
     write_csv_atomic(path, COLUMNS, rows)
 
 
+_TEXT_COLUMNS = ("agent", "env_id", "map_name")
+_INT_COLUMNS = ("episode", "seed", "steps", "collisions", "t90_steps")
+
+
+def _cell_value(key: str, text: str) -> Any:
+    """One cell of ``episodes.csv`` as :func:`write_episodes` wrote it; ``ValueError`` if it cannot be."""
+    if key in _TEXT_COLUMNS:
+        return text
+    if key == "terminated":
+        if text not in ("True", "False"):
+            raise ValueError(f"column terminated holds {text!r}, not True or False")
+        return text == "True"
+    if text == "":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"column {key} holds {text!r}, not a number") from None
+    if key in _INT_COLUMNS:
+        if not value.is_integer():
+            raise ValueError(f"column {key} holds {text!r}, not a whole number")
+        return int(value)
+    return value
+
+
+def _episode_rows(text: str) -> list[dict[str, Any]]:
+    """The rows of ``episodes.csv``'s text; ``ValueError("line N: ...")`` for the first one that is damaged."""
+    if not text:
+        raise ValueError("line 1: the file is empty (no header)")
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = next(reader)
+    if header != COLUMNS:
+        missing, unknown = [c for c in COLUMNS if c not in header], [c for c in header if c not in COLUMNS]
+        what = f"missing {missing}, unknown {unknown}" if missing or unknown else "the same names in another order"
+        raise ValueError(f"line 1: the columns are not evaluate's ({what})")
+    rows: list[dict[str, Any]] = []
+    seen: dict[tuple[str, int], int] = {}
+    while True:
+        try:
+            record = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as err:  # a NUL byte, an unclosed quote: not text evaluate wrote
+            raise ValueError(f"line {reader.line_num}: {err}") from None
+        line = reader.line_num
+        if len(record) != len(COLUMNS):
+            raise ValueError(f"line {line}: {len(record)} fields, {len(COLUMNS)} expected (cut short or edited)")
+        try:
+            row = {key: _cell_value(key, cell) for key, cell in zip(COLUMNS, record)}
+        except ValueError as err:
+            raise ValueError(f"line {line}: {err}") from None
+        if not row["agent"] or row["episode"] is None:
+            raise ValueError(f"line {line}: no agent or no episode number")
+        key = (row["agent"], row["episode"])
+        if key in seen:
+            raise ValueError(f"line {line}: agent {key[0]} episode {key[1]} again (first on line {seen[key]})")
+        seen[key] = line
+        rows.append(row)
+    if not text.endswith("\n"):
+        raise ValueError(f"line {reader.line_num}: the last line has no line end (the file was cut short)")
+    return rows
+
+
 def read_episodes(path: str | Path) -> list[dict[str, Any]]:
-    """Rows of an ``episodes.csv``: numbers as float/int, empty cells as None."""
-    ints = {"episode", "seed", "steps", "collisions", "t90_steps"}
-    out = []
-    with open(path, newline="") as fh:
-        for r in csv.DictReader(fh):
-            row: dict[str, Any] = {}
-            for k, v in r.items():
-                if k in ("agent", "env_id", "map_name"):
-                    row[k] = v
-                elif k == "terminated":
-                    row[k] = v == "True"
-                elif v == "":
-                    row[k] = None
-                else:
-                    row[k] = int(float(v)) if k in ints else float(v)
-            out.append(row)
-    return out
+    """Rows of an ``episodes.csv``: numbers as float/int, empty cells as None.
+
+    A file that is not as :func:`write_episodes` writes it is **refused, never repaired**: the
+    ``ValueError`` names the file, the line (1 is the header) and what is wrong: columns added,
+    removed, renamed or reordered; a row cut short (a truncated last line, also one without its
+    line end, as a power loss or a full disk leaves it); a cell that does not parse; an agent and
+    episode seen twice. Nothing is dropped or rewritten, so no finished result is lost silently:
+    fix or delete the line named (a deleted row's episode runs again), or evaluate into another folder.
+    """
+    try:
+        with open(path, encoding="utf-8", newline="") as fh:
+            text = fh.read()
+        return _episode_rows(text)
+    except ValueError as err:  # UnicodeDecodeError is one too
+        raise ValueError(
+            f"{path} is damaged, {err}; evaluate refuses to continue from it: fix or delete that line "
+            "(a deleted row's episode runs again) or choose another --out"
+        ) from None
+
+
+#: Where :func:`evaluate` runs the episodes (``backend``).
+BACKENDS = ("local", "ray")
+
+
+@dataclass
+class EpisodeFailure:
+    """An episode that failed on its own input (a bad map file, an agent that breaks there) or whose
+    worker died :data:`agents.process_pool.MAX_ATTEMPTS` times; the other episodes went on."""
+
+    agent: str
+    episode: int
+    error: str
+
+    def __str__(self) -> str:
+        return f"{self.agent} episode {self.episode}: {self.error}"
+
+
+class EpisodesFailed(RuntimeError):
+    """Raised by :func:`evaluate` at the end of a run in which some episodes failed; ``rows`` are
+    all the rows written (as :func:`evaluate` returns them), ``failures`` the episodes missing."""
+
+    def __init__(self, rows: list[dict[str, Any]], failures: list[EpisodeFailure]) -> None:
+        listing = "\n".join(f"  {f}" for f in failures)
+        super().__init__(f"{len(failures)} episode(s) failed (a rerun tries them again):\n{listing}")
+        self.rows = rows
+        self.failures = failures
+
+
+def _check_settings(run: Path, settings: dict[str, Any]) -> None:
+    """Refuse a results folder made with other settings; keep the record of an earlier ppo model."""
+    settings_path = run / "run.json"
+    saved = json.loads(settings_path.read_text()).get("settings", {}) if settings_path.is_file() else {}
+    same = comparable({k: v for k, v in saved.items() if k != "ppo_model"}) == comparable(
+        {k: v for k, v in settings.items() if k != "ppo_model"}
+    )
+    model, saved_model = settings.get("ppo_model"), saved.get("ppo_model")
+    if saved and (not same or (model and saved_model and model != saved_model)):
+        raise ValueError(f"{run} holds results of other settings {saved}; use another --out or the same settings")
+    if saved_model and not model:
+        settings["ppo_model"] = saved_model  # keep the record of the model behind earlier ppo rows
+
+
+def _check_backend(backend: str, workers: int | None, ray_address: str | None) -> None:
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
+    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
+        raise ValueError(f"workers must be a positive integer or None, got {workers!r}")
+    if ray_address is not None and backend != "ray":
+        raise ValueError(f"ray_address applies to backend='ray' only, got backend={backend!r}")
+
+
+def _outcomes(state: Any, todo: list[tuple[str, int]], backend: str, workers: int | None, ray_address: str | None,
+              log: Callable[[str], None] | None) -> Iterator[Any]:  # fmt: skip
+    """The finished episodes of ``todo``, in the order they finish, from the chosen backend."""
+    if backend == "ray":
+        from agents.ray_backend import run_on_ray  # Ray is an optional extra
+
+        return run_on_ray(state.spec, todo, workers, ray_address, log)
+    if workers is None or workers == 1 or len(todo) <= 1:
+        return (state.outcome(name, i, where="this process") for name, i in todo)
+    from agents.process_pool import run_in_processes
+
+    return run_in_processes(state.spec, todo, workers, log)
 
 
 def evaluate(
@@ -228,8 +365,15 @@ def evaluate(
     command: str | None = None,
     map_path: str | None = None,
     log: Callable[[str], None] | None = lambda message: print(message, file=sys.stderr),
+    workers: int | None = None,
+    backend: str = "local",
+    ray_address: str | None = None,
 ) -> list[dict[str, Any]]:
     """Run every agent on the same ``episodes`` seeded episodes; write the results into ``out``.
+
+    The results do not depend on the backend or the number of workers: the same rows (apart from
+    ``wall_time_s`` and ``decision_ms``), traces and frames. Rows are written as episodes finish,
+    in any order, and ``episodes.csv`` is sorted (agents in the given order, then episodes) at the end.
 
     :param out: the results folder; a rerun with the same settings continues it.
     :param env_id: a registered id.
@@ -243,43 +387,56 @@ def evaluate(
     :param ppo_model: a run folder of ``scripts/train.py`` for the ``ppo`` agent.
     :param map_path: one map file, a ROS ``map_server`` YAML or an image (sets the env's
         ``map_path``; an image needs ``env_kwargs={"map_kwargs": {"pixel_m": ...}}``).
-    :param log: where to say which maps are read and how (None: nowhere).
-    :return: every row of ``episodes.csv`` (old and new).
+    :param log: where to say which maps are read and how, and which workers died (None: nowhere).
+    :param workers: ``backend="local"``: worker processes (None or 1: every episode in this
+        process); ``"ray"``: the CPUs of the local Ray instance it starts, or on a cluster the
+        tasks at once (None: every CPU).
+    :param backend: ``"local"`` (this machine's processes) or ``"ray"`` (one Ray task per episode,
+        :mod:`agents.ray_backend`; needs ``pip install -e ".[ray]"``).
+    :param ray_address: ``backend="ray"``: None starts a local Ray instance; ``"auto"`` or
+        ``"ray://host:port"`` joins a running cluster.
+    :return: every row of ``episodes.csv`` (old and new), as read back from it.
+    :raises EpisodesFailed: after the run, when some episodes failed (the others are written).
     """
+    from agents.workers import EvalSpec, WorkerState  # agents.workers builds on this module
+
     agents = list(agents or ["random", "frontier", "infogain", "ppo"])
     bad = [a for a in agents if a not in AGENTS]
     if bad or not agents or len(set(agents)) != len(agents):
         raise ValueError(f"agents must be distinct names from {sorted(AGENTS)}, got {agents}")
     if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    _check_backend(backend, workers, ray_address)
     kwargs = dict(env_kwargs or {})
     for key, value in (("map_dir", map_dir), ("map_path", map_path)):
         if value is not None:
             kwargs[key] = str(value)
-    env = gym.make(env_id, render_mode="rgb_array", **kwargs)  # bad settings fail here, before any file
     run = Path(out)
     settings = {"env_id": env_id, "env_kwargs": describe_settings(kwargs), "seed": seed}
-    if "ppo" in agents:  # finished ppo episodes of another model must not be mixed in
-        settings["ppo_model"] = model_fingerprint(ppo_model)
-    settings_path = run / "run.json"
-    saved = json.loads(settings_path.read_text()).get("settings", {}) if settings_path.is_file() else {}
-    same = comparable({k: v for k, v in saved.items() if k != "ppo_model"}) == comparable(
-        {k: v for k, v in settings.items() if k != "ppo_model"}
+    shipped = Path(ppo_model).resolve() == SHIPPED_PPO
+    spec = EvalSpec(
+        env_id,
+        kwargs,
+        tuple(agents),
+        seed,
+        ppo_model=None if shipped else str(Path(ppo_model).resolve()),
+        ppo_fingerprint=model_fingerprint(ppo_model) if "ppo" in agents else None,
+        record=settings["env_kwargs"],
+        threads=max(1, (os.cpu_count() or 1) // (workers or 1)) if backend == "local" else 1,
     )
-    model, saved_model = settings.get("ppo_model"), saved.get("ppo_model")
-    if saved and (not same or (model and saved_model and model != saved_model)):
-        raise ValueError(f"{run} holds results of other settings {saved}; use another --out or the same settings")
-    if saved_model and not model:
-        settings["ppo_model"] = saved_model  # keep the record of the model behind earlier ppo rows
-    base = base_env(env)
-    maps = describe_map_source(base.config, base.folder)
+    state = WorkerState(spec, check_files=False)  # bad settings fail here, before any file
+    if "ppo" in agents:  # finished ppo episodes of another model must not be mixed in
+        settings["ppo_model"] = spec.ppo_fingerprint
+    _check_settings(run, settings)
+    maps = describe_map_source(base_env(state.env).config, state.folder)
     if log is not None:
         log(f"maps: {maps}")
     record = {"settings": settings, "agents": agents, "episodes": episodes, "command": command, "maps": maps}
     try:  # every agent now, so that one that cannot act in this env fails before any file is written
-        built = {name: make_agent(name, env, ppo_model) for name in agents}
+        for name in agents:
+            state.agent(name)
     except BaseException:
-        env.close()
+        state.close()
         raise
 
     csv_path = run / "episodes.csv"
@@ -287,7 +444,6 @@ def evaluate(
     done = {(r["agent"], r["episode"]) for r in rows if (run / "traces" / r["agent"] / f"{r['episode']}.npz").is_file()}
     rows = [r for r in rows if (r["agent"], r["episode"]) in done]
     todo = [(a, i) for a in agents for i in range(episodes) if (a, i) not in done]
-    n_maps = len(base.folder) if base.folder is not None else 0
     bar = tqdm(
         total=len(agents) * episodes,
         initial=len(agents) * episodes - len(todo),
@@ -296,29 +452,50 @@ def evaluate(
         disable=not progress,
         dynamic_ncols=True,
     )
+    failures: list[EpisodeFailure] = []
     recorded = False
+    outcomes = _outcomes(state, todo, backend, workers, ray_address, log)
     try:
-        for name, i in todo:
-            bar.set_postfix_str(name)
-            options = {"map_index": i % n_maps} if n_maps else None
-            result = run_episode(env, built[name], seed + i, options, env_id, i)
-            if not recorded:  # the settings go in with the first result, never into a folder without one
-                run.mkdir(parents=True, exist_ok=True)
-                write_text_atomic(settings_path, json.dumps(record, indent=2) + "\n")
-                recorded = True
-            trace_dir = run / "traces" / name
-            trace_dir.mkdir(parents=True, exist_ok=True)
-            write_atomic(trace_dir / f"{i}.npz", lambda tmp, t=result.trace: np.savez(tmp, **t))
-            if i == 0 and result.frame is not None:
-                frame = Image.fromarray(result.frame)
-                write_atomic(run / f"final_map_{name}.png", frame.save)
-            rows.append(result.row)
-            write_episodes(csv_path, rows)
+        for outcome in outcomes:
+            if outcome.result is None:
+                failures.append(EpisodeFailure(outcome.agent, outcome.episode, outcome.error))
+                bar.set_postfix_str(f"{len(failures)} failed")
+                bar.update(1)
+                continue
+            with deferred():  # a trace and its row are saved whole, or a rerun repeats the episode
+                if not recorded:  # the settings go in with the first result, never into a folder without one
+                    run.mkdir(parents=True, exist_ok=True)
+                    write_text_atomic(run / "run.json", json.dumps(record, indent=2) + "\n")
+                    recorded = True
+                _save_result(run, outcome.result)
+                rows.append(outcome.result.row)
+                write_episodes(csv_path, rows)
             bar.update(1)
     finally:
+        close = getattr(outcomes, "close", None)
+        if close is not None:
+            close()  # stops the workers, whatever ended the loop
         bar.close()
-        env.close()
+        state.close()
+    order = {name: k for k, name in enumerate(agents)}
+    rows.sort(key=lambda r: (order.get(r["agent"], len(order)), r["agent"], r["episode"]))
+    if recorded or rows:
+        write_episodes(csv_path, rows)
+        rows = read_episodes(csv_path)  # as stored: a resumed run's old and new rows alike (6 digits)
+    if failures:
+        failures.sort(key=lambda f: (order[f.agent], f.episode))
+        raise EpisodesFailed(rows, failures)
     return rows
+
+
+def _save_result(run: Path, result: EpisodeResult) -> None:
+    """An episode's trace, and for episode 0 its final frame, into the results folder."""
+    name, i = result.row["agent"], result.row["episode"]
+    trace_dir = run / "traces" / name
+    trace_dir.mkdir(parents=True, exist_ok=True)
+    write_atomic(trace_dir / f"{i}.npz", lambda tmp, t=result.trace: np.savez(tmp, **t))
+    if i == 0 and result.frame is not None:
+        write_atomic(run / f"final_map_{name}.png", Image.fromarray(result.frame).save)
 
 
 def read_trace(out: str | Path, agent: str, episode: int) -> dict[str, np.ndarray]:

@@ -20,8 +20,9 @@ from typing import Any
 
 import gymnasium as gym
 
+from agents import evaluation
 from agents.base import Agent, base_env
-from agents.evaluation import SHIPPED_PPO, EpisodeResult, make_agent, model_fingerprint, run_episode
+from agents.evaluation import SHIPPED_PPO, EpisodeResult, make_agent, model_fingerprint
 from agents.records import comparable, describe_settings
 
 __all__ = ["EvalSpec", "Outcome", "WorkerState", "describe_error", "limit_threads", "run_task", "worker_state"]
@@ -143,7 +144,9 @@ class WorkerState:
         """Episode ``episode`` of agent ``name``: seed ``seed + episode``, map ``episode`` mod the folder's
         size; the final frame is kept for episode 0 only (the one the report shows)."""
         options = {"map_index": episode % len(self.folder)} if self.folder is not None else None
-        result = run_episode(self.env, self.agent(name), self.spec.seed + episode, options, self.spec.env_id, episode)
+        # Looked up at call time: a wrapped agents.evaluation.run_episode (tests do) applies here too.
+        run = evaluation.run_episode
+        result = run(self.env, self.agent(name), self.spec.seed + episode, options, self.spec.env_id, episode)
         if episode != 0:
             result.frame = None  # about 1 MB that nobody reads
         return result

@@ -27,8 +27,20 @@ from pathlib import Path
 import gymnasium as gym
 
 import envs  # noqa: F401  (registers the ids)
-from agents.cli import HelpFormatter, add_map_arguments, json_object, map_settings, positive_int, say
-from agents.evaluation import AGENTS, SHIPPED_PPO, evaluate
+from agents.animation import episode_gifs
+from agents.cli import (
+    ArgumentParser,
+    HelpFormatter,
+    add_map_arguments,
+    input_folder,
+    json_object,
+    map_settings,
+    output_folder,
+    positive_int,
+    say,
+)
+from agents.evaluation import AGENTS, SHIPPED_PPO, EpisodesFailed, evaluate
+from agents.interrupt import interruptible
 from agents.report import write_report
 
 
@@ -40,8 +52,9 @@ def agent_list(text: str) -> list[str]:
     return names
 
 
+@interruptible("evaluate.py", "the finished episodes are kept")
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
+    parser = ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     parser.add_argument("--env", default="exactmap/Explore-v0", help="a registered env id")
     parser.add_argument(
         "--agents",
@@ -51,17 +64,45 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--episodes", type=positive_int, default=20, help="episodes per agent")
     parser.add_argument("--seed", type=int, default=0, help="episode i uses seed SEED + i")
-    parser.add_argument("--out", type=Path, default=Path("results/default"), help="the results folder")
+    parser.add_argument("--out", type=output_folder, default=Path("results/default"), help="the results folder")
     parser.add_argument("--env-kwargs", type=json_object, default=None, help="JSON settings for gymnasium.make")
-    parser.add_argument("--ppo-model", type=Path, default=SHIPPED_PPO, help="a run folder of scripts/train.py")
+    parser.add_argument("--ppo-model", type=input_folder, default=SHIPPED_PPO, help="a run folder of scripts/train.py")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--gif",
+        action="store_true",
+        help="also write episode0_<agent>.gif: episode 0 of every agent replayed as an animation (belief, truth, path)",
+    )
+    parallel = parser.add_argument_group("parallel and distributed runs (README: Parallel and distributed evaluation)")
+    parallel.add_argument(
+        "--workers",
+        type=positive_int,
+        default=None,
+        help="local backend: worker processes (default: 1, every episode in this process); ray: the CPUs of the "
+        "local Ray instance, or on a cluster the episodes at once (default: every CPU)",
+    )
+    parallel.add_argument(
+        "--backend",
+        default="local",
+        choices=["local", "ray"],
+        help="local: this machine's processes; ray: one Ray task per episode (pip install -e '.[ray]')",
+    )
+    parallel.add_argument(
+        "--ray-address",
+        default=None,
+        help="with --backend ray: 'auto' or ray://HOST:PORT joins a running cluster (default: start a local "
+        "Ray instance)",
+    )
     add_map_arguments(parser)
     args = parser.parse_args(argv)
+    if args.ray_address is not None and args.backend != "ray":
+        parser.error("--ray-address needs --backend ray")
     try:
         kwargs = map_settings(args, args.env, args.env_kwargs)
     except ValueError as err:
         parser.error(str(err))
     command = "python scripts/evaluate.py " + shlex.join(sys.argv[1:] if argv is None else argv)
+    failed = None
     try:
         rows = evaluate(
             args.out,
@@ -74,7 +115,12 @@ def main(argv: list[str] | None = None) -> int:
             progress=not args.no_progress,
             command=command,
             log=say,
+            workers=args.workers,
+            backend=args.backend,
+            ray_address=args.ray_address,
         )
+    except EpisodesFailed as err:  # the others are written: report them, then list the failures and fail
+        rows, failed = err.rows, err
     except (ValueError, TypeError, FileNotFoundError, gym.error.Error) as err:
         parser.error(str(err))
     budget = gym.make(args.env, **kwargs).unwrapped.config.max_steps
@@ -85,6 +131,12 @@ def main(argv: list[str] | None = None) -> int:
     paths = write_report(args.out, wanted, budget, title=f"{args.env}, {args.episodes} episodes, seed {args.seed}")
     print(paths["summary_md"].read_text())
     print(f"results in {args.out}/: " + ", ".join(p.name for p in paths.values()) + ", episodes.csv")
+    if args.gif:
+        gifs = episode_gifs(args.out, args.env, args.agents, kwargs, args.seed, args.ppo_model)
+        print("animations: " + ", ".join(p.name for p in gifs))
+    if failed is not None:
+        say(str(failed))
+        return 1
     return 0
 
 

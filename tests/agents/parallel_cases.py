@@ -1,0 +1,50 @@
+"""What the parallel and Ray evaluation tests share: one small evaluation, its serial reference,
+and the comparison of two results folders (every file byte for byte, apart from the timings)."""
+
+from __future__ import annotations
+
+import filecmp
+from pathlib import Path
+from typing import Any
+
+from agents.evaluation import evaluate, read_episodes
+from agents.report import write_report
+
+#: Three agents (one of them the shipped PPO model) on two short episodes.
+CASE: dict[str, Any] = {
+    "agents": ["random", "frontier", "ppo"],
+    "episodes": 2,
+    "env_kwargs": {"max_steps": 30},
+    "seed": 5,
+    "progress": False,
+}
+BUDGET = CASE["env_kwargs"]["max_steps"]
+TIMINGS = ("wall_time_s", "decision_ms")
+
+
+def run_case(out: Path, **kwargs: Any) -> list[dict[str, Any]]:
+    """:data:`CASE` into ``out`` (``kwargs`` choose the backend), with its report."""
+    rows = evaluate(out, **{"log": None, **CASE, **kwargs})
+    write_report(out, rows, BUDGET)
+    return rows
+
+
+def without_timings(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [{k: v for k, v in r.items() if k not in TIMINGS} for r in rows]
+
+
+def assert_same_results(a: Path, b: Path) -> None:
+    """The two folders hold the same rows in the same order (timings apart), and every other file
+    (traces, frames, plots, the summary's lines without timings) byte for byte."""
+    assert without_timings(read_episodes(a / "episodes.csv")) == without_timings(read_episodes(b / "episodes.csv"))
+    files = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
+    assert not [f for f in files if ".tmp" in f.name]
+    for f in files:
+        if f.name in ("episodes.csv", "summary.md"):  # summary.md: summary.csv's numbers, timings among them
+            continue
+        if f.name == "summary.csv":
+            untimed = [[x for x in (d / f).read_text().splitlines() if "decision_ms" not in x] for d in (a, b)]
+            assert untimed[0] == untimed[1]
+            continue
+        assert filecmp.cmp(a / f, b / f, shallow=False), f"{f} differs"

@@ -1,0 +1,144 @@
+"""Evaluation on local worker processes (``--workers N``): the same results as a serial run, a
+killed worker costs a retry, a bad map is reported by name while the others go on, and an
+interrupted run resumes."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import multiprocessing as mp
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.evaluation import EpisodesFailed, evaluate, read_episodes
+from envs import GridMap, save_image_map
+from tests.agents.parallel_cases import CASE, assert_same_results, run_case
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def serial(serial_case) -> Path:
+    return serial_case
+
+
+def test_two_workers_give_the_serial_results(serial, tmp_path):
+    run_case(tmp_path / "w2", workers=2)
+    assert_same_results(serial, tmp_path / "w2")
+    rows = read_episodes(tmp_path / "w2" / "episodes.csv")  # sorted at the end, whatever order they finished in
+    expected = [(a, i) for a in CASE["agents"] for i in range(CASE["episodes"])]
+    assert [(r["agent"], r["episode"]) for r in rows] == expected
+
+
+def test_a_killed_worker_costs_a_retry_of_its_episode_only(serial, tmp_path):
+    killed: list[int] = []
+
+    def kill_first_worker() -> None:
+        # A worker holds a task from the moment it exists (agents.process_pool), so this kill lands mid-task.
+        for _ in range(20_000):
+            workers = [p for p in mp.active_children() if p.pid]
+            if workers:
+                os.kill(workers[0].pid, signal.SIGKILL)
+                killed.append(workers[0].pid)
+                return
+            time.sleep(0.005)
+
+    killer = threading.Thread(target=kill_first_worker)
+    killer.start()
+    messages: list[str] = []
+    try:
+        run_case(tmp_path / "killed", workers=2, log=messages.append)
+    finally:
+        killer.join()
+    assert killed, "no worker process appeared"
+    assert [m for m in messages if m.startswith(f"worker {killed[0]} died")], messages
+    assert_same_results(serial, tmp_path / "killed")
+
+
+def _map_folder(folder: Path) -> Path:
+    folder.mkdir()
+    occupied = np.zeros((40, 40), dtype=bool)
+    occupied[[0, -1], :] = occupied[:, [0, -1]] = True
+    for k in (1, 2):
+        occupied[20, : 10 * k] = True
+        save_image_map(GridMap(occupied.copy(), 0.05, (0.0, 0.0), name=f"plan{k}"), folder / f"plan{k}.png")
+    whole = (folder / "plan1.png").read_bytes()
+    (folder / "broken.png").write_bytes(whole[: len(whole) // 2])  # its header reads, its pixels do not
+    return folder
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_bad_map_is_reported_by_name_and_the_others_go_on(tmp_path, workers):
+    folder = _map_folder(tmp_path / "maps")  # natural order: broken.png is map 0 (episodes 0 and 3)
+    kwargs = {"map_dir": str(folder), "map_dir_kwargs": {"pixel_m": 0.05}, "max_steps": 8}
+    with pytest.raises(EpisodesFailed) as caught:
+        evaluate(tmp_path / "out", agents=["random"], episodes=4, env_kwargs=kwargs, progress=False, log=None,
+                 workers=workers)  # fmt: skip
+    failures = caught.value.failures
+    assert [(f.agent, f.episode) for f in failures] == [("random", 0), ("random", 3)]
+    assert all("broken.png" in f.error and "truncated" in f.error for f in failures)
+    assert "broken.png" in str(caught.value)
+    rows = read_episodes(tmp_path / "out" / "episodes.csv")
+    assert [(r["episode"], r["map_name"]) for r in rows] == [(1, "plan1"), (2, "plan2")]
+    assert [(r["agent"], r["episode"]) for r in caught.value.rows] == [("random", 1), ("random", 2)]
+
+
+def test_the_script_lists_the_failures_and_exits_non_zero(tmp_path, capsys):
+    folder = _map_folder(tmp_path / "maps")
+    out = tmp_path / "out"
+    argv = ["--agents", "random", "--episodes", "3", "--map-dir", str(folder), "--pixel-m", "0.05", "--no-progress",
+            "--env-kwargs", '{"max_steps": 8}', "--workers", "2", "--out", str(out)]  # fmt: skip
+    spec = importlib.util.spec_from_file_location("script_evaluate", ROOT / "scripts" / "evaluate.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.main(argv) == 1
+    err = capsys.readouterr().err
+    assert "1 episode(s) failed" in err and "random episode 0: map broken.png" in err
+    assert (out / "summary.csv").is_file()  # the report of the episodes that ran
+
+
+def test_an_interrupted_parallel_run_resumes_to_the_same_results(serial, tmp_path):
+    out = tmp_path / "stopped"
+    command = [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--agents", ",".join(CASE["agents"]),
+               "--episodes", str(CASE["episodes"]), "--seed", str(CASE["seed"]), "--env-kwargs",
+               json.dumps(CASE["env_kwargs"]), "--no-progress", "--workers", "2", "--out", str(out)]  # fmt: skip
+    run = subprocess.Popen(command, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    for _ in range(60_000):  # until the first rows are in
+        if (out / "episodes.csv").is_file() or run.poll() is not None:
+            break
+        time.sleep(0.005)
+    run.send_signal(signal.SIGINT)
+    _, err = run.communicate(timeout=120)
+    assert run.returncode in (130, 0), err  # 0: it finished before the signal arrived
+    if run.returncode == 130:
+        assert "to continue, rerun: python scripts/evaluate.py" in err
+    assert not [p for p in out.rglob("*") if ".tmp" in p.name]
+    done = read_episodes(out / "episodes.csv")
+    assert len({(r["agent"], r["episode"]) for r in done}) == len(done)  # no duplicated row
+    run_case(out)  # resumed in this process: a run continues on any backend
+    assert_same_results(serial, out)
+
+
+def test_bad_backend_settings_are_refused(tmp_path):
+    for kwargs, message in (
+        ({"workers": 0}, "workers must be a positive integer"),
+        ({"backend": "dask"}, "backend must be one of"),
+        ({"ray_address": "auto"}, "ray_address applies to backend='ray' only"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            evaluate(tmp_path / "x", agents=["random"], episodes=1, progress=False, log=None, **kwargs)
+    assert not (tmp_path / "x").exists()
+
+
+def test_the_ray_backend_without_ray_says_how_to_install_it(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray now raises ImportError
+    with pytest.raises(ValueError, match=r"needs Ray, which is not installed: pip install -e '\.\[ray\]'"):
+        evaluate(tmp_path / "x", agents=["random"], episodes=1, progress=False, log=None, backend="ray")
