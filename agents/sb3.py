@@ -9,6 +9,7 @@ runs about twice as fast as NatureCNN on this machine's CPU (``../shared/docs/de
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -123,7 +124,19 @@ def make_env(
 
 
 #: How :func:`make_training_vec_env` batches the envs.
-VEC_KINDS = ("native", "dummy")
+VEC_KINDS = ("native", "dummy", "ray")
+
+
+def ray_env_workers(n_envs: int, env_workers: int | None) -> int:
+    """The Ray actors of ``vec="ray"`` (None: one per CPU, at most ``n_envs``); refused unless they
+    divide ``n_envs``, or when Ray is not installed (with how to install it)."""
+    from agents.ray_backend import import_ray
+
+    import_ray("vec='ray' (--backend ray)")
+    actors = env_workers if env_workers is not None else max(1, min(n_envs, os.cpu_count() or 1))
+    if not isinstance(actors, int) or isinstance(actors, bool) or actors < 1 or n_envs % actors:
+        raise ValueError(f"env_workers must be a positive integer that divides n_envs={n_envs}, got {actors!r}")
+    return actors
 
 
 def make_training_vec_env(
@@ -133,6 +146,8 @@ def make_training_vec_env(
     env_kwargs: dict[str, Any] | None = None,
     crop_kwargs: dict[str, Any] | None = None,
     vec: str = "native",
+    env_workers: int | None = None,
+    ray_address: str | None = None,
 ) -> VecEnv:
     """``n_envs`` cropped envs as an SB3 ``VecEnv``, env ``i`` seeded with ``seed + i``.
 
@@ -144,14 +159,24 @@ def make_training_vec_env(
     :param vec: ``"native"``: the batched env (``gymnasium.make_vec``, one numba call per step),
         cropped by :class:`envs.EgocentricCropVector`, behind :class:`agents.SB3VecEnvAdapter` and
         SB3's ``VecMonitor``; ``"dummy"``: single envs in SB3's ``DummyVecEnv`` (the older path,
-        for comparison). Both give the same episodes.
+        for comparison); ``"ray"``: the native batch split over ``env_workers`` Ray actors
+        (:class:`agents.ray_vec_env.RayVecEnv`, behind ``VecMonitor``). All give the same episodes.
+    :param env_workers: ``vec="ray"``: the actors (None: one per CPU, at most ``n_envs``), each with
+        ``n_envs / env_workers`` envs (it must divide ``n_envs``).
+    :param ray_address: ``vec="ray"``: None uses this process's Ray connection or starts a local
+        instance; ``"auto"`` / ``"ray://host:port"`` joins a cluster.
     """
     if not isinstance(n_envs, int) or isinstance(n_envs, bool) or n_envs < 1:
         raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
     if vec not in VEC_KINDS:
         raise ValueError(f"vec must be one of {list(VEC_KINDS)}, got {vec!r}")
     crop = CROP_KWARGS if crop_kwargs is None else crop_kwargs
-    if vec == "dummy":
+    if vec == "ray":
+        from agents.ray_vec_env import RayVecEnv  # Ray is an optional extra
+
+        actors = ray_env_workers(n_envs, env_workers)
+        venv = VecMonitor(RayVecEnv(env_id, actors, n_envs // actors, None, env_kwargs, crop_kwargs, ray_address))
+    elif vec == "dummy":
         venv: VecEnv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, crop_kwargs) for _ in range(n_envs)])
     else:
         batch = gym.make_vec(env_id, num_envs=n_envs, **(env_kwargs or {}))
