@@ -19,8 +19,12 @@ Per episode (the columns of ``episodes.csv``, :data:`COLUMNS`):
 - ``collisions``, ``path_length_m``, ``steps``, ``terminated``, ``wall_time_s`` and
   ``decision_ms`` (mean time of one ``act`` call).
 
-Each finished episode is appended to ``episodes.csv`` (the file is rewritten atomically) with its
-curves in ``traces/<agent>/<episode>.npz``; a rerun of the same command skips what is there.
+Each finished episode saves its curves in ``traces/<agent>/<episode>.npz`` at once and its row
+into ``episodes.csv`` (rewritten atomically, at most once a second on a long run; a stop writes the
+rows still pending, a process killed outright loses at most that second's rows, whose episodes a
+rerun repeats); a rerun of the same command skips what is there. The episodes may run in this
+process, in local worker processes or as Ray tasks (:func:`evaluate`'s ``workers`` and ``backend``;
+:mod:`agents.workers`), with the same results.
 ``run.json`` (the settings, :mod:`agents.records`) is written with the first finished episode, so
 a run refused before it (bad settings, a model that does not fit the env) leaves the folder as it was.
 """
@@ -31,6 +35,7 @@ import csv
 import hashlib
 import io
 import json
+import math
 import os
 import sys
 import time
@@ -454,6 +459,7 @@ def evaluate(
     )
     failures: list[EpisodeFailure] = []
     recorded = False
+    writer = _RowWriter(csv_path, rows)
     outcomes = _outcomes(state, todo, backend, workers, ray_address, log)
     try:
         for outcome in outcomes:
@@ -469,12 +475,14 @@ def evaluate(
                     recorded = True
                 _save_result(run, outcome.result)
                 rows.append(outcome.result.row)
-                write_episodes(csv_path, rows)
+                writer.maybe_write()
             bar.update(1)
     finally:
         close = getattr(outcomes, "close", None)
         if close is not None:
             close()  # stops the workers, whatever ended the loop
+        with deferred():
+            writer.write()  # the rows not yet in the file (a stop, an error)
         bar.close()
         state.close()
     order = {name: k for k, name in enumerate(agents)}
@@ -488,6 +496,31 @@ def evaluate(
     return rows
 
 
+class _RowWriter:
+    """Rewrites ``episodes.csv`` (atomically) with the rows so far: at once for the first row,
+    then at most every :attr:`every` seconds and never more than 5 % of the time, so that a run of
+    thousands of episodes on a cluster does not spend its head's time rewriting a large file."""
+
+    every = 1.0
+
+    def __init__(self, path: Path, rows: list[dict[str, Any]]) -> None:
+        self.path, self.rows = path, rows
+        self.written = len(rows)
+        self.last, self.cost = -math.inf, 0.0
+
+    def maybe_write(self) -> None:
+        if time.monotonic() - self.last >= max(self.every, 20 * self.cost):
+            self.write()
+
+    def write(self) -> None:
+        if len(self.rows) == self.written:
+            return
+        t0 = time.monotonic()
+        write_episodes(self.path, self.rows)
+        self.last = time.monotonic()
+        self.cost, self.written = self.last - t0, len(self.rows)
+
+
 def _save_result(run: Path, result: EpisodeResult) -> None:
     """An episode's trace, and for episode 0 its final frame, into the results folder."""
     name, i = result.row["agent"], result.row["episode"]
@@ -496,9 +529,3 @@ def _save_result(run: Path, result: EpisodeResult) -> None:
     write_atomic(trace_dir / f"{i}.npz", lambda tmp, t=result.trace: np.savez(tmp, **t))
     if i == 0 and result.frame is not None:
         write_atomic(run / f"final_map_{name}.png", Image.fromarray(result.frame).save)
-
-
-def read_trace(out: str | Path, agent: str, episode: int) -> dict[str, np.ndarray]:
-    """The curves of one episode (``region_entropy_bits``, ``coverage``, ``path_length_m`` per step)."""
-    with np.load(Path(out) / "traces" / agent / f"{episode}.npz", allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
