@@ -142,3 +142,20 @@ def test_the_ray_backend_without_ray_says_how_to_install_it(tmp_path, monkeypatc
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray now raises ImportError
     with pytest.raises(ValueError, match=r"needs Ray, which is not installed: pip install -e '\.\[ray\]'"):
         evaluate(tmp_path / "x", agents=["random"], episodes=1, progress=False, log=None, backend="ray")
+
+
+def test_a_worker_limits_torch_and_numba_to_its_share():
+    import numba
+    import torch
+
+    from agents.workers import limit_threads
+
+    before = numba.get_num_threads(), torch.get_num_threads()
+    try:
+        limit_threads(1)
+        assert (numba.get_num_threads(), torch.get_num_threads()) == (1, 1)
+        limit_threads(64)  # numba's pool was sized at start: never more than it has
+        assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS and torch.get_num_threads() == 64
+    finally:
+        numba.set_num_threads(before[0])
+        torch.set_num_threads(before[1])
