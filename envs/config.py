@@ -6,6 +6,7 @@ import dataclasses
 import math
 import os
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -20,7 +21,7 @@ from ism._checks import check_finite_scalar, check_fraction, check_positive_int
 __all__ = ["ISM_OPTIONS", "SENSORS", "EnvConfig", "make_sensor"]
 
 #: Sensor preset name -> factory (:mod:`ism.sensor`); keyword arguments go to the factory.
-SENSORS = {"lidar": lidar, "kinect": kinect, "xtion": xtion, "hokuyo": hokuyo}
+SENSORS: dict[str, Callable[..., BeamModel]] = {"lidar": lidar, "kinect": kinect, "xtion": xtion, "hokuyo": hokuyo}
 
 #: Method -> the options it takes in ``ism_options`` (after the five arguments every update takes).
 ISM_OPTIONS: dict[str, list[str]] = {name: keyword_names(fn, skip=5) for name, fn in METHODS.items()}
@@ -121,8 +122,9 @@ class EnvConfig:
     p_max: float = 1.0 - 1e-4
     ism: str = "exact"
     ism_options: dict[str, Any] = field(default_factory=dict)
-    sensor: BeamModel | str | dict = field(default_factory=lambda: lidar(n_rays=90, max_range_m=3.0))
-    sim_sensor: BeamModel | str | dict | None = None
+    # Given as a BeamModel, a preset name or a dict (the docstring); __post_init__ makes them BeamModels.
+    sensor: BeamModel = field(default_factory=lambda: lidar(n_rays=90, max_range_m=3.0))
+    sim_sensor: BeamModel | None = None
     robot_radius_m: float = 0.15
     continuous: bool = False
     step_m: float = 0.2
@@ -226,7 +228,7 @@ class EnvConfig:
     @property
     def sim(self) -> BeamModel:
         """The beam model that simulates readings."""
-        return self.sensor if self.sim_sensor is None else self.sim_sensor  # type: ignore[return-value]
+        return self.sensor if self.sim_sensor is None else self.sim_sensor
 
     @classmethod
     def from_kwargs(cls, config: EnvConfig | dict | None = None, **overrides: Any) -> EnvConfig:

@@ -210,9 +210,9 @@ class ActiveMappingEnv(gym.Env):
                 raise TypeError(f"action must be an integer in {{0, 1, 2}}, got {action!r}")
             if not 0 <= action <= 2:
                 raise ValueError(f"action must be 0 (forward), 1 (turn left) or 2 (turn right), got {int(action)}")
-            a = int(action)
+            i = int(action)
             forward, turns = self._moves
-            return forward[a : a + 1], turns[a : a + 1]
+            return forward[i : i + 1], turns[i : i + 1]
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"action must be two finite numbers in [-1, 1] (linear, angular), got {action!r}")

@@ -20,7 +20,7 @@ __all__ = ["GENERATORS", "hall_map", "maze_map", "paper_map", "rooms_map"]
 
 def _check_shape(shape: object, minimum: int) -> tuple[int, int]:
     try:
-        rows, cols = (check_positive_int(v, "shape") for v in shape)  # type: ignore[union-attr]
+        rows, cols = (check_positive_int(v, "shape") for v in shape)  # type: ignore[attr-defined]  # checked: TypeError below
     except TypeError as err:
         raise TypeError(f"shape must be a pair (rows, cols) of integers, got {shape!r}") from err
     if rows < minimum or cols < minimum:

@@ -86,7 +86,7 @@ def _resample(occupied: np.ndarray, factor: float) -> np.ndarray:
     top and right edges are padded with obstacles, so the origin stays where it was."""
     if factor == 1.0:
         return occupied
-    rows, cols = resampled_shape(*occupied.shape, factor)
+    rows, cols = resampled_shape(occupied.shape[0], occupied.shape[1], factor)
     need_r, need_c = math.ceil(rows * factor), math.ceil(cols * factor)
     padded = np.ones((need_r, need_c), dtype=np.float32)
     padded[: occupied.shape[0], : occupied.shape[1]] = occupied
@@ -136,7 +136,9 @@ def load_image_map(
     if not 0.0 < threshold <= 255.0:
         raise ValueError(f"threshold must lie in (0, 255], got {threshold}")
     grey, rgb = read_pixels(path)
-    check_cells(resampled_shape(*grey.shape, res / pixel_m), f"map image {str(path)!r} at {res} m per cell")
+    check_cells(
+        resampled_shape(grey.shape[0], grey.shape[1], res / pixel_m), f"map image {str(path)!r} at {res} m per cell"
+    )
     occupied = grey < threshold
     found = None if rgb is None else _marker_start(rgb, marker_rgb, pixel_m, origin_m)
     start = None
@@ -268,7 +270,7 @@ class MapFolder:
             raise ValueError(f"map_dir {str(self.path)!r} holds no image with a suffix in {IMAGE_SUFFIXES}")
         self.pixel_m = check_finite_scalar(pixel_m, "pixel_m", positive=True)
         self.resolution_m = check_finite_scalar(resolution_m, "resolution_m", positive=True)
-        self.threshold = threshold
+        self.threshold: float | None = threshold
         self.marker_rgb = marker_rgb
         factor = self.resolution_m / self.pixel_m
         sizes = []
@@ -296,7 +298,7 @@ class MapFolder:
                 f"observation space), got {listing}"
             )
         self.resolution_m = self.pixel_m = maps[0].resolution_m
-        self.threshold = self.marker_rgb = None  # the files' own thresholds apply
+        self.threshold, self.marker_rgb = None, None  # the files' own thresholds apply
         self.shape = (max(m.shape[0] for m in maps), max(m.shape[1] for m in maps))
         #: True when every map has the same origin: the maps keep their world coordinates.
         self.common_origin = len({m.origin_m for m in maps}) == 1
@@ -344,6 +346,7 @@ class MapFolder:
             if self.kind == "ros":
                 m = load_ros_map(self.files[index], self.unknown_is_obstacle)
             else:
+                assert self.threshold is not None  # an image folder has one (a ROS folder its files')
                 m = load_image_map(
                     self.files[index], self.pixel_m, self.resolution_m, self.threshold, (0.0, 0.0), self.marker_rgb
                 )

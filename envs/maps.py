@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -79,7 +80,8 @@ class GridMap:
     @property
     def shape(self) -> tuple[int, int]:
         """``(rows, cols)``."""
-        return self.occupied.shape  # type: ignore[return-value]
+        rows, cols = self.occupied.shape
+        return rows, cols
 
     @property
     def extent_m(self) -> tuple[float, float, float, float]:
@@ -170,7 +172,7 @@ def reachable_region(grid_map: GridMap, radius_m: float, start_xy: tuple[float, 
 def check_start(start: object) -> tuple[float, ...]:
     """``start`` as ``(x_m, y_m)`` or ``(x_m, y_m, heading_rad)``, all finite."""
     try:
-        items = tuple(start)  # type: ignore[arg-type]
+        items: tuple[Any, ...] = tuple(start)  # type: ignore[arg-type]  # checked: TypeError below
     except TypeError:
         items = ()
     if len(items) == 2:

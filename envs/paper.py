@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -94,7 +95,7 @@ def run_figure_eight(
     every = np.arange(truth.occupied.size, dtype=np.int64)
     free = np.flatnonzero(~truth.occupied).astype(np.int64)
     run = FigureEightRun(np.arange(1, len(poses) + 1, dtype=float), poses, next(iter(grids.values())).entropy())
-    curves = {m: ([], [], []) for m in models}
+    curves: dict[str, tuple[list[float], list[float], list[float]]] = {m: ([], [], []) for m in models}
     seconds = dict.fromkeys(models, 0.0)
     angles = sensor.angles()
     frame = grids[models[0]]
@@ -128,7 +129,7 @@ def single_scan(
     truth = paper_map(resolution_m=0.025, cells=200)
     sensor = kinect_640() if sensor is None else sensor
     rng = np.random.default_rng(seed)
-    pose = truth.start_pose
+    pose = cast(tuple[float, float, float], truth.start_pose)  # paper_map places the robot, heading too
     angles = sensor.angles()
     frame = truth.blank_grid(prior)
     readings = sensor.sample(cast_ranges(truth.occupied, frame, pose, angles, sensor.z_max_m), rng)

@@ -8,9 +8,13 @@ to every colour under them. The belief is drawn on three stops, so that a cell n
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
+
+if TYPE_CHECKING:  # matplotlib is imported when a window opens
+    from matplotlib.image import AxesImage
 
 __all__ = ["HEADER_PX", "MAX_READING", "RETURN", "SPURIOUS", "HumanViewer", "belief_rgb", "classify_rays", "render_rgb"]
 
@@ -51,7 +55,7 @@ def belief_rgb(prob: np.ndarray, prior: float, free_threshold: float) -> np.ndar
             stops.append((p, rgb))
     if len(stops) == 2:  # a prior at or above 0.95: occupied is only what lies above it
         stops.append(((1.0 + prior) / 2.0, OCCUPIED_RGB))
-    xs = _logit([p for p, _ in stops])
+    xs = _logit(np.array([p for p, _ in stops]))
     x = _logit(prob)
     out = np.empty((*prob.shape, 3), dtype=np.uint8)
     for ch in range(3):
@@ -69,7 +73,7 @@ def classify_rays(
     return np.where(is_max, MAX_READING, np.where(near, RETURN, SPURIOUS)).astype(np.int8)
 
 
-def _font() -> ImageFont.ImageFont:
+def _font() -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
     return ImageFont.load_default(size=_FONT_PX)
 
 
@@ -241,11 +245,12 @@ class HumanViewer:
         if self.fig.canvas.manager is not None:
             self.fig.canvas.manager.set_window_title(title)
         self.ax.set_axis_off()
-        self.image = None
+        self.image: AxesImage | None = None
 
     def show(self, frame: np.ndarray, fps: float) -> None:
         """Draw ``frame`` and let the window's event loop run for one frame period."""
-        if self.image is None or self.image.get_array().shape != frame.shape:
+        shown = None if self.image is None else self.image.get_array()
+        if self.image is None or shown is None or shown.shape != frame.shape:
             self.ax.clear()
             self.ax.set_axis_off()
             self.image = self.ax.imshow(frame)

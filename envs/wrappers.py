@@ -17,7 +17,7 @@ kernel, :func:`egocentric_crop` (:func:`egocentric_crop_batch` for a batch).
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -183,11 +183,13 @@ class EgocentricCrop(gym.ObservationWrapper):
         self._image_shape = image.shape
         self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
         self.outside = round(255.0 * check_fraction(outside, "outside"))
-        base = env.unwrapped
+        base: Any = env.unwrapped  # an ActiveMappingEnv, or any env that states its map geometry
         self._origin_m, self._res = base.origin_m, base.resolution_m
         self._shape = base.map_shape
         self.observation_space = (
-            spaces.Dict({"image": image, "pose": env.observation_space["pose"]}) if self.keep_pose else image
+            spaces.Dict({"image": image, "pose": cast(spaces.Dict, env.observation_space)["pose"]})
+            if self.keep_pose
+            else image
         )
         self._visited = np.zeros(self._shape, dtype=bool)
 
@@ -225,13 +227,14 @@ def _vector_geometry(env: VectorEnv) -> tuple[tuple[float, float], float]:
     A batched env states them itself; a vector env of single envs (Sync/AsyncVectorEnv) is asked
     slot by slot, and the slots must agree, since one crop geometry serves the whole batch.
     """
-    base = env.unwrapped
+    base: Any = env.unwrapped  # a batched env, or a Sync/AsyncVectorEnv
     if hasattr(base, "origin_m") and hasattr(base, "resolution_m"):
-        return tuple(float(v) for v in base.origin_m), float(base.resolution_m)
+        ox, oy = (float(v) for v in base.origin_m)
+        return (ox, oy), float(base.resolution_m)
     if not hasattr(base, "get_attr"):
         raise TypeError(f"cannot read the map geometry (origin_m, resolution_m) of {base!r}")
     geometries = {
-        (tuple(float(v) for v in o), float(r))
+        ((float(o[0]), float(o[1])), float(r))
         for o, r in zip(base.get_attr("origin_m"), base.get_attr("resolution_m"), strict=True)
     }
     if len(geometries) != 1:
@@ -285,7 +288,7 @@ class EgocentricCropVector(VectorWrapper):
         keep_pose: bool = False,
     ) -> None:
         super().__init__(env)  # refuses anything that is not a VectorEnv
-        single = env.single_observation_space
+        single = cast(spaces.Dict, env.single_observation_space)
         _check_dict_space(single, "env")
         raw_mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         try:
@@ -299,7 +302,7 @@ class EgocentricCropVector(VectorWrapper):
         self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
         self.outside = round(255.0 * check_fraction(outside, "outside"))
         self._origin_m, self._res = _vector_geometry(env)
-        self._shape = tuple(single["map"].shape[1:])
+        self._shape = tuple(cast(spaces.Box, single["map"]).shape[1:])
         self.single_observation_space = (
             spaces.Dict({"image": image, "pose": single["pose"]}) if self.keep_pose else image
         )
@@ -313,7 +316,7 @@ class EgocentricCropVector(VectorWrapper):
         """Reset the wrapped env; clear every trail, or only those of ``options["reset_mask"]``."""
         # Read before the wrapped reset: Sync/AsyncVectorEnv pop "reset_mask" out of the options dict.
         mask = None if options is None else options.get("reset_mask")
-        obs, info = self.env.reset(seed=seed, options=options)
+        obs, info = self.env.reset(seed=seed, options=options)  # type: ignore[arg-type]  # VectorEnv takes a list too
         # Trails change only after the wrapped reset succeeded, so a rejected reset leaves them as they were.
         if mask is None:
             self._visited[:] = False

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from numbers import Real
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -19,7 +20,7 @@ def check_finite_scalar(value: object, name: str, *, positive: bool = False, non
         and (isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.number)))
     ):
         raise TypeError(f"{name} must be a real number, got {value!r} of type {type(value).__name__}")
-    v = float(value)
+    v = float(value)  # type: ignore[arg-type]  # a Real or a numpy number: checked above
     if not math.isfinite(v):
         raise ValueError(f"{name} must be finite, got {v}")
     if positive and not v > 0.0:
@@ -125,7 +126,7 @@ def check_vector(value: object, name: str, length: int | None = None, *, allow_n
 def check_pose(pose: object) -> tuple[float, float, float]:
     """``pose`` as ``(x_m, y_m, heading_rad)``, all finite."""
     try:
-        items = tuple(pose)  # type: ignore[arg-type]
+        items: tuple[Any, ...] = tuple(pose)  # type: ignore[arg-type]  # checked: TypeError below
     except TypeError:
         raise ValueError(f"pose must be (x_m, y_m, heading_rad), got {pose!r}") from None
     if len(items) != 3:

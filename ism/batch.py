@@ -106,7 +106,8 @@ class GridBatch:
     @property
     def shape(self) -> tuple[int, int]:
         """``(rows, cols)`` of every grid."""
-        return self.prob.shape[1:]  # type: ignore[return-value]
+        rows, cols = self.prob.shape[1:]
+        return rows, cols
 
     def geometry(self) -> tuple[int, int, float, float, float]:
         """``(rows, cols, origin_x, origin_y, resolution_m)``, the form the kernels take."""

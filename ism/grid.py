@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -100,7 +101,7 @@ class OccupancyGrid:
         rows, cols = _check_shape(shape)
         self.resolution_m = check_finite_scalar(resolution_m, "resolution_m", positive=True)
         try:
-            ox, oy = (check_finite_scalar(v, "origin_m") for v in origin_m)  # type: ignore[union-attr]
+            ox, oy = (check_finite_scalar(v, "origin_m") for v in origin_m)
         except (TypeError, ValueError) as err:
             raise ValueError(f"origin_m must be a pair (x, y) of finite numbers in metres, got {origin_m!r}") from err
         self.origin_m = (ox, oy)
@@ -118,7 +119,8 @@ class OccupancyGrid:
     @property
     def shape(self) -> tuple[int, int]:
         """``(rows, cols)``."""
-        return self.prob.shape  # type: ignore[return-value]
+        rows, cols = self.prob.shape
+        return rows, cols
 
     @property
     def extent_m(self) -> tuple[float, float, float, float]:
@@ -316,7 +318,7 @@ def cell_centre_world(row, col, origin_x: float, origin_y: float, resolution_m: 
 
 def _check_shape(shape: object) -> tuple[int, int]:
     try:
-        items = tuple(shape)  # type: ignore[arg-type]
+        items: tuple[Any, ...] = tuple(shape)  # type: ignore[arg-type]  # checked: TypeError below
     except TypeError:
         raise ValueError(f"shape must be a pair (rows, cols) of positive integers, got {shape!r}") from None
     if len(items) != 2:

@@ -112,7 +112,7 @@ def read_carmen(path: str | os.PathLike, no_return_m: float | None = 50.0) -> La
     if no_return_m is not None:
         no_return_m = check_finite_scalar(no_return_m, "no_return_m", positive=True)
     ranges, poses, times, lines = [], [], [], []
-    n_beams = None
+    n_beams: int | None = None
     try:
         handle = _open(path)
     except OSError as err:
@@ -162,6 +162,7 @@ def read_carmen(path: str | os.PathLike, no_return_m: float | None = 50.0) -> La
             raise ValueError(f"cannot read laser log {str(path)!r}: {err}") from err
     if not ranges:
         raise ValueError(f"laser log {str(path)!r} holds no FLASER scan")
+    assert n_beams is not None  # set by the first scan, and there is one
     r = np.vstack(ranges)
     if no_return_m is not None:
         r[r >= no_return_m] = np.inf

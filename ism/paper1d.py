@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -25,7 +26,7 @@ from ism.sensor import BeamModel, SensorParams, lidar, likelihood_into
 __all__ = ["PAPER_1D", "best_time", "speedup_table", "theory_ratio", "time_1d"]
 
 #: The paper's figures for its 1-D example (MATLAB, a Mac desktop).
-PAPER_1D = {"cells": 10, "brute_s": 2.3314, "prop1_s": 0.0027, "approx_s": 0.0011, "ratio": 874.77}
+PAPER_1D: dict[str, Any] = {"cells": 10, "brute_s": 2.3314, "prop1_s": 0.0027, "approx_s": 0.0011, "ratio": 874.77}
 
 
 def best_time(fn: Callable[[], object], min_seconds: float, repeats: int) -> float:

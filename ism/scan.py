@@ -118,10 +118,9 @@ class scratch_guard:  # a class, not a @contextmanager generator: a scan pays it
     def __enter__(self) -> None:
         return None
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: object) -> bool:
-        if exc_type is not None:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: object) -> None:
+        if exc_type is not None:  # the error propagates (None is not a true return)
             self.grid._work = None
-        return False  # the error propagates
 
 
 @njit(cache=True, inline="always")

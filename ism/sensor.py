@@ -27,6 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 from ism._checks import as_real_array, check_finite_scalar, check_fraction, check_positive_int, check_vector
 from ism.sampling import pcg64_state, sample_from_uniforms_into, sample_into, set_pcg64_state, sigma_at
@@ -387,7 +388,7 @@ class BeamModel:
         z = np.asarray(ranges_m)
         return np.isinf(self.normalize_readings(z.ravel(), name="ranges_m")).reshape(z.shape)
 
-    def normalize_readings(self, ranges_m: np.ndarray, n: int | None = None, name: str = "ranges_m") -> np.ndarray:
+    def normalize_readings(self, ranges_m: ArrayLike, n: int | None = None, name: str = "ranges_m") -> np.ndarray:
         """Readings as a new float64 array with every max reading mapped to ``+inf``.
 
         Rejects negative readings (unless one is the ``no_return`` code) and -inf. float32
