@@ -170,7 +170,12 @@ def main(argv: list[str] | None = None) -> int:
             laser_frame=args.laser_frame,
             fixed_frame=args.fixed_frame,
         )
-        code = find_no_return_code(log.ranges_m) if args.no_return == "auto" else args.no_return
+        if args.no_return != "auto":
+            code = args.no_return
+        elif log.range_max_m is not None:  # a bag: its out-of-range readings are max readings already
+            code = None
+        else:
+            code = find_no_return_code(log.ranges_m)
         log = apply_no_return(log, code)
         sensor = sensor_for_log(log, max_range_m=args.max_range_m)
         mapped, held = split_scans(len(log), args.heldout_every)

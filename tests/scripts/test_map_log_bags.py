@@ -58,3 +58,20 @@ def test_bag_options_with_a_carmen_log_are_refused(tmp_path, capsys, load_script
     with pytest.raises(SystemExit):
         load_script("map_log").main([str(path), "--odom-topic", "/odom"])
     assert "odom_topic apply to ROS bags only" in capsys.readouterr().err
+
+
+def test_a_bag_has_no_no_return_code_to_find(tmp_path, capsys, load_script, episode):
+    """A robot standing still repeats its top reading in every scan, which in a CARMEN log marks the
+    no-return code; a bag states range_max instead, so no code is looked for and no return is lost."""
+    poses, readings = episode[0], episode[1]
+    spec = spec_of(episode, ranges=[readings[0]] * len(readings), base_poses=np.repeat(poses[:1], len(poses), axis=0))
+    path = write_bag(tmp_path / "still", "sqlite3", spec)
+    out = tmp_path / "out"
+    assert (
+        load_script("map_log").main(
+            [str(path), "--odom-topic", "/odom", "--out", str(out), "--json", str(out / "r.json")]
+        )
+        == 0
+    )
+    data = json.loads((out / "r.json").read_text())
+    assert data["no_return_m"] is None and "(code none" in capsys.readouterr().out
