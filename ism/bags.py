@@ -44,6 +44,7 @@ import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -264,7 +265,7 @@ def _open_reader(path: Path):
     return AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
 
 
-def _messages(reader, topics: dict, topic: str, option: str, msgtypes: tuple) -> Iterator[tuple[int, object]]:
+def _messages(reader, topics: dict, topic: str, option: str, msgtypes: tuple) -> Iterator[tuple[int, Any]]:
     """``(number, message)`` for each message on ``topic`` (1-based), after checking that it is there."""
     if topic not in topics:
         listed = ", ".join(f"{name} ({info.msgtype})" for name, info in sorted(topics.items())) or "none"
@@ -284,14 +285,14 @@ class _Scans:
     stamps_ns: list
     ranges: list
     numbers: list
-    frame: str | None = None
-    geometry: tuple | None = None  # (n_ranges, angle_min, angle_increment, range_min, range_max)
+    frame: str = ""
+    geometry: tuple = ()  # (n_ranges, angle_min, angle_increment, range_min, range_max), from the first scan
 
     def add(self, number: int, msg) -> None:
         where = f"scan_topic {self.topic!r}, message {number}"
         ranges = np.asarray(msg.ranges, dtype=np.float32)
         geometry = (ranges.size, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max)
-        if self.geometry is None:
+        if not self.geometry:
             self._check_geometry(geometry, where)
             self.geometry, self.frame = geometry, _frame(msg.header.frame_id)
         elif _frame(msg.header.frame_id) != self.frame:
@@ -379,7 +380,7 @@ class _reading:
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        self.reader = None
+        self.reader: Any = None
 
     def _damaged(self, err: BaseException) -> BagError:
         return BagError(f"cannot read bag {str(self.path)!r}: {type(err).__name__}: {err}")
@@ -394,7 +395,7 @@ class _reading:
             raise self._damaged(err) from err
         return self.reader
 
-    def __exit__(self, exc_type, exc, tb) -> bool:
+    def __exit__(self, exc_type, exc, tb) -> None:
         try:
             self.reader.close()
         except Exception as err:
@@ -402,7 +403,6 @@ class _reading:
                 raise self._damaged(err) from err
         if exc is not None and not isinstance(exc, BagError) and isinstance(exc, Exception):
             raise self._damaged(exc) from exc
-        return False
 
 
 def _check_names(**names: str | None) -> None:

@@ -109,6 +109,7 @@ class _Out:
 
     def __init__(self, path: Path, kind: str) -> None:
         self.kind, self.store = kind, typestore(kind)
+        self.writer: Writer1 | Writer2
         if kind == "ros1":
             self.writer = Writer1(path)
         else:
