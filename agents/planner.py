@@ -73,7 +73,7 @@ class Belief:
     parent: np.ndarray
     cell: tuple[int, int]
     pose: tuple[float, float, float]
-    blocking: np.ndarray | None = None
+    blocking: np.ndarray = None  # type: ignore[assignment]  # None is replaced by occupied just below
 
     def __post_init__(self) -> None:
         if self.blocking is None:
@@ -261,8 +261,8 @@ class PlanningAgent(Agent):
             out[rows[:, None], cols[None, :]] = (cy[:, None] - y) ** 2 + (cx[None, :] - x) ** 2 <= r * r
         return out
 
-    def cell_centre(self, cell: tuple[int, int]) -> tuple[float, float]:
-        """World ``(x, y)`` of a cell's centre."""
+    def cell_centre(self, cell: tuple[Any, Any]) -> tuple[Any, Any]:
+        """World ``(x, y)`` of a cell's centre (``(row, col)`` ints, or arrays of rows and of cols)."""
         res = self.resolution_m
         return self.origin_m[0] + (cell[1] + 0.5) * res, self.origin_m[1] + (cell[0] + 0.5) * res
 
@@ -325,9 +325,12 @@ class PlanningAgent(Agent):
     def _spin(self) -> Any:
         return Action.LEFT if not self.env.config.continuous else np.array([-1.0, 1.0], dtype=np.float32)
 
-    def _waypoint(self, belief: Belief) -> tuple[float, float] | None:
-        """The path point ``lookahead_m`` ahead that the robot can drive to straight; None at the goal cell."""
-        path = extract_path(belief.parent, belief.dist_m, self.goal.cell)
+    def _waypoint(self, belief: Belief) -> tuple[float, float]:
+        """The path point ``lookahead_m`` ahead that the robot can drive to straight (the next cell's
+        centre if none is, the goal's at the goal cell)."""
+        goal = self.goal
+        assert goal is not None  # act() drives only towards a chosen goal
+        path = extract_path(belief.parent, belief.dist_m, goal.cell)
         self.last_path = path
         x, y, _ = belief.pose
         geom = (self.shape[0], self.shape[1], self.origin_m[0], self.origin_m[1], self.resolution_m)
@@ -341,15 +344,17 @@ class PlanningAgent(Agent):
                 break
             best = (px, py)
         if best is None:
-            return self.cell_centre(self.goal.cell) if len(path) <= 1 else self.cell_centre(tuple(path[1]))
+            return self.cell_centre(goal.cell) if len(path) <= 1 else self.cell_centre((path[1][0], path[1][1]))
         return best
 
     def _follow(self, belief: Belief) -> Any:
         cfg = self.env.config
         x, y, th = belief.pose
-        gx, gy = self.cell_centre(self.goal.cell)
+        goal = self.goal
+        assert goal is not None  # act() drives only towards a chosen goal
+        gx, gy = self.cell_centre(goal.cell)
         if math.hypot(gx - x, gy - y) <= self.options.goal_tolerance_m:
-            target = th if self.goal.heading_rad is None else self.goal.heading_rad  # face the goal heading
+            target = th if goal.heading_rad is None else goal.heading_rad  # face the goal heading
             return self._turn_towards(_wrap(target - th))
         wx, wy = self._waypoint(belief)
         err = _wrap(math.atan2(wy - y, wx - x) - th)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import matplotlib
 
@@ -256,7 +256,11 @@ def plot_curves(out: Path, rows: list[dict[str, Any]], agents: list[str], budget
         f"Lines: mean over episodes; bands: its 95 % confidence interval (Student's t, clipped to [0, 1]). {held}"
         "The axis ends at the longest path driven.",
     )
-    for fig, ax, loc in ((fig_h, ax_h, "upper right"), (fig_c, ax_c, "lower right")):
+    legends: list[tuple[Any, Any, Literal["upper right", "lower right"]]] = [
+        (fig_h, ax_h, "upper right"),
+        (fig_c, ax_c, "lower right"),
+    ]
+    for fig, ax, loc in legends:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc=loc)
         fig.subplots_adjust(left=0.11, right=0.97, top=0.93, bottom=0.24)

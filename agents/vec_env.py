@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -170,8 +170,9 @@ class SB3VecEnvAdapter(VecEnv):
         seeds = self._seeds
         if all(s is None for s in seeds):
             return None
-        if all(s is not None for s in seeds) and list(seeds) == [seeds[0] + i for i in range(self.num_envs)]:
-            return int(seeds[0])
+        first = seeds[0]
+        if first is not None and list(seeds) == [first + i for i in range(self.num_envs)]:
+            return int(first)
         return list(seeds)
 
     def reset(self) -> VecEnvObs:
@@ -183,7 +184,7 @@ class SB3VecEnvAdapter(VecEnv):
         one reset of all envs without options).
         """
         self._actions = None  # a pending step_async is cancelled, as VecEnv.reset documents
-        seed = self._seed_argument()
+        seed: Any = self._seed_argument()  # VectorEnv.reset's stubs say int; Sync/AsyncVectorEnv take lists
         groups: list[tuple[dict[str, Any], np.ndarray]] = []
         for i, options in enumerate(self._options):
             for group_options, mask in groups:
@@ -210,8 +211,8 @@ class SB3VecEnvAdapter(VecEnv):
             for options, mask in groups:
                 # A fresh dict: Gymnasium pops "reset_mask" from the options it is given.
                 obs, infos = self.venv.reset(seed=seed, options={**options, "reset_mask": mask})
-                for i in np.flatnonzero(mask):
-                    reset_infos[i] = _unbatch_info(infos, int(i), self.num_envs)
+                for j in np.flatnonzero(mask):
+                    reset_infos[j] = _unbatch_info(infos, int(j), self.num_envs)
         self.reset_infos = reset_infos
         self._was_reset = True
         self._reset_seeds()
@@ -225,7 +226,7 @@ class SB3VecEnvAdapter(VecEnv):
         space, n = self.action_space, self.num_envs
         if isinstance(space, (spaces.Discrete, spaces.Box, spaces.MultiDiscrete, spaces.MultiBinary)):
             array = np.asarray(actions)
-            shape = (n, *space.shape)
+            shape = (n, *(space.shape or ()))
             if array.size != int(np.prod(shape)):
                 raise ValueError(f"actions must have shape {shape} for {n} envs of {space}, got {array.shape}")
             if isinstance(space, spaces.Box):
@@ -286,7 +287,7 @@ class SB3VecEnvAdapter(VecEnv):
             )
             return [None] * self.num_envs
         frames = self.venv.render()
-        return [None] * self.num_envs if frames is None else list(frames)
+        return [None] * self.num_envs if frames is None else list(cast(Sequence[np.ndarray], frames))
 
     def render(self, mode: str | None = None) -> np.ndarray | None:
         """The envs' frames tiled into one image (``rgb_array``, SB3's ``VecEnv.render``); ``human``

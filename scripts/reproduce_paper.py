@@ -106,7 +106,10 @@ def plot_maps(run, out: Path, prior: float) -> None:
     for ax in axes:
         ax.set_axis_off()  # a frame would hide the one-cell outer walls
     colours = ((FREE_RGB, "free"), (UNKNOWN_RGB, f"unknown (prior {prior:.3f})"), (OCCUPIED_RGB, "occupied"))
-    key = [Patch(facecolor=np.array(rgb) / 255.0, edgecolor="0.5", label=label) for rgb, label in colours]
+    key = [
+        Patch(facecolor=(rgb[0] / 255.0, rgb[1] / 255.0, rgb[2] / 255.0), edgecolor="0.5", label=label)
+        for rgb, label in colours
+    ]
     fig.subplots_adjust(left=0.01, right=0.99, top=0.80, bottom=0.09, wspace=0.08)
     fig.legend(handles=key, loc="lower center", ncol=3, fontsize=9, frameon=False, bbox_to_anchor=(0.5, 0.0))
     fig.suptitle("Final maps (the paper's Fig. 1 / 2b-c)", y=0.98)
