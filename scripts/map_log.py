@@ -171,11 +171,11 @@ def main(argv: list[str] | None = None) -> int:
             fixed_frame=args.fixed_frame,
         )
         if args.no_return != "auto":
-            code = args.no_return
+            code, code_note = args.no_return, ""
         elif log.range_max_m is not None:  # a bag: its out-of-range readings are max readings already
-            code = None
+            code, code_note = None, ", the bag states range_max"
         else:
-            code = find_no_return_code(log.ranges_m)
+            code, code_note = find_no_return_code(log.ranges_m), ", found"
         log = apply_no_return(log, code)
         sensor = sensor_for_log(log, max_range_m=args.max_range_m)
         mapped, held = split_scans(len(log), args.heldout_every)
@@ -187,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"{log.name}: {len(log)} scans of {log.ranges_m.shape[1]} beams, "
         f"{100 * log.no_return_fraction:.1f}% no return (code {'none' if code is None else f'{code:g} m'}"
-        f"{', found' if args.no_return == 'auto' else ''}); grid {blank.shape} at {args.resolution_m} m; "
+        f"{code_note}); grid {blank.shape} at {args.resolution_m} m; "
         f"mapping {mapped.size} scans, holding out {held.size}"
     )
     results: dict = {
@@ -196,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
         "sensor": {k: getattr(sensor, k) for k in ("z_min_m", "z_max_m", "w_hit", "sigma_a_m", "w_short", "w_max")},
         "heldout_every": args.heldout_every,
         "no_return_m": code,
-        "no_return_found": args.no_return == "auto",
+        "no_return_found": code_note == ", found",
         "models": {},
     }
     if held.size:

@@ -74,4 +74,5 @@ def test_a_bag_has_no_no_return_code_to_find(tmp_path, capsys, load_script, epis
         == 0
     )
     data = json.loads((out / "r.json").read_text())
-    assert data["no_return_m"] is None and "(code none" in capsys.readouterr().out
+    assert data["no_return_m"] is None and not data["no_return_found"]
+    assert "(code none, the bag states range_max)" in capsys.readouterr().out
