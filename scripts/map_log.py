@@ -37,8 +37,9 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 from tqdm import tqdm
 
-from agents.cli import HelpFormatter
+from agents.cli import ArgumentParser, HelpFormatter, input_file, input_folder, output_file, output_folder
 from agents.files import write_atomic, write_text_atomic
+from agents.interrupt import interruptible
 from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb
 from ism import METHODS
 from ism.calibrate import apply_no_return, calibrate_log, calibration_record, describe_calibration, find_no_return_code
@@ -85,6 +86,11 @@ def save_side_by_side(probs: dict[str, np.ndarray], prior: float, path: Path, sc
     write_atomic(path, lambda tmp: canvas.save(tmp, format="PNG", optimize=True))
 
 
+def log_path(text: str) -> Path:
+    """A CARMEN log file, or a ROS bag: a file, or a folder (a ROS 2 bag)."""
+    return input_folder(text) if Path(text).expanduser().is_dir() else input_file(text)
+
+
 def no_return_arg(text: str) -> str | float:
     """``auto`` or a positive number of metres."""
     if text == "auto":
@@ -120,19 +126,20 @@ def map_and_score(log, method: str, blank, sensor, prior: float, mapped, held, l
     return grid, entry
 
 
+@interruptible("map_log.py", "the maps are made again from the start")
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
+    parser = ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     parser.add_argument(
         "log",
-        type=Path,
+        type=log_path,
         help="a CARMEN log (plain or .gz) with FLASER lines, or a ROS bag (a ROS 1 .bag file, a ROS 2 bag folder "
         "or its .db3/.mcap file)",
     )
     parser.add_argument("--ism", type=parse_methods, default="exact,logodds", help="methods, comma-separated")
     parser.add_argument("--resolution-m", type=float, default=0.05, help="cell side in metres")
-    parser.add_argument("--out", type=Path, default=Path("results/logs"), help="output folder")
+    parser.add_argument("--out", type=output_folder, default=Path("results/logs"), help="output folder")
     parser.add_argument("--heldout-every", type=int, default=None, help="keep every K-th scan out of the maps")
-    parser.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
+    parser.add_argument("--json", type=output_file, default=None, help="also write the figures to this JSON file")
     parser.add_argument(
         "--no-return",
         "--no-return-m",
