@@ -79,7 +79,7 @@ from agents.base import base_env
 from agents.gridplan import PlanOptions
 from agents.infogain import InfoGainAgent
 from agents.planner import Belief, Goal
-from envs import EgocentricCrop
+from envs import ActiveMappingEnv, EgocentricCrop
 from ism._checks import check_finite_scalar, check_positive_int
 
 __all__ = [
@@ -232,6 +232,20 @@ class ViewDriver(InfoGainAgent):
         self.belief = belief  # the belief of the last observation: the one a decision is made on
         return belief
 
+    @property
+    def last_belief(self) -> Belief:
+        """:attr:`belief`, the belief of the last observation (a RuntimeError before the first)."""
+        if self.belief is None:
+            raise RuntimeError("no observation read yet: call next_action(obs, info) first")
+        return self.belief
+
+    @property
+    def decision(self) -> ViewCandidates:
+        """:attr:`current`, the decision waiting for a slot (a RuntimeError between decisions)."""
+        if self.current is None:
+            raise RuntimeError("no decision is waiting: call next_action() until it returns None")
+        return self.current
+
     def _next_goal(self, belief: Belief) -> Goal | None:
         raise _NeedGoal
 
@@ -254,7 +268,7 @@ class ViewDriver(InfoGainAgent):
                 self.spin_left -= 1
                 action = self._go(None)
             else:
-                self.current = self.view_candidates(self.belief)
+                self.current = self.view_candidates(self.last_belief)
                 return None
         self.sub_steps += 1
         return action
@@ -279,7 +293,7 @@ class ViewDriver(InfoGainAgent):
         cell = (int(cands.cells[slot, 0]), int(cands.cells[slot, 1]))
         heading = None if self.full_view else float(cands.headings[slot])
         goal = Goal(cell=cell, heading_rad=heading, value=float(cands.gains[slot]))
-        goal.best_dist_m = float(self.belief.dist_m[cell])
+        goal.best_dist_m = float(self.last_belief.dist_m[cell])
         return self._go(goal)
 
     def _go(self, goal: Goal | None) -> Any:
@@ -291,7 +305,7 @@ class ViewDriver(InfoGainAgent):
             self.last_path = np.zeros((0, 2), dtype=np.int64)
             return self._spin()
         self._done = False
-        return self._follow(self.belief)
+        return self._follow(self.last_belief)
 
     # ------------------------------------------------------------- candidates
     def view_candidates(self, belief: Belief) -> ViewCandidates:
@@ -420,7 +434,7 @@ class ExploreViewsEnv(gym.Env):
         self.render_mode = render_mode
         self.cost_per_m = check_finite_scalar(cost_per_m, "cost_per_m", nonnegative=True)
         self.invalid_penalty = check_finite_scalar(invalid_penalty, "invalid_penalty", nonnegative=True)
-        driver_kwargs = {
+        driver_kwargs: dict[str, Any] = {
             "n_candidates": n_candidates,
             "max_sub_steps": max_sub_steps,
             "min_gain_bits": min_gain_bits,
@@ -433,7 +447,8 @@ class ExploreViewsEnv(gym.Env):
                 raise ValueError(f"mix_with must be a dict with a 'base_id' and that env's settings, got {mix_with!r}")
             extra = dict(mix_with)
             sources.append((extra.pop("base_id"), extra))
-        self.bases, self.drivers = [], []
+        self.bases: list[ActiveMappingEnv] = []
+        self.drivers: list[ViewDriver] = []
         for source_id, source_settings in sources:
             if not isinstance(source_id, str) or source_id not in gym.registry:
                 raise ValueError(f"base_id must be a registered id such as 'exactmap/Explore-v0', got {source_id!r}")
@@ -451,7 +466,7 @@ class ExploreViewsEnv(gym.Env):
         self.invalid_actions = 0
 
     @property
-    def base(self) -> gym.Env:
+    def base(self) -> ActiveMappingEnv:
         """The base env of the current episode."""
         return self.bases[self.source]
 
@@ -495,7 +510,7 @@ class ExploreViewsEnv(gym.Env):
         if self._obs is None:
             raise RuntimeError("call reset() before step()")
         slot = self._slot(action)
-        if not self.driver.current.valid[slot]:
+        if not self.driver.decision.valid[slot]:
             self.invalid_actions += 1
             truncated = self.base.steps + self.invalid_actions >= self.base.config.max_steps
             info = self._view_info(self._info, 0, 0.0, 0.0, 0, 0.0, slot, True)
@@ -507,13 +522,13 @@ class ExploreViewsEnv(gym.Env):
             base_obs, r, terminated, truncated, info = self.base.step(low)
             n += 1
             removed += info["entropy_removed_bits"]
-            base_reward += r
+            base_reward += float(r)
             truncated = truncated or self.base.steps + self.invalid_actions >= self.base.config.max_steps
             low = self.driver.next_action(base_obs, info)
             if low is None or terminated or truncated:
                 break
         if self.driver.current is None:  # the episode ended mid-way: the last observation still shows the candidates
-            self.driver.current = self.driver.view_candidates(self.driver.belief)
+            self.driver.current = self.driver.view_candidates(self.driver.last_belief)
         driven = self.base.path_length_m - path0
         self._base_obs, self._info = base_obs, dict(info)
         self._obs = self.driver.observation(base_obs)
@@ -525,7 +540,7 @@ class ExploreViewsEnv(gym.Env):
         """Bool ``(K,)``: the valid slots of the current decision (sb3-contrib's ``MaskablePPO`` reads it)."""
         if self._obs is None:
             raise RuntimeError("call reset() before action_masks()")
-        return self.driver.current.valid.copy()
+        return self.driver.decision.valid.copy()
 
     def render(self) -> np.ndarray | None:
         """The base env's frame (belief, robot, path, last scan, truth)."""
@@ -548,6 +563,7 @@ class ExploreViewsEnv(gym.Env):
         return int(action)
 
     def _copy_obs(self) -> dict[str, np.ndarray]:
+        assert self._obs is not None  # reset() or step() has just set it
         return {key: value.copy() for key, value in self._obs.items()}
 
     def _view_info(
