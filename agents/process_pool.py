@@ -8,9 +8,10 @@ dies (killed, out of memory) costs a retry of the task it held, on a fresh worke
 worker dies :data:`MAX_ATTEMPTS` times is reported as failed. Workers ignore SIGINT: the parent
 handles Ctrl-C (or SIGTERM) and stops them, so nothing they hold reaches the results.
 
-Workers start by ``forkserver`` where the platform has it (the server imports this package once
-and every worker forks from it, before any numba or torch thread pool exists: numba's OpenMP
-layer is not fork-safe once started), else by ``spawn``.
+Workers start by ``forkserver`` where the platform has it (the server imports this package and
+runs a short episode once, :mod:`agents.forkserver_warmup`, and every worker forks from it,
+before any numba or torch thread pool exists: numba's OpenMP layer is not fork-safe once
+started), else by ``spawn``.
 """
 
 from __future__ import annotations
@@ -33,7 +34,9 @@ MAX_ATTEMPTS = 3
 def _context() -> Any:
     if "forkserver" in mp.get_all_start_methods():
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["agents.workers"])  # torch, numba and the agents imported once, for all
+        # Imported once in the server, inherited by every worker: torch, numba, the agents and the
+        # single-env kernels, loaded by a short episode (agents.forkserver_warmup).
+        ctx.set_forkserver_preload(["agents.workers", "agents.forkserver_warmup"])
         return ctx
     return mp.get_context("spawn")
 
