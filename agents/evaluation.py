@@ -42,7 +42,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -172,7 +172,7 @@ def run_episode(
     auc = float(np.trapezoid(np.asarray(held, dtype=np.float64)) / (budget * prior_h)) if prior_h > 0 else 0.0
     cov = np.asarray(coverage)
     hit = np.flatnonzero(cov >= 0.9)
-    frame = env.render() if getattr(env, "render_mode", None) == "rgb_array" else None
+    frame = cast(np.ndarray, env.render()) if getattr(env, "render_mode", None) == "rgb_array" else None
     row = {
         "agent": agent.name,
         "env_id": env_id,
@@ -198,7 +198,7 @@ def run_episode(
         "coverage": cov,
         "path_length_m": np.asarray(path),
         "xy_m": np.asarray(xy, dtype=np.float32),
-        "prior_entropy_bits": np.float64(prior_h),
+        "prior_entropy_bits": np.asarray(prior_h, dtype=np.float64),
     }
     return EpisodeResult(row, trace, frame)
 
@@ -417,7 +417,7 @@ def evaluate(
         if value is not None:
             kwargs[key] = str(value)
     run = Path(out)
-    settings = {"env_id": env_id, "env_kwargs": describe_settings(kwargs), "seed": seed}
+    settings: dict[str, Any] = {"env_id": env_id, "env_kwargs": describe_settings(kwargs), "seed": seed}
     shipped = Path(ppo_model).resolve() == SHIPPED_PPO
     spec = EvalSpec(
         env_id,
@@ -526,6 +526,7 @@ def _save_result(run: Path, result: EpisodeResult) -> None:
     name, i = result.row["agent"], result.row["episode"]
     trace_dir = run / "traces" / name
     trace_dir.mkdir(parents=True, exist_ok=True)
-    write_atomic(trace_dir / f"{i}.npz", lambda tmp, t=result.trace: np.savez(tmp, **t))
+    trace: dict[str, Any] = result.trace  # (numpy's stubs would read a key as savez's allow_pickle)
+    write_atomic(trace_dir / f"{i}.npz", lambda tmp: np.savez(tmp, **trace))
     if i == 0 and result.frame is not None:
         write_atomic(run / f"final_map_{name}.png", Image.fromarray(result.frame).save)

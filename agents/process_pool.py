@@ -52,7 +52,8 @@ def _worker_main(conn: Connection, spec: EvalSpec) -> None:
             return
         if task is None:
             return
-        conn.send(run_task(spec, *task, where=where))
+        name, episode = task
+        conn.send(run_task(spec, name, episode, where=where))
 
 
 class _Worker:

@@ -151,11 +151,11 @@ class RayVecEnv(VecEnv):
         results, self._pending = self._ray.get(self._pending), None
         obs, rewards, dones, infos, reset_infos = zip(*results)
         self.reset_infos = [info for part in reset_infos for info in part]
-        infos = [info for part in infos for info in part]
-        for info in infos:
+        step_infos: list[dict] = [info for part in infos for info in part]
+        for info in step_infos:
             if "terminal_observation" in info:  # writable, as SB3 expects (Ray hands out read-only arrays)
                 info["terminal_observation"] = _copy_obs(info["terminal_observation"])
-        return _concat(list(obs)), np.concatenate(rewards), np.concatenate(dones), infos
+        return _concat(list(obs)), np.concatenate(rewards), np.concatenate(dones), step_infos
 
     def close(self) -> None:
         """Stop the actors (and the Ray connection this env made)."""

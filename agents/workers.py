@@ -138,7 +138,8 @@ class WorkerState:
         if self.folder is not None:
             return self.folder.files[episode % len(self.folder)].name
         config = base_env(self.env).config
-        return str(config.map_path or getattr(config.map_source, "name", config.map_source))
+        source = config.map_source
+        return str(config.map_path or (source if isinstance(source, str) else source.name))
 
     def run(self, name: str, episode: int) -> EpisodeResult:
         """Episode ``episode`` of agent ``name``: seed ``seed + episode``, map ``episode`` mod the folder's

@@ -28,6 +28,7 @@ import gymnasium as gym
 
 import envs  # noqa: F401  (registers the ids)
 from agents.animation import episode_gifs
+from agents.base import base_env
 from agents.cli import (
     ArgumentParser,
     HelpFormatter,
@@ -123,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         rows, failed = err.rows, err
     except (ValueError, TypeError, FileNotFoundError, gym.error.Error) as err:
         parser.error(str(err))
-    budget = gym.make(args.env, **kwargs).unwrapped.config.max_steps
+    budget = base_env(gym.make(args.env, **kwargs)).config.max_steps
     wanted = sorted(
         (r for r in rows if r["agent"] in args.agents and r["episode"] < args.episodes),
         key=lambda r: (args.agents.index(r["agent"]), r["episode"]),
