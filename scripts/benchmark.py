@@ -16,9 +16,15 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing as mp
+import os
+import pickle
 import platform
 import sys
+import tempfile
 import time
+from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numba
@@ -29,6 +35,7 @@ from numba import njit
 import envs  # noqa: F401  (registers the exactmap/ ids)
 import ism
 from agents.cli import ArgumentParser, HelpFormatter, output_file
+from agents.evaluation import evaluate
 from agents.frontier import FrontierAgent
 from agents.infogain import InfoGainAgent
 from agents.interrupt import interruptible
@@ -336,6 +343,158 @@ def time_ppo(vec: str, torch_threads: int, steps: int, n_steps: int | None = Non
     return fps
 
 
+def _spin(n: int, start: Any, out: Any) -> None:
+    """A fixed CPU-bound loop (pure Python), timed from a common start: the machine's parallel capacity."""
+    start.wait()
+    t0 = time.perf_counter()
+    x = 0
+    for i in range(n):
+        x = (x * 31 + i) % 1_000_003
+    out.put(time.perf_counter() - t0)
+
+
+def parallel_capacity(n: int, processes: int) -> float:
+    """Throughput of ``processes`` processes running the same loop at once over one process's
+    (2.0: two full cores; about 1.2-1.3: two hyperthreads of one core)."""
+
+    def wall(k: int) -> float:
+        ctx = mp.get_context("spawn")
+        start, out = ctx.Event(), ctx.Queue()
+        procs = [ctx.Process(target=_spin, args=(n, start, out)) for _ in range(k)]
+        for p in procs:
+            p.start()
+        time.sleep(1.0)  # every process is up and waiting (spawn imports this script)
+        start.set()
+        times = [out.get() for _ in procs]
+        for p in procs:
+            p.join()
+        return max(times)
+
+    one = min(wall(1) for _ in range(2))
+    many = min(wall(processes) for _ in range(2))
+    return processes * one / many
+
+
+#: The fixed evaluation run of the throughput figures.
+EVAL_RUN: dict[str, Any] = {"env_id": "exactmap/Explore-v0", "agents": ["frontier"], "episodes": 20, "seed": 0}
+
+
+def time_evaluation(run: dict[str, Any], **backend: Any) -> float:
+    """Episodes per second of the evaluation ``run`` into a fresh folder (the whole ``evaluate``
+    call: worker start-up included)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        evaluate(Path(tmp) / "run", progress=False, log=None, **run, **backend)
+        return run["episodes"] / (time.perf_counter() - t0)
+
+
+def transfer_sizes() -> dict:
+    """Bytes that travel (pickled, as Ray and the local pipes send them): an evaluation's spec, one
+    episode's task and outcome (no frame: only episode 0 sends one), and one step of an actor of
+    RayVecEnv with 4 envs (its actions down, its observations, rewards, dones and infos up)."""
+    from agents.ray_vec_env import _EnvActor
+    from agents.sb3 import CROP_KWARGS
+    from agents.workers import EvalSpec, WorkerState
+
+    spec = EvalSpec(EVAL_RUN["env_id"], {}, ("frontier",), 0, None, None, {}, 1)
+    state = WorkerState(spec, check_files=False)
+    outcome = state.outcome("frontier", 1)
+    assert outcome.result is not None, outcome.error
+    frame = state.run("frontier", 0).frame
+    state.close()
+    actor = _EnvActor(EVAL_RUN["env_id"], 4, {}, CROP_KWARGS)
+    actor.reset([0, 1, 2, 3], [{}] * 4)
+    actions = np.zeros(4, dtype=np.int64)
+    step = actor.step(actions)
+    actor.venv.close()
+    return {
+        "spec_bytes": len(pickle.dumps(spec)),
+        "task_bytes": len(pickle.dumps(("frontier", 1))),
+        "outcome_bytes": len(pickle.dumps(outcome)),
+        "steps_per_episode": outcome.result.row["steps"],
+        "frame_bytes": int(frame.nbytes) if frame is not None else 0,
+        "step_actions_bytes_4envs": len(pickle.dumps(actions)),
+        "step_result_bytes_4envs": len(pickle.dumps(step)),
+    }
+
+
+def run_parallel(quick: bool) -> dict:
+    """Evaluation on local workers and Ray against the serial run, the machine's own parallel
+    capacity measured in the same run, PPO on RayVecEnv against the local batch, transfer sizes."""
+    from agents.ray_backend import ray_session
+
+    run = dict(EVAL_RUN, episodes=4) if quick else dict(EVAL_RUN)
+    out: dict = {"load_average_1min_at_start": os.getloadavg()[0], "eval_run": run}
+    out["parallel_capacity_2"] = parallel_capacity(2_000_000 if quick else 20_000_000, 2)
+    print(f"  parallel capacity, 2 processes   {out['parallel_capacity_2']:.2f}x one", file=sys.stderr)
+    time_evaluation(run)  # warm-up: the kernels' caches loaded in this process
+    out["eval_eps_per_s_serial"] = time_evaluation(run)
+    out["eval_eps_per_s_workers2"] = time_evaluation(run, workers=2)
+    out["eval_eps_per_s_workers2_warm"] = time_evaluation(run, workers=2)  # the forkserver has imported already
+    t0 = time.perf_counter()
+    with ray_session(None, num_cpus=2):
+        out["ray_start_s"] = time.perf_counter() - t0
+        out["eval_eps_per_s_ray2"] = time_evaluation(run, backend="ray")
+        out["eval_eps_per_s_ray2_warm"] = time_evaluation(run, backend="ray")  # its workers hold the env already
+        ppo_steps = 256 if quick else 4096
+        for vec_kind in ("native", "ray"):
+            for threads in (1, 2):
+                fps = time_ppo(vec_kind, threads, ppo_steps, 32 if quick else None)
+                out[f"ppo_fps_{vec_kind}_torch{threads}"] = fps
+                print(f"  PPO {vec_kind:<6} torch threads {threads}  {fps:>8.0f} fps", file=sys.stderr)
+    for key in [k for k in out if k.startswith("eval_eps_per_s")]:
+        print(f"  {key:<32} {out[key]:.2f}", file=sys.stderr)
+    serial = out["eval_eps_per_s_serial"]
+    out["workers2_over_serial"] = out["eval_eps_per_s_workers2"] / serial
+    out["ray2_over_serial"] = out["eval_eps_per_s_ray2"] / serial
+    out["workers2_of_capacity"] = out["workers2_over_serial"] / out["parallel_capacity_2"]
+    out["ray2_of_capacity"] = out["ray2_over_serial"] / out["parallel_capacity_2"]
+    out["ppo_fps_ray"] = max(out["ppo_fps_ray_torch1"], out["ppo_fps_ray_torch2"])
+    out["ppo_ray_over_native"] = out["ppo_fps_ray"] / max(out["ppo_fps_native_torch1"], out["ppo_fps_native_torch2"])
+    out["transfer"] = transfer_sizes()
+    out["load_average_1min_at_end"] = os.getloadavg()[0]
+    return out
+
+
+def parallel_table(p: dict) -> str:
+    t = p["transfer"]
+    return "\n".join(
+        [
+            "",
+            f"Parallel evaluation ({p['eval_run']['episodes']}-episode frontier run on {p['eval_run']['env_id']}, "
+            "episodes/s; "
+            f"load average {p['load_average_1min_at_start']:.1f} at the start, {p['load_average_1min_at_end']:.1f} "
+            "at the end):",
+            "",
+            "| backend | episodes/s | over serial | of the machine's capacity |",
+            "|---|---:|---:|---:|",
+            f"| serial (this process) | {p['eval_eps_per_s_serial']:.2f} | 1.00x | |",
+            f"| --workers 2 | {p['eval_eps_per_s_workers2']:.2f} | {p['workers2_over_serial']:.2f}x | "
+            f"{100 * p['workers2_of_capacity']:.0f} % |",
+            f"| --workers 2, second run | {p['eval_eps_per_s_workers2_warm']:.2f} | "
+            f"{p['eval_eps_per_s_workers2_warm'] / p['eval_eps_per_s_serial']:.2f}x | |",
+            f"| --backend ray, 2 CPUs | {p['eval_eps_per_s_ray2']:.2f} | {p['ray2_over_serial']:.2f}x | "
+            f"{100 * p['ray2_of_capacity']:.0f} % |",
+            f"| --backend ray, workers warm | {p['eval_eps_per_s_ray2_warm']:.2f} | "
+            f"{p['eval_eps_per_s_ray2_warm'] / p['eval_eps_per_s_serial']:.2f}x | |",
+            "",
+            f"Parallel capacity (2 processes of a fixed loop over 1): {p['parallel_capacity_2']:.2f}x; "
+            f"a local Ray instance starts in {p['ray_start_s']:.1f} s",
+            "",
+            "| PPO, 8 envs | torch 1 thread fps | torch 2 threads fps |",
+            "|---|---:|---:|",
+            f"| native batch | {p['ppo_fps_native_torch1']:.0f} | {p['ppo_fps_native_torch2']:.0f} |",
+            f"| RayVecEnv, 2 actors x 4 envs | {p['ppo_fps_ray_torch1']:.0f} | {p['ppo_fps_ray_torch2']:.0f} |",
+            "",
+            f"PPO on RayVecEnv / on the native batch (best threads each): {p['ppo_ray_over_native']:.2f}x",
+            f"Transfer: spec {t['spec_bytes']} B once per worker; per episode a task of {t['task_bytes']} B down "
+            f"and an outcome of {t['outcome_bytes']} B up ({t['steps_per_episode']} steps; episode 0 adds its "
+            f"frame, {t['frame_bytes']} B); per step of a 4-env actor {t['step_actions_bytes_4envs']} B down, "
+            f"{t['step_result_bytes_4envs']} B up",
+        ]
+    )
+
+
 def time_planning(quick: bool) -> dict:
     """Planning on the default id: time per decision of the frontier and information-gain agents
     (100 candidates), the time of a whole ``act`` call, and candidate views evaluated per second."""
@@ -459,7 +618,15 @@ def run(quick: bool) -> dict:
     results["ppo_fps_dummy"] = results["ppo"][f"dummy_torch{default_torch_threads('dummy')}"]
     results["ppo_vec_over_dummy"] = results["ppo_fps_vec"] / results["ppo_fps_dummy"]
     results["planning"] = time_planning(quick)
+    if not quick:  # the smoke test stays short: these start processes and a Ray instance (--parallel-only --quick)
+        results["parallel"] = run_parallel(quick)
+        results.update({k: v for k, v in results["parallel"].items() if k in PARALLEL_KEYS})
     return results
+
+
+#: The figures of :func:`run_parallel` at the top level of the results.
+PARALLEL_KEYS = ("eval_eps_per_s_serial", "eval_eps_per_s_workers2", "eval_eps_per_s_ray2", "parallel_capacity_2",
+                 "ppo_fps_ray", "ppo_ray_over_native")  # fmt: skip
 
 
 def table(results: dict) -> str:
@@ -530,6 +697,8 @@ def table(results: dict) -> str:
         f"banded against exact: largest error {100 * p['banded_max_rel_error']:.3f} %, "
         f"largest stated bound {100 * p['banded_max_rel_bound']:.3f} %",
     ]
+    if "parallel" in results:
+        lines.append(parallel_table(results["parallel"]))
     return "\n".join(lines)
 
 
@@ -538,10 +707,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     parser.add_argument("--json", type=output_file, help="also write the figures to this JSON file")
     parser.add_argument("--quick", action="store_true", help="short timing rounds (for smoke tests)")
+    parser.add_argument(
+        "--parallel-only", action="store_true", help="only the parallel evaluation, Ray and parallel-capacity figures"
+    )
     args = parser.parse_args(argv)
     print("timing (best of several rounds per figure)...", file=sys.stderr)
-    results = run(args.quick)
-    print(table(results))
+    if args.parallel_only:
+        results = {"parallel": run_parallel(args.quick)}
+        results.update({k: v for k, v in results["parallel"].items() if k in PARALLEL_KEYS})
+        print(parallel_table(results["parallel"]))
+    else:
+        results = run(args.quick)
+        print(table(results))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         write_text_atomic(args.json, json.dumps(results, indent=2))
