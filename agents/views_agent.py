@@ -17,7 +17,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -37,6 +37,7 @@ from agents.sb3 import TinyCNN
 from agents.views import FEATURES, VIEW_DEFAULTS, ViewDriver
 
 __all__ = [
+    "SHIPPED_VIEWS",
     "VIEW_ALGORITHMS",
     "CandidateScorer",
     "ViewAgent",
@@ -47,8 +48,11 @@ __all__ = [
     "make_views_vec_env",
 ]
 
+#: The shipped view model (what ``--agents ppo-views`` loads), trained on ``exactmap/ExploreViews-v0``.
+SHIPPED_VIEWS = Path(__file__).resolve().parent / "models" / "ppo-views"
+
 #: The algorithms a view-level run folder may name.
-VIEW_ALGORITHMS: dict[str, type] = {"maskable-ppo": MaskablePPO}
+VIEW_ALGORITHMS: dict[str, type[MaskablePPO]] = {"maskable-ppo": MaskablePPO}
 
 #: The env settings that shape what the policy sees and how the driver drives (the rest is reward).
 DRIVER_KEYS = ("n_candidates", "max_sub_steps", "min_gain_bits", "crop_size", "overview_size")
@@ -68,12 +72,13 @@ class ViewExtractor(BaseFeaturesExtractor):
         self, observation_space: spaces.Dict, crop_dim: int = 128, overview_dim: int = 64, candidate_dim: int = 32
     ) -> None:
         n_features = len(FEATURES)
-        k = observation_space["candidates"].shape[0] // n_features
+        boxes = cast(dict[str, spaces.Box], observation_space.spaces)  # the view env's Dict of Boxes
+        k = boxes["candidates"].shape[0] // n_features
         super().__init__(observation_space, crop_dim + overview_dim + k * candidate_dim)
         #: The layout of the features: ``context_dim`` of context, then ``k`` rows of ``row_dim``.
         self.context_dim, self.k, self.row_dim = crop_dim + overview_dim, k, candidate_dim
-        self.crop = TinyCNN(observation_space["crop"], crop_dim)
-        self.overview = TinyCNN(observation_space["overview"], overview_dim)
+        self.crop = TinyCNN(boxes["crop"], crop_dim)
+        self.overview = TinyCNN(boxes["overview"], overview_dim)
         self.rows = nn.Sequential(
             nn.Linear(n_features, candidate_dim), nn.ReLU(), nn.Linear(candidate_dim, candidate_dim), nn.ReLU()
         )
@@ -97,8 +102,9 @@ class CandidateScorer(nn.Module):
         self.context_dim, self.k, self.row_dim = context_dim, k, row_dim
         self.context = nn.Sequential(nn.Linear(context_dim, row_dim), nn.ReLU())
         self.score = nn.Sequential(nn.Linear(2 * row_dim, hidden), nn.ReLU(), nn.Linear(hidden, 1))
-        nn.init.orthogonal_(self.score[-1].weight, gain=0.01)  # near-uniform at the start, as SB3's heads
-        nn.init.zeros_(self.score[-1].bias)
+        head = cast(nn.Linear, self.score[-1])
+        nn.init.orthogonal_(head.weight, gain=0.01)  # near-uniform at the start, as SB3's heads
+        nn.init.zeros_(head.bias)
 
     def forward(self, latent: torch.Tensor) -> torch.Tensor:
         context = self.context(latent[:, : self.context_dim])
@@ -120,7 +126,7 @@ class ViewPolicy(MaskableMultiInputActorCriticPolicy):
         if not isinstance(extractor, ViewExtractor) or self.mlp_extractor.latent_dim_pi != extractor.features_dim:
             raise ValueError("ViewPolicy needs features_extractor_class=ViewExtractor and net_arch={'pi': [], ...}")
         self.action_net = CandidateScorer(extractor.context_dim, extractor.k, extractor.row_dim)
-        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]  # SB3's Adam takes lr
 
 
 def make_views_vec_env(env_id: str, n_envs: int = 4, seed: int = 0, env_kwargs: dict[str, Any] | None = None) -> VecEnv:
@@ -226,7 +232,8 @@ class ViewAgent(Agent):
         with torch.no_grad():
             tensor, _ = policy.obs_to_tensor(view_obs)
             dist = policy.get_distribution(tensor, action_masks=mask[None])
-            probs = dist.distribution.probs[0].numpy().astype(np.float64)
+            categorical: Any = dist.distribution  # a masked Categorical
+            probs = categorical.probs[0].numpy().astype(np.float64)
         probs[~mask] = 0.0
         if self.deterministic:
             return int(np.argmax(probs))
@@ -236,5 +243,5 @@ class ViewAgent(Agent):
         action = self.driver.next_action(obs, info)
         if action is None:
             view_obs = self.driver.observation(obs)
-            action = self.driver.choose(self.choose_slot(view_obs, self.driver.current.valid))
+            action = self.driver.choose(self.choose_slot(view_obs, self.driver.decision.valid))
         return action
