@@ -24,7 +24,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numba
@@ -34,6 +34,7 @@ from numba import njit
 
 import envs  # noqa: F401  (registers the exactmap/ ids)
 import ism
+from agents.base import base_env
 from agents.cli import ArgumentParser, HelpFormatter, output_file
 from agents.evaluation import evaluate
 from agents.frontier import FrontierAgent
@@ -43,6 +44,7 @@ from agents.sb3 import DEFAULT_HYPERPARAMS, make_model, make_training_vec_env
 from agents.training import default_torch_threads
 from envs.robot import move_kernel
 from envs.sim import STEP, StepParams, step_slots, step_slots_parallel
+from envs.vector import ActiveMappingVectorEnv
 from ism.batch import scan_slot
 from ism.files import write_text_atomic
 from ism.gain import scan_gains
@@ -223,7 +225,7 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
     venv.action_space.seed(0)
     for _ in range(30):  # a few steps into the episodes, so the maps are partly known
         venv.step(venv.action_space.sample())
-    u = venv.unwrapped
+    u = cast(ActiveMappingVectorEnv, venv.unwrapped)  # the batched env exactmap/ ids make
     st, spec, work = u.state, u._spec, u._work
     named = StepParams(*spec.params)
     g = st.grids
@@ -330,7 +332,7 @@ def time_ppo(vec: str, torch_threads: int, steps: int, n_steps: int | None = Non
     torch.set_num_threads(torch_threads)
     try:
         venv = make_training_vec_env("exactmap/Explore-v0", 8, 0, vec=vec)
-        hyper = {} if n_steps is None else {"n_steps": n_steps, "batch_size": n_steps * 2}
+        hyper: dict[str, Any] = {} if n_steps is None else {"n_steps": n_steps, "batch_size": n_steps * 2}
         model = make_model("ppo", venv, 0, **hyper)
         rollout = (n_steps or DEFAULT_HYPERPARAMS["ppo"]["n_steps"]) * 8
         model.learn(rollout)
@@ -531,24 +533,26 @@ def time_planning(quick: bool) -> dict:
     obs, info = env.reset(seed=0)
     for _ in range(60):
         obs, *_, info = env.step(agent.act(obs, info))
-    u = env.unwrapped
-    free = np.argwhere(u.grid.prob < u.config.free_threshold)
+    u = base_env(env)
+    grid = u.grid
+    assert grid is not None  # set by the reset above
+    free = np.argwhere(grid.prob < u.config.free_threshold)
     rng = np.random.default_rng(0)
     cells = free[rng.choice(len(free), 100, replace=False)]
-    x, y = u.grid.cell_to_world(cells[:, 0], cells[:, 1])
+    x, y = grid.cell_to_world(cells[:, 0], cells[:, 1])
     poses = np.stack([x, y, rng.uniform(-math.pi, math.pi, 100)], axis=1)
     passes = 2 if quick else 5
     for method in ("exact", "banded"):
-        scan_gains(u.grid, poses[:1], u.angles_rad, u.config.sensor, method)
+        scan_gains(grid, poses[:1], u.angles_rad, u.config.sensor, method)
         best = math.inf
         for _ in range(passes):
             t0 = time.perf_counter()
-            scan_gains(u.grid, poses, u.angles_rad, u.config.sensor, method)
+            scan_gains(grid, poses, u.angles_rad, u.config.sensor, method)
             best = min(best, time.perf_counter() - t0)
         out[f"candidates_per_s_{method}"] = len(poses) / best
         print(f"  gain {method:<7} {len(poses) / best:>8.0f} candidate views/s", file=sys.stderr)
-    gains, bounds = scan_gains(u.grid, poses, u.angles_rad, u.config.sensor, "banded")
-    exact, _ = scan_gains(u.grid, poses, u.angles_rad, u.config.sensor, "exact")
+    gains, bounds = scan_gains(grid, poses, u.angles_rad, u.config.sensor, "banded")
+    exact, _ = scan_gains(grid, poses, u.angles_rad, u.config.sensor, "exact")
     out["banded_max_rel_error"] = float(np.max(np.abs(gains - exact) / exact))
     out["banded_max_rel_bound"] = float(np.max(bounds / exact))
     return out
