@@ -44,10 +44,10 @@ def test_a_killed_worker_costs_a_retry_of_its_episode_only(serial, tmp_path):
     def kill_first_worker() -> None:
         # A worker holds a task from the moment it exists (agents.process_pool), so this kill lands mid-task.
         for _ in range(20_000):
-            workers = [p for p in mp.active_children() if p.pid]
-            if workers:
-                os.kill(workers[0].pid, signal.SIGKILL)
-                killed.append(workers[0].pid)
+            pids = [p.pid for p in mp.active_children() if p.pid is not None]
+            if pids:
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
                 return
             time.sleep(0.005)
 
