@@ -81,7 +81,7 @@ def load_zoo_hyperparams(path: str | Path, env_id: str, algo_class: type, policy
     where = f"{file} [{env_id}]"
     if not isinstance(entry, dict):
         raise ValueError(f"{where} must be a mapping of settings, got {entry!r}")
-    allowed = sorted(set(inspect.signature(algo_class.__init__).parameters) - _RESERVED)
+    allowed = sorted(set(inspect.signature(algo_class).parameters) - _RESERVED)
     params: dict[str, Any] = {}
     n_timesteps = n_envs = None
     for key, value in entry.items():
