@@ -155,12 +155,21 @@ def json_object(text: str) -> dict:
     return value
 
 
+def _map_file(text: str) -> Path:
+    """``--map``: :func:`input_file`, and a folder is pointed to ``--map-dir``."""
+    if Path(text).expanduser().is_dir():
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is a folder; --map takes one map file, a folder of maps goes to --map-dir (the env's map_dir)"
+        )
+    return input_file(text)
+
+
 def add_map_arguments(parser: argparse.ArgumentParser) -> None:
     """``--map``, ``--map-dir`` and the image options (README, Use your own map)."""
     group = parser.add_argument_group("your own maps (README: Use your own map)")
     group.add_argument(
         "--map",
-        type=input_file,
+        type=_map_file,
         default=None,
         metavar="FILE",
         help="one map file: a ROS map_server YAML (scale, origin and thresholds read from it) or an image "

@@ -8,10 +8,9 @@ runs about twice as fast as NatureCNN on this machine's CPU (``../shared/docs/de
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -38,7 +37,6 @@ __all__ = [
     "POLICIES",
     "SB3Agent",
     "TinyCNN",
-    "load_run_config",
     "make_env",
     "make_model",
     "make_training_vec_env",
@@ -171,13 +169,14 @@ def make_training_vec_env(
     if vec not in VEC_KINDS:
         raise ValueError(f"vec must be one of {list(VEC_KINDS)}, got {vec!r}")
     crop = CROP_KWARGS if crop_kwargs is None else crop_kwargs
+    venv: VecEnv
     if vec == "ray":
         from agents.ray_vec_env import RayVecEnv  # Ray is an optional extra
 
         actors = ray_env_workers(n_envs, env_workers)
         venv = VecMonitor(RayVecEnv(env_id, actors, n_envs // actors, None, env_kwargs, crop_kwargs, ray_address))
     elif vec == "dummy":
-        venv: VecEnv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, crop_kwargs) for _ in range(n_envs)])
+        venv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, crop_kwargs) for _ in range(n_envs)])
     else:
         batch = gym.make_vec(env_id, num_envs=n_envs, **(env_kwargs or {}))
         venv = VecMonitor(SB3VecEnvAdapter(EgocentricCropVector(batch, **crop)))
@@ -215,14 +214,6 @@ def make_model(
         device="cpu",
         **params,
     )
-
-
-def load_run_config(run_dir: str | Path) -> dict[str, Any]:
-    """The ``config.json`` that :func:`agents.training.train` wrote into ``run_dir``."""
-    path = Path(run_dir) / "config.json"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} not found: run_dir must be a folder written by scripts/train.py")
-    return json.loads(path.read_text())
 
 
 class SB3Agent(Agent):
@@ -286,10 +277,11 @@ class SB3Agent(Agent):
         policy = self.model.policy
         with torch.no_grad():
             tensor, _ = policy.obs_to_tensor(image)
-            dist = policy.get_distribution(tensor).distribution
+            dist: Any = policy.get_distribution(tensor).distribution  # Categorical (Discrete) or Normal (Box)
         if isinstance(self.action_space, spaces.Discrete):
             probs = dist.probs[0].numpy().astype(np.float64)
             return int(self.rng.choice(probs.size, p=probs / probs.sum()))
         mean, std = dist.mean[0].numpy(), dist.stddev[0].numpy()
         action = mean + std * self.rng.standard_normal(mean.shape)
-        return np.clip(action, self.action_space.low, self.action_space.high).astype(np.float32)
+        box = cast(spaces.Box, self.action_space)  # not Discrete: the continuous envs' Box
+        return np.clip(action, box.low, box.high).astype(np.float32)

@@ -4,12 +4,19 @@ A run folder holds:
 
 - ``config.json``: env id and settings, algorithm, hyperparameters, crop, seed, total steps;
 - ``checkpoints/model_<steps>_steps.zip``: periodic checkpoints and one at the end of every session,
-  even one shorter than a rollout (``resume=True`` continues from the last; DQN's replay buffer is
-  saved beside it). A PPO checkpoint can fall inside a rollout: a run resumed from it has counted,
-  but not trained on, that partial rollout (at most ``n_steps * n_envs`` steps);
+  even one shorter than a rollout or stopped by Ctrl-C or SIGTERM (``resume=True`` continues from
+  the newest complete one; DQN's replay buffer is saved beside it, before the model). A PPO
+  checkpoint can fall inside a rollout: a run resumed from it has counted, but not trained on, that
+  partial rollout (at most ``n_steps * n_envs`` steps);
 - ``eval/evaluations.npz`` and ``best_model.zip``: SB3's evaluation callback on a separately seeded env;
 - ``learning_curve.csv``: every evaluation (timesteps, mean and std of the episode return);
 - ``model.zip``: the final model (and, for DQN, ``replay_buffer.pkl``).
+
+Checkpoints and run files are written atomically (:mod:`ism.files`), and SIGINT and SIGTERM are
+held while SB3's callbacks save (:func:`agents.interrupt.deferred`), so an interrupted session
+leaves complete files. A checkpoint cut short all the same (a power loss, a full disk) is found on
+resume: it is reported, renamed ``<name>.damaged``, and the one before it is used; a damaged
+``eval/evaluations.npz`` is set aside likewise (the learning curve restarts with the session).
 """
 
 from __future__ import annotations
@@ -17,24 +24,39 @@ from __future__ import annotations
 import csv
 import json
 import os
+import pickle
 import re
 import sys
 import time
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numba
 import numpy as np
 import stable_baselines3
 import torch
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from tqdm import tqdm
 
 from agents.files import write_atomic, write_text_atomic
+from agents.interrupt import deferred, interruption_point
+from agents.modelfiles import check_model_archive
 from agents.records import comparable, describe_settings
-from agents.sb3 import ALGORITHMS, CROP_KWARGS, DEFAULT_HYPERPARAMS, VEC_KINDS, make_model, make_training_vec_env
+from agents.sb3 import (
+    ALGORITHMS,
+    CROP_KWARGS,
+    DEFAULT_HYPERPARAMS,
+    VEC_KINDS,
+    make_model,
+    make_training_vec_env,
+    ray_env_workers,
+)
+from agents.views_agent import VIEW_ALGORITHMS, make_views_model, make_views_vec_env
 from envs.mapfiles import describe_map_source
 
 __all__ = ["default_torch_threads", "latest_checkpoint", "read_learning_curve", "train"]
@@ -60,7 +82,7 @@ class _Progress(BaseCallback):
             self.bar = tqdm(total=self.total, initial=self.start, unit="step", desc="training", dynamic_ncols=True)
 
     def _status(self) -> str:
-        episodes = self.model.ep_info_buffer
+        episodes = list(self.model.ep_info_buffer or ())
         ret = f"return {np.mean([e['r'] for e in episodes]):.2f}" if episodes else "no episode finished yet"
         fps = (self.model.num_timesteps - self.n0) / max(time.perf_counter() - self.t0, 1e-9)
         return f"{ret} (last {len(episodes)} episodes), {fps:.0f} steps/s"
@@ -77,11 +99,52 @@ class _Progress(BaseCallback):
                 self.log(f"steps {n}/{self.total}: {self._status()}")
         return True
 
-    def _on_training_end(self) -> None:
+    def close(self) -> None:
+        """Close the bar (also when the session stops early)."""
         if self.bar is not None:
             self.bar.close()
+            self.bar = None
+
+    def _on_training_end(self) -> None:
+        self.close()
         if self.log is not None:
             self.log(f"trained to {self.model.num_timesteps} steps: {self._status()}")
+
+
+class _Checkpoints(BaseCallback):
+    """A checkpoint every ``every`` calls (``every * n_envs`` env steps), written atomically
+    (SB3's ``CheckpointCallback`` writes in place, so a stop in the middle leaves half a file)."""
+
+    def __init__(self, every: int, run: Path, algo: str) -> None:
+        super().__init__()
+        self.every, self.run, self.algo = every, run, algo
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.every == 0:
+            _save_checkpoint(self.model, self.run, self.algo)
+        return True
+
+
+class _Evaluations(EvalCallback):
+    """SB3's evaluation callback that a signal may stop between the steps of an evaluation (it runs
+    with signals held, :class:`_Guarded`, because it saves ``evaluations.npz`` and ``best_model.zip``
+    in place afterwards)."""
+
+    def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
+        interruption_point()
+        super()._log_success_callback(locals_, globals_)
+
+
+class _MaskableEvaluations(_Evaluations, MaskableEvalCallback):
+    """:class:`_Evaluations` with sb3-contrib's masked evaluation (for ``maskable-ppo``)."""
+
+
+class _Guarded(CallbackList):
+    """The callbacks, with SIGINT and SIGTERM held while they run: they save files."""
+
+    def _on_step(self) -> bool:
+        with deferred():
+            return super()._on_step()
 
 
 def default_torch_threads(vec: str) -> int:
@@ -98,17 +161,41 @@ def default_torch_threads(vec: str) -> int:
     return max(1, (os.cpu_count() or 1) - workers)
 
 
-def latest_checkpoint(run_dir: str | Path) -> tuple[Path, int] | None:
-    """The newest ``checkpoints/model_<steps>_steps.zip`` of a run and its step count, or None."""
+def _checkpoints(run_dir: str | Path) -> list[tuple[int, Path]]:
+    """``(steps, path)`` of every ``checkpoints/model_<steps>_steps.zip`` of a run, newest first."""
     found = []
     for path in (Path(run_dir) / "checkpoints").glob("model_*_steps.zip"):
         match = _CHECKPOINT.search(path.name)
         if match:
             found.append((int(match.group(1)), path))
-    if not found:
-        return None
-    steps, path = max(found)
-    return path, steps
+    return sorted(found, reverse=True)
+
+
+def checkpoint_problem(path: str | Path) -> str | None:
+    """Why a checkpoint cannot be resumed from (a truncated or damaged archive), or None if it is complete."""
+    try:
+        check_model_archive(Path(path))
+        with zipfile.ZipFile(path) as archive:
+            bad = archive.testzip()  # reads every member: a cut or corrupted one fails its CRC
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as err:
+        return str(err)
+    return None if bad is None else f"{path}: member {bad!r} fails its checksum"
+
+
+def latest_checkpoint(run_dir: str | Path) -> tuple[Path, int] | None:
+    """The newest complete ``checkpoints/model_<steps>_steps.zip`` of a run and its step count, or None."""
+    for steps, path in _checkpoints(run_dir):
+        if checkpoint_problem(path) is None:
+            return path, steps
+    return None
+
+
+def _set_aside(path: Path, problem: str, log: Callable[[str], None] | None, instead: str) -> None:
+    """Rename a damaged file ``<name>.damaged`` (kept for a look, out of the way of the next save) and say so."""
+    aside = path.with_name(path.name + ".damaged")
+    os.replace(path, aside)
+    if log is not None:
+        log(f"damaged: {problem}; renamed it {aside.name}, {instead}")
 
 
 def _write_learning_curve(run_dir: Path) -> Path | None:
@@ -124,11 +211,16 @@ def _write_learning_curve(run_dir: Path) -> Path | None:
     return path
 
 
-def _restore_evaluations(callback: EvalCallback, npz: Path, up_to: int) -> None:
+def _restore_evaluations(callback: EvalCallback, npz: Path, up_to: int, log: Callable[[str], None] | None) -> None:
     """Give a resumed run's evaluation callback the evaluations made up to its checkpoint."""
     if not npz.is_file():
         return
-    data = np.load(npz, allow_pickle=False)
+    try:
+        with np.load(npz, allow_pickle=False) as stored:
+            data = {k: stored[k] for k in ("timesteps", "results", "ep_lengths")}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
+        _set_aside(npz, f"{npz}: {err}", log, "the learning curve restarts with this session")
+        return
     keep = data["timesteps"] <= up_to
     callback.evaluations_timesteps = [int(t) for t in data["timesteps"][keep]]
     callback.evaluations_results = [list(r) for r in data["results"][keep]]
@@ -137,16 +229,61 @@ def _restore_evaluations(callback: EvalCallback, npz: Path, up_to: int) -> None:
         callback.best_mean_reward = float(max(np.mean(r) for r in callback.evaluations_results))
 
 
-def _final_checkpoint(model: Any, run: Path, algo: str) -> None:
-    """A checkpoint of the model as training left it (the periodic ones fall where they fall, and a
-    session shorter than the checkpoint interval has none), so that any finished session resumes."""
+def _save_checkpoint(model: Any, run: Path, algo: str) -> Path:
+    """``checkpoints/model_<steps>_steps.zip`` of the model as it is (DQN's replay buffer first, so
+    that a complete model file means a complete checkpoint); kept if that step count has one."""
     n = model.num_timesteps
     folder = run / "checkpoints"
     folder.mkdir(parents=True, exist_ok=True)
-    if not (folder / f"model_{n}_steps.zip").is_file():
-        write_atomic(folder / f"model_{n}_steps.zip", model.save)
-    if algo == "dqn" and not (folder / f"model_replay_buffer_{n}_steps.pkl").is_file():
+    path = folder / f"model_{n}_steps.zip"
+    if path.is_file():
+        return path
+    if algo == "dqn":
         write_atomic(folder / f"model_replay_buffer_{n}_steps.pkl", model.save_replay_buffer)
+    return write_atomic(path, model.save)
+
+
+def _check_resume(
+    run: Path, config: dict[str, Any], total_steps: int, log: Callable[[str], None] | None
+) -> tuple[Path, int] | None:
+    """The checkpoint a resumed run continues from, None to start it (it has none yet); refuses a
+    run of other settings or one already trained to ``total_steps``."""
+    cfg_path = run / "config.json"
+    if not cfg_path.is_file():
+        if _checkpoints(run):
+            raise FileNotFoundError(f"cannot resume {run}: it has checkpoints but no config.json")
+        if log is not None:
+            log(f"nothing to resume in {run} (stopped before it was recorded): starting the run")
+        return None
+    try:
+        saved = json.loads(cfg_path.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ValueError(f"cannot resume {run}: {cfg_path} is not valid JSON ({err})") from None
+    differ = sorted(k for k in config if comparable(saved.get(k)) != comparable(json.loads(json.dumps(config[k]))))
+    if differ:
+        raise ValueError(f"cannot resume {run}: its config differs in {differ}; use the same arguments")
+    checkpoint = latest_checkpoint(run)
+    if checkpoint is not None and total_steps <= checkpoint[1]:
+        raise ValueError(
+            f"cannot resume {run} to {total_steps} steps: it has trained {checkpoint[1]} steps already "
+            f"({checkpoint[0].name}); pass a larger total (--steps) to train on"
+        )
+    for steps, path in _checkpoints(run):  # the damaged ones newer than it, out of the way of the next saves
+        if checkpoint is not None and steps <= checkpoint[1]:
+            break
+        _set_aside(path, checkpoint_problem(path) or f"{path} unreadable", log, "resuming from an earlier checkpoint")
+    if checkpoint is None and log is not None:
+        log(f"{run} has no complete checkpoint (stopped before its first): training from the start")
+    return checkpoint
+
+
+def _load_replay_buffer(model: Any, path: Path, log: Callable[[str], None] | None) -> None:
+    """DQN's experience at its checkpoint; without it (missing, or cut short) the buffer refills, as said."""
+    try:
+        model.load_replay_buffer(path)
+    except (OSError, EOFError, pickle.UnpicklingError, ValueError, AttributeError) as err:
+        if log is not None:
+            log(f"replay buffer {path} unusable ({type(err).__name__}: {err}): resuming with an empty buffer")
 
 
 def read_learning_curve(run_dir: str | Path) -> dict[str, np.ndarray]:
@@ -175,10 +312,14 @@ def train(
     vec: str = "native",
     torch_threads: int | None = None,
     log: Callable[[str], None] | None = lambda message: print(message, file=sys.stderr),
+    env_workers: int | None = None,
+    ray_address: str | None = None,
 ) -> Path:
     """Train ``algo`` on ``env_id`` (through the crop of :data:`agents.sb3.CROP_KWARGS`) into ``out``.
 
     :param out: the run folder (created).
+    :param algo: ``"ppo"`` or ``"dqn"`` on the crop, or ``"maskable-ppo"`` on a view-level id
+        (``exactmap/ExploreViews-v0``; :mod:`agents.views_agent`, always on SB3's ``DummyVecEnv``).
     :param total_steps: env steps over all envs, including the steps of a resumed run.
     :param n_envs: envs trained on at once.
     :param seed: seeds the model and the envs (env ``i`` with ``seed + i``; the evaluation env with
@@ -189,8 +330,13 @@ def train(
         with these arguments, and ``total_steps`` must exceed the steps it has trained.
     :param tensorboard_log: a folder for TensorBoard logs (needs ``pip install tensorboard``).
     :param command: the command line, stored in ``config.json``.
-    :param vec: ``"native"`` (the batched env) or ``"dummy"`` (SB3's ``DummyVecEnv`` of single
-        envs); see :func:`agents.sb3.make_training_vec_env`. Both give the same episodes.
+    :param vec: ``"native"`` (the batched env), ``"dummy"`` (SB3's ``DummyVecEnv`` of single
+        envs) or ``"ray"`` (the batch split over Ray actors, :class:`agents.ray_vec_env.RayVecEnv`;
+        the evaluation env stays native, here); see :func:`agents.sb3.make_training_vec_env`. All
+        give the same episodes.
+    :param env_workers: ``vec="ray"``: Ray actors, each with ``n_envs / env_workers`` envs.
+    :param ray_address: ``vec="ray"``: None starts a local Ray instance (unless this process is
+        connected); ``"auto"`` / ``"ray://host:port"`` joins a cluster.
     :param torch_threads: torch's thread count; None: :func:`default_torch_threads`.
     :param progress: a progress bar; without it, plain progress lines go to ``log``.
     :param log: where the checkpoint a resume loads and the progress lines go (None: nowhere).
@@ -200,6 +346,8 @@ def train(
         raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}, got {algo!r}")
     if vec not in VEC_KINDS:
         raise ValueError(f"vec must be one of {list(VEC_KINDS)}, got {vec!r}")
+    if algo in VIEW_ALGORITHMS:
+        vec = "dummy"  # a view-step runs one slot's planner in Python: there is no native batch of them
     for name, value in (
         ("total_steps", total_steps),
         ("checkpoint_every", checkpoint_every),
@@ -210,6 +358,8 @@ def train(
     ):
         if not isinstance(value, int) or isinstance(value, bool) or value < 1:
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    if vec == "ray":
+        env_workers = ray_env_workers(n_envs, env_workers)  # refused here, before any file
     if tensorboard_log is not None:
         try:
             import tensorboard  # noqa: F401
@@ -218,10 +368,11 @@ def train(
     # Bad env settings fail here, before anything is written (a config.json would block the corrected command).
     probe = gym.make(env_id, **(env_kwargs or {}))
     if log is not None:
-        log(f"maps: {describe_map_source(probe.unwrapped.config, probe.unwrapped.folder)}")
+        base: Any = probe.unwrapped  # an ActiveMappingEnv, or the view-level env over one
+        log(f"maps: {describe_map_source(base.config, base.folder)}")
     probe.close()
     run = Path(out)
-    config = {
+    config: dict[str, Any] = {
         "env_id": env_id,
         "env_kwargs": describe_settings(env_kwargs),
         "algo": algo,
@@ -231,23 +382,14 @@ def train(
         "seed": seed,
     }
     cfg_path = run / "config.json"
-    checkpoint = latest_checkpoint(run) if resume else None
     if resume:
-        if not cfg_path.is_file() or checkpoint is None:
-            raise FileNotFoundError(f"resume=True needs {cfg_path} and a checkpoint in {run / 'checkpoints'}")
-        saved = json.loads(cfg_path.read_text())
-        differ = sorted(k for k in config if comparable(saved.get(k)) != comparable(json.loads(json.dumps(config[k]))))
-        if differ:
-            raise ValueError(f"cannot resume {run}: its config differs in {differ}; use the same arguments")
-        if total_steps <= checkpoint[1]:
-            raise ValueError(
-                f"cannot resume {run} to {total_steps} steps: it has trained {checkpoint[1]} steps already "
-                f"({checkpoint[0].name}); pass a larger total (--steps) to train on"
-            )
+        checkpoint = _check_resume(run, config, total_steps, log)
     elif cfg_path.is_file():
         raise FileExistsError(f"{run} already holds a run; pass resume=True (--resume) or choose another folder")
+    else:
+        checkpoint = None
     run.mkdir(parents=True, exist_ok=True)
-    record = {
+    record: dict[str, Any] = {
         **config,
         "total_steps": total_steps,
         "command": command,
@@ -255,16 +397,25 @@ def train(
         "eval_every": eval_every,
         "eval_episodes": eval_episodes,
         "vec": vec,
+        **({"env_workers": env_workers} if vec == "ray" else {}),
         "torch_threads": default_torch_threads(vec) if torch_threads is None else torch_threads,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
     }
     write_text_atomic(cfg_path, json.dumps(record, indent=2) + "\n")
 
     torch.set_num_threads(record["torch_threads"])
-    venv = make_training_vec_env(env_id, n_envs, seed, env_kwargs, vec=vec)
-    eval_env = make_training_vec_env(env_id, 1, seed + 10_000, env_kwargs, vec=vec)
+    views = algo in VIEW_ALGORITHMS  # the view-level env: DummyVecEnv of view envs, masked (agents.views_agent)
+    if views:
+        venv = make_views_vec_env(env_id, n_envs, seed, env_kwargs)
+        eval_env = make_views_vec_env(env_id, 1, seed + 10_000, env_kwargs)
+    else:
+        venv = make_training_vec_env(
+            env_id, n_envs, seed, env_kwargs, vec=vec, env_workers=env_workers, ray_address=ray_address
+        )
+        eval_env = make_training_vec_env(env_id, 1, seed + 10_000, env_kwargs, vec="native" if vec == "ray" else vec)
     if checkpoint is None:
-        model = make_model(algo, venv, seed, tensorboard_log, **config["hyperparams"])
+        build = make_views_model if views else lambda *args, **kw: make_model(algo, *args, **kw)
+        model = build(venv, seed, tensorboard_log, **config["hyperparams"])
         done = 0
     else:
         path, done = checkpoint
@@ -272,40 +423,37 @@ def train(
             log(f"resuming {run} from {path} ({done} steps trained)")
         model = ALGORITHMS[algo].load(path, env=venv, device="cpu", tensorboard_log=tensorboard_log)
         model.set_random_seed(seed + done)
-        buffer = path.with_name(f"model_replay_buffer_{done}_steps.pkl")
-        if algo == "dqn" and buffer.is_file():
-            model.load_replay_buffer(buffer)
-    callbacks = [
-        CheckpointCallback(
-            max(checkpoint_every // n_envs, 1),
-            str(run / "checkpoints"),
-            name_prefix="model",
-            save_replay_buffer=algo == "dqn",  # DQN resumes with the experience it had
-        ),
-        EvalCallback(
-            eval_env,
-            n_eval_episodes=eval_episodes,
-            eval_freq=max(eval_every // n_envs, 1),
-            log_path=str(run / "eval"),
-            best_model_save_path=str(run),
-            deterministic=False,
-            verbose=0,
-        ),
-    ]
+        if algo == "dqn":
+            _load_replay_buffer(model, path.with_name(f"model_replay_buffer_{done}_steps.pkl"), log)
+    evaluations = (_MaskableEvaluations if views else _Evaluations)(
+        eval_env,
+        n_eval_episodes=eval_episodes,
+        eval_freq=max(eval_every // n_envs, 1),
+        log_path=str(run / "eval"),
+        best_model_save_path=str(run),
+        deterministic=views,  # as each agent acts: the view agent takes its most likely slot
+        verbose=0,
+    )
     if checkpoint is not None:
-        _restore_evaluations(callbacks[1], run / "eval" / "evaluations.npz", done)
-    callbacks.append(_Progress(total_steps, done, progress, log))
+        _restore_evaluations(evaluations, run / "eval" / "evaluations.npz", done, log)
+    progress_bar = _Progress(total_steps, done, progress, log)
+    callbacks = _Guarded([_Checkpoints(max(checkpoint_every // n_envs, 1), run, algo), evaluations, progress_bar])
     try:
-        model.learn(total_steps - done, callback=CallbackList(callbacks), reset_num_timesteps=checkpoint is None)
-    except KeyboardInterrupt:  # keep what was trained: the interrupted session resumes from here
-        _final_checkpoint(model, run, algo)
+        model.learn(total_steps - done, callback=callbacks, reset_num_timesteps=checkpoint is None)
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (agents.interrupt): keep what was trained, resume from here
+        progress_bar.close()
+        with deferred():
+            kept = _save_checkpoint(model, run, algo)
+        if log is not None:
+            log(f"stopped at {model.num_timesteps} of {total_steps} steps; saved {kept}")
         raise
     finally:
+        progress_bar.close()
         _write_learning_curve(run)
         venv.close()
         eval_env.close()
-    _final_checkpoint(model, run, algo)
+    _save_checkpoint(model, run, algo)
     final = write_atomic(run / "model.zip", model.save)
     if algo == "dqn":  # for fine-tuning from the final model with the experience it had
-        write_atomic(run / "replay_buffer.pkl", model.save_replay_buffer)
+        write_atomic(run / "replay_buffer.pkl", cast(OffPolicyAlgorithm, model).save_replay_buffer)
     return final

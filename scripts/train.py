@@ -1,47 +1,107 @@
 """Train a Stable-Baselines3 baseline on an exactmap env.
 
-    python scripts/train.py [--env exactmap/Explore-v0] [--algo ppo|dqn] [--steps 300000]
-                            [--n-envs 8] [--seed 0] [--out runs/ppo] [--resume]
+    python scripts/train.py [--env exactmap/Explore-v0] [--algo ppo|dqn|maskable-ppo] [--steps 300000]
+                            [--hyperparams YAML] [--n-envs 8] [--seed 0] [--out runs/ppo] [--resume]
                             [--checkpoint-every 50000] [--eval-every 20000] [--eval-episodes 8]
                             [--map FILE | --map-dir DIR] [--pixel-m M] [--env-kwargs JSON]
                             [--tensorboard DIR] [--vec native|dummy] [--torch-threads N]
+                            [--backend local|ray] [--env-workers A] [--envs-per-worker B] [--ray-address ADDR]
 
 Writes the run folder described in :mod:`agents.training` (config, checkpoints, evaluations,
 learning curve, final model) and a plot of the learning curve. ``--resume`` continues an
-interrupted run from its newest checkpoint (and says which); a total at or below what is trained
-is refused. The model loads with ``agents.SB3Agent.load(out, env)`` and evaluates with
+interrupted run from its newest complete checkpoint (and says which; a damaged one is reported and
+set aside); a total at or below what is trained is refused. Ctrl-C or SIGTERM saves a checkpoint,
+prints the command that resumes and exits with 130 / 143 (:mod:`agents.interrupt`). The model
+loads with ``agents.SB3Agent.load(out, env)`` and evaluates with
 ``scripts/evaluate.py --agents ppo --ppo-model OUT``. ``--map`` / ``--map-dir`` train on your own
-maps (README: Use your own map).
+maps (README: Use your own map). ``--backend ray --env-workers A --envs-per-worker B`` steps the
+A x B envs in A Ray actors (:class:`agents.ray_vec_env.RayVecEnv`), on this machine or a cluster
+(``--ray-address auto``); the rollouts are those of the local batch.
 """
 
 from __future__ import annotations
 
-import argparse
+import os
 import shlex
 import sys
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 
-from agents.cli import HelpFormatter, add_map_arguments, json_object, map_settings, positive_int, say
+from agents.cli import (
+    ArgumentParser,
+    HelpFormatter,
+    add_map_arguments,
+    json_object,
+    map_settings,
+    output_folder,
+    positive_int,
+    say,
+)
+from agents.interrupt import interruptible
 from agents.report import plot_learning_curve
+from agents.sb3 import ALGORITHMS, POLICIES
 from agents.training import train
+from agents.zoo import load_zoo_hyperparams
 
 
+def ray_layout(parser: ArgumentParser, args: Any, n_envs: int | None) -> tuple[int, int]:
+    """``(env workers, n_envs)`` of ``--backend ray``: A actors of B envs each, A * B envs in all."""
+    if args.vec != "native":
+        parser.error("--vec applies to --backend local; --backend ray steps native batches in its actors")
+    workers = args.env_workers or os.cpu_count() or 1
+    if args.envs_per_worker is not None:
+        if n_envs is not None and n_envs != workers * args.envs_per_worker:
+            parser.error(f"--n-envs {n_envs} is not --env-workers {workers} x --envs-per-worker {args.envs_per_worker}")
+        return workers, workers * args.envs_per_worker
+    n_envs = n_envs or 8
+    if n_envs % workers:
+        parser.error(f"--n-envs {n_envs} does not split over --env-workers {workers}: give --envs-per-worker")
+    return workers, n_envs
+
+
+@interruptible("train.py", "from the newest complete checkpoint", add=("--resume",))
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
+    parser = ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     parser.add_argument("--env", default="exactmap/Explore-v0", help="a registered env id")
-    parser.add_argument("--algo", default="ppo", choices=["ppo", "dqn"], help="the SB3 algorithm")
-    parser.add_argument("--steps", type=positive_int, default=300_000, help="total env steps, over all envs")
-    parser.add_argument("--n-envs", type=positive_int, default=8, help="envs stepped together")
+    parser.add_argument(
+        "--algo",
+        default="ppo",
+        choices=sorted(ALGORITHMS),
+        help="the SB3 algorithm (maskable-ppo: sb3-contrib's, for the view-level ids such as exactmap/ExploreViews-v0)",
+    )
+    parser.add_argument(
+        "--hyperparams",
+        type=Path,
+        default=None,
+        metavar="YAML",
+        help="hyperparameters in the RL Zoo's format, the entry of --env (e.g. agents/hyperparams/maskable-ppo.yml); "
+        "they override the built-in defaults",
+    )
+    parser.add_argument(
+        "--steps",
+        type=positive_int,
+        default=None,
+        help="total env steps, over all envs (None: the --hyperparams entry's n_timesteps, else 300000)",
+    )
+    parser.add_argument(
+        "--n-envs", type=positive_int, default=None, help="envs stepped together (None: the entry's n_envs, else 8)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seeds the model and the envs (env i: SEED + i)")
-    parser.add_argument("--out", type=Path, default=Path("runs/ppo"), help="the run folder")
-    parser.add_argument("--resume", action="store_true", help="continue from the newest checkpoint in --out")
+    parser.add_argument("--out", type=output_folder, default=Path("runs/ppo"), help="the run folder")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out from its newest complete checkpoint (or start it, if it has none yet)",
+    )
     parser.add_argument("--checkpoint-every", type=positive_int, default=50_000, help="env steps between checkpoints")
     parser.add_argument("--eval-every", type=positive_int, default=20_000, help="env steps between evaluations")
     parser.add_argument("--eval-episodes", type=positive_int, default=8, help="episodes per evaluation")
     parser.add_argument("--env-kwargs", type=json_object, default=None, help="JSON settings for gymnasium.make")
-    parser.add_argument("--tensorboard", default=None, help="TensorBoard log folder (pip install tensorboard)")
+    parser.add_argument(
+        "--tensorboard", type=output_folder, default=None, help="TensorBoard log folder (pip install tensorboard)"
+    )
     parser.add_argument(
         "--vec",
         default="native",
@@ -56,32 +116,68 @@ def main(argv: list[str] | None = None) -> int:
         "all CPUs with --vec dummy)",
     )
     parser.add_argument("--no-progress", action="store_true", help="plain progress lines instead of a bar")
+    cluster = parser.add_argument_group("env workers on Ray (README: Parallel and distributed evaluation)")
+    cluster.add_argument(
+        "--backend",
+        default="local",
+        choices=["local", "ray"],
+        help="local: the envs in this process (--vec); ray: in Ray actors (pip install -e '.[ray]')",
+    )
+    cluster.add_argument(
+        "--env-workers", type=positive_int, default=None, help="with --backend ray: Ray actors (default: the CPUs)"
+    )
+    cluster.add_argument(
+        "--envs-per-worker",
+        type=positive_int,
+        default=None,
+        help="with --backend ray: envs in each actor's batch (default: --n-envs / --env-workers)",
+    )
+    cluster.add_argument(
+        "--ray-address",
+        default=None,
+        help="with --backend ray: 'auto' or ray://HOST:PORT joins a cluster (default: a local Ray instance)",
+    )
     add_map_arguments(parser)
     args = parser.parse_args(argv)
     try:
         env_kwargs = map_settings(args, args.env, args.env_kwargs)
     except ValueError as err:
         parser.error(str(err))
+    hyperparams, steps, n_envs = None, args.steps, args.n_envs
+    if args.hyperparams is not None:
+        try:
+            entry = load_zoo_hyperparams(args.hyperparams, args.env, ALGORITHMS[args.algo], POLICIES[args.algo])
+        except (ValueError, FileNotFoundError) as err:
+            parser.error(f"--hyperparams: {err}")
+        hyperparams, steps, n_envs = entry.hyperparams, steps or entry.n_timesteps, n_envs or entry.n_envs
+    vec, workers = args.vec, None
+    if args.backend == "ray":
+        vec, workers, n_envs = "ray", *ray_layout(parser, args, n_envs)
+    elif (args.env_workers, args.envs_per_worker, args.ray_address) != (None, None, None):
+        parser.error("--env-workers, --envs-per-worker and --ray-address need --backend ray")
     command = "python scripts/train.py " + shlex.join(sys.argv[1:] if argv is None else argv)
     try:
         model = train(
             args.out,
             env_id=args.env,
             algo=args.algo,
-            total_steps=args.steps,
-            n_envs=args.n_envs,
+            total_steps=steps or 300_000,
+            n_envs=n_envs or 8,
             seed=args.seed,
             env_kwargs=env_kwargs,
+            hyperparams=hyperparams,
             checkpoint_every=args.checkpoint_every,
             eval_every=args.eval_every,
             eval_episodes=args.eval_episodes,
             resume=args.resume,
-            tensorboard_log=args.tensorboard,
+            tensorboard_log=None if args.tensorboard is None else str(args.tensorboard),
             progress=not args.no_progress,
             command=command,
-            vec=args.vec,
+            vec=vec,
             torch_threads=args.torch_threads,
             log=say,
+            env_workers=workers,
+            ray_address=args.ray_address,
         )
     except (ValueError, TypeError, FileExistsError, FileNotFoundError, gym.error.Error) as err:
         parser.error(str(err))
