@@ -1,0 +1,128 @@
+"""The Ray backend on one local instance (two CPUs, no dashboard) shared by the module: evaluation
+with the serial results, a Ray worker killed mid-episode, RayVecEnv's rollouts against the local
+batch in a short PPO run, and scripts/train.py --backend ray with a resume."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ray = pytest.importorskip("ray")
+
+from agents.ray_backend import ray_session  # noqa: E402
+from agents.ray_vec_env import RayVecEnv  # noqa: E402
+from agents.sb3 import make_model, make_training_vec_env  # noqa: E402
+from tests.agents.parallel_cases import CASE, assert_same_results, run_case  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+SHORT = {"max_steps": 25}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def local_ray():
+    with ray_session(None, num_cpus=2):  # include_dashboard=False, the sandbox's variables set
+        yield
+
+
+def test_ray_tasks_give_the_serial_results(serial_case, tmp_path):
+    messages: list[str] = []
+    run_case(tmp_path / "ray", backend="ray", log=messages.append)
+    assert_same_results(serial_case, tmp_path / "ray")
+    n = len(CASE["agents"]) * CASE["episodes"]
+    assert [m for m in messages if m.startswith(f"ray: {n} episodes on node ")], messages
+
+
+def _task_pids(name: str) -> list[int]:
+    """Processes whose title is ``ray::<name>``: Ray workers running that task now."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                title = Path(f"/proc/{entry}/cmdline").read_bytes().split(b"\0")[0]
+            except OSError:
+                continue
+            if title == f"ray::{name}".encode():
+                found.append(int(entry))
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds the worker through /proc")
+def test_a_killed_ray_worker_costs_a_retry(serial_case, tmp_path):
+    killed: list[int] = []
+
+    def kill_a_running_task() -> None:
+        for _ in range(20_000):
+            pids = _task_pids("_episode_task")
+            if pids:
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
+                return
+            time.sleep(0.005)
+
+    killer = threading.Thread(target=kill_a_running_task)
+    killer.start()
+    try:
+        run_case(tmp_path / "killed", backend="ray")
+    finally:
+        killer.join()
+    assert killed, "no Ray worker ran an episode"
+    assert_same_results(serial_case, tmp_path / "killed")
+
+
+def test_ray_vec_env_rollouts_equal_the_local_batch():
+    ray_venv = make_training_vec_env("exactmap/Explore-v0", 4, seed=3, env_kwargs=SHORT, vec="ray", env_workers=2)
+    actors = ray_venv.venv
+    assert isinstance(actors, RayVecEnv) and len(actors.actors) == 2 and actors.envs_per_actor == 2
+    assert actors.get_attr("render_mode") == [None] * 4 and actors.env_is_wrapped(object) == [False] * 4
+    with pytest.raises(ValueError, match=r"indices must lie in \[0, 4\)"):
+        actors.get_attr("render_mode", indices=[4])
+    with pytest.raises(ValueError, match="one action per env"):
+        actors.step_async(np.zeros(3, dtype=np.int64))
+    models = []
+    for venv in (ray_venv, make_training_vec_env("exactmap/Explore-v0", 4, seed=3, env_kwargs=SHORT)):
+        model = make_model("ppo", venv, seed=1, n_steps=16, batch_size=32, n_epochs=1)
+        model.learn(64)  # 4 rollouts of 4 x 16 steps, across the autoresets of 25-step episodes
+        models.append(model)
+        venv.close()
+    ray_buffer, local_buffer = (m.rollout_buffer for m in models)
+    for name in ("observations", "actions", "rewards", "episode_starts", "values", "log_probs"):
+        assert np.array_equal(getattr(ray_buffer, name), getattr(local_buffer, name)), name
+    assert [e["r"] for e in models[0].ep_info_buffer] == [e["r"] for e in models[1].ep_info_buffer]
+    for a, b in zip(models[0].policy.parameters(), models[1].policy.parameters()):
+        assert np.array_equal(a.detach().numpy(), b.detach().numpy())
+
+
+def test_bad_ray_vec_env_settings_are_refused():
+    for kwargs, message in (({"n_actors": 0}, "n_actors must be"), ({"envs_per_actor": 1.5}, "envs_per_actor must be")):
+        with pytest.raises(ValueError, match=message):
+            RayVecEnv("exactmap/Explore-v0", **{"n_actors": 1, "envs_per_actor": 1, **kwargs})
+    with pytest.raises(ValueError, match="env_workers must be a positive integer that divides n_envs=4"):
+        make_training_vec_env("exactmap/Explore-v0", 4, vec="ray", env_workers=3)
+
+
+def test_the_train_script_trains_on_ray_actors_and_resumes(tmp_path):
+    spec = importlib.util.spec_from_file_location("script_train", ROOT / "scripts" / "train.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    out = tmp_path / "run"
+    argv = ["--backend", "ray", "--env-workers", "1", "--envs-per-worker", "2", "--env-kwargs", '{"max_steps": 25}',
+            "--eval-every", "256", "--eval-episodes", "1", "--checkpoint-every", "256", "--no-progress",
+            "--out", str(out)]  # fmt: skip
+    assert script.main([*argv, "--steps", "256"]) == 0  # one rollout: PPO's 128 steps x 2 envs
+    assert (out / "checkpoints" / "model_256_steps.zip").is_file()
+    assert script.main([*argv, "--steps", "512", "--resume"]) == 0
+    assert (out / "checkpoints" / "model_512_steps.zip").is_file() and (out / "model.zip").is_file()
+    config = json.loads((out / "config.json").read_text())
+    assert (config["vec"], config["env_workers"], config["n_envs"]) == ("ray", 1, 2)
+    with pytest.raises(SystemExit):
+        script.main(["--env-workers", "2", "--out", str(tmp_path / "x")])  # needs --backend ray
+    with pytest.raises(SystemExit):
+        script.main(["--backend", "ray", "--env-workers", "3", "--out", str(tmp_path / "y")])  # 8 envs over 3
