@@ -155,8 +155,13 @@ def default_torch_threads(vec: str) -> int:
     The native batch (``vec="native"``) steps on ``numba.get_num_threads()`` threads: the main
     thread, which torch shares, and the pool's workers, which spin for a while after each step.
     Torch gets the main thread's core and the cores beyond the workers', at least one (one on two
-    cores); with ``vec="dummy"`` numba starts no pool and torch gets every core.
+    cores); with ``vec="dummy"`` numba starts no pool and torch gets every core. With ``vec="ray"``
+    torch gets one thread: a local Ray instance's actors take a CPU each (two torch threads beside
+    two busy actors ran PPO 5x slower here); on a cluster whose actors run elsewhere, set
+    ``torch_threads`` (``--torch-threads``).
     """
+    if vec == "ray":
+        return 1
     workers = numba.get_num_threads() - 1 if vec == "native" else 0
     return max(1, (os.cpu_count() or 1) - workers)
 
