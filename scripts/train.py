@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         type=positive_int,
         default=None,
         help="torch threads (default: the CPUs numba's pool workers leave free with --vec native, at least 1; "
-        "all CPUs with --vec dummy)",
+        "all CPUs with --vec dummy; 1 with --backend ray)",
     )
     parser.add_argument("--no-progress", action="store_true", help="plain progress lines instead of a bar")
     cluster = parser.add_argument_group("env workers on Ray (README: Parallel and distributed evaluation)")
