@@ -9,7 +9,7 @@ shrunk to at most :data:`MAX_WIDTH_PX` pixels wide.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -45,15 +45,19 @@ class FrameRecorder(gym.Wrapper):
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict]:
         out = self.env.reset(**kwargs)
-        self.frames, self._n = [self.env.render()], 0
+        self.frames, self._n = [self._frame()], 0
         return out
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
-        out = self.env.step(action)
+        obs, reward, terminated, truncated, info = self.env.step(action)
         self._n += 1
-        if self._n % self.every == 0 or out[2] or out[3]:
-            self.frames.append(self.env.render())
-        return out
+        if self._n % self.every == 0 or terminated or truncated:
+            self.frames.append(self._frame())
+        return obs, float(reward), terminated, truncated, info
+
+    def _frame(self) -> np.ndarray:
+        """The env's frame (an ``rgb_array`` env's render is an array)."""
+        return cast(np.ndarray, self.env.render())
 
 
 def record_episode(
