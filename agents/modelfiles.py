@@ -11,8 +11,9 @@ the one this package was released with:
   model file;
 - the model file is a zip archive holding SB3's ``data`` and ``policy.pth``, no member outside the
   archive (``..`` or absolute names), and at most :data:`MAX_MODEL_BYTES` uncompressed;
-- the shipped model (:data:`SHIPPED_MODEL_DIR`) matches the SHA-256 recorded here,
-  :data:`SHIPPED_MODEL_SHA256`. A retrained shipped model updates that value in the same commit.
+- the shipped models (:data:`SHIPPED_MODEL_DIR`, the low-level PPO, and :data:`SHIPPED_VIEWS_DIR`,
+  the view agent's MaskablePPO) match the SHA-256 recorded here, :data:`SHIPPED_MODEL_SHA256` and
+  :data:`SHIPPED_VIEWS_SHA256`. A retrained shipped model updates its value in the same commit.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ __all__ = [
     "MAX_MODEL_BYTES",
     "SHIPPED_MODEL_DIR",
     "SHIPPED_MODEL_SHA256",
+    "SHIPPED_VIEWS_DIR",
+    "SHIPPED_VIEWS_SHA256",
     "check_model_archive",
     "file_sha256",
     "verify_model_dir",
@@ -38,6 +41,10 @@ __all__ = [
 SHIPPED_MODEL_DIR = Path(__file__).resolve().parent / "models" / "ppo-explore-v0"
 #: SHA-256 of the shipped ``model.zip``, recorded when it was trained.
 SHIPPED_MODEL_SHA256 = "5b5e81800e596c92826a6522193f6414914de5c8d60d06836f6f02dd877d0738"
+#: The view agent's model shipped with the package (what ``--agents ppo-views`` loads).
+SHIPPED_VIEWS_DIR = Path(__file__).resolve().parent / "models" / "ppo-views"
+#: SHA-256 of its ``model.zip``, recorded when it was trained.
+SHIPPED_VIEWS_SHA256 = "2ee8444ee87bb12e0b200d0a021d9661be59ed9c92db9b3590343bced15d83ac"
 #: ``config.json`` is a few hundred bytes; anything above this is not one.
 MAX_CONFIG_BYTES = 1 << 20
 #: The uncompressed size a model archive may claim (the shipped one is 2.2 MB).
@@ -113,11 +120,12 @@ def verify_model_dir(run_dir: str | Path, model_file: str, algorithms: Iterable[
     config = _read_config(folder / "config.json", algorithms)
     model = folder / model_file
     check_model_archive(model)
-    if folder.resolve() == SHIPPED_MODEL_DIR and model_file == "model.zip":
+    recorded = {SHIPPED_MODEL_DIR: SHIPPED_MODEL_SHA256, SHIPPED_VIEWS_DIR: SHIPPED_VIEWS_SHA256}.get(folder.resolve())
+    if recorded is not None and model_file == "model.zip":
         digest = file_sha256(model)
-        if digest != SHIPPED_MODEL_SHA256:
+        if digest != recorded:
             raise ValueError(
-                f"the shipped model {model} has SHA-256 {digest}, not the {SHIPPED_MODEL_SHA256} recorded in "
+                f"the shipped model {model} has SHA-256 {digest}, not the {recorded} recorded in "
                 "agents/modelfiles.py: it was changed after release; reinstall the package"
             )
     return config, model

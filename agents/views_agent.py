@@ -32,7 +32,7 @@ from torch import nn
 
 import envs  # noqa: F401  (registers the ids)
 from agents.base import Agent
-from agents.modelfiles import verify_model_dir
+from agents.modelfiles import SHIPPED_VIEWS_DIR, verify_model_dir
 from agents.sb3 import TinyCNN
 from agents.views import FEATURES, VIEW_DEFAULTS, ViewDriver
 
@@ -48,8 +48,9 @@ __all__ = [
     "make_views_vec_env",
 ]
 
-#: The shipped view model (what ``--agents ppo-views`` loads), trained on ``exactmap/ExploreViews-v0``.
-SHIPPED_VIEWS = Path(__file__).resolve().parent / "models" / "ppo-views"
+#: The shipped view model (what ``--agents ppo-views`` loads), trained on ``exactmap/ExploreViews-v0``;
+#: its hash is checked on loading (:mod:`agents.modelfiles`).
+SHIPPED_VIEWS = SHIPPED_VIEWS_DIR
 
 #: The algorithms a view-level run folder may name.
 VIEW_ALGORITHMS: dict[str, type[MaskablePPO]] = {"maskable-ppo": MaskablePPO}
@@ -227,13 +228,23 @@ class ViewAgent(Agent):
         return self.driver.done
 
     def choose_slot(self, view_obs: dict[str, np.ndarray], mask: np.ndarray) -> int:
-        """The policy's slot for a view-level observation and its mask."""
+        """The policy's slot for a view-level observation and its mask.
+
+        The forward pass runs on one torch thread: it is far too small to gain from two, and a torch
+        thread that shares a core with a busy one makes it 10-100x slower here (the planner's numba
+        kernels, other processes; ``../shared/docs/design.md``).
+        """
         policy = self.model.policy
-        with torch.no_grad():
-            tensor, _ = policy.obs_to_tensor(view_obs)
-            dist = policy.get_distribution(tensor, action_masks=mask[None])
-            categorical: Any = dist.distribution  # a masked Categorical
-            probs = categorical.probs[0].numpy().astype(np.float64)
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            with torch.no_grad():
+                tensor, _ = policy.obs_to_tensor(view_obs)
+                dist = policy.get_distribution(tensor, action_masks=mask[None])
+                categorical: Any = dist.distribution  # a masked Categorical
+                probs = categorical.probs[0].numpy().astype(np.float64)
+        finally:
+            torch.set_num_threads(threads)
         probs[~mask] = 0.0
         if self.deterministic:
             return int(np.argmax(probs))

@@ -2,7 +2,7 @@
 # Read by: python scripts/train.py --algo maskable-ppo --hyperparams agents/hyperparams/maskable-ppo.yml
 # The first entry is the shipped model's run (agents/models/ppo-views); see the README.
 exactmap/ExploreViews-v0:
-  n_timesteps: 16000
+  n_timesteps: 10000
   n_envs: 4
   policy: ViewPolicy  # agents.views_agent.ViewPolicy
   n_steps: 32
@@ -13,6 +13,8 @@ exactmap/ExploreViews-v0:
   gae_lambda: 0.95
   ent_coef: 0.01
   clip_range: 0.2
+# A starting point for the DungeonMaps (not trained here: a view-step on their 240 x 320 cells runs about
+# 4x slower than on Explore-v0).
 exactmap/ExploreViewsFolder-v0:
   n_timesteps: 24000
   n_envs: 4

@@ -1,4 +1,5 @@
-"""Over 20 seeded episodes of the default id, the planners beat random at the same step budget.
+"""Over 20 seeded episodes of the default id, the planners and the learned view agent (the shipped
+model, agents.views_agent) beat random at the same step budget.
 
 A paired one-sided Wilcoxon signed-rank test per metric (the same maps, starts and noise seeds for
 every agent), at the 0.1 % level; the budget is cut to 100 steps to keep the test short.
@@ -12,7 +13,7 @@ from scipy import stats
 
 import envs  # noqa: F401
 from agents import RandomAgent
-from agents.evaluation import run_episode
+from agents.evaluation import make_agent, run_episode
 from agents.frontier import FrontierAgent
 from agents.infogain import InfoGainAgent
 
@@ -32,10 +33,12 @@ def random_rows() -> list[dict]:
 
 
 @pytest.mark.parametrize(
-    "make_agent", [FrontierAgent, lambda env: InfoGainAgent(env, n_candidates=25)], ids=["frontier", "infogain"]
+    "build",
+    [FrontierAgent, lambda env: InfoGainAgent(env, n_candidates=25), lambda env: make_agent("ppo-views", env)],
+    ids=["frontier", "infogain", "ppo-views"],
 )
-def test_planners_beat_random(random_rows, make_agent):
-    rows = results(make_agent)
+def test_planners_and_the_view_agent_beat_random(random_rows, build):
+    rows = results(build)
     coverage = [a["coverage"] - b["coverage"] for a, b in zip(rows, random_rows)]
     entropy = [b["final_entropy_bits"] - a["final_entropy_bits"] for a, b in zip(rows, random_rows)]
     assert stats.wilcoxon(coverage, alternative="greater").pvalue < 1e-3
