@@ -316,10 +316,17 @@ def plot_learning_curve(run_dir: str | Path) -> Path | None:
     ax.legend(
         handles[::-1], labels[::-1], fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, frameon=False
     )
+    # The view agent's evaluations take the most likely valid slot (agents.training), the others sample.
+    views = config.get("algo") == "maskable-ppo"
+    acting = (
+        "taking its most likely valid action, as the view agent does"
+        if views
+        else "sampling its actions as in training"
+    )
     _caption(
         fig,
-        "Each point runs the model of that moment on a separately seeded env, sampling its actions as in "
-        "training. The band is the spread of single episodes, not a confidence interval of the mean.",
+        f"Each point runs the model of that moment on a separately seeded env, {acting}. "
+        "The band is the spread of single episodes, not a confidence interval of the mean.",
     )
     fig.subplots_adjust(left=0.11, right=0.97, top=0.86, bottom=0.22)
     path = run_dir / "learning_curve.png"

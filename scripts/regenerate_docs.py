@@ -1,6 +1,6 @@
 """Regenerate the figures and tables under docs/ that the README shows (a separate step on purpose).
 
-    python scripts/regenerate_docs.py [--only paper,logs,default,explore-v0,dungeon] [--dry-run]
+    python scripts/regenerate_docs.py [--only paper,logs,default,explore-v0,dungeon,views] [--dry-run]
 
 The README's own commands write into ``results/``; this script is the one place that writes into
 ``docs/``. Each job runs the README's command into ``results/`` (so an interrupted job resumes:
@@ -53,6 +53,13 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
               "random,frontier,explore-lite,infogain,ppo", "--episodes", "50", "--out", "results/dungeon"],
              {"results/dungeon": "docs/results/dungeon"}),
         ],
+        "views": [  # the learned view agent against the planners, and an animation of every agent
+            (["evaluate.py", "--agents", "frontier,infogain,ppo-views", "--episodes", "50", "--out",
+              "results/views-explore-v0"], {"results/views-explore-v0": "docs/results/views-explore-v0"}),
+            (["evaluate.py", "--env", "exactmap/ExploreFolder-v0", "--map-dir", str(data / "maps/dungeon"), "--agents",
+              "frontier,infogain,ppo-views", "--episodes", "20", "--gif", "--out", "results/views-dungeon"],
+             {"results/views-dungeon": "docs/results/views-dungeon"}),
+        ],
     }  # fmt: skip
 
 
@@ -71,7 +78,9 @@ def copy_into_docs(source: Path, target: Path) -> None:
 @interruptible("regenerate_docs.py", "the scripts it runs keep what they finished")
 def main(argv: list[str] | None = None) -> int:
     parser = ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
-    parser.add_argument("--only", default=None, help="comma-separated jobs (paper, logs, default, explore-v0, dungeon)")
+    parser.add_argument(
+        "--only", default=None, help="comma-separated jobs (paper, logs, default, explore-v0, dungeon, views)"
+    )
     parser.add_argument("--dry-run", action="store_true", help="print the commands and copies, run nothing")
     args = parser.parse_args(argv)
     table = jobs(data_dir())
