@@ -204,3 +204,19 @@ def test_the_agent_sees_and_does_what_the_env_shows():
             np.testing.assert_array_equal(a[key], b[key])
     assert base.steps == env.base.steps
     np.testing.assert_array_equal(base.grid.prob, env.base.grid.prob)
+
+
+@pytest.mark.parametrize("base_id", ["exactmap/ExploreKinect-v0", "exactmap/ExploreContinuous-v0"])
+def test_other_bases_a_narrow_camera_and_continuous_actions(base_id):
+    env = ExploreViewsEnv(base_id=base_id, max_steps=60)
+    obs, _ = env.reset(seed=2)
+    assert env.base.config.sensor.fov_rad < 6.0 or env.base.config.continuous
+    for _ in range(3):
+        obs, _, terminated, truncated, info = env.step(first_valid(env))
+        assert env.observation_space.contains(obs) and info["view_steps"] >= 1
+        if terminated or truncated:
+            break
+    if not env.driver.full_view:  # a camera's views have headings: the features say where they face
+        table = obs["candidates"].reshape(16, len(FEATURES))
+        valid = table[:, -1] == 1
+        assert np.allclose(table[valid, 5] ** 2 + table[valid, 6] ** 2, 1.0, atol=1e-5)
