@@ -19,7 +19,7 @@ import envs  # noqa: F401
 from agents.evaluation import make_agent, run_episode
 from agents.sb3 import ALGORITHMS, DEFAULT_HYPERPARAMS, POLICIES
 from agents.training import latest_checkpoint, train
-from agents.views_agent import SHIPPED_VIEWS, ViewAgent, ViewPolicy
+from agents.views_agent import SHIPPED_VIEWS, ViewAgent, ViewPolicy, make_views_model, make_views_vec_env
 from agents.zoo import PACKAGED_DIR, load_zoo_hyperparams
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "train.py"
@@ -68,21 +68,9 @@ def test_a_short_run_checkpoints_resumes_and_loads_as_an_agent(tmp_path):
     assert row["steps"] >= 1 and agent.driver.decisions >= 1
 
 
-def test_the_agent_refuses_a_model_of_other_views(tmp_path):
-    run = tmp_path / "run"
-    train(
-        run,
-        env_id="exactmap/ExploreViews-v0",
-        algo="maskable-ppo",
-        total_steps=8,
-        n_envs=1,
-        env_kwargs={**TINY, "n_candidates": 8},
-        hyperparams=FAST,
-        eval_every=1000,
-        progress=False,
-        log=None,
-    )
-    model = MaskablePPO.load(run / "model.zip", device="cpu")
+def test_the_agent_refuses_a_model_of_other_views():
+    venv = make_views_vec_env("exactmap/ExploreViews-v0", 1, 0, {**TINY, "n_candidates": 8})
+    model = make_views_model(venv, seed=0, **FAST)
     with pytest.raises(ValueError, match="view settings it was trained with"):
         ViewAgent(gym.make("exactmap/Explore-v0", **TINY), model, {"n_candidates": 16})
     ViewAgent(gym.make("exactmap/Explore-v0", **TINY), model, {"n_candidates": 8})  # as trained
