@@ -5,7 +5,8 @@ for it, and a run that asks without it installed is told how to install it.
 
 **Connecting** (:func:`ray_session`): a process already connected (``ray.init`` called before) keeps
 its connection; ``address=None`` starts a private local instance for the run (``num_cpus`` CPUs, no
-dashboard, shut down at the end); ``"auto"`` or ``"ray://host:port"`` joins a running cluster
+dashboard, shut down at the end), even when ``RAY_ADDRESS`` is set or a cluster runs on this
+machine (Ray's own ``ray.init()`` would join those); ``"auto"`` or ``"ray://host:port"`` joins a running cluster
 (README: Parallel and distributed evaluation). A local instance is started with two environment
 variables set in this process unless they are set already: ``RAY_USAGE_STATS_ENABLED=0`` (no
 usage report leaves the machine, no prompt), and ``RAY_AUTH_TOKEN``, a fresh random token when the
@@ -69,6 +70,7 @@ def connect_ray(address: str | None = None, num_cpus: int | None = None, what: s
     if address is None:
         local_instance_environment()
         ray.init(
+            address="local",  # a private instance, even with RAY_ADDRESS set or a `ray start` cluster here
             num_cpus=num_cpus or os.cpu_count() or 1,
             include_dashboard=False,
             log_to_driver=False,
