@@ -73,8 +73,11 @@ def test_the_soak_refuses_bad_arguments(load_script, capsys, tmp_path):
             assert exc.code == 2, argv
         else:
             raise AssertionError(f"{argv} was accepted")
-    try:
-        soak.main(["--json", str(tmp_path / "missing" / "r.json")])
+    (tmp_path / "a_file").write_text("")
+    try:  # under a file no folder can be made (a missing folder would be made: tests/scripts/test_cli_paths.py)
+        soak.main(["--json", str(tmp_path / "a_file" / "r.json")])
     except SystemExit as exc:
         assert exc.code == 2
+    else:
+        raise AssertionError("--json under a file was accepted")
     assert "--json" in capsys.readouterr().err
