@@ -145,19 +145,17 @@ TRAIN = [
     "2",
     "--checkpoint-every",
     "128",
-    "--eval-every",
-    "256",
-    "--eval-episodes",
-    "1",
     "--env-kwargs",
     '{"max_steps": 30}',
     "--no-progress",
 ]
+NO_EVAL = ["--eval-every", "100000"]  # the subprocess runs: their stops fall outside any evaluation
+EVALS = ["--eval-every", "256", "--eval-episodes", "1"]
 
 
 def test_a_training_stopped_by_sigint_keeps_a_checkpoint_and_resumes_from_it(load_script, tmp_path, capsys):
     out = tmp_path / "run"
-    child = Child("train", [*TRAIN, "--out", str(out)], tmp_path)
+    child = Child("train", [*TRAIN, *NO_EVAL, "--out", str(out)], tmp_path)
     child.wait_for(lambda: (out / "checkpoints" / "model_128_steps.zip").is_file())
     status, last = child.stop(signal.SIGINT)
     assert status == 130
@@ -175,7 +173,7 @@ def test_a_training_stopped_by_sigint_keeps_a_checkpoint_and_resumes_from_it(loa
 
 def test_a_training_stopped_by_sigterm_at_its_start_resumes_with_the_command_it_prints(load_script, tmp_path):
     out = tmp_path / "run"
-    child = Child("train", [*TRAIN, "--out", str(out)], tmp_path)
+    child = Child("train", [*TRAIN, *NO_EVAL, "--out", str(out)], tmp_path)
     child.wait_for(lambda: "maps:" in child.err.read_text())
     status, last = child.stop(signal.SIGTERM)
     assert status == 143 and "--resume" in last
@@ -200,7 +198,7 @@ def test_a_signal_during_an_evaluation_stops_it_and_one_during_a_save_waits_for_
         evaluation_step(self, locals_, globals_)  # its interruption point raises it
 
     monkeypatch.setattr(training._Evaluations, "_log_success_callback", signal_during_evaluation)
-    assert train.main([*TRAIN, "--out", str(out)]) == 143
+    assert train.main([*TRAIN, *EVALS, "--out", str(out)]) == 143
     assert sent == [256]
     assert not (out / "eval" / "evaluations.npz").exists()  # the interrupted evaluation, the first, is not recorded
     assert latest_checkpoint(out)[1] == 256 and temporaries(tmp_path) == []
@@ -216,7 +214,7 @@ def test_a_signal_during_an_evaluation_stops_it_and_one_during_a_save_waits_for_
         return save(model, run, algo)
 
     monkeypatch.setattr(training, "_save_checkpoint", signal_during_save)
-    args = [*TRAIN, "--out", str(out), "--resume"]
+    args = [*TRAIN, *EVALS, "--out", str(out), "--resume"]
     args[args.index("--steps") + 1] = "1024"
     assert train.main(args) == 130
     assert calls[0] == 384 and training.checkpoint_problem(out / "checkpoints" / "model_384_steps.zip") is None
