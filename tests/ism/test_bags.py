@@ -210,7 +210,9 @@ def test_scans_of_another_length_or_geometry_are_refused(tmp_path, episode):
     with pytest.raises(
         BagError, match=r"message 13: angle_min, angle_increment, range_min, range_max are .* every scan"
     ):
-        read_bag(write_bag(tmp_path / "a.bag", "ros1", spec_of(episode, angle_increments=increments)), odom_topic="/odom")
+        read_bag(
+            write_bag(tmp_path / "a.bag", "ros1", spec_of(episode, angle_increments=increments)), odom_topic="/odom"
+        )
     with pytest.raises(BagError, match=r"need 0 <= range_min < range_max"):
         read_bag(write_bag(tmp_path / "r", "mcap", spec_of(episode, range_min=5.0)), odom_topic="/odom")
 
