@@ -7,8 +7,11 @@ import filecmp
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from agents.evaluation import evaluate, read_episodes
 from agents.report import write_report
+from envs import GridMap, save_image_map
 
 #: Three agents (one of them the shipped PPO model) on two short episodes.
 CASE: dict[str, Any] = {
@@ -48,3 +51,16 @@ def assert_same_results(a: Path, b: Path) -> None:
             assert untimed[0] == untimed[1]
             continue
         assert filecmp.cmp(a / f, b / f, shallow=False), f"{f} differs"
+
+
+def map_folder_with_a_broken_map(folder: Path) -> Path:
+    """Maps ``broken.png`` (cut short: its header reads, its pixels do not), ``plan1`` and ``plan2``."""
+    folder.mkdir()
+    occupied = np.zeros((40, 40), dtype=bool)
+    occupied[[0, -1], :] = occupied[:, [0, -1]] = True
+    for k in (1, 2):
+        occupied[20, : 10 * k] = True
+        save_image_map(GridMap(occupied.copy(), 0.05, (0.0, 0.0), name=f"plan{k}"), folder / f"plan{k}.png")
+    whole = (folder / "plan1.png").read_bytes()
+    (folder / "broken.png").write_bytes(whole[: len(whole) // 2])  # its header reads, its pixels do not
+    return folder

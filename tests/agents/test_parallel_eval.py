@@ -15,12 +15,10 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from agents.evaluation import EpisodesFailed, evaluate, read_episodes
-from envs import GridMap, save_image_map
-from tests.agents.parallel_cases import CASE, assert_same_results, run_case
+from tests.agents.parallel_cases import CASE, assert_same_results, map_folder_with_a_broken_map, run_case
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -63,21 +61,9 @@ def test_a_killed_worker_costs_a_retry_of_its_episode_only(serial, tmp_path):
     assert_same_results(serial, tmp_path / "killed")
 
 
-def _map_folder(folder: Path) -> Path:
-    folder.mkdir()
-    occupied = np.zeros((40, 40), dtype=bool)
-    occupied[[0, -1], :] = occupied[:, [0, -1]] = True
-    for k in (1, 2):
-        occupied[20, : 10 * k] = True
-        save_image_map(GridMap(occupied.copy(), 0.05, (0.0, 0.0), name=f"plan{k}"), folder / f"plan{k}.png")
-    whole = (folder / "plan1.png").read_bytes()
-    (folder / "broken.png").write_bytes(whole[: len(whole) // 2])  # its header reads, its pixels do not
-    return folder
-
-
 @pytest.mark.parametrize("workers", [1, 2])
 def test_a_bad_map_is_reported_by_name_and_the_others_go_on(tmp_path, workers):
-    folder = _map_folder(tmp_path / "maps")  # natural order: broken.png is map 0 (episodes 0 and 3)
+    folder = map_folder_with_a_broken_map(tmp_path / "maps")  # natural order: broken.png is map 0 (episodes 0 and 3)
     kwargs = {"map_dir": str(folder), "map_dir_kwargs": {"pixel_m": 0.05}, "max_steps": 8}
     with pytest.raises(EpisodesFailed) as caught:
         evaluate(tmp_path / "out", agents=["random"], episodes=4, env_kwargs=kwargs, progress=False, log=None,
@@ -92,7 +78,7 @@ def test_a_bad_map_is_reported_by_name_and_the_others_go_on(tmp_path, workers):
 
 
 def test_the_script_lists_the_failures_and_exits_non_zero(tmp_path, capsys):
-    folder = _map_folder(tmp_path / "maps")
+    folder = map_folder_with_a_broken_map(tmp_path / "maps")
     out = tmp_path / "out"
     argv = ["--agents", "random", "--episodes", "3", "--map-dir", str(folder), "--pixel-m", "0.05", "--no-progress",
             "--env-kwargs", '{"max_steps": 8}', "--workers", "2", "--out", str(out)]  # fmt: skip

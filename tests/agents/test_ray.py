@@ -17,10 +17,11 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
+from agents.evaluation import EpisodesFailed, evaluate, read_episodes  # noqa: E402
 from agents.ray_backend import ray_session  # noqa: E402
 from agents.ray_vec_env import RayVecEnv  # noqa: E402
 from agents.sb3 import make_model, make_training_vec_env  # noqa: E402
-from tests.agents.parallel_cases import CASE, assert_same_results, run_case  # noqa: E402
+from tests.agents.parallel_cases import CASE, assert_same_results, map_folder_with_a_broken_map, run_case  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 SHORT = {"max_steps": 25}
@@ -75,6 +76,18 @@ def test_a_killed_ray_worker_costs_a_retry(serial_case, tmp_path):
         killer.join()
     assert killed, "no Ray worker ran an episode"
     assert_same_results(serial_case, tmp_path / "killed")
+
+
+def test_a_bad_map_in_a_ray_task_is_reported_by_name_and_the_others_go_on(tmp_path):
+    folder = map_folder_with_a_broken_map(tmp_path / "maps")  # broken.png is map 0 (episodes 0 and 3)
+    kwargs = {"map_dir": str(folder), "map_dir_kwargs": {"pixel_m": 0.05}, "max_steps": 8}
+    with pytest.raises(EpisodesFailed) as caught:
+        evaluate(tmp_path / "out", agents=["random"], episodes=4, env_kwargs=kwargs, progress=False, log=None,
+                 backend="ray")  # fmt: skip
+    assert [(f.agent, f.episode) for f in caught.value.failures] == [("random", 0), ("random", 3)]
+    assert all("broken.png" in f.error for f in caught.value.failures)
+    rows = read_episodes(tmp_path / "out" / "episodes.csv")
+    assert [(r["episode"], r["map_name"]) for r in rows] == [(1, "plan1"), (2, "plan2")]
 
 
 def test_ray_vec_env_rollouts_equal_the_local_batch():
