@@ -11,11 +11,16 @@ Code that must not be cut in the middle (saving a checkpoint with a library that
 atomically) runs inside :func:`deferred`: a signal that arrives there is held and raised when the
 block ends, or earlier at an :func:`interruption_point` inside it (the steps of an evaluation
 between the saves).
+
+A signal that strikes inside a finaliser (a ``__del__``), where Python prints an exception and
+drops it, is sent again from the unraisable-exception hook, so it stops the run once the
+finaliser has returned instead of being lost.
 """
 
 from __future__ import annotations
 
 import functools
+import os
 import shlex
 import signal
 import sys
@@ -30,6 +35,7 @@ __all__ = ["SIGNALS", "Interrupted", "deferred", "interruptible", "interruption_
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 _deferring = 0  # depth of nested deferred() blocks
+_RESEND_S = 0.01  # delay before a signal dropped in a finaliser is sent again
 _pending: list[int] = []  # the signal held by a deferred() block
 
 
@@ -81,9 +87,25 @@ def stop_signals() -> Iterator[None]:
         yield
         return
     previous = {s: signal.signal(s, _handle) for s in SIGNALS}
+    previous_hook = sys.unraisablehook
+
+    def unraisable(hook_args: sys.UnraisableHookArgs) -> None:
+        if isinstance(hook_args.exc_value, Interrupted):
+            # The signal struck inside a finaliser (a __del__ such as llvmlite's during a numba
+            # compilation), where Python prints the exception and drops it. Sent again from here it
+            # would strike inside this hook, so a thread sends it a moment later, once the
+            # finaliser has returned (and again from here, should it strike one once more).
+            resend = threading.Timer(_RESEND_S, os.kill, (os.getpid(), hook_args.exc_value.signum))
+            resend.daemon = True
+            resend.start()
+            return
+        previous_hook(hook_args)
+
+    sys.unraisablehook = unraisable
     try:
         yield
     finally:
+        sys.unraisablehook = previous_hook
         for s, handler in previous.items():
             signal.signal(s, handler)
         _pending.clear()
