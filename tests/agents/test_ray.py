@@ -94,6 +94,7 @@ def test_ray_vec_env_rollouts_equal_the_local_batch():
     ray_venv = make_training_vec_env("exactmap/Explore-v0", 4, seed=3, env_kwargs=SHORT, vec="ray", env_workers=2)
     actors = ray_venv.venv
     assert isinstance(actors, RayVecEnv) and len(actors.actors) == 2 and actors.envs_per_actor == 2
+    assert actors.direct_links == 2  # every command goes over the actors' own links
     assert actors.get_attr("render_mode") == [None] * 4 and actors.env_is_wrapped(object) == [False] * 4
     with pytest.raises(ValueError, match=r"indices must lie in \[0, 4\)"):
         actors.get_attr("render_mode", indices=[4])
@@ -111,6 +112,49 @@ def test_ray_vec_env_rollouts_equal_the_local_batch():
     assert [e["r"] for e in models[0].ep_info_buffer] == [e["r"] for e in models[1].ep_info_buffer]
     for a, b in zip(models[0].policy.parameters(), models[1].policy.parameters()):
         assert np.array_equal(a.detach().numpy(), b.detach().numpy())
+
+
+def _steps(venv: RayVecEnv, n: int) -> list:
+    """Observations, rewards and dones of ``n`` steps from a reset with seed 5, with fixed actions."""
+    venv.seed(5)
+    venv.reset()
+    actions = np.arange(venv.num_envs, dtype=np.int64)
+    return [venv.step(actions)[:3] for _ in range(n)]
+
+
+def _same(a: list, b: list) -> bool:
+    return len(a) == len(b) and all(np.array_equal(x, y) for s, t in zip(a, b) for x, y in zip(s, t))
+
+
+def test_a_ray_vec_env_whose_links_cannot_be_reached_steps_through_ray_calls(monkeypatch):
+    settings = {"env_id": "exactmap/Explore-v0", "n_actors": 2, "envs_per_actor": 1, "env_kwargs": SHORT}
+    direct = RayVecEnv(**settings)
+    try:
+        assert direct.direct_links == 2
+        expected = _steps(direct, 30)  # across the autoreset of the 25-step episodes
+        with pytest.raises(AttributeError, match="no_such_method"):
+            direct.env_method("no_such_method")
+        assert _same(_steps(direct, 3), expected[:3])  # the link still answers in order after an error
+        ray.kill(direct.actors[1])
+        with pytest.raises(RuntimeError, match="actor 1 is gone"):
+            _steps(direct, 1)
+    finally:
+        direct.close()
+
+    def unreachable(*args, **kwargs):
+        raise TimeoutError("timed out")
+
+    monkeypatch.setattr("agents.ray_vec_env.CONNECT_TIMEOUT_S", 1.0)  # how long each actor waits for its link
+    monkeypatch.setattr("agents.ray_vec_env.socket.create_connection", unreachable)
+    fallback = RayVecEnv(**settings)
+    try:
+        assert fallback.direct_links == 0
+        got = _steps(fallback, 30)
+        with pytest.raises(AttributeError, match="no_such_method"):
+            fallback.env_method("no_such_method")
+    finally:
+        fallback.close()
+    assert _same(got, expected) and any(done.any() for _, _, done in got)
 
 
 def test_bad_ray_vec_env_settings_are_refused():
