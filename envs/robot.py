@@ -33,14 +33,14 @@ class Action(IntEnum):
 MAX_CHORD_RAD = 0.05
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _point_box_dist2(px: float, py: float, x0: float, y0: float, x1: float, y1: float) -> float:
     dx = max(x0 - px, 0.0, px - x1)
     dy = max(y0 - py, 0.0, py - y1)
     return dx * dx + dy * dy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _point_segment_dist2(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
     vx, vy = bx - ax, by - ay
     ll = vx * vx + vy * vy
@@ -49,7 +49,7 @@ def _point_segment_dist2(px: float, py: float, ax: float, ay: float, bx: float, 
     return dx * dx + dy * dy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _segment_meets_box(ax: float, ay: float, bx: float, by: float, x0: float, y0: float, x1: float, y1: float) -> bool:
     # Liang-Barsky clipping of the segment against the closed box.
     t_lo, t_hi = 0.0, 1.0
@@ -67,7 +67,7 @@ def _segment_meets_box(ax: float, ay: float, bx: float, by: float, x0: float, y0
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def segment_box_dist2(ax: float, ay: float, bx: float, by: float, x0: float, y0: float, x1: float, y1: float) -> float:
     """Squared distance between segment ``a b`` and the box ``[x0, x1] x [y0, y1]``."""
     if _segment_meets_box(ax, ay, bx, by, x0, y0, x1, y1):
@@ -78,7 +78,7 @@ def segment_box_dist2(ax: float, ay: float, bx: float, by: float, x0: float, y0:
     return min(d, _point_segment_dist2(x0, y1, ax, ay, bx, by), _point_segment_dist2(x1, y1, ax, ay, bx, by))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def capsule_hits(
     occ_flat: np.ndarray, geometry: tuple, ax: float, ay: float, bx: float, by: float, radius: float
 ) -> bool:
@@ -99,7 +99,7 @@ def capsule_hits(
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def move_kernel(
     occ_flat: np.ndarray,
     geometry: tuple,
@@ -131,7 +131,7 @@ def move_kernel(
     return px, py, math.atan2(math.sin(th), math.cos(th)), False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fits_cells(occ_flat: np.ndarray, geometry: tuple, radius: float, out: np.ndarray) -> None:
     rows, cols, ox, oy, res = geometry
     for row in range(rows):
@@ -150,7 +150,7 @@ def fits_mask(grid_map: GridMap, radius_m: float) -> np.ndarray:
     return out.reshape(grid_map.shape)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _flood(occ_flat: np.ndarray, geometry: tuple, radius: float, sx: float, sy: float, reach: np.ndarray) -> None:
     rows, cols, ox, oy, res = geometry
     h = 0.5 * res

@@ -116,11 +116,17 @@ def _update_metrics(
     free_threshold: float,
 ) -> None:
     """The running region sums (:data:`envs.state.METRIC_FIELDS`) moved by the touched cells only:
-    each cell's old contribution (``seen[c]``: probability, entropy, log-loss) out, its new one in."""
+    each cell's old contribution (``seen[c]``: probability, entropy, log-loss) out, its new one in.
+
+    An observed cell that the scan left as it was (about half of them in an Explore-v0 episode,
+    mostly cells held at a clamp) is skipped: its terms are the ones ``seen`` holds, so every sum
+    would move by an exact 0.0, and skipping saves its two logs."""
     for j in range(nt):
         c = touched[j]
         p1 = prob[c]
         p0 = seen[c, 0]
+        if p1 == p0 and observed[c]:
+            continue
         seen[c, 0] = p1
         obs_map[c] = np.float32(p1)
         if region[c]:
@@ -140,7 +146,7 @@ def _update_metrics(
         observed[c] = True
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def advance_slot(
     i: int,
     mode: np.ndarray,
@@ -257,7 +263,7 @@ def advance_slot(
         terminated[i] = truncated[i] = False
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def step_slots(
     mode, distance_m, turn_rad, p, geometry, code, mparams, angles, sim_sensor, map_sensor, state, grids, work, out
 ):
@@ -272,7 +278,7 @@ def step_slots(
             advance_slot(i, mode, distance_m, turn_rad, setup, state, grids, work, out)
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def step_slots_parallel(
     mode, distance_m, turn_rad, p, geometry, code, mparams, angles, sim_sensor, map_sensor, state, grids, work, out
 ):
@@ -393,7 +399,7 @@ def run_step(
         raise
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def info_table(
     metrics: np.ndarray,
     free_cells: np.ndarray,

@@ -38,7 +38,7 @@ def _centre_range(c: int, geometry: tuple, x_m: float, y_m: float) -> float:
     return math.hypot(cx - x_m, cy - y_m)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def logodds_scan(
     prob_flat: np.ndarray,
     geometry: tuple,
@@ -108,7 +108,7 @@ def approx_cell_logit(zh: float, z: float, is_return: bool, s_m: float, peak: fl
     return math.log(p / (1.0 - p))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def approx_ray(centre_range_m: np.ndarray, z: float, is_return: bool, k_m: float, s_m: float, out: np.ndarray) -> None:
     """The approximate model's log-odds for the cells of one ray, by their centre ranges (NaN: not observed)."""
     peak = k_m * _INV_SQRT_2PI / s_m
@@ -116,7 +116,7 @@ def approx_ray(centre_range_m: np.ndarray, z: float, is_return: bool, k_m: float
         out[i] = approx_cell_logit(centre_range_m[i], z, is_return, s_m, peak)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def approx_scan(
     prob_flat: np.ndarray,
     geometry: tuple,

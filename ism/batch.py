@@ -173,7 +173,7 @@ def method_kernel_args(method: str, resolution_m: float, **options) -> tuple[int
     return METHOD_CODES[method], params
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def scan_slot(
     code: int,
     mparams: np.ndarray,
@@ -261,7 +261,7 @@ def scan_slot(
     )
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def _update_batch(
     code: int,
     mparams: np.ndarray,
@@ -311,7 +311,7 @@ def _update_batch(
         dh[i] = change
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _first_outside_rows(prob: np.ndarray, p_min: np.ndarray, p_max: np.ndarray) -> tuple:
     """``(grid, flat index)`` of the first probability outside its grid's clamps, or ``(-1, -1)``."""
     for i in range(prob.shape[0]):

@@ -45,7 +45,7 @@ __all__ = ["ray_posterior", "synergistic_update", "sequential_update"]
 _FACTOR_LO, _FACTOR_HI = 2.0**-250, 2.0**250
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def ray_posterior_odds(
     prior: np.ndarray,
     likelihood: np.ndarray,
@@ -129,7 +129,7 @@ def ray_posterior(
     return np.clip(odds / (1.0 + odds), p_min, p_max)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def exact_scan(
     prob_flat: np.ndarray,
     geometry: tuple,

@@ -37,7 +37,7 @@ NO_STOP = np.zeros(1, dtype=np.bool_)  # the stop mask of traversals that never 
 _AXIS_SNAP_ULPS = 8.0 * 2.220446049250313e-16
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def max_cells_per_ray(rows: int, cols: int, max_range_cells: float, outside: bool) -> int:
     """An upper bound on the cells a ray of ``max_range_cells`` crosses (inside the grid, or
     with ``outside`` also beyond it)."""
@@ -47,7 +47,7 @@ def max_cells_per_ray(rows: int, cols: int, max_range_cells: float, outside: boo
     return int(bound)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def ray_buffers(geometry: tuple, max_range_m: float, outside: bool) -> tuple:
     """``(cells, entry, exit)`` scratch for :func:`traverse`, large enough for any ray of ``max_range_m``."""
     rows, cols, _, _, res = geometry
@@ -82,7 +82,7 @@ def ray_direction(angle_rad: float) -> tuple:
     return dx, dy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def traverse(
     x_m: float,
     y_m: float,
@@ -178,7 +178,7 @@ def traverse(
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cast_scan(
     occupied: np.ndarray,
     geometry: tuple,

@@ -397,7 +397,7 @@ def _erf(x: float) -> float:
     return _erf_small(x)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def ndtr(x: float) -> float:
     """The standard normal CDF, bit-identical to ``scipy.special.ndtr`` (Cephes ``ndtr``).
 
@@ -416,7 +416,7 @@ def ndtr(x: float) -> float:
     return y
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def ndtri(p: float) -> float:
     """The inverse of :func:`ndtr`, bit-identical to ``scipy.special.ndtri`` (Cephes ``ndtri``).
 
@@ -710,7 +710,7 @@ def sigma_at(d: float, sigma_a: float, sigma_linear: float, sigma_b: float) -> f
     return sigma_a + sigma_b * d * d + sigma_linear * d
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _sample_core(
     d: np.ndarray,
     u_pick: np.ndarray,
@@ -763,7 +763,7 @@ def _sample_core(
         out[i] = z
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def sample_into(
     first_hit_m: np.ndarray,
     z_min: float,
@@ -831,7 +831,7 @@ def sample_into(
     )
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def sample_from_uniforms_into(
     first_hit_m: np.ndarray,
     z_min: float,

@@ -161,7 +161,7 @@ def multiply_odds(c: int, factor: float, ratio: np.ndarray, expo: np.ndarray) ->
         ratio[c] = v
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def finish_odds(
     prob_flat: np.ndarray,
     ratio: np.ndarray,
@@ -235,7 +235,7 @@ def finish_odds(
     return (dh + math.log(product)) / _LN2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def finish_weighted_logodds(
     prob_flat: np.ndarray,
     delta: np.ndarray,
@@ -270,7 +270,7 @@ def finish_weighted_logodds(
     return dh
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def finish_in_place(prob_flat: np.ndarray, mark: np.ndarray, touched: np.ndarray, before: np.ndarray, nt: int) -> float:
     """For methods that wrote the grid ray by ray: reset ``mark``, return the entropy change."""
     dh = 0.0
