@@ -138,9 +138,16 @@ class EpisodeResult:
 
 
 def run_episode(
-    env: gym.Env, agent: Agent, seed: int, options: dict | None = None, env_id: str = "", episode: int = 0
+    env: gym.Env,
+    agent: Agent,
+    seed: int,
+    options: dict | None = None,
+    env_id: str = "",
+    episode: int = 0,
+    render: bool = True,
 ) -> EpisodeResult:
-    """Run one seeded episode of ``agent`` in ``env`` and measure it (module docstring)."""
+    """Run one seeded episode of ``agent`` in ``env`` and measure it (module docstring); ``render``:
+    keep the final frame when the env renders ``rgb_array`` (5 ms of a 150 ms episode here)."""
     base = base_env(env)
     budget = base.config.max_steps
     agent.reset(seed=seed)
@@ -172,7 +179,8 @@ def run_episode(
     auc = float(np.trapezoid(np.asarray(held, dtype=np.float64)) / (budget * prior_h)) if prior_h > 0 else 0.0
     cov = np.asarray(coverage)
     hit = np.flatnonzero(cov >= 0.9)
-    frame = cast(np.ndarray, env.render()) if getattr(env, "render_mode", None) == "rgb_array" else None
+    rgb = render and getattr(env, "render_mode", None) == "rgb_array"
+    frame = cast(np.ndarray, env.render()) if rgb else None
     row = {
         "agent": agent.name,
         "env_id": env_id,

@@ -116,11 +116,12 @@ def run_in_processes(spec: EvalSpec, tasks: list[tuple[str, int]], workers: int,
                         message = None
                 if message is not None:
                     answered = True
-                    yield message
+                    # Its next task first: the worker runs it while this process saves the outcome.
                     worker.give(pending.popleft() if pending else None)
                     if worker.task is None:
                         pool.remove(worker)
                         worker.stop(kill=False)
+                    yield message
                 elif worker.process.sentinel in ready:
                     pool.remove(worker)
                     lost, code = worker.task, worker.process.exitcode

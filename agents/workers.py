@@ -147,10 +147,9 @@ class WorkerState:
         options = {"map_index": episode % len(self.folder)} if self.folder is not None else None
         # Looked up at call time: a wrapped agents.evaluation.run_episode (tests do) applies here too.
         run = evaluation.run_episode
-        result = run(self.env, self.agent(name), self.spec.seed + episode, options, self.spec.env_id, episode)
-        if episode != 0:
-            result.frame = None  # about 1 MB that nobody reads
-        return result
+        # Other episodes' frames (1 MB each) nobody reads: not rendered.
+        agent, seed = self.agent(name), self.spec.seed + episode
+        return run(self.env, agent, seed, options, self.spec.env_id, episode, render=episode == 0)
 
     def outcome(self, name: str, episode: int, where: str = "") -> Outcome:
         """:meth:`run` as an :class:`Outcome`: an exception from the episode's own input (a bad map
