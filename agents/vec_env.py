@@ -87,31 +87,38 @@ def _is_mask_key(key: Any, infos: dict[str, Any]) -> bool:
     return isinstance(key, str) and key.startswith("_") and key[1:] in infos
 
 
-def _unbatch_info(infos: dict[str, Any], index: int, num_envs: int, skip: Sequence[str] = ()) -> dict[str, Any]:
-    """Env ``index``'s info out of Gymnasium's vector info (a dict of arrays with ``_key`` masks).
+def _unbatch_infos(infos: dict[str, Any], num_envs: int, skip: Sequence[str] = ()) -> list[dict[str, Any]]:
+    """Every env's info out of Gymnasium's vector info (a dict of arrays with ``_key`` masks).
 
     Nested dicts (``final_info``, a sub-env's ``Monitor`` ``"episode"``) are unbatched recursively.
     A key without a mask counts as present for every env: indexed if it is an array of length
-    ``num_envs``, as is otherwise.
+    ``num_envs``, as is otherwise. Numbers come as the Python scalars SB3's single envs give.
 
     :param infos: the vector env's info.
-    :param index: which env.
     :param num_envs: the number of envs in the batch.
     :param skip: top-level keys (and their masks) to leave out.
     """
-    out: dict[str, Any] = {}
+    out: list[dict[str, Any]] = [{} for _ in range(num_envs)]
     for key, value in infos.items():
         if key in skip or _is_mask_key(key, infos):
             continue
         mask = infos.get(f"_{key}") if isinstance(key, str) else None
-        if mask is not None and not bool(mask[index]):
-            continue
+        present = range(num_envs) if mask is None else np.flatnonzero(np.asarray(mask)).tolist()
         if isinstance(value, dict):
-            out[key] = _unbatch_info(value, index, num_envs)
+            nested = _unbatch_infos(value, num_envs)
+            for i in present:
+                out[i][key] = nested[i]
         elif mask is not None or (isinstance(value, np.ndarray) and value.ndim > 0 and len(value) == num_envs):
-            out[key] = _python_value(value[index])
+            if isinstance(value, np.ndarray) and value.ndim == 1 and value.dtype != object:
+                items = value.tolist()  # the scalars .item() gives, in one call: most of a step's infos
+                for i in present:
+                    out[i][key] = items[i]
+            else:
+                for i in present:
+                    out[i][key] = _python_value(value[i])
         else:
-            out[key] = _python_value(value)
+            for i in present:
+                out[i][key] = _python_value(value)
     return out
 
 
@@ -199,20 +206,21 @@ class SB3VecEnvAdapter(VecEnv):
         if len(groups) == 1:
             options = groups[0][0]
             obs, infos = self.venv.reset(seed=seed, options=dict(options) if options else None)
-            reset_infos = [_unbatch_info(infos, i, self.num_envs) for i in range(self.num_envs)]
+            reset_infos = _unbatch_infos(infos, self.num_envs)
         else:
             if not self._was_reset:
                 # Gymnasium 1.4's SyncVectorEnv cannot reset a part of its envs before one full
                 # reset (it concatenates the observations of the others, still None). Reset all
                 # without options first; seeds make the second reset of an env repeat the first.
                 obs, infos = self.venv.reset(seed=seed, options=None)
-                reset_infos = [_unbatch_info(infos, i, self.num_envs) for i in range(self.num_envs)]
+                reset_infos = _unbatch_infos(infos, self.num_envs)
                 groups = [(options, mask) for options, mask in groups if options]
             for options, mask in groups:
                 # A fresh dict: Gymnasium pops "reset_mask" from the options it is given.
                 obs, infos = self.venv.reset(seed=seed, options={**options, "reset_mask": mask})
+                group_infos = _unbatch_infos(infos, self.num_envs)
                 for j in np.flatnonzero(mask):
-                    reset_infos[j] = _unbatch_info(infos, int(j), self.num_envs)
+                    reset_infos[j] = group_infos[j]
         self.reset_infos = reset_infos
         self._was_reset = True
         self._reset_seeds()
@@ -253,8 +261,10 @@ class SB3VecEnvAdapter(VecEnv):
         final_obs_mask = infos.get("_final_obs")
         final_info_mask = infos.get("_final_info")
         step_infos: list[dict[str, Any]] = []
+        infos_of = _unbatch_infos(infos, self.num_envs, skip=_FINAL_KEYS)
+        final_infos = _unbatch_infos(infos["final_info"], self.num_envs) if "final_info" in infos else None
         for i in range(self.num_envs):
-            info = _unbatch_info(infos, i, self.num_envs, skip=_FINAL_KEYS)
+            info = infos_of[i]
             if dones[i]:
                 if "final_obs" not in infos or (final_obs_mask is not None and not final_obs_mask[i]):
                     raise RuntimeError(
@@ -263,9 +273,9 @@ class SB3VecEnvAdapter(VecEnv):
                     )
                 # SAME_STEP: the top level is the info of the reset that followed; the step's own
                 # info is final_info (DummyVecEnv keeps them apart the same way).
-                if "final_info" in infos and (final_info_mask is None or final_info_mask[i]):
+                if final_infos is not None and (final_info_mask is None or final_info_mask[i]):
                     self.reset_infos[i] = info
-                    info = _unbatch_info(infos["final_info"], i, self.num_envs)
+                    info = final_infos[i]
             info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             if dones[i]:
                 info["terminal_observation"] = _copy_obs(_obs_at(infos["final_obs"], i))
