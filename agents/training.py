@@ -59,7 +59,14 @@ from agents.sb3 import (
 from agents.views_agent import VIEW_ALGORITHMS, make_views_model, make_views_vec_env
 from envs.mapfiles import describe_map_source
 
-__all__ = ["default_torch_threads", "latest_checkpoint", "read_learning_curve", "train"]
+__all__ = [
+    "TorchThreadsByPhase",
+    "default_torch_threads",
+    "latest_checkpoint",
+    "read_learning_curve",
+    "train",
+    "update_torch_threads",
+]
 
 _CHECKPOINT = re.compile(r"model_(\d+)_steps\.zip$")
 
@@ -164,6 +171,31 @@ def default_torch_threads(vec: str) -> int:
         return 1
     workers = numba.get_num_threads() - 1 if vec == "native" else 0
     return max(1, (os.cpu_count() or 1) - workers)
+
+
+def update_torch_threads() -> int:
+    """Torch threads for SB3's gradient updates: every CPU. While the model trains on a rollout the
+    envs wait (numba's pool, Ray's local actors and the single envs all idle), so nothing shares a
+    core with torch then."""
+    return os.cpu_count() or 1
+
+
+class TorchThreadsByPhase(BaseCallback):
+    """Torch's thread count by phase: ``rollout`` while the envs step, ``update`` while SB3 trains
+    on what they collected (on-policy after each rollout, off-policy after each collection)."""
+
+    def __init__(self, rollout: int, update: int) -> None:
+        super().__init__()
+        self.rollout, self.update = rollout, update
+
+    def _on_rollout_start(self) -> None:
+        torch.set_num_threads(self.rollout)
+
+    def _on_rollout_end(self) -> None:
+        torch.set_num_threads(self.update)
+
+    def _on_step(self) -> bool:
+        return True
 
 
 def _checkpoints(run_dir: str | Path) -> list[tuple[int, Path]]:
@@ -342,7 +374,8 @@ def train(
     :param env_workers: ``vec="ray"``: Ray actors, each with ``n_envs / env_workers`` envs.
     :param ray_address: ``vec="ray"``: None starts a local Ray instance (unless this process is
         connected); ``"auto"`` / ``"ray://host:port"`` joins a cluster.
-    :param torch_threads: torch's thread count; None: :func:`default_torch_threads`.
+    :param torch_threads: torch's thread count; None: :func:`default_torch_threads` while the envs
+        step and :func:`update_torch_threads` (every CPU) while the model trains on their rollout.
     :param progress: a progress bar; without it, plain progress lines go to ``log``.
     :param log: where the checkpoint a resume loads and the progress lines go (None: nowhere).
     :return: the path of the final ``model.zip``.
@@ -404,6 +437,7 @@ def train(
         "vec": vec,
         **({"env_workers": env_workers} if vec == "ray" else {}),
         "torch_threads": default_torch_threads(vec) if torch_threads is None else torch_threads,
+        "torch_threads_update": update_torch_threads() if torch_threads is None else torch_threads,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
     }
     write_text_atomic(cfg_path, json.dumps(record, indent=2) + "\n")
@@ -442,7 +476,10 @@ def train(
     if checkpoint is not None:
         _restore_evaluations(evaluations, run / "eval" / "evaluations.npz", done, log)
     progress_bar = _Progress(total_steps, done, progress, log)
-    callbacks = _Guarded([_Checkpoints(max(checkpoint_every // n_envs, 1), run, algo), evaluations, progress_bar])
+    threads = TorchThreadsByPhase(record["torch_threads"], record["torch_threads_update"])
+    callbacks = _Guarded(
+        [threads, _Checkpoints(max(checkpoint_every // n_envs, 1), run, algo), evaluations, progress_bar]
+    )
     try:
         model.learn(total_steps - done, callback=callbacks, reset_num_timesteps=checkpoint is None)
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM (agents.interrupt): keep what was trained, resume from here

@@ -31,6 +31,7 @@ import numba
 import numpy as np
 import torch
 from numba import njit
+from stable_baselines3.common.vec_env import VecEnvWrapper
 
 import envs  # noqa: F401  (registers the exactmap/ ids)
 import ism
@@ -41,7 +42,7 @@ from agents.frontier import FrontierAgent
 from agents.infogain import InfoGainAgent
 from agents.interrupt import interruptible
 from agents.sb3 import DEFAULT_HYPERPARAMS, make_model, make_training_vec_env
-from agents.training import default_torch_threads
+from agents.training import TorchThreadsByPhase, default_torch_threads, update_torch_threads
 from envs.robot import move_kernel
 from envs.sim import STEP, StepParams, step_slots, step_slots_parallel
 from envs.vector import ActiveMappingVectorEnv
@@ -325,19 +326,47 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
     return {"us_per_env_step": out, "serial_kernel_us": serial, "parallel_kernel_us": parallel, "step_us": whole}
 
 
-def time_ppo(vec: str, torch_threads: int, steps: int, n_steps: int | None = None) -> float:
+class FrozenVecEnv(VecEnvWrapper):
+    """The wrapped VecEnv's first observations returned at every step without stepping it (reward
+    0, no episode end): PPO's own cost per frame, the ceiling of every env path's fps."""
+
+    def reset(self) -> Any:
+        self._obs = self.venv.reset()
+        return self._obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        pass
+
+    def step_wait(self) -> Any:
+        n = self.num_envs
+        return self._obs, np.zeros(n, dtype=np.float32), np.zeros(n, dtype=np.bool_), [{} for _ in range(n)]
+
+
+def time_ppo(
+    vec: str,
+    torch_threads: int,
+    steps: int,
+    n_steps: int | None = None,
+    frozen: bool = False,
+    update_threads: int | None = None,
+) -> float:
     """Frames per second of PPO with the shipped configuration (8 envs, :data:`DEFAULT_HYPERPARAMS`)
-    on Explore-v0, after one rollout of warm-up."""
+    on Explore-v0, after one rollout of warm-up; ``frozen``: on :class:`FrozenVecEnv` over ``vec``.
+    Torch runs ``torch_threads`` threads while the envs step and ``update_threads`` (default: the
+    same) while PPO trains, as ``scripts/train.py`` does (:class:`agents.training.TorchThreadsByPhase`)."""
     saved = torch.get_num_threads()
     torch.set_num_threads(torch_threads)
+    phases = TorchThreadsByPhase(torch_threads, torch_threads if update_threads is None else update_threads)
     try:
         venv = make_training_vec_env("exactmap/Explore-v0", 8, 0, vec=vec)
+        if frozen:
+            venv = FrozenVecEnv(venv)
         hyper: dict[str, Any] = {} if n_steps is None else {"n_steps": n_steps, "batch_size": n_steps * 2}
         model = make_model("ppo", venv, 0, **hyper)
         rollout = (n_steps or DEFAULT_HYPERPARAMS["ppo"]["n_steps"]) * 8
-        model.learn(rollout)
+        model.learn(rollout, callback=phases)
         t0 = time.perf_counter()
-        model.learn(steps, reset_num_timesteps=False)
+        model.learn(steps, reset_num_timesteps=False, callback=phases)
         fps = steps / (time.perf_counter() - t0)
         venv.close()
     finally:
@@ -429,30 +458,38 @@ def run_parallel(quick: bool) -> dict:
     out: dict = {"load_average_1min_at_start": os.getloadavg()[0], "eval_run": run}
     out["parallel_capacity_2"] = parallel_capacity(2_000_000 if quick else 20_000_000, 2)
     print(f"  parallel capacity, 2 processes   {out['parallel_capacity_2']:.2f}x one", file=sys.stderr)
+    # Runs of 1-3 s on a machine with slow phases lasting seconds: the warm figures are each the
+    # best of two runs, and the serial one brackets the others (one run before, one after).
     time_evaluation(run)  # warm-up: the kernels' caches loaded in this process
-    out["eval_eps_per_s_serial"] = time_evaluation(run)
+    serial = [time_evaluation(run)]
     out["eval_eps_per_s_workers2"] = time_evaluation(run, workers=2)
-    out["eval_eps_per_s_workers2_warm"] = time_evaluation(run, workers=2)  # the forkserver has imported already
+    # The forkserver has imported already.
+    out["eval_eps_per_s_workers2_warm"] = max(time_evaluation(run, workers=2) for _ in range(2))
     t0 = time.perf_counter()
     with ray_session(None, num_cpus=2):
         out["ray_start_s"] = time.perf_counter() - t0
         out["eval_eps_per_s_ray2"] = time_evaluation(run, backend="ray")
-        out["eval_eps_per_s_ray2_warm"] = time_evaluation(run, backend="ray")  # its workers hold the env already
+        # Its workers hold the env already.
+        out["eval_eps_per_s_ray2_warm"] = max(time_evaluation(run, backend="ray") for _ in range(2))
         ppo_steps = 256 if quick else 4096
-        for vec_kind in ("native", "ray"):
+        # Two rounds, the paths interleaved, the best of each: both see the machine's fast phases.
+        for _ in range(1 if quick else 2):
             for threads in (1, 2):
-                fps = time_ppo(vec_kind, threads, ppo_steps, 32 if quick else None)
-                out[f"ppo_fps_{vec_kind}_torch{threads}"] = fps
-                print(f"  PPO {vec_kind:<6} torch threads {threads}  {fps:>8.0f} fps", file=sys.stderr)
+                for vec_kind in ("native", "ray"):
+                    fps = time_ppo(vec_kind, threads, ppo_steps, 32 if quick else None)
+                    key = f"ppo_fps_{vec_kind}_torch{threads}"
+                    out[key] = max(out.get(key, 0.0), fps)
+                    print(f"  PPO {vec_kind:<6} torch threads {threads}  {fps:>8.0f} fps", file=sys.stderr)
+    serial.append(time_evaluation(run))
+    out["eval_eps_per_s_serial"] = max(serial)
     for key in [k for k in out if k.startswith("eval_eps_per_s")]:
         print(f"  {key:<32} {out[key]:.2f}", file=sys.stderr)
-    serial = out["eval_eps_per_s_serial"]
-    out["workers2_over_serial"] = out["eval_eps_per_s_workers2"] / serial
-    out["ray2_over_serial"] = out["eval_eps_per_s_ray2"] / serial
-    out["workers2_of_capacity"] = out["workers2_over_serial"] / out["parallel_capacity_2"]
-    out["ray2_of_capacity"] = out["ray2_over_serial"] / out["parallel_capacity_2"]
+    for name in ("workers2", "workers2_warm", "ray2", "ray2_warm"):
+        out[f"{name}_over_serial"] = out[f"eval_eps_per_s_{name}"] / out["eval_eps_per_s_serial"]
+        out[f"{name}_of_capacity"] = out[f"{name}_over_serial"] / out["parallel_capacity_2"]
+    out["ppo_fps_native"] = max(out["ppo_fps_native_torch1"], out["ppo_fps_native_torch2"])
     out["ppo_fps_ray"] = max(out["ppo_fps_ray_torch1"], out["ppo_fps_ray_torch2"])
-    out["ppo_ray_over_native"] = out["ppo_fps_ray"] / max(out["ppo_fps_native_torch1"], out["ppo_fps_native_torch2"])
+    out["ppo_ray_over_native"] = out["ppo_fps_ray"] / out["ppo_fps_native"]
     out["transfer"] = transfer_sizes()
     out["load_average_1min_at_end"] = os.getloadavg()[0]
     return out
@@ -470,20 +507,20 @@ def parallel_table(p: dict) -> str:
             "",
             "| backend | episodes/s | over serial | of the machine's capacity |",
             "|---|---:|---:|---:|",
-            f"| serial (this process) | {p['eval_eps_per_s_serial']:.2f} | 1.00x | |",
+            f"| serial (this process, best of 2) | {p['eval_eps_per_s_serial']:.2f} | 1.00x | |",
             f"| --workers 2 | {p['eval_eps_per_s_workers2']:.2f} | {p['workers2_over_serial']:.2f}x | "
             f"{100 * p['workers2_of_capacity']:.0f} % |",
-            f"| --workers 2, second run | {p['eval_eps_per_s_workers2_warm']:.2f} | "
-            f"{p['eval_eps_per_s_workers2_warm'] / p['eval_eps_per_s_serial']:.2f}x | |",
+            f"| --workers 2, second run (best of 2) | {p['eval_eps_per_s_workers2_warm']:.2f} | "
+            f"{p['workers2_warm_over_serial']:.2f}x | {100 * p['workers2_warm_of_capacity']:.0f} % |",
             f"| --backend ray, 2 CPUs | {p['eval_eps_per_s_ray2']:.2f} | {p['ray2_over_serial']:.2f}x | "
             f"{100 * p['ray2_of_capacity']:.0f} % |",
-            f"| --backend ray, workers warm | {p['eval_eps_per_s_ray2_warm']:.2f} | "
-            f"{p['eval_eps_per_s_ray2_warm'] / p['eval_eps_per_s_serial']:.2f}x | |",
+            f"| --backend ray, workers warm (best of 2) | {p['eval_eps_per_s_ray2_warm']:.2f} | "
+            f"{p['ray2_warm_over_serial']:.2f}x | {100 * p['ray2_warm_of_capacity']:.0f} % |",
             "",
             f"Parallel capacity (2 processes of a fixed loop over 1): {p['parallel_capacity_2']:.2f}x; "
             f"a local Ray instance starts in {p['ray_start_s']:.1f} s",
             "",
-            "| PPO, 8 envs | torch 1 thread fps | torch 2 threads fps |",
+            "| PPO, 8 envs (best of 2 interleaved runs) | torch 1 thread fps | torch 2 threads fps |",
             "|---|---:|---:|",
             f"| native batch | {p['ppo_fps_native_torch1']:.0f} | {p['ppo_fps_native_torch2']:.0f} |",
             f"| RayVecEnv, 2 actors x 4 envs | {p['ppo_fps_ray_torch1']:.0f} | {p['ppo_fps_ray_torch2']:.0f} |",
@@ -610,17 +647,30 @@ def run(quick: bool) -> dict:
     results["numba_threading_layer"] = numba.threading_layer()
     print(f"  vector env, 32 slots        {vec['env_steps_per_s']:>8.0f} env-steps/s", file=sys.stderr)
     results["batch_profile"] = profile_batch(32, 3 if quick else 15)
+    # The step kernel alone, spread perfectly over the threads, bounds the batch (and its ratio
+    # to the single env) whatever the Python side costs.
+    serial_us = results["batch_profile"]["serial_kernel_us"]
+    results["vec_bound_32"] = numba.get_num_threads() * 1e6 / serial_us
+    results["vec_bound_over_single_32"] = results["vec_bound_32"] / results["env_steps_per_s_raw"]
     # Quick mode (the smoke test) times one short run per path, with the default threads only.
     ppo_steps = 256 if quick else 8192
     results["ppo"] = {}
-    for vec_kind in ("native", "dummy"):
-        for threads in [default_torch_threads(vec_kind)] if quick else sorted({default_torch_threads(vec_kind), 1, 2}):
-            fps = time_ppo(vec_kind, threads, ppo_steps, 32 if quick else None)
-            results["ppo"][f"{vec_kind}_torch{threads}"] = fps
-            print(f"  PPO {vec_kind:<6} torch threads {threads}  {fps:>8.0f} fps", file=sys.stderr)
-    results["ppo_fps_vec"] = results["ppo"][f"native_torch{default_torch_threads('native')}"]
-    results["ppo_fps_dummy"] = results["ppo"][f"dummy_torch{default_torch_threads('dummy')}"]
+    update = update_torch_threads()
+    defaults = {vec_kind: (default_torch_threads(vec_kind), update) for vec_kind in ("native", "dummy")}
+    for vec_kind, default in defaults.items():
+        # (threads while the envs step, threads while PPO trains): train.py's default, and fixed counts.
+        for rollout, upd in [default] if quick else sorted({default, (1, 1), (2, 2)}):
+            fps = time_ppo(vec_kind, rollout, ppo_steps, 32 if quick else None, update_threads=upd)
+            results["ppo"][ppo_key(vec_kind, rollout, upd)] = fps
+            print(f"  PPO {vec_kind:<6} torch threads {rollout}/{upd}  {fps:>8.0f} fps", file=sys.stderr)
+    results["ppo_fps_vec"] = results["ppo"][ppo_key("native", *defaults["native"])]
+    results["ppo_fps_dummy"] = results["ppo"][ppo_key("dummy", *defaults["dummy"])]
     results["ppo_vec_over_dummy"] = results["ppo_fps_vec"] / results["ppo_fps_dummy"]
+    # PPO alone (an env that costs nothing) bounds what any env path can reach: with a learner
+    # time L per frame, vec over dummy is at most (L + dummy's env time) / L = free / dummy.
+    results["ppo_fps_free_env"] = time_ppo("native", update, ppo_steps, 32 if quick else None, frozen=True)
+    results["ppo_free_over_dummy"] = results["ppo_fps_free_env"] / results["ppo_fps_dummy"]
+    print(f"  PPO frozen env torch threads {update}  {results['ppo_fps_free_env']:>8.0f} fps", file=sys.stderr)
     results["planning"] = time_planning(quick)
     if not quick:  # the smoke test stays short: these start processes and a Ray instance (--parallel-only --quick)
         results["parallel"] = run_parallel(quick)
@@ -628,9 +678,15 @@ def run(quick: bool) -> dict:
     return results
 
 
+def ppo_key(vec: str, rollout: int, update: int) -> str:
+    """The results' key of a PPO figure: ``native_torch1_update2`` (``native_torch2`` when both agree)."""
+    return f"{vec}_torch{rollout}" + ("" if rollout == update else f"_update{update}")
+
+
 #: The figures of :func:`run_parallel` at the top level of the results.
 PARALLEL_KEYS = ("eval_eps_per_s_serial", "eval_eps_per_s_workers2", "eval_eps_per_s_ray2", "parallel_capacity_2",
-                 "ppo_fps_ray", "ppo_ray_over_native")  # fmt: skip
+                 "workers2_warm_of_capacity", "ray2_warm_of_capacity", "ppo_fps_ray",
+                 "ppo_ray_over_native")  # fmt: skip
 
 
 def table(results: dict) -> str:
@@ -660,7 +716,9 @@ def table(results: dict) -> str:
         "",
         f"Vector env (make_vec, 32 slots, {results['numba_threads']} numba threads, "
         f"{results['numba_threading_layer']}): {results['vec_env_steps_per_s_32']:.0f} env-steps/s, "
-        f"{results['vec_over_single_32']:.1f}x the single env",
+        f"{results['vec_over_single_32']:.1f}x the single env. The step kernel alone, spread perfectly over "
+        f"the {results['numba_threads']} threads, would give at most {results['vec_bound_32']:.0f} env-steps/s "
+        f"({results['vec_bound_over_single_32']:.1f}x the single env)",
         "",
         "| stage of a batched step (32 slots) | us per env-step |",
         "|---|---:|",
@@ -672,15 +730,18 @@ def table(results: dict) -> str:
         f"| (step kernel on one thread / on all threads) | {prof['serial_kernel_us']:.1f} / "
         f"{prof['parallel_kernel_us']:.1f} |",
         "",
-        "| PPO, shipped configuration (8 envs) | fps |",
-        "|---|---:|",
+        "| PPO, shipped configuration (8 envs) | torch threads (envs stepping / PPO training) | fps |",
+        "|---|---|---:|",
     ]
     for key, fps in results["ppo"].items():
         vec_kind, threads = key.split("_torch")
-        lines.append(f"| {vec_kind}, {threads} torch thread{'s' if threads != '1' else ''} | {fps:.0f} |")
+        rollout, _, upd = threads.partition("_update")
+        lines.append(f"| {vec_kind} | {rollout} / {upd or rollout} | {fps:.0f} |")
     lines.append(
         f"\nPPO through the adapter over the batch / through DummyVecEnv (default torch threads): "
-        f"{results['ppo_vec_over_dummy']:.2f}x"
+        f"{results['ppo_vec_over_dummy']:.2f}x. PPO alone, on a frozen env that costs nothing: "
+        f"{results['ppo_fps_free_env']:.0f} fps, so no env path can be more than "
+        f"{results['ppo_free_over_dummy']:.2f}x DummyVecEnv"
     )
     p = results["planning"]
     lines += [

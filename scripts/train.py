@@ -112,8 +112,9 @@ def main(argv: list[str] | None = None) -> int:
         "--torch-threads",
         type=positive_int,
         default=None,
-        help="torch threads (default: the CPUs numba's pool workers leave free with --vec native, at least 1; "
-        "all CPUs with --vec dummy; 1 with --backend ray)",
+        help="torch threads in both phases (default: while the envs step, the CPUs numba's pool workers "
+        "leave free with --vec native, at least 1, all CPUs with --vec dummy, 1 with --backend ray; all CPUs "
+        "while the model trains on the rollout, when the envs wait)",
     )
     parser.add_argument("--no-progress", action="store_true", help="plain progress lines instead of a bar")
     cluster = parser.add_argument_group("env workers on Ray (README: Parallel and distributed evaluation)")

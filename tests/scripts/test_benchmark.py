@@ -15,6 +15,11 @@ def test_benchmark_quick_writes_json(tmp_path, capsys, load_script):
         "numpy_over_exact_128",
         "bruteforce_over_prop1_1d",
         "env_steps_per_s",
+        "vec_env_steps_per_s_32",
+        "vec_bound_32",
+        "ppo_fps_vec",
+        "ppo_fps_dummy",
+        "ppo_fps_free_env",
     ):
         assert data[key] > 0, key
     assert data["paper_1d"]["max_abs_diff"] < 1e-12

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import gymnasium as gym
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 
 import envs  # noqa: F401
 from agents import SB3Agent
-from agents.training import latest_checkpoint, read_learning_curve
+from agents.training import default_torch_threads, latest_checkpoint, read_learning_curve
 
 TINY = ["--n-envs", "2", "--eval-every", "128", "--eval-episodes", "1", "--checkpoint-every", "128", "--no-progress"]
 
@@ -25,6 +26,8 @@ def test_train_saves_resumes_and_the_model_acts(load_script, tmp_path, monkeypat
         assert (out / name).is_file(), name
     config = json.loads((out / "config.json").read_text())
     assert config["algo"] == "ppo" and config["env_kwargs"] == {"max_steps": 40} and "train.py" in config["command"]
+    threads = (config["torch_threads"], config["torch_threads_update"])
+    assert threads == (default_torch_threads("native"), os.cpu_count())
     assert latest_checkpoint(out)[1] == 256
     assert read_learning_curve(out)["timesteps"].tolist() == [128.0, 256.0]
 
