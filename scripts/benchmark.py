@@ -595,7 +595,7 @@ def time_planning(quick: bool) -> dict:
     return out
 
 
-def run(quick: bool) -> dict:
+def run(quick: bool, parallel: bool = True) -> dict:
     # This machine has slow phases lasting seconds (a busy sibling hyperthread): every figure is
     # the best over several passes that interleave the methods, so each sees the fast phases too.
     min_seconds, passes = (0.03, 1) if quick else (0.15, 6)
@@ -672,7 +672,7 @@ def run(quick: bool) -> dict:
     results["ppo_free_over_dummy"] = results["ppo_fps_free_env"] / results["ppo_fps_dummy"]
     print(f"  PPO frozen env torch threads {update}  {results['ppo_fps_free_env']:>8.0f} fps", file=sys.stderr)
     results["planning"] = time_planning(quick)
-    if not quick:  # the smoke test stays short: these start processes and a Ray instance (--parallel-only --quick)
+    if parallel and not quick:  # the smoke test stays short: these start processes and Ray (--parallel-only --quick)
         results["parallel"] = run_parallel(quick)
         results.update({k: v for k, v in results["parallel"].items() if k in PARALLEL_KEYS})
     return results
@@ -775,14 +775,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--parallel-only", action="store_true", help="only the parallel evaluation, Ray and parallel-capacity figures"
     )
+    parser.add_argument(
+        "--no-parallel", action="store_true", help="everything but the figures of --parallel-only (a shorter run)"
+    )
     args = parser.parse_args(argv)
+    if args.parallel_only and args.no_parallel:
+        parser.error("--parallel-only and --no-parallel exclude each other")
     print("timing (best of several rounds per figure)...", file=sys.stderr)
     if args.parallel_only:
         results = {"parallel": run_parallel(args.quick)}
         results.update({k: v for k, v in results["parallel"].items() if k in PARALLEL_KEYS})
         print(parallel_table(results["parallel"]))
     else:
-        results = run(args.quick)
+        results = run(args.quick, parallel=not args.no_parallel)
         print(table(results))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
