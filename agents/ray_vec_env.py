@@ -31,6 +31,7 @@ import hmac
 import pickle
 import secrets
 import socket
+import time
 from collections.abc import Sequence
 from multiprocessing.connection import Connection
 from typing import Any
@@ -43,11 +44,19 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvO
 from agents.ray_backend import connect_ray, import_ray
 from agents.vec_env import SB3VecEnvAdapter, _copy_obs
 
-__all__ = ["CONNECT_TIMEOUT_S", "RayVecEnv"]
+__all__ = ["CONNECT_TIMEOUT_S", "SPIN_S", "RayVecEnv"]
 
 #: Seconds to reach an actor's direct link (and for the actor to be reached) before its commands
 #: go through Ray actor calls instead.
 CONNECT_TIMEOUT_S = 10.0
+
+#: Seconds an actor polls its link after each reply before it blocks on it. The learner's policy
+#: step between two env steps takes about a millisecond here; an actor that blocked through it
+#: woke 0.3 ms late and stepped 20-40 % slower (caches and an idle CPU gone cold), while one that
+#: polled took the next command at once (PPO 10-25 % faster in fresh processes here). Native
+#: numba's OpenMP workers spin after each step the same way. Ray's workers run at nice 15, so a
+#: polling actor yields its CPU to the learner.
+SPIN_S = 0.002
 
 _TOKEN_BYTES = 32
 
@@ -121,9 +130,10 @@ class _EnvActor:
         self._server.settimeout(timeout_s)
         return self._server.getsockname()[:2]
 
-    def serve(self, token: bytes) -> bool:
+    def serve(self, token: bytes, spin_s: float = 0.0) -> bool:
         """Take the learning process's connection and run its commands until it closes the link.
 
+        After each reply it polls the link for ``spin_s`` seconds before it blocks (:data:`SPIN_S`).
         Returns False at once when nobody connected in time (:meth:`listen`) or the first
         message was not ``token`` (the actor then takes Ray calls), True when the link closes.
         """
@@ -145,6 +155,10 @@ class _EnvActor:
                 return False
             limit_threads(1)  # numba's thread count is per thread: this one may be new
             while True:
+                if spin_s > 0:
+                    deadline = time.perf_counter() + spin_s
+                    while not conn.poll(0) and time.perf_counter() < deadline:
+                        pass
                 try:
                     command, args = _receive(conn)
                 except (EOFError, OSError):
@@ -241,6 +255,7 @@ class RayVecEnv(VecEnv):
     :param crop_kwargs: the crop (:data:`agents.sb3.CROP_KWARGS` by default).
     :param address: None: a local Ray instance of ``n_actors`` CPUs; ``"auto"`` / ``"ray://..."``: a cluster.
     :param direct: give each actor a direct link (module docstring); False: Ray actor calls only.
+    :param spin_s: seconds an actor polls its direct link after each reply before it blocks (:data:`SPIN_S`).
     """
 
     def __init__(
@@ -253,16 +268,20 @@ class RayVecEnv(VecEnv):
         crop_kwargs: dict[str, Any] | None = None,
         address: str | None = None,
         direct: bool = True,
+        spin_s: float = SPIN_S,
     ) -> None:
         from agents.sb3 import CROP_KWARGS
 
         for name, value in (("n_actors", n_actors), ("envs_per_actor", envs_per_actor)):
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if not isinstance(spin_s, (int, float)) or isinstance(spin_s, bool) or not 0 <= spin_s < 1:
+            raise ValueError(f"spin_s must be a number of seconds in [0, 1), got {spin_s!r}")
         gym.spec(env_id)  # an unknown id fails here, not inside an actor
         self._ray = import_ray("RayVecEnv (--backend ray)")
         self._owns_ray = connect_ray(address, n_actors, "RayVecEnv (--backend ray)")
         self.envs_per_actor = envs_per_actor
+        self.spin_s = float(spin_s)
         crop = dict(CROP_KWARGS if crop_kwargs is None else crop_kwargs)
         actor_class = self._ray.remote(num_cpus=1)(_EnvActor).options(scheduling_strategy="SPREAD")
         self.actors = [
@@ -292,7 +311,7 @@ class RayVecEnv(VecEnv):
         """Reach each actor's port; an actor that cannot be reached keeps Ray calls (module docstring)."""
         addresses = self._ray.get([actor.listen.remote(CONNECT_TIMEOUT_S) for actor in self.actors])
         token = secrets.token_bytes(_TOKEN_BYTES)
-        served = [actor.serve.remote(token) for actor in self.actors]
+        served = [actor.serve.remote(token, self.spin_s) for actor in self.actors]
         unreachable: set[str] = set()  # a node that dropped one connection is not tried again
         for k, (host, port) in enumerate(addresses):
             conn = None

@@ -20,6 +20,7 @@ import multiprocessing as mp
 import os
 import pickle
 import platform
+import queue
 import sys
 import tempfile
 import time
@@ -374,6 +375,36 @@ def time_ppo(
     return fps
 
 
+def _ppo_in_process(args: tuple, out: Any) -> None:
+    out.put(time_ppo(*args))
+
+
+def time_ppo_fresh(
+    vec: str, torch_threads: int, steps: int, n_steps: int | None = None, update_threads: int | None = None
+) -> float:
+    """:func:`time_ppo` in a fresh process, as a training run has one.
+
+    Once numba's OpenMP pool has started in a process (the native batch starts it), its idle
+    worker spins at 100 % of a core whenever torch computes, even on one torch thread (measured
+    here: 1.95 s of CPU in 2 s of convolutions): a path timed after the native batch in the same
+    process would share the cores with that thread.
+    """
+    ctx = mp.get_context("spawn")
+    out = ctx.Queue()
+    proc = ctx.Process(target=_ppo_in_process, args=((vec, torch_threads, steps, n_steps, False, update_threads), out))
+    proc.start()
+    try:
+        while True:
+            try:
+                return out.get(timeout=1.0)
+            except queue.Empty:
+                if not proc.is_alive():
+                    code = proc.exitcode
+                    raise RuntimeError(f"the PPO timing process (vec={vec!r}) died, exit code {code}") from None
+    finally:
+        proc.join()
+
+
 def _spin(n: int, start: Any, out: Any) -> None:
     """A fixed CPU-bound loop (pure Python), timed from a common start: the machine's parallel capacity."""
     start.wait()
@@ -471,24 +502,30 @@ def run_parallel(quick: bool) -> dict:
         out["eval_eps_per_s_ray2"] = time_evaluation(run, backend="ray")
         # Its workers hold the env already.
         out["eval_eps_per_s_ray2_warm"] = max(time_evaluation(run, backend="ray") for _ in range(2))
-        ppo_steps = 256 if quick else 4096
-        # Two rounds, the paths interleaved, the best of each: both see the machine's fast phases.
-        for _ in range(1 if quick else 2):
-            for threads in (1, 2):
-                for vec_kind in ("native", "ray"):
-                    fps = time_ppo(vec_kind, threads, ppo_steps, 32 if quick else None)
-                    key = f"ppo_fps_{vec_kind}_torch{threads}"
-                    out[key] = max(out.get(key, 0.0), fps)
-                    print(f"  PPO {vec_kind:<6} torch threads {threads}  {fps:>8.0f} fps", file=sys.stderr)
     serial.append(time_evaluation(run))
+    # Each PPO figure in a process of its own (time_ppo_fresh; RayVecEnv's starts its own local
+    # instance of 2 CPUs); two rounds, the paths interleaved, the best of each: both see the
+    # machine's fast phases.
+    ppo_steps = 256 if quick else 4096
+    # Torch threads while the envs step and while PPO trains: 1 and 1, 2 and 2, 1 and 2 (train.py's
+    # default, agents.training.TorchThreadsByPhase).
+    for _ in range(1 if quick else 2):
+        for threads, update in ((1, 1), (2, 2), (1, 2)):
+            for vec_kind in ("native", "ray"):
+                fps = time_ppo_fresh(vec_kind, threads, ppo_steps, 32 if quick else None, update)
+                key = f"ppo_fps_{vec_kind}_torch{threads}" + ("" if update == threads else f"_update{update}")
+                out[key] = max(out.get(key, 0.0), fps)
+                print(
+                    f"  PPO {vec_kind:<6} torch threads {threads}, {update} training  {fps:>8.0f} fps", file=sys.stderr
+                )
     out["eval_eps_per_s_serial"] = max(serial)
     for key in [k for k in out if k.startswith("eval_eps_per_s")]:
         print(f"  {key:<32} {out[key]:.2f}", file=sys.stderr)
     for name in ("workers2", "workers2_warm", "ray2", "ray2_warm"):
         out[f"{name}_over_serial"] = out[f"eval_eps_per_s_{name}"] / out["eval_eps_per_s_serial"]
         out[f"{name}_of_capacity"] = out[f"{name}_over_serial"] / out["parallel_capacity_2"]
-    out["ppo_fps_native"] = max(out["ppo_fps_native_torch1"], out["ppo_fps_native_torch2"])
-    out["ppo_fps_ray"] = max(out["ppo_fps_ray_torch1"], out["ppo_fps_ray_torch2"])
+    for vec_kind in ("native", "ray"):
+        out[f"ppo_fps_{vec_kind}"] = max(v for k, v in out.items() if k.startswith(f"ppo_fps_{vec_kind}_torch"))
     out["ppo_ray_over_native"] = out["ppo_fps_ray"] / out["ppo_fps_native"]
     out["transfer"] = transfer_sizes()
     out["load_average_1min_at_end"] = os.getloadavg()[0]
@@ -520,10 +557,12 @@ def parallel_table(p: dict) -> str:
             f"Parallel capacity (2 processes of a fixed loop over 1): {p['parallel_capacity_2']:.2f}x; "
             f"a local Ray instance starts in {p['ray_start_s']:.1f} s",
             "",
-            "| PPO, 8 envs (best of 2 interleaved runs) | torch 1 thread fps | torch 2 threads fps |",
-            "|---|---:|---:|",
-            f"| native batch | {p['ppo_fps_native_torch1']:.0f} | {p['ppo_fps_native_torch2']:.0f} |",
-            f"| RayVecEnv, 2 actors x 4 envs | {p['ppo_fps_ray_torch1']:.0f} | {p['ppo_fps_ray_torch2']:.0f} |",
+            "| PPO, 8 envs (fps, best of 2 interleaved runs) | torch 1 thread | 2 threads | 1, 2 while training |",
+            "|---|---:|---:|---:|",
+            f"| native batch | {p['ppo_fps_native_torch1']:.0f} | {p['ppo_fps_native_torch2']:.0f} | "
+            f"{p['ppo_fps_native_torch1_update2']:.0f} |",
+            f"| RayVecEnv, 2 actors x 4 envs | {p['ppo_fps_ray_torch1']:.0f} | {p['ppo_fps_ray_torch2']:.0f} | "
+            f"{p['ppo_fps_ray_torch1_update2']:.0f} |",
             "",
             f"PPO on RayVecEnv / on the native batch (best threads each): {p['ppo_ray_over_native']:.2f}x",
             f"Transfer: spec {t['spec_bytes']} B once per worker; per episode a task of {t['task_bytes']} B down "
