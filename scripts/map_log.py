@@ -71,7 +71,10 @@ def save_side_by_side(probs: dict[str, np.ndarray], prior: float, path: Path, sc
         ImageDraw.Draw(tile).text((8, 8), method, fill=(0, 0, 0), font=font)
         tiles.append(tile)
     gap, key_h = 8, 26
-    width = sum(t.width for t in tiles) + gap * (len(tiles) - 1)
+    key = ((FREE_RGB, "free"), (UNKNOWN_RGB, f"unknown (prior {prior:g})"), (OCCUPIED_RGB, "occupied"))
+    key_w = 8 + sum(40 + int(font.getlength(label)) for _, label in key)
+    # As wide as the key at least: a narrow map must not cut it.
+    width = max(sum(t.width for t in tiles) + gap * (len(tiles) - 1), key_w)
     canvas = Image.new("RGB", (width, max(t.height for t in tiles) + key_h), (255, 255, 255))
     x = 0
     for tile in tiles:
@@ -79,7 +82,7 @@ def save_side_by_side(probs: dict[str, np.ndarray], prior: float, path: Path, sc
         x += tile.width + gap
     draw = ImageDraw.Draw(canvas)
     x, y = 8, canvas.height - key_h + 5
-    for rgb, label in ((FREE_RGB, "free"), (UNKNOWN_RGB, f"unknown (prior {prior:g})"), (OCCUPIED_RGB, "occupied")):
+    for rgb, label in key:
         draw.rectangle([x, y, x + 14, y + 14], fill=rgb, outline=(110, 110, 110))
         draw.text((x + 20, y - 1), label, fill=(0, 0, 0), font=font)
         x += 40 + int(font.getlength(label))

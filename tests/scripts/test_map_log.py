@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from tests.ism.test_io import flaser
 from tests.ism.test_logmap import simulated_log
@@ -55,3 +56,16 @@ def test_map_log_rejects_unknown_methods(tmp_path, capsys, load_script):
     with pytest.raises(SystemExit):
         load_script("map_log").main([str(path), "--ism", "exact,magic"])
     assert "--ism takes a comma-separated list" in capsys.readouterr().err
+
+
+def test_the_picture_of_a_narrow_map_keeps_its_whole_colour_key(load_script, tmp_path):
+    map_log = load_script("map_log")
+    out = tmp_path / "maps.png"
+    prob = np.full((20, 12), 0.5)
+    prob[:, :4] = 0.01
+    map_log.save_side_by_side({"exact": prob}, 0.5, out)
+    picture = np.asarray(Image.open(out).convert("RGB"))
+    assert picture.shape[1] > 2 * prob.shape[1]  # widened for the key, not the map's own width
+    band = picture[-26:]  # the key's band, under the map
+    assert (band[:, -8:] == 255).all()  # its right edge is background: no label runs off the picture
+    assert (band != 255).any(axis=(0, 2)).nonzero()[0].max() < picture.shape[1] - 8
