@@ -437,6 +437,25 @@ def parallel_capacity(n: int, processes: int) -> float:
     return processes * one / many
 
 
+def cpu_times() -> list[int] | None:
+    """The machine's CPU time counters (``/proc/stat``'s ``cpu`` line: user, nice, system, idle,
+    iowait, irq, softirq, steal), or None where there is no ``/proc``."""
+    try:
+        with open("/proc/stat") as f:
+            return [int(v) for v in f.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return None
+
+
+def steal_fraction(start: list[int] | None, end: list[int] | None) -> float | None:
+    """The share of the CPU time between two :func:`cpu_times` that the host took from this
+    virtual machine (steal time: the timings ran on less than the machine's cores meanwhile)."""
+    if start is None or end is None:
+        return None
+    delta = [b - a for a, b in zip(start, end)]
+    return delta[7] / max(sum(delta), 1)
+
+
 #: The fixed evaluation run of the throughput figures.
 EVAL_RUN: dict[str, Any] = {"env_id": "exactmap/Explore-v0", "agents": ["frontier"], "episodes": 20, "seed": 0}
 
@@ -487,8 +506,12 @@ def run_parallel(quick: bool) -> dict:
 
     run = dict(EVAL_RUN, episodes=4) if quick else dict(EVAL_RUN)
     out: dict = {"load_average_1min_at_start": os.getloadavg()[0], "eval_run": run}
-    out["parallel_capacity_2"] = parallel_capacity(2_000_000 if quick else 20_000_000, 2)
-    print(f"  parallel capacity, 2 processes   {out['parallel_capacity_2']:.2f}x one", file=sys.stderr)
+    times_at_start = cpu_times()
+    spins = 2_000_000 if quick else 20_000_000
+    # Measured at the start and again at the end, the best kept: while the host takes CPU from this
+    # machine (`top`'s steal time) two processes get less than two cores for a while.
+    capacity = [parallel_capacity(spins, 2)]
+    print(f"  parallel capacity, 2 processes   {capacity[0]:.2f}x one", file=sys.stderr)
     # Runs of 1-3 s on a machine with slow phases lasting seconds: the warm figures are each the
     # best of two runs, and the serial one brackets the others (one run before, one after).
     time_evaluation(run)  # warm-up: the kernels' caches loaded in this process
@@ -519,6 +542,9 @@ def run_parallel(quick: bool) -> dict:
                     f"  PPO {vec_kind:<6} torch threads {threads}, {update} training  {fps:>8.0f} fps", file=sys.stderr
                 )
     out["eval_eps_per_s_serial"] = max(serial)
+    capacity.append(parallel_capacity(spins, 2))
+    print(f"  parallel capacity, 2 processes   {capacity[1]:.2f}x one (at the end)", file=sys.stderr)
+    out["parallel_capacity_2"], out["parallel_capacity_2_runs"] = max(capacity), capacity
     for key in [k for k in out if k.startswith("eval_eps_per_s")]:
         print(f"  {key:<32} {out[key]:.2f}", file=sys.stderr)
     for name in ("workers2", "workers2_warm", "ray2", "ray2_warm"):
@@ -529,6 +555,7 @@ def run_parallel(quick: bool) -> dict:
     out["ppo_ray_over_native"] = out["ppo_fps_ray"] / out["ppo_fps_native"]
     out["transfer"] = transfer_sizes()
     out["load_average_1min_at_end"] = os.getloadavg()[0]
+    out["steal_fraction"] = steal_fraction(times_at_start, cpu_times())
     return out
 
 
@@ -540,7 +567,13 @@ def parallel_table(p: dict) -> str:
             f"Parallel evaluation ({p['eval_run']['episodes']}-episode frontier run on {p['eval_run']['env_id']}, "
             "episodes/s; "
             f"load average {p['load_average_1min_at_start']:.1f} at the start, {p['load_average_1min_at_end']:.1f} "
-            "at the end):",
+            "at the end"
+            + (
+                ""
+                if p.get("steal_fraction") is None
+                else f"; the host took {100 * p['steal_fraction']:.0f} % of the CPU time as steal time"
+            )
+            + "):",
             "",
             "| backend | episodes/s | over serial | of the machine's capacity |",
             "|---|---:|---:|---:|",
@@ -554,7 +587,8 @@ def parallel_table(p: dict) -> str:
             f"| --backend ray, workers warm (best of 2) | {p['eval_eps_per_s_ray2_warm']:.2f} | "
             f"{p['ray2_warm_over_serial']:.2f}x | {100 * p['ray2_warm_of_capacity']:.0f} % |",
             "",
-            f"Parallel capacity (2 processes of a fixed loop over 1): {p['parallel_capacity_2']:.2f}x; "
+            f"Parallel capacity (2 processes of a fixed loop over 1, best of the start and the end): "
+            f"{p['parallel_capacity_2']:.2f}x; "
             f"a local Ray instance starts in {p['ray_start_s']:.1f} s",
             "",
             "| PPO, 8 envs (fps, best of 2 interleaved runs) | torch 1 thread | 2 threads | 1, 2 while training |",
