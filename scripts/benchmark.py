@@ -380,7 +380,12 @@ def _ppo_in_process(args: tuple, out: Any) -> None:
 
 
 def time_ppo_fresh(
-    vec: str, torch_threads: int, steps: int, n_steps: int | None = None, update_threads: int | None = None
+    vec: str,
+    torch_threads: int,
+    steps: int,
+    n_steps: int | None = None,
+    update_threads: int | None = None,
+    frozen: bool = False,
 ) -> float:
     """:func:`time_ppo` in a fresh process, as a training run has one.
 
@@ -391,7 +396,7 @@ def time_ppo_fresh(
     """
     ctx = mp.get_context("spawn")
     out = ctx.Queue()
-    proc = ctx.Process(target=_ppo_in_process, args=((vec, torch_threads, steps, n_steps, False, update_threads), out))
+    proc = ctx.Process(target=_ppo_in_process, args=((vec, torch_threads, steps, n_steps, frozen, update_threads), out))
     proc.start()
     try:
         while True:
@@ -730,18 +735,26 @@ def run(quick: bool, parallel: bool = True) -> dict:
     results["ppo"] = {}
     update = update_torch_threads()
     defaults = {vec_kind: (default_torch_threads(vec_kind), update) for vec_kind in ("native", "dummy")}
-    for vec_kind, default in defaults.items():
-        # (threads while the envs step, threads while PPO trains): train.py's default, and fixed counts.
-        for rollout, upd in [default] if quick else sorted({default, (1, 1), (2, 2)}):
-            fps = time_ppo(vec_kind, rollout, ppo_steps, 32 if quick else None, update_threads=upd)
-            results["ppo"][ppo_key(vec_kind, rollout, upd)] = fps
-            print(f"  PPO {vec_kind:<6} torch threads {rollout}/{upd}  {fps:>8.0f} fps", file=sys.stderr)
+    # (threads while the envs step, threads while PPO trains): train.py's default, and fixed counts.
+    # Each figure in a fresh process (time_ppo_fresh: a started numba pool spins beside torch), the
+    # paths interleaved over two rounds, the best of each kept.
+    settings = {kind: [default] if quick else sorted({default, (1, 1), (2, 2)}) for kind, default in defaults.items()}
+    for _ in range(1 if quick else 2):
+        for vec_kind, threads in settings.items():
+            for rollout, upd in threads:
+                fps = time_ppo_fresh(vec_kind, rollout, ppo_steps, 32 if quick else None, upd)
+                key = ppo_key(vec_kind, rollout, upd)
+                results["ppo"][key] = max(results["ppo"].get(key, 0.0), fps)
+                print(f"  PPO {vec_kind:<6} torch threads {rollout}/{upd}  {fps:>8.0f} fps", file=sys.stderr)
     results["ppo_fps_vec"] = results["ppo"][ppo_key("native", *defaults["native"])]
     results["ppo_fps_dummy"] = results["ppo"][ppo_key("dummy", *defaults["dummy"])]
     results["ppo_vec_over_dummy"] = results["ppo_fps_vec"] / results["ppo_fps_dummy"]
     # PPO alone (an env that costs nothing) bounds what any env path can reach: with a learner
     # time L per frame, vec over dummy is at most (L + dummy's env time) / L = free / dummy.
-    results["ppo_fps_free_env"] = time_ppo("native", update, ppo_steps, 32 if quick else None, frozen=True)
+    results["ppo_fps_free_env"] = max(
+        time_ppo_fresh("native", update, ppo_steps, 32 if quick else None, update, frozen=True)
+        for _ in range(1 if quick else 2)
+    )
     results["ppo_free_over_dummy"] = results["ppo_fps_free_env"] / results["ppo_fps_dummy"]
     print(f"  PPO frozen env torch threads {update}  {results['ppo_fps_free_env']:>8.0f} fps", file=sys.stderr)
     results["planning"] = time_planning(quick)
