@@ -739,10 +739,16 @@ def run(quick: bool, parallel: bool = True) -> dict:
     # Each figure in a fresh process (time_ppo_fresh: a started numba pool spins beside torch), the
     # paths interleaved over two rounds, the best of each kept.
     settings = {kind: [default] if quick else sorted({default, (1, 1), (2, 2)}) for kind, default in defaults.items()}
+
+    def ppo_fps(vec_kind: str, rollout: int, upd: int, frozen: bool = False) -> float:
+        if quick:  # the smoke test: in this process (a script loaded by path cannot be spawned)
+            return time_ppo(vec_kind, rollout, ppo_steps, 32, frozen, upd)
+        return time_ppo_fresh(vec_kind, rollout, ppo_steps, None, upd, frozen)
+
     for _ in range(1 if quick else 2):
         for vec_kind, threads in settings.items():
             for rollout, upd in threads:
-                fps = time_ppo_fresh(vec_kind, rollout, ppo_steps, 32 if quick else None, upd)
+                fps = ppo_fps(vec_kind, rollout, upd)
                 key = ppo_key(vec_kind, rollout, upd)
                 results["ppo"][key] = max(results["ppo"].get(key, 0.0), fps)
                 print(f"  PPO {vec_kind:<6} torch threads {rollout}/{upd}  {fps:>8.0f} fps", file=sys.stderr)
@@ -751,10 +757,7 @@ def run(quick: bool, parallel: bool = True) -> dict:
     results["ppo_vec_over_dummy"] = results["ppo_fps_vec"] / results["ppo_fps_dummy"]
     # PPO alone (an env that costs nothing) bounds what any env path can reach: with a learner
     # time L per frame, vec over dummy is at most (L + dummy's env time) / L = free / dummy.
-    results["ppo_fps_free_env"] = max(
-        time_ppo_fresh("native", update, ppo_steps, 32 if quick else None, update, frozen=True)
-        for _ in range(1 if quick else 2)
-    )
+    results["ppo_fps_free_env"] = max(ppo_fps("native", update, update, frozen=True) for _ in range(1 if quick else 2))
     results["ppo_free_over_dummy"] = results["ppo_fps_free_env"] / results["ppo_fps_dummy"]
     print(f"  PPO frozen env torch threads {update}  {results['ppo_fps_free_env']:>8.0f} fps", file=sys.stderr)
     results["planning"] = time_planning(quick)
