@@ -725,10 +725,10 @@ def run(quick: bool, parallel: bool = True) -> dict:
     results["numba_threading_layer"] = numba.threading_layer()
     print(f"  vector env, 32 slots        {vec['env_steps_per_s']:>8.0f} env-steps/s", file=sys.stderr)
     results["batch_profile"] = profile_batch(32, 3 if quick else 15)
-    # The step kernel alone, spread perfectly over the threads, bounds the batch (and its ratio
-    # to the single env) whatever the Python side costs.
-    serial_us = results["batch_profile"]["serial_kernel_us"]
-    results["vec_bound_32"] = numba.get_num_threads() * 1e6 / serial_us
+    # The parallel step kernel alone bounds the batch (and its ratio to the single env) whatever
+    # the Python side costs: a step is that call and more.
+    kernel_us = results["batch_profile"]["parallel_kernel_us"]
+    results["vec_bound_32"] = 1e6 / kernel_us
     results["vec_bound_over_single_32"] = results["vec_bound_32"] / results["env_steps_per_s_raw"]
     # Quick mode (the smoke test) times one short run per path, with the default threads only.
     ppo_steps = 256 if quick else 8192
@@ -805,9 +805,9 @@ def table(results: dict) -> str:
         "",
         f"Vector env (make_vec, 32 slots, {results['numba_threads']} numba threads, "
         f"{results['numba_threading_layer']}): {results['vec_env_steps_per_s_32']:.0f} env-steps/s, "
-        f"{results['vec_over_single_32']:.1f}x the single env. The step kernel alone, spread perfectly over "
-        f"the {results['numba_threads']} threads, would give at most {results['vec_bound_32']:.0f} env-steps/s "
-        f"({results['vec_bound_over_single_32']:.1f}x the single env)",
+        f"{results['vec_over_single_32']:.1f}x the single env. The step kernel alone on the "
+        f"{results['numba_threads']} threads (the batch's Python side free) would give "
+        f"{results['vec_bound_32']:.0f} env-steps/s ({results['vec_bound_over_single_32']:.1f}x the single env)",
         "",
         "| stage of a batched step (32 slots) | us per env-step |",
         "|---|---:|",
