@@ -53,7 +53,7 @@ CONNECT_TIMEOUT_S = 10.0
 #: Seconds an actor polls its link after each reply before it blocks on it. The learner's policy
 #: step between two env steps takes about a millisecond here; an actor that blocked through it
 #: woke 0.3 ms late and stepped 20-40 % slower (caches and an idle CPU gone cold), while one that
-#: polled took the next command at once (PPO 10-25 % faster in fresh processes here). Native
+#: polled took the next command at once (PPO 10-27 % faster in fresh processes here). Native
 #: numba's OpenMP workers spin after each step the same way. Ray's workers run at nice 15, so a
 #: polling actor yields its CPU to the learner.
 SPIN_S = 0.002
