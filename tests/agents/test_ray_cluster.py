@@ -1,12 +1,14 @@
 """Several Ray nodes on one machine (``ray.cluster_utils.Cluster``, a head and two workers of one
 CPU each): an evaluation joins the cluster by its address, its episodes spread over the nodes, and
-a node removed mid-run loses nothing."""
+a node removed mid-run loses nothing; RayVecEnv's actors on the worker nodes step over their links
+as the local batch does."""
 
 from __future__ import annotations
 
 import threading
 import time
 
+import numpy as np
 import pytest
 
 pytest.importorskip("ray")
@@ -15,6 +17,8 @@ from ray.cluster_utils import Cluster  # noqa: E402
 
 from agents.evaluation import read_episodes  # noqa: E402
 from agents.ray_backend import local_instance_environment  # noqa: E402
+from agents.ray_vec_env import RayVecEnv  # noqa: E402
+from agents.sb3 import make_training_vec_env  # noqa: E402
 from tests.agents.parallel_cases import CASE, assert_same_results, run_case  # noqa: E402
 
 
@@ -55,3 +59,21 @@ def test_a_node_removed_mid_run_loses_nothing(cluster, serial_case, tmp_path):
     assert_same_results(serial_case, out)
     spread = [m for m in messages if m.startswith("ray: ")]
     assert len(spread) == 1 and spread[0].count(" on node ") >= 2, messages  # more than one node ran episodes
+
+
+def test_ray_vec_env_actors_on_other_nodes_step_over_their_links(cluster):
+    nodes, _ = cluster
+    kwargs = {"max_steps": 25}
+    # Two actors of one CPU: on two nodes of the three (the test above may have removed one).
+    remote = RayVecEnv("exactmap/Explore-v0", 2, 1, seed=7, env_kwargs=kwargs, address=nodes.address)
+    local = make_training_vec_env("exactmap/Explore-v0", 2, seed=7, env_kwargs=kwargs).venv
+    try:
+        assert remote.direct_links == 2
+        assert np.array_equal(remote.reset(), local.reset())
+        actions = np.array([0, 1], dtype=np.int64)
+        for _ in range(30):  # across the autoreset of the 25-step episodes
+            (obs_r, rew_r, done_r, _), (obs_l, rew_l, done_l, _) = remote.step(actions), local.step(actions)
+            assert np.array_equal(obs_r, obs_l) and np.array_equal(rew_r, rew_l) and np.array_equal(done_r, done_l)
+    finally:
+        remote.close()
+        local.close()
