@@ -95,6 +95,10 @@ class ActiveMappingVectorEnv(VectorEnv):
         self._slot_rngs: list[np.random.Generator | None] = [None] * n
         self._started = np.zeros(n, dtype=np.bool_)
         self._zeros = np.zeros(n)
+        # One slot steps on the serial kernel (the same advance_slot): a parallel call would only
+        # start numba's thread pool, whose idle worker then spins on a core whenever torch computes
+        # (an evaluation env in a learner that shares its cores with Ray actors).
+        self._parallel = n > 1
         self._trail: list[tuple[float, float]] = []  # slot 0's path, for the frames (render_mode set)
 
     # ----------------------------------------------------------------- resets
@@ -132,7 +136,7 @@ class ActiveMappingVectorEnv(VectorEnv):
             self._trail = [(float(self.state.pose[0, 0]), float(self.state.pose[0, 1]))]
         mode = np.full(self.num_envs, SKIP, dtype=np.int64)
         mode[slots] = SCAN_ONLY
-        run_step(self.state, self._spec, self._work, mode, self._zeros, self._zeros, True, cfg.ism)
+        run_step(self.state, self._spec, self._work, mode, self._zeros, self._zeros, self._parallel, cfg.ism)
 
     def reset(self, *, seed: int | list | None = None, options: dict | None = None) -> tuple[dict, dict]:
         """Start a new episode in every slot (or in the slots of ``options["reset_mask"]``).
@@ -169,7 +173,7 @@ class ActiveMappingVectorEnv(VectorEnv):
         distance, turn = decode_actions(self.config, actions, self.num_envs)
         mode = np.full(self.num_envs, STEP, dtype=np.int64)
         w = self._work
-        run_step(self.state, self._spec, w, mode, distance, turn, True, self.config.ism)
+        run_step(self.state, self._spec, w, mode, distance, turn, self._parallel, self.config.ism)
         if self.render_mode is not None:
             self._trail.append((float(self.state.pose[0, 0]), float(self.state.pose[0, 1])))
         rewards, terminated, truncated = w.reward.copy(), w.terminated.copy(), w.truncated.copy()

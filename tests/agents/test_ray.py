@@ -136,8 +136,10 @@ def test_a_ray_vec_env_whose_links_cannot_be_reached_steps_through_ray_calls(mon
             direct.env_method("no_such_method")
         assert _same(_steps(direct, 3), expected[:3])  # the link still answers in order after an error
         ray.kill(direct.actors[1])
+        deadline = time.monotonic() + 30.0
         with pytest.raises(RuntimeError, match="actor 1 is gone"):
-            _steps(direct, 1)
+            while time.monotonic() < deadline:  # ray.kill returns before the process is gone
+                _steps(direct, 1)
     finally:
         direct.close()
 

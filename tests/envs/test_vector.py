@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import copy
 import pickle
+import subprocess
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -198,3 +200,25 @@ def test_draws_from_np_random_between_steps_are_part_of_the_stream():
     assert env.np_random.bit_generator.state == expected.bit_generator.state
     with pytest.raises(TypeError, match="generator"):
         env.np_random = np.random.Generator(np.random.MT19937(0))
+
+
+def test_a_batch_of_one_never_starts_numbas_thread_pool() -> None:
+    """A one-slot batch steps on the serial kernel, so a process that only has one (an evaluation
+    env beside Ray actors) gets no numba pool spinning beside torch; a batch of two starts it."""
+    script = (
+        "import numba, gymnasium as gym, envs\n"
+        "def started():\n"
+        "    try:\n"
+        "        numba.threading_layer()\n"
+        "    except ValueError:\n"
+        "        return False\n"
+        "    return True\n"
+        "for n in (1, 2):\n"
+        "    venv = gym.make_vec('exactmap/Explore-v0', num_envs=n, max_steps=5)\n"
+        "    venv.reset(seed=0)\n"
+        "    for _ in range(8):\n"
+        "        venv.step(venv.action_space.sample())\n"
+        "    print(n, started())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300, check=True)
+    assert out.stdout.split() == ["1", "False", "2", "True"], out.stderr
