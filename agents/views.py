@@ -44,8 +44,16 @@ turn (``spin_steps`` low-level steps), as a planner with nothing left to do does
   padding; ``reshape(K, 9)`` gives the table), the columns of :data:`FEATURES`. It is flat because
   SB3's checker wants 1-D vectors beside images.
 
-**Reward**: the sum of the base env's rewards over the view-step (``reward_scale`` times the
-entropy removed, minus its collision penalty) minus ``cost_per_m`` times the metres driven.
+**Reward** (``reward="entropy"``, the default): the sum of the base env's rewards over the
+view-step (``reward_scale`` times the entropy removed, minus its collision penalty) minus
+``cost_per_m`` times the metres driven. ``reward="auc"`` makes an episode's return the entropy AUC
+that the evaluation harness scores (:mod:`agents.evaluation`), negated and times ``auc_scale``: a
+view-step earns ``-auc_scale * sum(H_t) / (budget * H_prior)`` over the region entropies ``H_t``
+after each of its low-level steps (an invalid slot's no-op holds ``H`` for its one step), and the
+step that ends the episode adds what the rest of the budget would hold, ``H`` times the steps left
+less one half (the trapezoid's last half-step). The return is then ``-auc_scale`` times the AUC,
+plus ``auc_scale * H_0 / (2 budget H_prior)``, which no action changes (``H_0``: after the reset's
+scan). It charges time as the AUC does, so an early, close view can beat a far, large one.
 ``info`` is the base env's info after the last low-level step plus ``view_steps`` (low-level steps
 of this view-step), ``view_entropy_removed_bits``, ``view_path_m``, ``view_collisions``,
 ``base_reward`` (the summed base rewards), ``slot`` and ``invalid_action``.
@@ -85,6 +93,7 @@ from ism._checks import check_finite_scalar, check_positive_int
 __all__ = [
     "FEATURES",
     "VIEW_DEFAULTS",
+    "VIEW_REWARDS",
     "ExploreViewsEnv",
     "ViewCandidates",
     "ViewDriver",
@@ -118,7 +127,12 @@ VIEW_DEFAULTS: dict[str, Any] = {
     "min_gain_bits": 2.0,
     "crop_size": 48,
     "overview_size": 36,
+    "reward": "entropy",
+    "auc_scale": 100.0,
 }
+
+#: The view env's rewards (module docstring).
+VIEW_REWARDS = ("entropy", "auc")
 
 
 class _NeedGoal(Exception):
@@ -410,6 +424,8 @@ class ExploreViewsEnv(gym.Env):
     :param min_gain_bits: a candidate promising fewer bits is not valid.
     :param crop_size: side of the ``"crop"`` image.
     :param overview_size: side of the ``"overview"`` image.
+    :param reward: ``"entropy"`` or ``"auc"`` (:data:`VIEW_REWARDS`, module docstring).
+    :param auc_scale: ``reward="auc"``: the return is ``-auc_scale`` times the episode's AUC (plus a constant).
     :param settings: every other keyword goes to ``gymnasium.make(base_id, ...)``.
     """
 
@@ -427,6 +443,8 @@ class ExploreViewsEnv(gym.Env):
         crop_size: int = VIEW_DEFAULTS["crop_size"],
         overview_size: int = VIEW_DEFAULTS["overview_size"],
         mix_with: dict[str, Any] | None = None,
+        reward: str = VIEW_DEFAULTS["reward"],
+        auc_scale: float = VIEW_DEFAULTS["auc_scale"],
         **settings: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -434,6 +452,10 @@ class ExploreViewsEnv(gym.Env):
         self.render_mode = render_mode
         self.cost_per_m = check_finite_scalar(cost_per_m, "cost_per_m", nonnegative=True)
         self.invalid_penalty = check_finite_scalar(invalid_penalty, "invalid_penalty", nonnegative=True)
+        if reward not in VIEW_REWARDS:
+            raise ValueError(f"reward must be one of {list(VIEW_REWARDS)}, got {reward!r}")
+        self.reward = reward
+        self.auc_scale = check_finite_scalar(auc_scale, "auc_scale", positive=True)
         driver_kwargs: dict[str, Any] = {
             "n_candidates": n_candidates,
             "max_sub_steps": max_sub_steps,
@@ -514,14 +536,19 @@ class ExploreViewsEnv(gym.Env):
             self.invalid_actions += 1
             truncated = self.base.steps + self.invalid_actions >= self.base.config.max_steps
             info = self._view_info(self._info, 0, 0.0, 0.0, 0, 0.0, slot, True)
+            if self.reward == "auc":
+                held = self._info["region_entropy_bits"]
+                penalty = self._auc_reward(held, held, truncated) + self.invalid_penalty
+                return self._copy_obs(), -penalty, False, truncated, info
             return self._copy_obs(), -self.invalid_penalty, False, truncated, info
         path0, coll0 = self.base.path_length_m, self.base.collisions
-        removed, base_reward, n = 0.0, 0.0, 0
+        removed, base_reward, n, held = 0.0, 0.0, 0, 0.0
         low = self.driver.choose(slot)
         while True:
             base_obs, r, terminated, truncated, info = self.base.step(low)
             n += 1
             removed += info["entropy_removed_bits"]
+            held += info["region_entropy_bits"]
             base_reward += float(r)
             truncated = truncated or self.base.steps + self.invalid_actions >= self.base.config.max_steps
             low = self.driver.next_action(base_obs, info)
@@ -532,7 +559,10 @@ class ExploreViewsEnv(gym.Env):
         driven = self.base.path_length_m - path0
         self._base_obs, self._info = base_obs, dict(info)
         self._obs = self.driver.observation(base_obs)
-        reward = base_reward - self.cost_per_m * driven
+        if self.reward == "auc":
+            reward = -self._auc_reward(held, info["region_entropy_bits"], terminated or truncated)
+        else:
+            reward = base_reward - self.cost_per_m * driven
         view = self._view_info(info, n, removed, driven, self.base.collisions - coll0, base_reward, slot, False)
         return self._copy_obs(), float(reward), bool(terminated), bool(truncated), view
 
@@ -551,6 +581,15 @@ class ExploreViewsEnv(gym.Env):
             base.close()
 
     # ------------------------------------------------------------- internals
+    def _auc_reward(self, held: float, last: float, ended: bool) -> float:
+        """``auc_scale`` times this view-step's part of the AUC (module docstring): ``held`` is the
+        sum of its steps' region entropies, ``last`` the entropy it ended at."""
+        budget = self.base.config.max_steps
+        if ended:  # the rest of the budget holds the last entropy; the trapezoid halves the final point
+            held += (budget - self.base.steps - self.invalid_actions - 0.5) * last
+        prior = self.base.prior_region_entropy_bits
+        return self.auc_scale * held / (budget * prior) if prior > 0 else 0.0
+
     def _slot(self, action: Any) -> int:
         if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer, np.ndarray)):
             raise TypeError(f"action must be an integer slot in [0, {self.driver.n_candidates}), got {action!r}")

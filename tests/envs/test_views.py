@@ -162,6 +162,48 @@ def test_bad_input_is_refused_naming_it():
         gym.make("exactmap/ExploreViewsFolder-v0")
     with pytest.raises(TypeError, match="max_step"):  # a misspelt base setting: the base env's own refusal
         ExploreViewsEnv(max_step=10)
+    with pytest.raises(ValueError, match=r"reward must be one of \['entropy', 'auc'\]"):
+        ExploreViewsEnv(reward="coverage")
+    with pytest.raises(ValueError, match="auc_scale"):
+        ExploreViewsEnv(reward="auc", auc_scale=0.0)
+
+
+@pytest.mark.parametrize("ends", ["terminated", "truncated"])
+def test_the_auc_reward_sums_to_the_harness_auc(ends):
+    """With reward="auc" an episode's return is -auc_scale times the AUC that agents.evaluation
+    computes from the low-level region entropies, plus the constant of the reset's entropy; invalid
+    no-ops on the way hold the entropy for their step."""
+    settings = dict(SMALL, max_steps=400) if ends == "terminated" else {"max_steps": 12}
+    env = ExploreViewsEnv(reward="auc", auc_scale=7.0, n_candidates=24, **settings)
+    _, info = env.reset(seed=1)  # a seed whose first decision has padded slots
+    entropy = [info["region_entropy_bits"]]
+    step = env.base.step
+
+    def recording(action):
+        out = step(action)
+        entropy.append(out[4]["region_entropy_bits"])
+        return out
+
+    env.base.step = recording  # the low-level steps the view-steps drive, as the harness sees them
+    total, invalid, done = 0.0, 0, False
+    for _ in range(200):
+        padded = np.flatnonzero(~env.action_masks())
+        if invalid == 0 and padded.size:  # one invalid no-op: the entropy held for one step, and its penalty
+            reward = env.step(int(padded[0]))[1]
+            entropy.append(entropy[-1])
+            total += reward + env.invalid_penalty
+            invalid += 1
+            continue
+        _, reward, terminated, truncated, _ = env.step(first_valid(env))
+        total += reward
+        if terminated or truncated:
+            done = True
+            break
+    assert done and invalid == 1 and (terminated if ends == "terminated" else truncated and not terminated)
+    budget, prior = settings["max_steps"], env.base.prior_region_entropy_bits
+    held = np.concatenate([entropy, np.full(budget + 1 - len(entropy), entropy[-1])])
+    auc = np.trapezoid(held) / (budget * prior)  # agents.evaluation's formula
+    np.testing.assert_allclose(total, -7.0 * auc + 7.0 * entropy[0] / (2 * budget * prior), rtol=1e-12)
 
 
 def test_two_map_sources_alternate_by_seed(dungeon_dir):
