@@ -4,6 +4,12 @@ and the comparison of two results folders (every file byte for byte, apart from 
 from __future__ import annotations
 
 import filecmp
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +29,29 @@ CASE: dict[str, Any] = {
 }
 BUDGET = CASE["env_kwargs"]["max_steps"]
 TIMINGS = ("wall_time_s", "decision_ms")
+
+
+@contextmanager
+def killing_the_first(find_pids: Callable[[], list[int]]) -> Iterator[list[int]]:
+    """While the block runs, SIGKILL the first process ``find_pids`` names (polled every 5 ms for
+    100 s); yields the list that holds its pid once it is killed."""
+    killed: list[int] = []
+
+    def kill() -> None:
+        for _ in range(20_000):
+            pids = find_pids()
+            if pids:
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
+                return
+            time.sleep(0.005)
+
+    killer = threading.Thread(target=kill)
+    killer.start()
+    try:
+        yield killed
+    finally:
+        killer.join()
 
 
 def run_case(out: Path, **kwargs: Any) -> list[dict[str, Any]]:

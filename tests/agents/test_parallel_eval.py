@@ -7,18 +7,22 @@ from __future__ import annotations
 import importlib.util
 import json
 import multiprocessing as mp
-import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import pytest
 
 from agents.evaluation import EpisodesFailed, evaluate, read_episodes
-from tests.agents.parallel_cases import CASE, assert_same_results, map_folder_with_a_broken_map, run_case
+from tests.agents.parallel_cases import (
+    CASE,
+    assert_same_results,
+    killing_the_first,
+    map_folder_with_a_broken_map,
+    run_case,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -37,25 +41,10 @@ def test_two_workers_give_the_serial_results(serial, tmp_path):
 
 
 def test_a_killed_worker_costs_a_retry_of_its_episode_only(serial, tmp_path):
-    killed: list[int] = []
-
-    def kill_first_worker() -> None:
-        # A worker holds a task from the moment it exists (agents.process_pool), so this kill lands mid-task.
-        for _ in range(20_000):
-            pids = [p.pid for p in mp.active_children() if p.pid is not None]
-            if pids:
-                os.kill(pids[0], signal.SIGKILL)
-                killed.append(pids[0])
-                return
-            time.sleep(0.005)
-
-    killer = threading.Thread(target=kill_first_worker)
-    killer.start()
     messages: list[str] = []
-    try:
+    # A worker holds a task from the moment it exists (agents.process_pool), so this kill lands mid-task.
+    with killing_the_first(lambda: [p.pid for p in mp.active_children() if p.pid is not None]) as killed:
         run_case(tmp_path / "killed", workers=2, log=messages.append)
-    finally:
-        killer.join()
     assert killed, "no worker process appeared"
     assert [m for m in messages if m.startswith(f"worker {killed[0]} died")], messages
     assert_same_results(serial, tmp_path / "killed")

@@ -7,8 +7,6 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
-import signal
-import threading
 import time
 from pathlib import Path
 
@@ -21,7 +19,13 @@ from agents.evaluation import EpisodesFailed, evaluate, read_episodes  # noqa: E
 from agents.ray_backend import ray_session  # noqa: E402
 from agents.ray_vec_env import RayVecEnv  # noqa: E402
 from agents.sb3 import make_model, make_training_vec_env  # noqa: E402
-from tests.agents.parallel_cases import CASE, assert_same_results, map_folder_with_a_broken_map, run_case  # noqa: E402
+from tests.agents.parallel_cases import (  # noqa: E402
+    CASE,
+    assert_same_results,
+    killing_the_first,
+    map_folder_with_a_broken_map,
+    run_case,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 SHORT = {"max_steps": 25}
@@ -57,23 +61,8 @@ def _task_pids(name: str) -> list[int]:
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds the worker through /proc")
 def test_a_killed_ray_worker_costs_a_retry(serial_case, tmp_path):
-    killed: list[int] = []
-
-    def kill_a_running_task() -> None:
-        for _ in range(20_000):
-            pids = _task_pids("_episode_task")
-            if pids:
-                os.kill(pids[0], signal.SIGKILL)
-                killed.append(pids[0])
-                return
-            time.sleep(0.005)
-
-    killer = threading.Thread(target=kill_a_running_task)
-    killer.start()
-    try:
+    with killing_the_first(lambda: _task_pids("_episode_task")) as killed:
         run_case(tmp_path / "killed", backend="ray")
-    finally:
-        killer.join()
     assert killed, "no Ray worker ran an episode"
     assert_same_results(serial_case, tmp_path / "killed")
 
