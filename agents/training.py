@@ -57,6 +57,7 @@ from agents.sb3 import (
     ray_env_workers,
 )
 from agents.views_agent import VIEW_ALGORITHMS, make_views_model, make_views_vec_env
+from agents.views_teacher import TEACHER_DEFAULTS, collect_teacher_episodes, fit_to_teacher, teacher_seeds
 from envs.mapfiles import describe_map_source
 
 __all__ = [
@@ -314,6 +315,56 @@ def _check_resume(
     return checkpoint
 
 
+def _teacher_settings(
+    algo: str, env_kwargs: dict[str, Any] | None, episodes: int, workers: int, epochs: int
+) -> dict[str, Any] | None:
+    """The teacher's part of ``config.json`` (None without a teacher); refuses settings it cannot use."""
+    for name, value, least in (
+        ("teacher_episodes", episodes, 0),
+        ("teacher_workers", workers, 1),
+        ("teacher_epochs", epochs, 1),
+    ):
+        if not isinstance(value, int) or isinstance(value, bool) or value < least:
+            raise ValueError(f"{name} must be an integer of at least {least}, got {value!r}")
+    if episodes == 0:
+        return None
+    if algo not in VIEW_ALGORITHMS:
+        raise ValueError(f"teacher_episodes needs algo 'maskable-ppo' on a view-level id, got algo {algo!r}")
+    if (env_kwargs or {}).get("reward") != "auc":
+        raise ValueError("teacher_episodes needs the view env's reward='auc' (--env-kwargs '{\"reward\": \"auc\"}')")
+    return {"episodes": episodes, "epochs": epochs, **TEACHER_DEFAULTS}
+
+
+def _imitate(
+    model: Any,
+    run: Path,
+    env_id: str,
+    env_kwargs: dict[str, Any] | None,
+    seed: int,
+    teacher: dict[str, Any],
+    workers: int,
+    progress: bool,
+    log: Callable[[str], None] | None,
+) -> None:
+    """Collect the teacher's episodes into ``run/teacher`` and fit ``model``'s policy to them."""
+    data = collect_teacher_episodes(
+        run / "teacher",
+        env_id,
+        teacher_seeds(seed, teacher["episodes"]),
+        env_kwargs,
+        top=teacher["top"],
+        horizon=teacher["horizon"],
+        workers=workers,
+        progress=progress,
+    )
+    stats = fit_to_teacher(model, data, epochs=teacher["epochs"], tau=teacher["tau"], seed=seed)
+    if log is not None:
+        log(
+            f"fitted to the teacher's {len(data['action'])} decisions: its slot taken in "
+            f"{stats['agreement']:.0%}, cross-entropy {stats['policy_loss']:.3f}"
+        )
+
+
 def _load_replay_buffer(model: Any, path: Path, log: Callable[[str], None] | None) -> None:
     """DQN's experience at its checkpoint; without it (missing, or cut short) the buffer refills, as said."""
     try:
@@ -351,6 +402,9 @@ def train(
     log: Callable[[str], None] | None = lambda message: print(message, file=sys.stderr),
     env_workers: int | None = None,
     ray_address: str | None = None,
+    teacher_episodes: int = 0,
+    teacher_workers: int = 1,
+    teacher_epochs: int = 30,
 ) -> Path:
     """Train ``algo`` on ``env_id`` (through the crop of :data:`agents.sb3.CROP_KWARGS`) into ``out``.
 
@@ -378,6 +432,11 @@ def train(
         step and :func:`update_torch_threads` (every CPU) while the model trains on their rollout.
     :param progress: a progress bar; without it, plain progress lines go to ``log``.
     :param log: where the checkpoint a resume loads and the progress lines go (None: nowhere).
+    :param teacher_episodes: ``maskable-ppo`` with ``reward="auc"``: before PPO, fit the policy to the
+        rollout teacher's decisions on this many episodes (:mod:`agents.views_teacher`; saved in
+        ``teacher/``, the fitted model as the checkpoint of step 0). 0: PPO from scratch.
+    :param teacher_workers: local processes that collect the teacher's episodes.
+    :param teacher_epochs: passes of the fit over the teacher's decisions.
     :return: the path of the final ``model.zip``.
     """
     if algo not in ALGORITHMS:
@@ -398,6 +457,7 @@ def train(
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
     if vec == "ray":
         env_workers = ray_env_workers(n_envs, env_workers)  # refused here, before any file
+    teacher = _teacher_settings(algo, env_kwargs, teacher_episodes, teacher_workers, teacher_epochs)
     if tensorboard_log is not None:
         try:
             import tensorboard  # noqa: F401
@@ -418,6 +478,7 @@ def train(
         "crop_kwargs": CROP_KWARGS,
         "n_envs": n_envs,
         "seed": seed,
+        **({"teacher": teacher} if teacher else {}),
     }
     cfg_path = run / "config.json"
     if resume:
@@ -456,6 +517,9 @@ def train(
         build = make_views_model if views else lambda *args, **kw: make_model(algo, *args, **kw)
         model = build(venv, seed, tensorboard_log, **config["hyperparams"])
         done = 0
+        if teacher:
+            _imitate(model, run, env_id, env_kwargs, seed, teacher, teacher_workers, progress, log)
+            _save_checkpoint(model, run, algo)  # step 0: a resume starts PPO from the fitted policy
     else:
         path, done = checkpoint
         if log is not None:

@@ -70,7 +70,12 @@ class ViewExtractor(BaseFeaturesExtractor):
     """
 
     def __init__(
-        self, observation_space: spaces.Dict, crop_dim: int = 128, overview_dim: int = 64, candidate_dim: int = 32
+        self,
+        observation_space: spaces.Dict,
+        crop_dim: int = 128,
+        overview_dim: int = 64,
+        candidate_dim: int = 32,
+        relative: bool = False,
     ) -> None:
         n_features = len(FEATURES)
         boxes = cast(dict[str, spaces.Box], observation_space.spaces)  # the view env's Dict of Boxes
@@ -78,14 +83,34 @@ class ViewExtractor(BaseFeaturesExtractor):
         super().__init__(observation_space, crop_dim + overview_dim + k * candidate_dim)
         #: The layout of the features: ``context_dim`` of context, then ``k`` rows of ``row_dim``.
         self.context_dim, self.k, self.row_dim = crop_dim + overview_dim, k, candidate_dim
+        #: Each row also sees itself against the other valid rows (:meth:`row_inputs`).
+        self.relative = bool(relative)
         self.crop = TinyCNN(boxes["crop"], crop_dim)
         self.overview = TinyCNN(boxes["overview"], overview_dim)
+        n_inputs = 3 * n_features if self.relative else n_features
         self.rows = nn.Sequential(
-            nn.Linear(n_features, candidate_dim), nn.ReLU(), nn.Linear(candidate_dim, candidate_dim), nn.ReLU()
+            nn.Linear(n_inputs, candidate_dim), nn.ReLU(), nn.Linear(candidate_dim, candidate_dim), nn.ReLU()
         )
 
+    def row_inputs(self, candidates: torch.Tensor) -> torch.Tensor:
+        """``(batch, k, features)`` rows; with ``relative``, each row beside its differences from the
+        largest and the smallest value of each feature over the valid rows, and its rank (the slot
+        index over ``k``) in place of the second validity flag: what makes a slot good is mostly how
+        it compares with the others (a greedy choice is the row with the largest utility)."""
+        rows = candidates.reshape(-1, self.k, len(FEATURES))
+        if not self.relative:
+            return rows
+        valid = rows[..., -1:] > 0.5
+        big = torch.finfo(rows.dtype).max
+        top = torch.where(valid, rows, -big).amax(dim=1, keepdim=True)
+        low = torch.where(valid, rows, big).amin(dim=1, keepdim=True)
+        over, under = torch.where(valid, rows - top, 0.0), torch.where(valid, rows - low, 0.0)
+        rank = torch.arange(self.k, dtype=rows.dtype, device=rows.device).expand(rows.shape[0], -1) / self.k
+        under[..., -1] = rank
+        return torch.cat([rows, over, under], dim=-1)
+
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
-        rows = self.rows(observations["candidates"].reshape(-1, self.k, len(FEATURES))).flatten(1)
+        rows = self.rows(self.row_inputs(observations["candidates"])).flatten(1)
         return torch.cat([self.crop(observations["crop"]), self.overview(observations["overview"]), rows], dim=1)
 
 
@@ -148,7 +173,11 @@ def make_views_model(
 
     :param hyperparams: ``MaskablePPO`` arguments (``policy_kwargs`` are merged over the extractor's).
     """
-    policy_kwargs = {"features_extractor_class": ViewExtractor, "net_arch": {"pi": [], "vf": [128]}}
+    policy_kwargs = {
+        "features_extractor_class": ViewExtractor,
+        "features_extractor_kwargs": {"relative": True},
+        "net_arch": {"pi": [], "vf": [128]},
+    }
     policy_kwargs.update(hyperparams.pop("policy_kwargs", None) or {})
     return MaskablePPO(
         ViewPolicy,

@@ -6,6 +6,7 @@
                             [--map FILE | --map-dir DIR] [--pixel-m M] [--env-kwargs JSON]
                             [--tensorboard DIR] [--vec native|dummy] [--torch-threads N]
                             [--backend local|ray] [--env-workers A] [--envs-per-worker B] [--ray-address ADDR]
+                            [--teacher-episodes N] [--teacher-workers W] [--teacher-epochs E]
 
 Writes the run folder described in :mod:`agents.training` (config, checkpoints, evaluations,
 learning curve, final model) and a plot of the learning curve. ``--resume`` continues an
@@ -35,6 +36,7 @@ from agents.cli import (
     add_map_arguments,
     json_object,
     map_settings,
+    nonnegative_int,
     output_folder,
     positive_int,
     say,
@@ -117,6 +119,22 @@ def main(argv: list[str] | None = None) -> int:
         "while the model trains on the rollout, when the envs wait)",
     )
     parser.add_argument("--no-progress", action="store_true", help="plain progress lines instead of a bar")
+    teacher = parser.add_argument_group(
+        "the rollout teacher (maskable-ppo on a view id; README: The learned view agent)"
+    )
+    teacher.add_argument(
+        "--teacher-episodes",
+        type=nonnegative_int,
+        default=0,
+        help="before PPO, fit the policy to the rollout teacher on this many episodes (needs --env-kwargs "
+        '\'{"reward": "auc"}\'; 0: PPO from scratch)',
+    )
+    teacher.add_argument(
+        "--teacher-workers", type=positive_int, default=1, help="local processes that collect the teacher's episodes"
+    )
+    teacher.add_argument(
+        "--teacher-epochs", type=positive_int, default=30, help="passes of the fit over the teacher's decisions"
+    )
     cluster = parser.add_argument_group("env workers on Ray (README: Parallel and distributed evaluation)")
     cluster.add_argument(
         "--backend",
@@ -179,6 +197,9 @@ def main(argv: list[str] | None = None) -> int:
             log=say,
             env_workers=workers,
             ray_address=args.ray_address,
+            teacher_episodes=args.teacher_episodes,
+            teacher_workers=args.teacher_workers,
+            teacher_epochs=args.teacher_epochs,
         )
     except (ValueError, TypeError, FileExistsError, FileNotFoundError, gym.error.Error) as err:
         parser.error(str(err))

@@ -1,0 +1,284 @@
+"""A rollout teacher for the view-level policy, and imitation of it.
+
+The information-gain planner's choice is greedy: the candidate with the best ``gain * exp(-c d)``.
+The teacher improves on it by one step of policy iteration. At a decision it tries each of the
+``top`` best valid slots on a copy of the env (``copy.deepcopy``: the belief, the pose, the driver
+and the random streams), follows the greedy choice (slot 0) after it for ``horizon`` decisions, and
+scores the slot by the return of that rollout under ``reward="auc"``: minus ``auc_scale`` times its
+part of the entropy AUC, the metric ``scripts/evaluate.py`` ranks agents by. A rollout cut short
+at the horizon adds the rest of the budget held at its last entropy (the env's own tail term), so
+every slot is scored over the same budget. The copies share the random streams, so the slots are
+compared on the same sensor noise (common random numbers).
+
+By the policy-improvement theorem, choosing the best-scored slot at every decision does at least
+as well as the greedy choice in expectation. The teacher costs ``top`` rollouts per decision, far
+too slow to act with; the learned agent imitates it instead. :func:`collect_teacher_episode`
+records one episode driven by the teacher, with the view observation, the mask and every tried
+slot's value at each decision; :func:`fit_to_teacher` fits a :class:`agents.views_agent.ViewPolicy`
+to the teacher's soft choice (``softmax(value / tau)`` over the tried slots) by cross-entropy, and
+its value head to the best value.
+"""
+
+from __future__ import annotations
+
+import copy
+import multiprocessing
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numba
+import numpy as np
+import torch
+from torch.nn import functional as F
+from tqdm import tqdm
+
+import envs  # noqa: F401  (registers the ids)
+from agents.files import write_atomic
+from agents.interrupt import deferred
+
+__all__ = [
+    "TEACHER_DEFAULTS",
+    "collect_teacher_episode",
+    "collect_teacher_episodes",
+    "fit_to_teacher",
+    "merge_decisions",
+    "rollout_values",
+    "teacher_seeds",
+]
+
+#: The teacher's and the fit's settings and their defaults (README: The learned view agent).
+TEACHER_DEFAULTS: dict[str, Any] = {
+    "top": 6,  # slots tried per decision, best utility first
+    "horizon": 20,  # greedy decisions after the tried one before the tail is held
+    "tau": 0.25,  # temperature of the soft target, in units of the return (auc_scale x AUC)
+}
+
+
+def _check_auc_env(env: gym.Env) -> Any:
+    view = env.unwrapped
+    if getattr(view, "reward", None) != "auc":
+        raise ValueError("the teacher needs a view env made with reward='auc' (its return is the AUC it compares)")
+    return view
+
+
+def _greedy_return(env: gym.Env, horizon: int) -> float:
+    """The return of up to ``horizon`` greedy view-steps, plus the held tail if the episode goes on."""
+    total = 0.0
+    for _ in range(horizon):
+        _, reward, terminated, truncated, info = env.step(0)
+        total += float(reward)
+        if terminated or truncated:
+            return total
+    view: Any = env.unwrapped  # an agents.views.ExploreViewsEnv
+    return total - view._auc_reward(0.0, view._info["region_entropy_bits"], True)
+
+
+def rollout_values(
+    env: gym.Env, top: int = TEACHER_DEFAULTS["top"], horizon: int = TEACHER_DEFAULTS["horizon"]
+) -> np.ndarray:
+    """The teacher's value of each of the ``top`` first valid slots (NaN for the others); the env is untouched.
+
+    :param env: a view env (``reward="auc"``) after ``reset`` or a ``step`` that did not end the episode.
+    :param top: slots tried, in slot order (best utility first).
+    :param horizon: greedy view-steps after the tried one.
+    """
+    view = _check_auc_env(env)
+    if not isinstance(top, int) or isinstance(top, bool) or top < 1:
+        raise ValueError(f"top must be a positive integer, got {top!r}")
+    if not isinstance(horizon, int) or isinstance(horizon, bool) or horizon < 0:
+        raise ValueError(f"horizon must be a non-negative integer, got {horizon!r}")
+    values = np.full(view.action_space.n, np.nan)
+    for slot in np.flatnonzero(view.action_masks())[:top]:
+        trial = copy.deepcopy(env)
+        _, reward, terminated, truncated, _ = trial.step(int(slot))
+        values[slot] = float(reward) + (0.0 if terminated or truncated else _greedy_return(trial, horizon))
+        trial.close()
+    return values
+
+
+def collect_teacher_episode(
+    env_id: str,
+    seed: int,
+    env_kwargs: dict[str, Any] | None = None,
+    top: int = TEACHER_DEFAULTS["top"],
+    horizon: int = TEACHER_DEFAULTS["horizon"],
+) -> dict[str, np.ndarray]:
+    """One episode of a view id (``reward="auc"`` forced) reset with ``seed`` and driven by the teacher.
+
+    Returns arrays with one row per decision: ``obs/<key>`` (the view observation), ``mask`` (valid
+    slots), ``values`` (:func:`rollout_values`, NaN where untried), ``action`` (the teacher's slot) and
+    ``seed``. A decision with one valid slot is not recorded (there is nothing to learn from it).
+    """
+    kwargs = {**(env_kwargs or {}), "reward": "auc"}
+    env = gym.make(env_id, **kwargs)
+    try:
+        obs, _ = env.reset(seed=seed)
+        view: Any = env.unwrapped  # an agents.views.ExploreViewsEnv
+        rows: dict[str, list[np.ndarray]] = {f"obs/{key}": [] for key in obs}
+        rows.update(mask=[], values=[], action=[])
+        done = False
+        while not done:
+            mask = view.action_masks()
+            slot = 0
+            if mask.sum() > 1:
+                values = rollout_values(env, top, horizon)
+                slot = int(np.nanargmax(values))
+                for key, value in obs.items():
+                    rows[f"obs/{key}"].append(value)
+                rows["mask"].append(mask)
+                rows["values"].append(values)
+                rows["action"].append(np.asarray(slot, np.int64))
+            obs, _, terminated, truncated, _ = env.step(slot)
+            done = terminated or truncated
+    finally:
+        env.close()
+    space = env.observation_space
+    out = {
+        key: np.stack(value) if value else np.zeros((0, *_row_shape(space, key)), _row_dtype(space, key))
+        for key, value in rows.items()
+    }
+    out["seed"] = np.full(len(out["action"]), seed, np.int64)
+    return out
+
+
+def _row_shape(space: Any, key: str) -> tuple[int, ...]:
+    if key.startswith("obs/"):
+        return tuple(space[key[4:]].shape)
+    return () if key == "action" else (space["candidates"].shape[0] // 9,)
+
+
+def _row_dtype(space: Any, key: str) -> Any:
+    if key.startswith("obs/"):
+        return space[key[4:]].dtype
+    return {"mask": bool, "values": np.float64, "action": np.int64}[key]
+
+
+def merge_decisions(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """The decisions of several episodes, concatenated key by key."""
+    if not parts:
+        raise ValueError("merge_decisions needs at least one episode's decisions")
+    return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
+
+
+def _soft_targets(values: np.ndarray, tau: float) -> np.ndarray:
+    tried = np.isfinite(values)
+    shifted = np.where(tried, values - np.nanmax(values, axis=1, keepdims=True), -np.inf)
+    weights = np.exp(shifted / tau)
+    return weights / weights.sum(axis=1, keepdims=True)
+
+
+def fit_to_teacher(
+    model: Any,
+    data: dict[str, np.ndarray],
+    epochs: int = 10,
+    batch_size: int = 64,
+    tau: float = TEACHER_DEFAULTS["tau"],
+    seed: int = 0,
+    on_epoch: Callable[[int, float, float], None] | None = None,
+) -> dict[str, float]:
+    """Fit ``model.policy`` (a masked view policy) to the teacher's decisions in ``data``.
+
+    The action head is fitted by cross-entropy to ``softmax(values / tau)`` over the tried slots (an
+    untried valid slot has target 0), the value head by squared error to the best value (the
+    teacher's estimate of the return to go). The optimiser is the policy's own. Returns the final
+    epoch's mean losses and the share of decisions where the policy's most likely slot is the
+    teacher's.
+    """
+    n = len(data["action"])
+    if n == 0:
+        raise ValueError("fit_to_teacher needs at least one decision")
+    if not np.isfinite(tau) or tau <= 0:
+        raise ValueError(f"tau must be a positive number, got {tau!r}")
+    policy = model.policy
+    policy.set_training_mode(True)
+    targets = torch.as_tensor(_soft_targets(data["values"], tau), dtype=torch.float32)
+    best = torch.as_tensor(np.nanmax(data["values"], axis=1), dtype=torch.float32)
+    masks = data["mask"]
+    obs_keys = [key[4:] for key in data if key.startswith("obs/")]
+    rng = np.random.default_rng(seed)
+    stats: dict[str, float] = {}
+    for epoch in range(epochs):
+        order = rng.permutation(n)
+        sums = np.zeros(3)
+        for start in range(0, n, batch_size):
+            idx = order[start : start + batch_size]
+            obs, _ = policy.obs_to_tensor({key: data[f"obs/{key}"][idx] for key in obs_keys})
+            dist = policy.get_distribution(obs, action_masks=masks[idx])
+            logits = dist.distribution.logits
+            log_probs = torch.where(torch.as_tensor(masks[idx]), logits, torch.zeros_like(logits))
+            policy_loss = -(targets[idx] * log_probs).sum(dim=1).mean()
+            value_loss = F.mse_loss(policy.predict_values(obs).flatten(), best[idx])
+            loss = policy_loss + 0.5 * value_loss
+            policy.optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), 0.5)
+            policy.optimizer.step()
+            agree = (logits.argmax(dim=1).numpy() == data["action"][idx]).sum()
+            sums += (policy_loss.item() * len(idx), value_loss.item() * len(idx), agree)
+        stats = {"policy_loss": sums[0] / n, "value_loss": sums[1] / n, "agreement": sums[2] / n}
+        if on_epoch is not None:
+            on_epoch(epoch, stats["policy_loss"], stats["agreement"])
+    policy.set_training_mode(False)
+    return stats
+
+
+def _collect_worker_init() -> None:
+    """A collecting process runs one torch and one numba thread (the workers share the CPUs)."""
+    torch.set_num_threads(1)
+    numba.set_num_threads(1)
+
+
+def teacher_seeds(seed: int, episodes: int) -> list[int]:
+    """The reset seeds of a run's teacher episodes: ``seed + 100_000 + i``, apart from the
+    training envs' (``seed + i``), the evaluation callback's (``seed + 10_000``) and
+    ``scripts/evaluate.py``'s default episodes (0, 1, ...)."""
+    return [seed + 100_000 + i for i in range(episodes)]
+
+
+def collect_teacher_episodes(
+    folder: str | Path,
+    env_id: str,
+    seeds: list[int],
+    env_kwargs: dict[str, Any] | None = None,
+    top: int = TEACHER_DEFAULTS["top"],
+    horizon: int = TEACHER_DEFAULTS["horizon"],
+    workers: int = 1,
+    progress: bool = True,
+) -> dict[str, np.ndarray]:
+    """The teacher's decisions of one episode per seed, each saved to ``folder/episode_<seed>.npz``
+    as it finishes (atomically) and read back from there when present, so an interrupted
+    collection continues where it stopped. ``workers`` > 1 runs the episodes in that many local
+    processes (spawned, one thread each)."""
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    path = {seed: out / f"episode_{seed}.npz" for seed in seeds}
+    todo = [seed for seed in seeds if not path[seed].is_file()]
+    bar = tqdm(total=len(seeds), initial=len(seeds) - len(todo), desc="teacher episodes", disable=not progress)
+
+    def save(seed: int, decisions: dict[str, Any]) -> None:  # Any: numpy's stubs read a key as allow_pickle
+        with deferred():
+            write_atomic(path[seed], lambda tmp: np.savez_compressed(tmp, **decisions))
+        bar.update(1)
+
+    try:
+        if workers == 1 or len(todo) <= 1:
+            for seed in todo:
+                save(seed, collect_teacher_episode(env_id, seed, env_kwargs, top, horizon))
+        else:
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(workers, mp_context=context, initializer=_collect_worker_init) as pool:
+                futures = {pool.submit(collect_teacher_episode, env_id, s, env_kwargs, top, horizon): s for s in todo}
+                for future in as_completed(futures):
+                    save(futures[future], future.result())
+    finally:
+        bar.close()
+    parts = []
+    for seed in seeds:
+        with np.load(path[seed]) as saved:
+            parts.append({key: saved[key] for key in saved.files})
+    return merge_decisions(parts)

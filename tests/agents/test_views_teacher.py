@@ -1,0 +1,187 @@
+"""The rollout teacher of the view agent (agents.views_teacher): its values are the returns of the
+rollouts it describes, it leaves the env as it was, its episodes are saved and resumed, the fit
+learns a choice it is shown, and scripts/train.py runs it before PPO."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs  # noqa: F401
+from agents.training import latest_checkpoint, train
+from agents.views_agent import make_views_model, make_views_vec_env
+from agents.views_teacher import (
+    collect_teacher_episode,
+    collect_teacher_episodes,
+    fit_to_teacher,
+    merge_decisions,
+    rollout_values,
+    teacher_seeds,
+)
+
+TINY = {"map_kwargs": {"shape": (32, 32)}, "max_steps": 60, "reward": "auc"}
+FAST = {"n_steps": 8, "batch_size": 16, "n_epochs": 1}
+
+
+def views_env(**extra):
+    return gym.make("exactmap/ExploreViews-v0", **{**TINY, **extra})
+
+
+def greedy_rest(env, horizon=None):
+    """The return of slot 0 from here, to the end or for ``horizon`` steps and then the held tail."""
+    total, n = 0.0, 0
+    while horizon is None or n < horizon:
+        _, reward, terminated, truncated, info = env.step(0)
+        total, n = total + reward, n + 1
+        if terminated or truncated:
+            return total
+    view = env.unwrapped
+    budget, prior = view.base.config.max_steps, view.base.prior_region_entropy_bits
+    held = (budget - view.base.steps - view.invalid_actions - 0.5) * info["region_entropy_bits"]
+    return total - view.auc_scale * held / (budget * prior)
+
+
+def state_of(env):
+    view = env.unwrapped
+    return view.base.grid.prob.copy(), view.base.steps, view.driver.decision.valid.copy()
+
+
+@pytest.mark.parametrize("horizon", [0, 2, 50])
+def test_each_value_is_the_return_of_its_slot_then_greedy_and_the_env_is_untouched(horizon):
+    env = views_env()
+    env.reset(seed=4)
+    env.step(0)
+    before = state_of(env)
+    values = rollout_values(env, top=3, horizon=horizon)
+    after = state_of(env)
+    assert all(np.array_equal(a, b) for a, b in zip(before, after, strict=True))
+    tried = np.flatnonzero(np.isfinite(values))
+    assert list(tried) == list(np.flatnonzero(env.unwrapped.action_masks())[:3])
+    for slot in tried:
+        trial = copy.deepcopy(env)
+        _, reward, terminated, truncated, _ = trial.step(int(slot))
+        expected = reward + (0.0 if terminated or truncated else greedy_rest(trial, horizon))
+        assert values[slot] == pytest.approx(expected, rel=1e-12, abs=1e-12)
+
+
+def test_to_the_end_slot_zero_is_worth_the_greedy_episode_return_less_nothing():
+    env = views_env()
+    env.reset(seed=9)
+    value = rollout_values(env, top=1, horizon=1000)[0]
+    fresh = views_env()
+    fresh.reset(seed=9)
+    assert value == pytest.approx(greedy_rest(fresh), rel=1e-12)
+
+
+def test_the_teacher_needs_the_auc_reward_and_sane_settings():
+    env = views_env(reward="entropy")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="reward='auc'"):
+        rollout_values(env)
+    env = views_env()
+    env.reset(seed=0)
+    for kwargs, name in (({"top": 0}, "top"), ({"horizon": -1}, "horizon"), ({"top": 1.5}, "top")):
+        with pytest.raises(ValueError, match=name):
+            rollout_values(env, **kwargs)
+
+
+def test_an_episode_records_every_choice_with_its_values(tmp_path):
+    decisions = collect_teacher_episode("exactmap/ExploreViews-v0", 5, TINY, top=2, horizon=1)
+    n = len(decisions["action"])
+    assert n >= 1
+    assert decisions["obs/candidates"].shape == (n, 16 * 9) and decisions["mask"].shape == (n, 16)
+    assert np.array_equal(decisions["action"], np.nanargmax(decisions["values"], axis=1))
+    assert (decisions["mask"].sum(axis=1) > 1).all()  # a forced choice teaches nothing and is left out
+    tried = np.isfinite(decisions["values"])
+    assert (tried.sum(axis=1) <= 2).all() and not (tried & ~decisions["mask"]).any()
+    assert (decisions["seed"] == 5).all()
+
+
+def test_saved_episodes_are_read_back_not_run_again(tmp_path, monkeypatch):
+    seeds = teacher_seeds(0, 2)
+    assert seeds == [100_000, 100_001]
+    first = collect_teacher_episodes(
+        tmp_path, "exactmap/ExploreViews-v0", seeds, TINY, top=2, horizon=1, progress=False
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["episode_100000.npz", "episode_100001.npz"]
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a saved episode was run again")
+
+    monkeypatch.setattr("agents.views_teacher.collect_teacher_episode", refuse)
+    again = collect_teacher_episodes(
+        tmp_path, "exactmap/ExploreViews-v0", seeds, TINY, top=2, horizon=1, progress=False
+    )
+    assert first.keys() == again.keys()
+    for key in first:
+        np.testing.assert_array_equal(first[key], again[key])  # NaN where untried, in both
+    with pytest.raises(ValueError, match="workers"):
+        collect_teacher_episodes(tmp_path, "exactmap/ExploreViews-v0", seeds, TINY, workers=0)
+
+
+def test_the_fit_learns_a_choice_it_is_shown():
+    """Label real decisions with values that favour the candidate furthest to the left; the fitted
+    policy must come to take it, which it does not at the start."""
+    decisions = merge_decisions(
+        [collect_teacher_episode("exactmap/ExploreViews-v0", s, TINY, top=1, horizon=0) for s in range(6)]
+    )
+    rows = decisions["obs/candidates"].reshape(len(decisions["action"]), 16, 9)
+    left = np.where(decisions["mask"], rows[..., 1], -np.inf)
+    decisions["values"] = np.where(decisions["mask"], 10.0 * left, np.nan)
+    decisions["action"] = np.argmax(left, axis=1)
+    venv = make_views_vec_env("exactmap/ExploreViews-v0", 1, 0, TINY)
+    model = make_views_model(venv, seed=0, learning_rate=1e-3, **FAST)
+    start = fit_to_teacher(model, decisions, epochs=1, tau=0.05)
+    end = fit_to_teacher(model, decisions, epochs=150, tau=0.05)
+    assert end["agreement"] >= 0.9 > start["agreement"]
+    assert end["policy_loss"] < start["policy_loss"]
+    with pytest.raises(ValueError, match="tau"):
+        fit_to_teacher(model, decisions, tau=0.0)
+
+
+def test_train_fits_to_the_teacher_before_ppo_and_resumes_after_it(tmp_path):
+    run = tmp_path / "run"
+    common = dict(
+        env_id="exactmap/ExploreViews-v0",
+        algo="maskable-ppo",
+        n_envs=2,
+        env_kwargs=TINY,
+        hyperparams=FAST,
+        checkpoint_every=16,
+        eval_every=16,
+        eval_episodes=1,
+        progress=False,
+        log=None,
+        teacher_episodes=2,
+        teacher_epochs=2,
+    )
+    train(run, total_steps=16, **common)
+    config = json.loads((run / "config.json").read_text())
+    assert config["teacher"]["episodes"] == 2 and config["teacher"]["epochs"] == 2
+    assert sorted(p.name for p in (run / "teacher").iterdir()) == ["episode_100000.npz", "episode_100001.npz"]
+    assert (run / "checkpoints" / "model_0_steps.zip").is_file()
+    train(run, total_steps=32, resume=True, **common)
+    assert latest_checkpoint(run)[1] == 32
+    with pytest.raises(ValueError, match="config differs"):
+        train(run, total_steps=48, resume=True, **{**common, "teacher_episodes": 3})
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"teacher_episodes": 2, "env_kwargs": {**TINY, "reward": "entropy"}}, "reward='auc'"),
+        ({"teacher_episodes": 2, "algo": "ppo", "env_id": "exactmap/Explore-v0"}, "maskable-ppo"),
+        ({"teacher_episodes": -1}, "teacher_episodes"),
+        ({"teacher_episodes": 2, "teacher_workers": 0}, "teacher_workers"),
+        ({"teacher_episodes": 2, "teacher_epochs": 0}, "teacher_epochs"),
+    ],
+)
+def test_train_refuses_teacher_settings_it_cannot_use(tmp_path, kwargs, message):
+    settings = {"env_id": "exactmap/ExploreViews-v0", "algo": "maskable-ppo", "env_kwargs": TINY, **kwargs}
+    with pytest.raises(ValueError, match=message):
+        train(tmp_path / "run", total_steps=16, progress=False, log=None, **settings)
+    assert not (tmp_path / "run").exists()
