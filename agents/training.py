@@ -354,6 +354,8 @@ def _imitate(
         env_kwargs,
         top=teacher["top"],
         horizon=teacher["horizon"],
+        rollouts=teacher["rollouts"],
+        decisions=teacher["decisions"],
         workers=workers,
         progress=progress,
     )

@@ -2,21 +2,28 @@
 
 The information-gain planner's choice is greedy: the candidate with the best ``gain * exp(-c d)``.
 The teacher improves on it by one step of policy iteration. At a decision it tries each of the
-``top`` best valid slots on a copy of the env (``copy.deepcopy``: the belief, the pose, the driver
+``top`` best valid slots on copies of the env (``copy.deepcopy``: the belief, the pose, the driver
 and the random streams), follows the greedy choice (slot 0) after it for ``horizon`` decisions, and
-scores the slot by the return of that rollout under ``reward="auc"``: minus ``auc_scale`` times its
-part of the entropy AUC, the metric ``scripts/evaluate.py`` ranks agents by. A rollout cut short
-at the horizon adds the rest of the budget held at its last entropy (the env's own tail term), so
-every slot is scored over the same budget. The copies share the random streams, so the slots are
-compared on the same sensor noise (common random numbers).
+scores the slot by the mean return of ``rollouts`` such rollouts under ``reward="auc"``: minus
+``auc_scale`` times its part of the entropy AUC, the metric ``scripts/evaluate.py`` ranks agents
+by. A rollout cut short at the horizon adds the rest of the budget held at its last entropy (the
+env's own tail term), so every slot is scored over the same budget.
 
-By the policy-improvement theorem, choosing the best-scored slot at every decision does at least
-as well as the greedy choice in expectation. The teacher costs ``top`` rollouts per decision, far
-too slow to act with; the learned agent imitates it instead. :func:`collect_teacher_episode`
-records one episode driven by the teacher, with the view observation, the mask and every tried
-slot's value at each decision; :func:`fit_to_teacher` fits a :class:`agents.views_agent.ViewPolicy`
-to the teacher's soft choice (``softmax(value / tau)`` over the tried slots) by cross-entropy, and
-its value head to the best value.
+Rollout ``r`` of every slot draws its readings from one stream seeded by ``(noise_seed, r)``: the
+slots are compared on the same sensor noise (common random numbers), and none of it is the noise
+the episode itself goes on to draw. (With the episode's own stream, a teacher that acts on its
+rollouts picks whichever slot met the luckiest readings: on 10 Explore-v0 episodes it beat the
+greedy choice by 12 %, against 6 % with independent noise. One rollout's return varies by 0.3-0.8
+between noise draws, as much as the differences between slots, hence the mean over several.)
+
+By the policy-improvement theorem, choosing the best-scored slot does at least as well as the
+greedy choice in expectation, as far as the scores are right. The teacher costs ``top x
+rollouts`` rollouts per decision, far too slow to act with; the learned agent imitates it.
+:func:`collect_teacher_episode` drives one episode, the teacher choosing its first ``decisions``
+decisions (where most of what it gains is gained) and the greedy choice the rest, and records the
+view observation, the mask and every tried slot's score at each of the teacher's decisions;
+:func:`fit_to_teacher` fits a :class:`agents.views_agent.ViewPolicy` to the teacher's soft choice
+(``softmax(score / tau)`` over the tried slots) by cross-entropy, and its value head to the best score.
 """
 
 from __future__ import annotations
@@ -53,6 +60,8 @@ __all__ = [
 TEACHER_DEFAULTS: dict[str, Any] = {
     "top": 6,  # slots tried per decision, best utility first
     "horizon": 20,  # greedy decisions after the tried one before the tail is held
+    "rollouts": 4,  # rollouts per slot, each on its own noise (shared by the slots)
+    "decisions": 4,  # the teacher's decisions per episode (the first ones); greedy after them
     "tau": 0.25,  # temperature of the soft target, in units of the return (auc_scale x AUC)
 }
 
@@ -76,26 +85,41 @@ def _greedy_return(env: gym.Env, horizon: int) -> float:
     return total - view._auc_reward(0.0, view._info["region_entropy_bits"], True)
 
 
+def _check_count(value: Any, name: str, least: int) -> int:
+    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < least:
+        raise ValueError(f"{name} must be an integer of at least {least}, got {value!r}")
+    return int(value)
+
+
 def rollout_values(
-    env: gym.Env, top: int = TEACHER_DEFAULTS["top"], horizon: int = TEACHER_DEFAULTS["horizon"]
+    env: gym.Env,
+    noise_seed: int | tuple[int, ...] = 0,
+    top: int = TEACHER_DEFAULTS["top"],
+    horizon: int = TEACHER_DEFAULTS["horizon"],
+    rollouts: int = TEACHER_DEFAULTS["rollouts"],
 ) -> np.ndarray:
-    """The teacher's value of each of the ``top`` first valid slots (NaN for the others); the env is untouched.
+    """The teacher's score of each of the ``top`` first valid slots (NaN for the others); the env is untouched.
 
     :param env: a view env (``reward="auc"``) after ``reset`` or a ``step`` that did not end the episode.
+    :param noise_seed: seeds the readings' streams: rollout ``r`` of every slot uses ``(*noise_seed, r)``.
     :param top: slots tried, in slot order (best utility first).
     :param horizon: greedy view-steps after the tried one.
+    :param rollouts: rollouts per slot; the score is their mean return.
     """
     view = _check_auc_env(env)
-    if not isinstance(top, int) or isinstance(top, bool) or top < 1:
-        raise ValueError(f"top must be a positive integer, got {top!r}")
-    if not isinstance(horizon, int) or isinstance(horizon, bool) or horizon < 0:
-        raise ValueError(f"horizon must be a non-negative integer, got {horizon!r}")
+    top, horizon = _check_count(top, "top", 1), _check_count(horizon, "horizon", 0)
+    rollouts = _check_count(rollouts, "rollouts", 1)
+    entropy = tuple(np.atleast_1d(np.asarray(noise_seed, dtype=np.int64)).tolist())
     values = np.full(view.action_space.n, np.nan)
     for slot in np.flatnonzero(view.action_masks())[:top]:
-        trial = copy.deepcopy(env)
-        _, reward, terminated, truncated, _ = trial.step(int(slot))
-        values[slot] = float(reward) + (0.0 if terminated or truncated else _greedy_return(trial, horizon))
-        trial.close()
+        returns = []
+        for r in range(rollouts):
+            trial = copy.deepcopy(env)
+            trial.unwrapped.base.np_random = np.random.default_rng([*entropy, r])
+            _, reward, terminated, truncated, _ = trial.step(int(slot))
+            returns.append(float(reward) + (0.0 if terminated or truncated else _greedy_return(trial, horizon)))
+            trial.close()
+        values[slot] = float(np.mean(returns))
     return values
 
 
@@ -105,26 +129,31 @@ def collect_teacher_episode(
     env_kwargs: dict[str, Any] | None = None,
     top: int = TEACHER_DEFAULTS["top"],
     horizon: int = TEACHER_DEFAULTS["horizon"],
+    rollouts: int = TEACHER_DEFAULTS["rollouts"],
+    decisions: int = TEACHER_DEFAULTS["decisions"],
 ) -> dict[str, np.ndarray]:
-    """One episode of a view id (``reward="auc"`` forced) reset with ``seed`` and driven by the teacher.
+    """One episode of a view id (``reward="auc"``) reset with ``seed``, its first ``decisions``
+    decisions the teacher's (:func:`rollout_values`, noise seeded by ``(seed, decision)``), the rest greedy.
 
-    Returns arrays with one row per decision: ``obs/<key>`` (the view observation), ``mask`` (valid
-    slots), ``values`` (:func:`rollout_values`, NaN where untried), ``action`` (the teacher's slot) and
-    ``seed``. A decision with one valid slot is not recorded (there is nothing to learn from it).
+    Returns arrays with one row per teacher's decision: ``obs/<key>`` (the view observation),
+    ``mask`` (valid slots), ``values`` (the scores, NaN where untried), ``action`` (the teacher's
+    slot) and ``seed``. A decision with one valid slot is the greedy one and not recorded (there is
+    nothing to learn from it).
     """
-    kwargs = {**(env_kwargs or {}), "reward": "auc"}
-    env = gym.make(env_id, **kwargs)
+    decisions = _check_count(decisions, "decisions", 1)
+    env = gym.make(env_id, **(env_kwargs or {}))
     try:
         obs, _ = env.reset(seed=seed)
         view: Any = env.unwrapped  # an agents.views.ExploreViewsEnv
+        _check_auc_env(env)
         rows: dict[str, list[np.ndarray]] = {f"obs/{key}": [] for key in obs}
         rows.update(mask=[], values=[], action=[])
-        done = False
+        done, decision = False, 0
         while not done:
             mask = view.action_masks()
             slot = 0
-            if mask.sum() > 1:
-                values = rollout_values(env, top, horizon)
+            if decision < decisions and mask.sum() > 1:
+                values = rollout_values(env, (seed, decision), top, horizon, rollouts)
                 slot = int(np.nanargmax(values))
                 for key, value in obs.items():
                     rows[f"obs/{key}"].append(value)
@@ -132,7 +161,7 @@ def collect_teacher_episode(
                 rows["values"].append(values)
                 rows["action"].append(np.asarray(slot, np.int64))
             obs, _, terminated, truncated, _ = env.step(slot)
-            done = terminated or truncated
+            done, decision = terminated or truncated, decision + 1
     finally:
         env.close()
     space = env.observation_space
@@ -245,6 +274,8 @@ def collect_teacher_episodes(
     env_kwargs: dict[str, Any] | None = None,
     top: int = TEACHER_DEFAULTS["top"],
     horizon: int = TEACHER_DEFAULTS["horizon"],
+    rollouts: int = TEACHER_DEFAULTS["rollouts"],
+    decisions: int = TEACHER_DEFAULTS["decisions"],
     workers: int = 1,
     progress: bool = True,
 ) -> dict[str, np.ndarray]:
@@ -258,6 +289,7 @@ def collect_teacher_episodes(
     out.mkdir(parents=True, exist_ok=True)
     path = {seed: out / f"episode_{seed}.npz" for seed in seeds}
     todo = [seed for seed in seeds if not path[seed].is_file()]
+    settings = (top, horizon, rollouts, decisions)
     bar = tqdm(total=len(seeds), initial=len(seeds) - len(todo), desc="teacher episodes", disable=not progress)
 
     def save(seed: int, decisions: dict[str, Any]) -> None:  # Any: numpy's stubs read a key as allow_pickle
@@ -268,11 +300,11 @@ def collect_teacher_episodes(
     try:
         if workers == 1 or len(todo) <= 1:
             for seed in todo:
-                save(seed, collect_teacher_episode(env_id, seed, env_kwargs, top, horizon))
+                save(seed, collect_teacher_episode(env_id, seed, env_kwargs, *settings))
         else:
             context = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(workers, mp_context=context, initializer=_collect_worker_init) as pool:
-                futures = {pool.submit(collect_teacher_episode, env_id, s, env_kwargs, top, horizon): s for s in todo}
+                futures = {pool.submit(collect_teacher_episode, env_id, s, env_kwargs, *settings): s for s in todo}
                 for future in as_completed(futures):
                     save(futures[future], future.result())
     finally:

@@ -51,30 +51,37 @@ def state_of(env):
 
 
 @pytest.mark.parametrize("horizon", [0, 2, 50])
-def test_each_value_is_the_return_of_its_slot_then_greedy_and_the_env_is_untouched(horizon):
+def test_each_value_is_the_mean_return_of_its_slot_then_greedy_and_the_env_is_untouched(horizon):
     env = views_env()
     env.reset(seed=4)
     env.step(0)
     before = state_of(env)
-    values = rollout_values(env, top=3, horizon=horizon)
+    values = rollout_values(env, (4, 1), top=3, horizon=horizon, rollouts=2)
     after = state_of(env)
     assert all(np.array_equal(a, b) for a, b in zip(before, after, strict=True))
     tried = np.flatnonzero(np.isfinite(values))
     assert list(tried) == list(np.flatnonzero(env.unwrapped.action_masks())[:3])
     for slot in tried:
-        trial = copy.deepcopy(env)
-        _, reward, terminated, truncated, _ = trial.step(int(slot))
-        expected = reward + (0.0 if terminated or truncated else greedy_rest(trial, horizon))
-        assert values[slot] == pytest.approx(expected, rel=1e-12, abs=1e-12)
+        returns = []
+        for r in range(2):
+            trial = copy.deepcopy(env)
+            trial.unwrapped.base.np_random = np.random.default_rng([4, 1, r])  # the documented stream
+            _, reward, terminated, truncated, _ = trial.step(int(slot))
+            returns.append(reward + (0.0 if terminated or truncated else greedy_rest(trial, horizon)))
+        assert values[slot] == pytest.approx(np.mean(returns), rel=1e-12, abs=1e-12)
 
 
-def test_to_the_end_slot_zero_is_worth_the_greedy_episode_return_less_nothing():
+def test_to_the_end_slot_zero_is_worth_the_greedy_episode_return_on_the_same_noise():
     env = views_env()
     env.reset(seed=9)
-    value = rollout_values(env, top=1, horizon=1000)[0]
+    value = rollout_values(env, 77, top=1, horizon=1000, rollouts=1)[0]
     fresh = views_env()
     fresh.reset(seed=9)
+    fresh.unwrapped.base.np_random = np.random.default_rng([77, 0])
     assert value == pytest.approx(greedy_rest(fresh), rel=1e-12)
+    own = views_env()
+    own.reset(seed=9)
+    assert greedy_rest(own) != pytest.approx(value, rel=1e-9)  # the episode's own noise is not what was scored
 
 
 def test_the_teacher_needs_the_auc_reward_and_sane_settings():
@@ -84,15 +91,20 @@ def test_the_teacher_needs_the_auc_reward_and_sane_settings():
         rollout_values(env)
     env = views_env()
     env.reset(seed=0)
-    for kwargs, name in (({"top": 0}, "top"), ({"horizon": -1}, "horizon"), ({"top": 1.5}, "top")):
+    for kwargs, name in (
+        ({"top": 0}, "top"),
+        ({"horizon": -1}, "horizon"),
+        ({"top": 1.5}, "top"),
+        ({"rollouts": 0}, "rollouts"),
+    ):
         with pytest.raises(ValueError, match=name):
             rollout_values(env, **kwargs)
 
 
-def test_an_episode_records_every_choice_with_its_values(tmp_path):
-    decisions = collect_teacher_episode("exactmap/ExploreViews-v0", 5, TINY, top=2, horizon=1)
+def test_an_episode_records_the_teachers_choices_with_their_values(tmp_path):
+    decisions = collect_teacher_episode("exactmap/ExploreViews-v0", 5, TINY, top=2, horizon=1, rollouts=1, decisions=3)
     n = len(decisions["action"])
-    assert n >= 1
+    assert 1 <= n <= 3
     assert decisions["obs/candidates"].shape == (n, 16 * 9) and decisions["mask"].shape == (n, 16)
     assert np.array_equal(decisions["action"], np.nanargmax(decisions["values"], axis=1))
     assert (decisions["mask"].sum(axis=1) > 1).all()  # a forced choice teaches nothing and is left out
@@ -105,7 +117,7 @@ def test_saved_episodes_are_read_back_not_run_again(tmp_path, monkeypatch):
     seeds = teacher_seeds(0, 2)
     assert seeds == [100_000, 100_001]
     first = collect_teacher_episodes(
-        tmp_path, "exactmap/ExploreViews-v0", seeds, TINY, top=2, horizon=1, progress=False
+        tmp_path, "exactmap/ExploreViews-v0", seeds, TINY, top=2, horizon=1, rollouts=1, decisions=2, progress=False
     )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["episode_100000.npz", "episode_100001.npz"]
 
@@ -114,7 +126,7 @@ def test_saved_episodes_are_read_back_not_run_again(tmp_path, monkeypatch):
 
     monkeypatch.setattr("agents.views_teacher.collect_teacher_episode", refuse)
     again = collect_teacher_episodes(
-        tmp_path, "exactmap/ExploreViews-v0", seeds, TINY, top=2, horizon=1, progress=False
+        tmp_path, "exactmap/ExploreViews-v0", seeds, TINY, top=2, horizon=1, rollouts=1, decisions=2, progress=False
     )
     assert first.keys() == again.keys()
     for key in first:
@@ -127,7 +139,10 @@ def test_the_fit_learns_a_choice_it_is_shown():
     """Label real decisions with values that favour the candidate furthest to the left; the fitted
     policy must come to take it, which it does not at the start."""
     decisions = merge_decisions(
-        [collect_teacher_episode("exactmap/ExploreViews-v0", s, TINY, top=1, horizon=0) for s in range(6)]
+        [
+            collect_teacher_episode("exactmap/ExploreViews-v0", s, TINY, top=1, horizon=0, rollouts=1, decisions=99)
+            for s in range(6)
+        ]
     )
     rows = decisions["obs/candidates"].reshape(len(decisions["action"]), 16, 9)
     left = np.where(decisions["mask"], rows[..., 1], -np.inf)
