@@ -115,7 +115,8 @@ def rollout_values(
         returns = []
         for r in range(rollouts):
             trial = copy.deepcopy(env)
-            trial.unwrapped.base.np_random = np.random.default_rng([*entropy, r])
+            copied: Any = trial.unwrapped  # an agents.views.ExploreViewsEnv
+            copied.base.np_random = np.random.default_rng([*entropy, r])
             _, reward, terminated, truncated, _ = trial.step(int(slot))
             returns.append(float(reward) + (0.0 if terminated or truncated else _greedy_return(trial, horizon)))
             trial.close()
