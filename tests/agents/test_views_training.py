@@ -12,6 +12,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import pytest
+import torch
 import yaml
 from sb3_contrib import MaskablePPO
 
@@ -19,6 +20,7 @@ import envs  # noqa: F401
 from agents.evaluation import make_agent, run_episode
 from agents.sb3 import ALGORITHMS, DEFAULT_HYPERPARAMS, POLICIES
 from agents.training import latest_checkpoint, train
+from agents.views import FEATURES
 from agents.views_agent import SHIPPED_VIEWS, ViewAgent, ViewPolicy, make_views_model, make_views_vec_env
 from agents.zoo import PACKAGED_DIR, load_zoo_hyperparams
 
@@ -163,3 +165,22 @@ def test_the_shipped_view_model_loads_and_is_checked_against_its_hash(tmp_path, 
     monkeypatch.setattr(mf, "SHIPPED_VIEWS_DIR", copy.resolve())
     with pytest.raises(ValueError, match="SHA-256"):
         ViewAgent.load(copy, env)
+
+
+def test_relative_rows_compare_each_valid_slot_with_the_others():
+    venv = make_views_vec_env("exactmap/ExploreViews-v0", 1, 0, TINY)
+    model = make_views_model(venv, seed=0, **FAST)  # new models read relative rows
+    extractor = model.policy.features_extractor
+    assert extractor.relative
+    k, f = extractor.k, len(FEATURES)
+    rows = torch.zeros(1, k, f)
+    rows[0, :3, 0] = torch.tensor([1.0, 3.0, 2.0])  # "ahead" of three valid slots
+    rows[0, :3, -1] = 1.0
+    rows[0, 3, 0] = 9.0  # an invalid slot's value takes no part
+    inputs = extractor.row_inputs(rows.flatten(1))
+    assert inputs.shape == (1, k, 3 * f)
+    assert torch.equal(inputs[0, :, :f], rows[0])
+    assert inputs[0, :3, f].tolist() == [-2.0, 0.0, -1.0]  # against the largest valid
+    assert inputs[0, :3, 2 * f].tolist() == [0.0, 2.0, 1.0]  # against the smallest valid
+    assert inputs[0, 3:, f : 2 * f].abs().sum() == 0 and inputs[0, 3:, 2 * f : 3 * f - 1].abs().sum() == 0
+    assert torch.allclose(inputs[0, :, -1], torch.arange(k) / k)  # the rank in place of a second flag
