@@ -360,10 +360,13 @@ def _imitate(
         progress=progress,
     )
     stats = fit_to_teacher(model, data, epochs=teacher["epochs"], tau=teacher["tau"], seed=seed)
+    record = {key: None if np.isnan(value) else value for key, value in stats.items()}  # NaN: nothing held out
+    write_text_atomic(run / "teacher" / "fit.json", json.dumps(record, indent=2) + "\n")
     if log is not None:
         log(
-            f"fitted to the teacher's {len(data['action'])} decisions: its slot taken in "
-            f"{stats['agreement']:.0%}, cross-entropy {stats['policy_loss']:.3f}"
+            f"fitted to the teacher's {int(stats['decisions'])} decisions (epoch {int(stats['epoch'])} kept): "
+            f"over the greedy choice, {stats['holdout_gain']:+.3f} per held-out decision "
+            f"(the teacher's own {stats['teacher_gain']:+.3f}), {stats['train_gain']:+.3f} per training decision"
         )
 
 

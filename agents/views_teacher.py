@@ -51,6 +51,7 @@ __all__ = [
     "collect_teacher_episode",
     "collect_teacher_episodes",
     "fit_to_teacher",
+    "gain_over_greedy",
     "merge_decisions",
     "rollout_values",
     "teacher_seeds",
@@ -200,59 +201,111 @@ def _soft_targets(values: np.ndarray, tau: float) -> np.ndarray:
     return weights / weights.sum(axis=1, keepdims=True)
 
 
+def gain_over_greedy(values: np.ndarray, choice: np.ndarray) -> float:
+    """Mean, over decisions, of the teacher's score of ``choice`` less slot 0's (an untried slot
+    counts as the worst tried one): what a policy making those choices gains over the greedy one,
+    by the teacher's reckoning (return units per decision)."""
+    picked = values[np.arange(len(choice)), choice]
+    picked = np.where(np.isfinite(picked), picked, np.nanmin(values, axis=1))
+    return float(np.mean(picked - values[:, 0]))
+
+
+def _subset(data: dict[str, np.ndarray], rows: np.ndarray) -> dict[str, np.ndarray]:
+    return {key: value[rows] for key, value in data.items()}
+
+
 def fit_to_teacher(
     model: Any,
     data: dict[str, np.ndarray],
-    epochs: int = 10,
+    epochs: int = 30,
     batch_size: int = 64,
     tau: float = TEACHER_DEFAULTS["tau"],
     seed: int = 0,
-    on_epoch: Callable[[int, float, float], None] | None = None,
+    holdout: int = 4,
+    on_epoch: Callable[[int, dict[str, float]], None] | None = None,
 ) -> dict[str, float]:
     """Fit ``model.policy`` (a masked view policy) to the teacher's decisions in ``data``.
 
     The action head is fitted by cross-entropy to ``softmax(values / tau)`` over the tried slots (an
     untried valid slot has target 0), the value head by squared error to the best value (the
-    teacher's estimate of the return to go). The optimiser is the policy's own. Returns the final
-    epoch's mean losses and the share of decisions where the policy's most likely slot is the
-    teacher's.
+    teacher's estimate of the return to go), with the policy's own optimiser. The decisions of
+    every ``holdout``-th episode (by seed; 0: none) are held out: after each epoch the policy's
+    choices there are scored by :func:`gain_over_greedy`, and the weights of the best epoch are
+    kept (with nothing held out, the last). Small data is easily learnt by heart here: the
+    training decisions' gain keeps rising long after the held-out one has peaked.
+
+    :return: the kept epoch's figures: ``epoch``, ``policy_loss``, ``value_loss``, ``agreement``
+        (share of training decisions where the policy's most likely slot is the teacher's),
+        ``train_gain`` and ``holdout_gain`` (:func:`gain_over_greedy` of its choices; NaN with
+        nothing held out), ``teacher_gain`` (the teacher's own on the held-out decisions) and the
+        counts ``decisions`` and ``held_out``.
     """
-    n = len(data["action"])
-    if n == 0:
+    n_all = len(data["action"])
+    if n_all == 0:
         raise ValueError("fit_to_teacher needs at least one decision")
     if not np.isfinite(tau) or tau <= 0:
         raise ValueError(f"tau must be a positive number, got {tau!r}")
+    epochs, holdout = _check_count(epochs, "epochs", 1), _check_count(holdout, "holdout", 0)
+    seeds = np.unique(data["seed"])
+    held = np.isin(data["seed"], seeds[::holdout]) if holdout and len(seeds) >= 2 else np.zeros(n_all, bool)
+    train, val = _subset(data, np.flatnonzero(~held)), _subset(data, np.flatnonzero(held))
     policy = model.policy
-    policy.set_training_mode(True)
-    targets = torch.as_tensor(_soft_targets(data["values"], tau), dtype=torch.float32)
-    best = torch.as_tensor(np.nanmax(data["values"], axis=1), dtype=torch.float32)
-    masks = data["mask"]
+    targets = torch.as_tensor(_soft_targets(train["values"], tau), dtype=torch.float32)
+    best_value = torch.as_tensor(np.nanmax(train["values"], axis=1), dtype=torch.float32)
     obs_keys = [key[4:] for key in data if key.startswith("obs/")]
     rng = np.random.default_rng(seed)
-    stats: dict[str, float] = {}
+    n = len(train["action"])
+    kept: dict[str, float] = {}
+    kept_state: dict[str, torch.Tensor] | None = None
     for epoch in range(epochs):
+        policy.set_training_mode(True)
         order = rng.permutation(n)
         sums = np.zeros(3)
         for start in range(0, n, batch_size):
             idx = order[start : start + batch_size]
-            obs, _ = policy.obs_to_tensor({key: data[f"obs/{key}"][idx] for key in obs_keys})
-            dist = policy.get_distribution(obs, action_masks=masks[idx])
+            obs, _ = policy.obs_to_tensor({key: train[f"obs/{key}"][idx] for key in obs_keys})
+            dist = policy.get_distribution(obs, action_masks=train["mask"][idx])
             logits = dist.distribution.logits
-            log_probs = torch.where(torch.as_tensor(masks[idx]), logits, torch.zeros_like(logits))
+            log_probs = torch.where(torch.as_tensor(train["mask"][idx]), logits, torch.zeros_like(logits))
             policy_loss = -(targets[idx] * log_probs).sum(dim=1).mean()
-            value_loss = F.mse_loss(policy.predict_values(obs).flatten(), best[idx])
+            value_loss = F.mse_loss(policy.predict_values(obs).flatten(), best_value[idx])
             loss = policy_loss + 0.5 * value_loss
             policy.optimizer.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), 0.5)
             policy.optimizer.step()
-            agree = (logits.argmax(dim=1).numpy() == data["action"][idx]).sum()
+            agree = (logits.argmax(dim=1).numpy() == train["action"][idx]).sum()
             sums += (policy_loss.item() * len(idx), value_loss.item() * len(idx), agree)
-        stats = {"policy_loss": sums[0] / n, "value_loss": sums[1] / n, "agreement": sums[2] / n}
+        stats = {
+            "epoch": float(epoch + 1),
+            "policy_loss": sums[0] / n,
+            "value_loss": sums[1] / n,
+            "agreement": sums[2] / n,
+            "train_gain": gain_over_greedy(train["values"], _choices(policy, train, obs_keys)),
+            "holdout_gain": gain_over_greedy(val["values"], _choices(policy, val, obs_keys)) if held.any() else np.nan,
+        }
         if on_epoch is not None:
-            on_epoch(epoch, stats["policy_loss"], stats["agreement"])
+            on_epoch(epoch, stats)
+        if not held.any() or not kept or stats["holdout_gain"] > kept["holdout_gain"]:
+            kept = stats
+            kept_state = copy.deepcopy(policy.state_dict()) if held.any() else None
+    if kept_state is not None:
+        policy.load_state_dict(kept_state)
     policy.set_training_mode(False)
-    return stats
+    teacher = gain_over_greedy(val["values"], val["action"]) if held.any() else np.nan
+    return {**kept, "teacher_gain": teacher, "decisions": float(n_all), "held_out": float(held.sum())}
+
+
+def _choices(policy: Any, data: dict[str, np.ndarray], obs_keys: list[str]) -> np.ndarray:
+    """The policy's most likely valid slot at each decision."""
+    if len(data["action"]) == 0:
+        return np.zeros(0, np.int64)
+    policy.set_training_mode(False)
+    with torch.no_grad():
+        obs, _ = policy.obs_to_tensor({key: data[f"obs/{key}"] for key in obs_keys})
+        logits = policy.get_distribution(obs, action_masks=data["mask"]).distribution.logits
+    policy.set_training_mode(True)
+    return logits.argmax(dim=1).numpy()
 
 
 def _collect_worker_init() -> None:

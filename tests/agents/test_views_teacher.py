@@ -10,6 +10,7 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 
 import envs  # noqa: F401
 from agents.training import latest_checkpoint, train
@@ -18,6 +19,7 @@ from agents.views_teacher import (
     collect_teacher_episode,
     collect_teacher_episodes,
     fit_to_teacher,
+    gain_over_greedy,
     merge_decisions,
     rollout_values,
     teacher_seeds,
@@ -135,27 +137,58 @@ def test_saved_episodes_are_read_back_not_run_again(tmp_path, monkeypatch):
         collect_teacher_episodes(tmp_path, "exactmap/ExploreViews-v0", seeds, TINY, workers=0)
 
 
-def test_the_fit_learns_a_choice_it_is_shown():
-    """Label real decisions with values that favour the candidate furthest to the left; the fitted
-    policy must come to take it, which it does not at the start."""
+@pytest.fixture(scope="module")
+def leftmost_decisions():
+    """Real decisions labelled with values that favour the candidate furthest to the left."""
     decisions = merge_decisions(
         [
             collect_teacher_episode("exactmap/ExploreViews-v0", s, TINY, top=1, horizon=0, rollouts=1, decisions=99)
-            for s in range(6)
+            for s in range(8)
         ]
     )
     rows = decisions["obs/candidates"].reshape(len(decisions["action"]), 16, 9)
     left = np.where(decisions["mask"], rows[..., 1], -np.inf)
     decisions["values"] = np.where(decisions["mask"], 10.0 * left, np.nan)
     decisions["action"] = np.argmax(left, axis=1)
+    return decisions
+
+
+def fresh_model(lr=1e-3):
     venv = make_views_vec_env("exactmap/ExploreViews-v0", 1, 0, TINY)
-    model = make_views_model(venv, seed=0, learning_rate=1e-3, **FAST)
-    start = fit_to_teacher(model, decisions, epochs=1, tau=0.05)
-    end = fit_to_teacher(model, decisions, epochs=150, tau=0.05)
+    return make_views_model(venv, seed=0, learning_rate=lr, **FAST)
+
+
+def test_the_fit_learns_a_choice_it_is_shown(leftmost_decisions):
+    model = fresh_model()
+    start = fit_to_teacher(model, leftmost_decisions, epochs=1, tau=0.05, holdout=0)
+    end = fit_to_teacher(model, leftmost_decisions, epochs=150, tau=0.05, holdout=0)
     assert end["agreement"] >= 0.9 > start["agreement"]
     assert end["policy_loss"] < start["policy_loss"]
-    with pytest.raises(ValueError, match="tau"):
-        fit_to_teacher(model, decisions, tau=0.0)
+    assert end["train_gain"] > start["train_gain"] and np.isnan(end["holdout_gain"])
+    for bad, name in (({"tau": 0.0}, "tau"), ({"epochs": 0}, "epochs"), ({"holdout": -1}, "holdout")):
+        with pytest.raises(ValueError, match=name):
+            fit_to_teacher(model, leftmost_decisions, **bad)
+
+
+def test_the_fit_keeps_the_epoch_best_on_the_held_out_episodes(leftmost_decisions):
+    model = fresh_model()
+    seen = []
+    kept = fit_to_teacher(model, leftmost_decisions, epochs=12, tau=0.05, on_epoch=lambda e, s: seen.append(s))
+    assert len(seen) == 12 and kept["holdout_gain"] == max(s["holdout_gain"] for s in seen)
+    held = np.isin(leftmost_decisions["seed"], [0, 4])  # every 4th of the seeds 0..7
+    assert kept["held_out"] == held.sum() > 0
+    val = {key: value[held] for key, value in leftmost_decisions.items()}
+    obs, _ = model.policy.obs_to_tensor({key[4:]: val[key] for key in val if key.startswith("obs/")})
+    with torch.no_grad():
+        logits = model.policy.get_distribution(obs, action_masks=val["mask"]).distribution.logits
+    assert gain_over_greedy(val["values"], logits.argmax(dim=1).numpy()) == pytest.approx(kept["holdout_gain"])
+    assert kept["teacher_gain"] == pytest.approx(gain_over_greedy(val["values"], val["action"]))
+
+
+def test_gain_over_greedy_counts_an_untried_slot_as_the_worst_tried():
+    values = np.array([[1.0, 3.0, np.nan], [2.0, 0.5, np.nan]])
+    assert gain_over_greedy(values, np.array([1, 2])) == pytest.approx((2.0 + (0.5 - 2.0)) / 2)
+    assert gain_over_greedy(values, np.array([0, 0])) == 0.0
 
 
 def test_train_fits_to_the_teacher_before_ppo_and_resumes_after_it(tmp_path):
@@ -177,8 +210,14 @@ def test_train_fits_to_the_teacher_before_ppo_and_resumes_after_it(tmp_path):
     train(run, total_steps=16, **common)
     config = json.loads((run / "config.json").read_text())
     assert config["teacher"]["episodes"] == 2 and config["teacher"]["epochs"] == 2
-    assert sorted(p.name for p in (run / "teacher").iterdir()) == ["episode_100000.npz", "episode_100001.npz"]
+    assert sorted(p.name for p in (run / "teacher").iterdir()) == [
+        "episode_100000.npz",
+        "episode_100001.npz",
+        "fit.json",
+    ]
     assert (run / "checkpoints" / "model_0_steps.zip").is_file()
+    fit = json.loads((run / "teacher" / "fit.json").read_text())
+    assert fit["decisions"] >= 1 and 1 <= fit["epoch"] <= 2
     train(run, total_steps=32, resume=True, **common)
     assert latest_checkpoint(run)[1] == 32
     with pytest.raises(ValueError, match="config differs"):
