@@ -409,7 +409,7 @@ def train(
     ray_address: str | None = None,
     teacher_episodes: int = 0,
     teacher_workers: int = 1,
-    teacher_epochs: int = 30,
+    teacher_epochs: int = 100,
 ) -> Path:
     """Train ``algo`` on ``env_id`` (through the crop of :data:`agents.sb3.CROP_KWARGS`) into ``out``.
 

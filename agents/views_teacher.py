@@ -194,6 +194,12 @@ def merge_decisions(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]
     return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
 
 
+#: The weight of the value head's squared error in the fit. The returns are tens of units (``auc_scale``
+#: times an AUC), so at SB3's usual 0.5 the value's gradient swamps the policy's in the features the
+#: two heads share (the fit's policy loss stalled at its start value for 50 epochs).
+VALUE_COEF = 0.01
+
+
 def _soft_targets(values: np.ndarray, tau: float) -> np.ndarray:
     tried = np.isfinite(values)
     shifted = np.where(tried, values - np.nanmax(values, axis=1, keepdims=True), -np.inf)
@@ -217,7 +223,7 @@ def _subset(data: dict[str, np.ndarray], rows: np.ndarray) -> dict[str, np.ndarr
 def fit_to_teacher(
     model: Any,
     data: dict[str, np.ndarray],
-    epochs: int = 30,
+    epochs: int = 100,
     batch_size: int = 64,
     tau: float = TEACHER_DEFAULTS["tau"],
     seed: int = 0,
@@ -269,7 +275,7 @@ def fit_to_teacher(
             log_probs = torch.where(torch.as_tensor(train["mask"][idx]), logits, torch.zeros_like(logits))
             policy_loss = -(targets[idx] * log_probs).sum(dim=1).mean()
             value_loss = F.mse_loss(policy.predict_values(obs).flatten(), best_value[idx])
-            loss = policy_loss + 0.5 * value_loss
+            loss = policy_loss + VALUE_COEF * value_loss
             policy.optimizer.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), 0.5)

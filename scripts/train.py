@@ -133,7 +133,10 @@ def main(argv: list[str] | None = None) -> int:
         "--teacher-workers", type=positive_int, default=1, help="local processes that collect the teacher's episodes"
     )
     teacher.add_argument(
-        "--teacher-epochs", type=positive_int, default=30, help="passes of the fit over the teacher's decisions"
+        "--teacher-epochs",
+        type=positive_int,
+        default=100,
+        help="passes of the fit over the teacher's decisions (the one best on the held-out episodes is kept)",
     )
     cluster = parser.add_argument_group("env workers on Ray (README: Parallel and distributed evaluation)")
     cluster.add_argument(
