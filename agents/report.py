@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 from pathlib import Path
@@ -32,7 +33,16 @@ from scipy import stats
 from agents.files import write_atomic, write_csv_atomic, write_text_atomic
 from agents.training import read_learning_curve
 
-__all__ = ["METRICS", "mean_curves", "plot_curves", "plot_learning_curve", "summarize", "tile_frames", "write_report"]
+__all__ = [
+    "METRICS",
+    "mean_curves",
+    "plot_curves",
+    "plot_learning_curve",
+    "plot_teacher_fit",
+    "summarize",
+    "tile_frames",
+    "write_report",
+]
 
 #: Metric -> (label, lower is better).
 METRICS: dict[str, tuple[str, bool]] = {
@@ -289,6 +299,49 @@ def tile_frames(frames: list[tuple[str, Path]], path: Path) -> Path:
         canvas.paste(im, (x, y + title_h))
     write_atomic(path, lambda tmp: canvas.save(tmp, format="PNG", optimize=True))
     return path
+
+
+def plot_teacher_fit(run_dir: str | Path) -> Path | None:
+    """``teacher/fit.png`` of a run fitted to the rollout teacher (:mod:`agents.views_teacher`): what
+    the policy's choices gain over the greedy choice, by the teacher's scores, on the training and
+    the held-out decisions after each epoch, beside the teacher's own gain; None without a fit."""
+    path = Path(run_dir) / "teacher" / "fit.csv"
+    if not path.is_file():
+        return None
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows:
+        return None
+    epoch = np.array([float(r["epoch"]) for r in rows])
+    train, held = (np.array([float(r[key] or "nan") for r in rows]) for key in ("train_gain", "holdout_gain"))
+    fit_path = path.with_name("fit.json")
+    fit = json.loads(fit_path.read_text()) if fit_path.is_file() else {}
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.axhline(0.0, color="0.3", lw=1, label="the greedy choice (slot 0)")
+    if fit.get("teacher_gain") is not None:
+        ax.axhline(fit["teacher_gain"], color="C2", ls="--", lw=1, label="the teacher, held-out decisions")
+    ax.plot(epoch, train, color="C0", label="policy, training decisions")
+    if np.isfinite(held).any():
+        ax.plot(epoch, held, color="C1", label="policy, held-out decisions")
+    if fit.get("epoch") is not None and fit.get("holdout_gain") is not None:
+        ax.plot([fit["epoch"]], [fit["holdout_gain"]], "o", color="C1", label="the epoch kept")
+    ax.set_xlabel("epoch of the fit")
+    ax.set_ylabel("gain over the greedy choice per decision\n(return units, the teacher's scores)")
+    n, held_out = fit.get("decisions"), fit.get("held_out")
+    what = f"{int(n)} decisions, {int(held_out)} held out" if n is not None and held_out is not None else ""
+    fig.suptitle(f"fit to the rollout teacher: {what}", fontsize=10, y=0.985)
+    ax.grid(alpha=0.3)
+    handles, labels = ax.get_legend_handles_labels()
+    ax.legend(handles, labels, fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, frameon=False)
+    _caption(
+        fig,
+        "A choice's gain is the teacher's score of that slot less slot 0's (an untried slot counts as the "
+        "worst tried). The held-out decisions are every 4th teacher episode's; the epoch best there is kept.",
+    )
+    fig.subplots_adjust(left=0.14, right=0.97, top=0.80, bottom=0.22)
+    out = path.with_name("fit.png")
+    _save_figure(fig, out)
+    return out
 
 
 def plot_learning_curve(run_dir: str | Path) -> Path | None:

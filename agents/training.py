@@ -43,7 +43,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalC
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from tqdm import tqdm
 
-from agents.files import write_atomic, write_text_atomic
+from agents.files import write_atomic, write_csv_atomic, write_text_atomic
 from agents.interrupt import deferred, interruption_point
 from agents.modelfiles import check_model_archive
 from agents.records import comparable, describe_settings
@@ -359,7 +359,11 @@ def _imitate(
         workers=workers,
         progress=progress,
     )
-    stats = fit_to_teacher(model, data, epochs=teacher["epochs"], tau=teacher["tau"], seed=seed)
+    history: list[dict[str, float]] = []
+    stats = fit_to_teacher(
+        model, data, epochs=teacher["epochs"], tau=teacher["tau"], seed=seed, on_epoch=lambda _, s: history.append(s)
+    )
+    write_csv_atomic(run / "teacher" / "fit.csv", list(history[0]), history)
     record = {key: None if np.isnan(value) else value for key, value in stats.items()}  # NaN: nothing held out
     write_text_atomic(run / "teacher" / "fit.json", json.dumps(record, indent=2) + "\n")
     if log is not None:
@@ -450,8 +454,15 @@ def train(
         raise ValueError(f"vec must be one of {list(VEC_KINDS)}, got {vec!r}")
     if algo in VIEW_ALGORITHMS:
         vec = "dummy"  # a view-step runs one slot's planner in Python: there is no native batch of them
+    if (
+        not isinstance(total_steps, int)
+        or isinstance(total_steps, bool)
+        or total_steps < (0 if teacher_episodes else 1)
+    ):
+        raise ValueError(
+            f"total_steps must be a positive integer (0 with teacher_episodes: the fit alone), got {total_steps!r}"
+        )
     for name, value in (
-        ("total_steps", total_steps),
         ("checkpoint_every", checkpoint_every),
         ("eval_every", eval_every),
         ("eval_episodes", eval_episodes),
@@ -525,6 +536,10 @@ def train(
         if teacher:
             _imitate(model, run, env_id, env_kwargs, seed, teacher, teacher_workers, progress, log)
             _save_checkpoint(model, run, algo)  # step 0: a resume starts PPO from the fitted policy
+            if total_steps == 0:  # the fit alone: the fitted policy is the model
+                venv.close()
+                eval_env.close()
+                return write_atomic(run / "model.zip", model.save)
     else:
         path, done = checkpoint
         if log is not None:

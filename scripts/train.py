@@ -42,7 +42,7 @@ from agents.cli import (
     say,
 )
 from agents.interrupt import interruptible
-from agents.report import plot_learning_curve
+from agents.report import plot_learning_curve, plot_teacher_fit
 from agents.sb3 import ALGORITHMS, POLICIES
 from agents.training import train
 from agents.zoo import load_zoo_hyperparams
@@ -83,9 +83,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--steps",
-        type=positive_int,
+        type=nonnegative_int,
         default=None,
-        help="total env steps, over all envs (None: the --hyperparams entry's n_timesteps, else 300000)",
+        help="total env steps, over all envs (None: the --hyperparams entry's n_timesteps, else 300000; "
+        "0 with --teacher-episodes: the fit to the teacher alone)",
     )
     parser.add_argument(
         "--n-envs", type=positive_int, default=None, help="envs stepped together (None: the entry's n_envs, else 8)"
@@ -171,7 +172,11 @@ def main(argv: list[str] | None = None) -> int:
             entry = load_zoo_hyperparams(args.hyperparams, args.env, ALGORITHMS[args.algo], POLICIES[args.algo])
         except (ValueError, FileNotFoundError) as err:
             parser.error(f"--hyperparams: {err}")
-        hyperparams, steps, n_envs = entry.hyperparams, steps or entry.n_timesteps, n_envs or entry.n_envs
+        hyperparams, steps, n_envs = (
+            entry.hyperparams,
+            entry.n_timesteps if steps is None else steps,
+            n_envs or entry.n_envs,
+        )
     vec, workers = args.vec, None
     if args.backend == "ray":
         vec, workers, n_envs = "ray", *ray_layout(parser, args, n_envs)
@@ -183,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
             args.out,
             env_id=args.env,
             algo=args.algo,
-            total_steps=steps or 300_000,
+            total_steps=300_000 if steps is None else steps,
             n_envs=n_envs or 8,
             seed=args.seed,
             env_kwargs=env_kwargs,
@@ -206,10 +211,12 @@ def main(argv: list[str] | None = None) -> int:
         )
     except (ValueError, TypeError, FileExistsError, FileNotFoundError, gym.error.Error) as err:
         parser.error(str(err))
-    plot = plot_learning_curve(args.out)
+    plot, fit = plot_learning_curve(args.out), plot_teacher_fit(args.out)
     print(f"model: {model}")
     if plot is not None:
         print(f"learning curve: {plot}")
+    if fit is not None:
+        print(f"fit to the teacher: {fit}")
     return 0
 
 

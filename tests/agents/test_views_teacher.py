@@ -239,3 +239,20 @@ def test_train_refuses_teacher_settings_it_cannot_use(tmp_path, kwargs, message)
     with pytest.raises(ValueError, match=message):
         train(tmp_path / "run", total_steps=16, progress=False, log=None, **settings)
     assert not (tmp_path / "run").exists()
+
+
+def test_train_py_fits_to_the_teacher_alone_with_zero_steps_and_plots_the_fit(tmp_path, capsys):
+    from tests.agents.test_views_training import train_main
+
+    run = tmp_path / "run"
+    argv = ["--env", "exactmap/ExploreViews-v0", "--algo", "maskable-ppo", "--env-kwargs", json.dumps(TINY)]
+    argv += ["--steps", "0", "--teacher-episodes", "2", "--teacher-epochs", "3", "--out", str(run), "--no-progress"]
+    assert train_main(argv) == 0
+    assert (run / "model.zip").is_file() and (run / "checkpoints" / "model_0_steps.zip").is_file()
+    assert not (run / "learning_curve.csv").exists()  # no PPO, no evaluations
+    fit = (run / "teacher" / "fit.csv").read_text().splitlines()
+    assert fit[0].startswith("epoch,") and len(fit) == 4
+    assert (run / "teacher" / "fit.png").is_file()
+    assert "fit to the teacher:" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="total_steps"):
+        train(tmp_path / "other", total_steps=0, env_id="exactmap/ExploreViews-v0", algo="maskable-ppo", log=None)
