@@ -213,6 +213,7 @@ def test_train_fits_to_the_teacher_before_ppo_and_resumes_after_it(tmp_path):
     assert sorted(p.name for p in (run / "teacher").iterdir()) == [
         "episode_100000.npz",
         "episode_100001.npz",
+        "fit.csv",
         "fit.json",
     ]
     assert (run / "checkpoints" / "model_0_steps.zip").is_file()
