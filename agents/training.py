@@ -361,7 +361,13 @@ def _imitate(
     )
     history: list[dict[str, float]] = []
     stats = fit_to_teacher(
-        model, data, epochs=teacher["epochs"], tau=teacher["tau"], seed=seed, on_epoch=lambda _, s: history.append(s)
+        model,
+        data,
+        epochs=teacher["epochs"],
+        tau=teacher["tau"],
+        seed=seed,
+        learning_rate=teacher["learning_rate"],
+        on_epoch=lambda _, s: history.append(s),
     )
     write_csv_atomic(run / "teacher" / "fit.csv", list(history[0]), history)
     record = {key: None if np.isnan(value) else value for key, value in stats.items()}  # NaN: nothing held out

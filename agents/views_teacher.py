@@ -64,6 +64,7 @@ TEACHER_DEFAULTS: dict[str, Any] = {
     "rollouts": 4,  # rollouts per slot, each on its own noise (shared by the slots)
     "decisions": 4,  # the teacher's decisions per episode (the first ones); greedy after them
     "tau": 0.25,  # temperature of the soft target, in units of the return (auc_scale x AUC)
+    "learning_rate": 1e-3,  # of the fit (PPO's own after it is untouched)
 }
 
 
@@ -228,13 +229,15 @@ def fit_to_teacher(
     tau: float = TEACHER_DEFAULTS["tau"],
     seed: int = 0,
     holdout: int = 4,
+    learning_rate: float = TEACHER_DEFAULTS["learning_rate"],
     on_epoch: Callable[[int, dict[str, float]], None] | None = None,
 ) -> dict[str, float]:
     """Fit ``model.policy`` (a masked view policy) to the teacher's decisions in ``data``.
 
     The action head is fitted by cross-entropy to ``softmax(values / tau)`` over the tried slots (an
     untried valid slot has target 0), the value head by squared error to the best value (the
-    teacher's estimate of the return to go), with the policy's own optimiser. The decisions of
+    teacher's estimate of the return to go), with the policy's own optimiser at ``learning_rate``
+    (set back to what it was afterwards). The decisions of
     every ``holdout``-th episode (by seed; 0: none) are held out: after each epoch the policy's
     choices there are scored by :func:`gain_over_greedy`, and the weights of the best epoch are
     kept (with nothing held out, the last). Small data is easily learnt by heart here: the
@@ -252,6 +255,8 @@ def fit_to_teacher(
     if not np.isfinite(tau) or tau <= 0:
         raise ValueError(f"tau must be a positive number, got {tau!r}")
     epochs, holdout = _check_count(epochs, "epochs", 1), _check_count(holdout, "holdout", 0)
+    if not np.isfinite(learning_rate) or learning_rate <= 0:
+        raise ValueError(f"learning_rate must be a positive number, got {learning_rate!r}")
     seeds = np.unique(data["seed"])
     held = np.isin(data["seed"], seeds[::holdout]) if holdout and len(seeds) >= 2 else np.zeros(n_all, bool)
     train, val = _subset(data, np.flatnonzero(~held)), _subset(data, np.flatnonzero(held))
@@ -263,6 +268,9 @@ def fit_to_teacher(
     n = len(train["action"])
     kept: dict[str, float] = {}
     kept_state: dict[str, torch.Tensor] | None = None
+    rates = [group["lr"] for group in policy.optimizer.param_groups]
+    for group in policy.optimizer.param_groups:
+        group["lr"] = learning_rate
     for epoch in range(epochs):
         policy.set_training_mode(True)
         order = rng.permutation(n)
@@ -295,6 +303,8 @@ def fit_to_teacher(
         if not held.any() or not kept or stats["holdout_gain"] > kept["holdout_gain"]:
             kept = stats
             kept_state = copy.deepcopy(policy.state_dict()) if held.any() else None
+    for group, rate in zip(policy.optimizer.param_groups, rates, strict=True):
+        group["lr"] = rate
     if kept_state is not None:
         policy.load_state_dict(kept_state)
     policy.set_training_mode(False)

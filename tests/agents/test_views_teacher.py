@@ -153,9 +153,9 @@ def leftmost_decisions():
     return decisions
 
 
-def fresh_model(lr=1e-3):
+def fresh_model():
     venv = make_views_vec_env("exactmap/ExploreViews-v0", 1, 0, TINY)
-    return make_views_model(venv, seed=0, learning_rate=lr, **FAST)
+    return make_views_model(venv, seed=0, **FAST)
 
 
 def test_the_fit_learns_a_choice_it_is_shown(leftmost_decisions):
@@ -165,7 +165,13 @@ def test_the_fit_learns_a_choice_it_is_shown(leftmost_decisions):
     assert end["agreement"] >= 0.9 > start["agreement"]
     assert end["policy_loss"] < start["policy_loss"]
     assert end["train_gain"] > start["train_gain"] and np.isnan(end["holdout_gain"])
-    for bad, name in (({"tau": 0.0}, "tau"), ({"epochs": 0}, "epochs"), ({"holdout": -1}, "holdout")):
+    assert [g["lr"] for g in model.policy.optimizer.param_groups] == [3e-4]  # PPO's rate, as before the fit
+    for bad, name in (
+        ({"tau": 0.0}, "tau"),
+        ({"epochs": 0}, "epochs"),
+        ({"holdout": -1}, "holdout"),
+        ({"learning_rate": 0.0}, "learning_rate"),
+    ):
         with pytest.raises(ValueError, match=name):
             fit_to_teacher(model, leftmost_decisions, **bad)
 
