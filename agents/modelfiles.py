@@ -44,7 +44,7 @@ SHIPPED_MODEL_SHA256 = "5b5e81800e596c92826a6522193f6414914de5c8d60d06836f6f02dd
 #: The view agent's model shipped with the package (what ``--agents ppo-views`` loads).
 SHIPPED_VIEWS_DIR = Path(__file__).resolve().parent / "models" / "ppo-views"
 #: SHA-256 of its ``model.zip``, recorded when it was trained.
-SHIPPED_VIEWS_SHA256 = "2ee8444ee87bb12e0b200d0a021d9661be59ed9c92db9b3590343bced15d83ac"
+SHIPPED_VIEWS_SHA256 = "84de856fa4b92be29f453410737f3812352dcd5dda4836aa28fa0074200c103d"
 #: ``config.json`` is a few hundred bytes; anything above this is not one.
 MAX_CONFIG_BYTES = 1 << 20
 #: The uncompressed size a model archive may claim (the shipped one is 2.2 MB).
