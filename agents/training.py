@@ -358,6 +358,7 @@ def _imitate(
         decisions=teacher["decisions"],
         workers=workers,
         progress=progress,
+        log=log,
     )
     history: list[dict[str, float]] = []
     stats = fit_to_teacher(

@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import copy
 import multiprocessing
+import os
+import zipfile
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -348,23 +350,27 @@ def collect_teacher_episodes(
     decisions: int = TEACHER_DEFAULTS["decisions"],
     workers: int = 1,
     progress: bool = True,
+    log: Callable[[str], None] | None = None,
 ) -> dict[str, np.ndarray]:
     """The teacher's decisions of one episode per seed, each saved to ``folder/episode_<seed>.npz``
     as it finishes (atomically) and read back from there when present, so an interrupted
-    collection continues where it stopped. ``workers`` > 1 runs the episodes in that many local
-    processes (spawned, one thread each)."""
+    collection continues where it stopped (a file there that is not a teacher episode is set
+    aside as ``.damaged``, said to ``log``, and its episode run again). ``workers`` > 1 runs the
+    episodes in that many local processes (spawned, one thread each)."""
     if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     path = {seed: out / f"episode_{seed}.npz" for seed in seeds}
-    todo = [seed for seed in seeds if not path[seed].is_file()]
+    saved = {seed: _read_episode(path[seed], log) for seed in seeds if path[seed].is_file()}
+    todo = [seed for seed in seeds if saved.get(seed) is None]
     settings = (top, horizon, rollouts, decisions)
     bar = tqdm(total=len(seeds), initial=len(seeds) - len(todo), desc="teacher episodes", disable=not progress)
 
-    def save(seed: int, decisions: dict[str, Any]) -> None:  # Any: numpy's stubs read a key as allow_pickle
+    def save(seed: int, episode: dict[str, Any]) -> None:  # Any: numpy's stubs read a key as allow_pickle
         with deferred():
-            write_atomic(path[seed], lambda tmp: np.savez_compressed(tmp, **decisions))
+            write_atomic(path[seed], lambda tmp: np.savez_compressed(tmp, **episode))
+        saved[seed] = episode
         bar.update(1)
 
     try:
@@ -379,8 +385,26 @@ def collect_teacher_episodes(
                     save(futures[future], future.result())
     finally:
         bar.close()
-    parts = []
-    for seed in seeds:
-        with np.load(path[seed]) as saved:
-            parts.append({key: saved[key] for key in saved.files})
-    return merge_decisions(parts)
+    return merge_decisions([episode for seed in seeds if (episode := saved[seed]) is not None])
+
+
+#: The arrays of a saved teacher episode.
+_EPISODE_KEYS = {"obs/crop", "obs/overview", "obs/candidates", "mask", "values", "action", "seed"}
+
+
+def _read_episode(path: Path, log: Callable[[str], None] | None) -> dict[str, np.ndarray] | None:
+    """A saved teacher episode, or None (after setting it aside as ``<name>.damaged``) when it is
+    not one: cut short, not an archive, or without the arrays of one, of unequal lengths."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            episode = {key: archive[key] for key in archive.files}
+        lengths = {len(value) for value in episode.values()}
+        if set(episode) != _EPISODE_KEYS or len(lengths) != 1:
+            raise ValueError(f"arrays {sorted(episode)} of lengths {sorted(lengths)}")
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+        aside = path.with_name(path.name + ".damaged")
+        os.replace(path, aside)
+        if log is not None:
+            log(f"{path} is not a teacher episode ({type(err).__name__}: {err}); set aside as {aside.name}, run again")
+        return None
+    return episode

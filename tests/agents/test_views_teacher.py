@@ -263,3 +263,34 @@ def test_train_py_fits_to_the_teacher_alone_with_zero_steps_and_plots_the_fit(tm
     assert "fit to the teacher:" in capsys.readouterr().out
     with pytest.raises(ValueError, match="total_steps"):
         train(tmp_path / "other", total_steps=0, env_id="exactmap/ExploreViews-v0", algo="maskable-ppo", log=None)
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        lambda p: p.write_bytes(p.read_bytes()[: len(p.read_bytes()) // 2]),  # cut short
+        lambda p: p.write_text("not an archive"),
+        lambda p: np.savez(p, action=np.zeros(3, np.int64)),  # an archive, not of an episode
+    ],
+    ids=["cut-short", "not-an-archive", "other-arrays"],
+)
+def test_a_damaged_saved_episode_is_set_aside_and_run_again(tmp_path, damage):
+    seeds = [100_000]
+    settings = dict(top=2, horizon=1, rollouts=1, decisions=2, progress=False)
+    first = collect_teacher_episodes(tmp_path, "exactmap/ExploreViews-v0", seeds, TINY, **settings)
+    damage(tmp_path / "episode_100000.npz")
+    said = []
+    again = collect_teacher_episodes(tmp_path, "exactmap/ExploreViews-v0", seeds, TINY, log=said.append, **settings)
+    assert (tmp_path / "episode_100000.npz.damaged").is_file() and (tmp_path / "episode_100000.npz").is_file()
+    assert len(said) == 1 and "episode_100000.npz is not a teacher episode" in said[0]
+    for key in first:
+        np.testing.assert_array_equal(first[key], again[key])
+
+
+def test_workers_collect_the_same_episodes(tmp_path):
+    seeds = [100_000, 100_001]
+    settings = dict(top=2, horizon=1, rollouts=1, decisions=2, progress=False)
+    alone = collect_teacher_episodes(tmp_path / "one", "exactmap/ExploreViews-v0", seeds, TINY, **settings)
+    two = collect_teacher_episodes(tmp_path / "two", "exactmap/ExploreViews-v0", seeds, TINY, workers=2, **settings)
+    for key in alone:
+        np.testing.assert_array_equal(alone[key], two[key])
