@@ -10,7 +10,10 @@ A run folder holds:
   partial rollout (at most ``n_steps * n_envs`` steps);
 - ``eval/evaluations.npz`` and ``best_model.zip``: SB3's evaluation callback on a separately seeded env;
 - ``learning_curve.csv``: every evaluation (timesteps, mean and std of the episode return);
-- ``model.zip``: the final model (and, for DQN, ``replay_buffer.pkl``).
+- ``model.zip``: the final model (and, for DQN, ``replay_buffer.pkl``);
+- ``teacher/`` (a view-level run with ``teacher_episodes``): the rollout teacher's episodes
+  (``episode_<seed>.npz``, :mod:`agents.views_teacher`), ``fit.csv`` (every epoch of the fit to
+  them), ``fit.json`` (the epoch kept) and the fitted policy as ``checkpoints/model_0_steps.zip``.
 
 Checkpoints and run files are written atomically (:mod:`ism.files`), and SIGINT and SIGTERM are
 held while SB3's callbacks save (:func:`agents.interrupt.deferred`), so an interrupted session
