@@ -95,7 +95,15 @@ def test_run_json_is_written_with_the_first_episode(tmp_path, monkeypatch):
     "script, defaults",
     [
         ("evaluate", ["(default: 20)", "(default: results/default)", "(default: exactmap/Explore-v0)"]),
-        ("train", ["the fit to the teacher alone) (default: None)", "(default: runs/ppo)", "(default: 50000)", "(default: native)"]),
+        (
+            "train",
+            [
+                "the fit to the teacher alone) (default: None)",
+                "(default: runs/ppo)",
+                "(default: 50000)",
+                "(default: native)",
+            ],
+        ),
         ("map_log", ["(default: 0.05)", "(default: exact,logodds)", "(default: results/logs)"]),
         ("reproduce_paper", ["(default: results/paper)", "(default: 0)"]),
         ("benchmark", ["(default: False)"]),
