@@ -123,26 +123,24 @@ def say(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def positive_int(text: str) -> int:
-    """An integer >= 1; underscores are allowed (``500_000``)."""
+def _int_at_least(text: str, least: int, what: str) -> int:
     try:
         value = int(text.replace("_", ""))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+        raise argparse.ArgumentTypeError(f"must be a {what} integer, got {text!r}") from None
+    if value < least:
+        raise argparse.ArgumentTypeError(f"must be a {what} integer, got {text}")
     return value
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1; underscores are allowed (``500_000``)."""
+    return _int_at_least(text, 1, "positive")
 
 
 def nonnegative_int(text: str) -> int:
     """An integer >= 0; underscores are allowed."""
-    try:
-        value = int(text.replace("_", ""))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text}")
-    return value
+    return _int_at_least(text, 0, "non-negative")
 
 
 def positive_float(text: str) -> float:

@@ -60,7 +60,7 @@ from agents.sb3 import (
     ray_env_workers,
 )
 from agents.views_agent import VIEW_ALGORITHMS, make_views_model, make_views_vec_env
-from agents.views_teacher import TEACHER_DEFAULTS, collect_teacher_episodes, fit_to_teacher, teacher_seeds
+from agents.views_teacher import TEACHER_DEFAULTS, check_count, collect_teacher_episodes, fit_to_teacher, teacher_seeds
 from envs.mapfiles import describe_map_source
 
 __all__ = [
@@ -322,13 +322,9 @@ def _teacher_settings(
     algo: str, env_kwargs: dict[str, Any] | None, episodes: int, workers: int, epochs: int
 ) -> dict[str, Any] | None:
     """The teacher's part of ``config.json`` (None without a teacher); refuses settings it cannot use."""
-    for name, value, least in (
-        ("teacher_episodes", episodes, 0),
-        ("teacher_workers", workers, 1),
-        ("teacher_epochs", epochs, 1),
-    ):
-        if not isinstance(value, int) or isinstance(value, bool) or value < least:
-            raise ValueError(f"{name} must be an integer of at least {least}, got {value!r}")
+    check_count(episodes, "teacher_episodes", 0)
+    check_count(workers, "teacher_workers", 1)
+    check_count(epochs, "teacher_epochs", 1)
     if episodes == 0:
         return None
     if algo not in VIEW_ALGORITHMS:

@@ -47,9 +47,11 @@ from tqdm import tqdm
 import envs  # noqa: F401  (registers the ids)
 from agents.files import write_atomic
 from agents.interrupt import deferred
+from agents.views import FEATURES
 
 __all__ = [
     "TEACHER_DEFAULTS",
+    "check_count",
     "collect_teacher_episode",
     "collect_teacher_episodes",
     "fit_to_teacher",
@@ -89,7 +91,8 @@ def _greedy_return(env: gym.Env, horizon: int) -> float:
     return total - view._auc_reward(0.0, view._info["region_entropy_bits"], True)
 
 
-def _check_count(value: Any, name: str, least: int) -> int:
+def check_count(value: Any, name: str, least: int) -> int:
+    """``value`` as an int of at least ``least``, or a ValueError naming ``name`` (bools refused)."""
     if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < least:
         raise ValueError(f"{name} must be an integer of at least {least}, got {value!r}")
     return int(value)
@@ -111,8 +114,8 @@ def rollout_values(
     :param rollouts: rollouts per slot; the score is their mean return.
     """
     view = _check_auc_env(env)
-    top, horizon = _check_count(top, "top", 1), _check_count(horizon, "horizon", 0)
-    rollouts = _check_count(rollouts, "rollouts", 1)
+    top, horizon = check_count(top, "top", 1), check_count(horizon, "horizon", 0)
+    rollouts = check_count(rollouts, "rollouts", 1)
     entropy = tuple(np.atleast_1d(np.asarray(noise_seed, dtype=np.int64)).tolist())
     values = np.full(view.action_space.n, np.nan)
     for slot in np.flatnonzero(view.action_masks())[:top]:
@@ -145,7 +148,7 @@ def collect_teacher_episode(
     slot) and ``seed``. A decision with one valid slot is the greedy one and not recorded (there is
     nothing to learn from it).
     """
-    decisions = _check_count(decisions, "decisions", 1)
+    decisions = check_count(decisions, "decisions", 1)
     env = gym.make(env_id, **(env_kwargs or {}))
     try:
         obs, _ = env.reset(seed=seed)
@@ -181,7 +184,7 @@ def collect_teacher_episode(
 def _row_shape(space: Any, key: str) -> tuple[int, ...]:
     if key.startswith("obs/"):
         return tuple(space[key[4:]].shape)
-    return () if key == "action" else (space["candidates"].shape[0] // 9,)
+    return () if key == "action" else (space["candidates"].shape[0] // len(FEATURES),)
 
 
 def _row_dtype(space: Any, key: str) -> Any:
@@ -256,7 +259,7 @@ def fit_to_teacher(
         raise ValueError("fit_to_teacher needs at least one decision")
     if not np.isfinite(tau) or tau <= 0:
         raise ValueError(f"tau must be a positive number, got {tau!r}")
-    epochs, holdout = _check_count(epochs, "epochs", 1), _check_count(holdout, "holdout", 0)
+    epochs, holdout = check_count(epochs, "epochs", 1), check_count(holdout, "holdout", 0)
     if not np.isfinite(learning_rate) or learning_rate <= 0:
         raise ValueError(f"learning_rate must be a positive number, got {learning_rate!r}")
     seeds = np.unique(data["seed"])
@@ -357,8 +360,7 @@ def collect_teacher_episodes(
     collection continues where it stopped (a file there that is not a teacher episode is set
     aside as ``.damaged``, said to ``log``, and its episode run again). ``workers`` > 1 runs the
     episodes in that many local processes (spawned, one thread each)."""
-    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
-        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    workers = check_count(workers, "workers", 1)
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     path = {seed: out / f"episode_{seed}.npz" for seed in seeds}

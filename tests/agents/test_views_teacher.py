@@ -24,9 +24,9 @@ from agents.views_teacher import (
     rollout_values,
     teacher_seeds,
 )
+from tests.agents.test_views_training import FAST, short_run
 
 TINY = {"map_kwargs": {"shape": (32, 32)}, "max_steps": 60, "reward": "auc"}
-FAST = {"n_steps": 8, "batch_size": 16, "n_epochs": 1}
 
 
 def views_env(**extra):
@@ -199,20 +199,7 @@ def test_gain_over_greedy_counts_an_untried_slot_as_the_worst_tried():
 
 def test_train_fits_to_the_teacher_before_ppo_and_resumes_after_it(tmp_path):
     run = tmp_path / "run"
-    common = dict(
-        env_id="exactmap/ExploreViews-v0",
-        algo="maskable-ppo",
-        n_envs=2,
-        env_kwargs=TINY,
-        hyperparams=FAST,
-        checkpoint_every=16,
-        eval_every=16,
-        eval_episodes=1,
-        progress=False,
-        log=None,
-        teacher_episodes=2,
-        teacher_epochs=2,
-    )
+    common = short_run(TINY, teacher_episodes=2, teacher_epochs=2)
     train(run, total_steps=16, **common)
     config = json.loads((run / "config.json").read_text())
     assert config["teacher"]["episodes"] == 2 and config["teacher"]["epochs"] == 2

@@ -39,20 +39,26 @@ TINY = {"map_kwargs": {"shape": (32, 32)}, "max_steps": 60}
 FAST = {"n_steps": 8, "batch_size": 16, "n_epochs": 1}
 
 
-def test_a_short_run_checkpoints_resumes_and_loads_as_an_agent(tmp_path):
-    run = tmp_path / "run"
-    common = dict(
+def short_run(env_kwargs, **extra):
+    """train()'s settings of a short maskable-ppo run on a tiny view env."""
+    return dict(
         env_id="exactmap/ExploreViews-v0",
         algo="maskable-ppo",
         n_envs=2,
-        env_kwargs=TINY,
+        env_kwargs=env_kwargs,
         hyperparams=FAST,
         checkpoint_every=16,
         eval_every=16,
         eval_episodes=1,
         progress=False,
         log=None,
+        **extra,
     )
+
+
+def test_a_short_run_checkpoints_resumes_and_loads_as_an_agent(tmp_path):
+    run = tmp_path / "run"
+    common = short_run(TINY)
     train(run, total_steps=32, **common)
     config = json.loads((run / "config.json").read_text())
     assert config["algo"] == "maskable-ppo" and config["vec"] == "dummy"
