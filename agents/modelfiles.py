@@ -40,7 +40,7 @@ __all__ = [
 #: The model shipped with the package (what ``--agents ppo`` loads).
 SHIPPED_MODEL_DIR = Path(__file__).resolve().parent / "models" / "ppo-explore-v0"
 #: SHA-256 of the shipped ``model.zip``, recorded when it was trained.
-SHIPPED_MODEL_SHA256 = "5b5e81800e596c92826a6522193f6414914de5c8d60d06836f6f02dd877d0738"
+SHIPPED_MODEL_SHA256 = "e4d6d3680228c0b8968d3078ca16436ae9d16ac2432147792c6c116cca694dfa"
 #: The view agent's model shipped with the package (what ``--agents ppo-views`` loads).
 SHIPPED_VIEWS_DIR = Path(__file__).resolve().parent / "models" / "ppo-views"
 #: SHA-256 of its ``model.zip``, recorded when it was trained.

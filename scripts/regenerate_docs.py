@@ -1,6 +1,6 @@
 """Regenerate the figures and tables under docs/ that the README shows (a separate step on purpose).
 
-    python scripts/regenerate_docs.py [--only paper,logs,default,explore-v0,dungeon,views] [--dry-run]
+    python scripts/regenerate_docs.py [--only paper,logs,default,explore-v0,dungeon,views] [--workers N] [--dry-run]
 
 The README's own commands write into ``results/``; this script is the one place that writes into
 ``docs/``. Each job runs the README's command into ``results/`` (so an interrupted job resumes:
@@ -17,7 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from agents.cli import ArgumentParser, HelpFormatter, say
+from agents.cli import ArgumentParser, HelpFormatter, positive_int, say
 from agents.interrupt import interruptible
 from envs.data import data_dir
 
@@ -81,6 +81,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--only", default=None, help="comma-separated jobs (paper, logs, default, explore-v0, dungeon, views)"
     )
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=1,
+        help="passed to every evaluate.py job: its episodes run in N local processes (the results do not depend on it)",
+    )
     parser.add_argument("--dry-run", action="store_true", help="print the commands and copies, run nothing")
     args = parser.parse_args(argv)
     table = jobs(data_dir())
@@ -90,6 +96,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--only takes names from {list(table)}, got {args.only!r}")
     for job in chosen:
         for command, copies in table[job]:
+            if command[0] == "evaluate.py" and args.workers > 1:
+                command = [*command, "--workers", str(args.workers)]
             line = shlex.join(["python", f"scripts/{command[0]}", *command[1:]])
             say(f"[{job}] {line}")
             if not args.dry_run:
