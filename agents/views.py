@@ -68,7 +68,10 @@ candidates) are seeded with the same seed, as the evaluation harness seeds an ag
 
 **Two map sources.** ``mix_with={"base_id": ..., **settings}`` adds a second base env (e.g.
 ``ExploreFolder-v0`` with the DungeonMaps beside the generated rooms of ``Explore-v0``): a reset
-with seed ``s`` uses base ``s mod 2``, and each unseeded reset the other one. The observation does
+with seed ``s`` uses the second base when ``s mod mix_every == mix_every - 1`` (default 2: every
+odd seed), and unseeded resets use it once in every ``mix_every``. A larger ``mix_every`` gives the
+second source a smaller share (5: one episode in five), for a source whose episodes cost more.
+An unseeded reset counts on from the last reset's seed. The observation does
 not depend on the map's size, so one policy learns on both; the reset options go to the base in use.
 """
 
@@ -426,6 +429,8 @@ class ExploreViewsEnv(gym.Env):
     :param overview_size: side of the ``"overview"`` image.
     :param reward: ``"entropy"`` or ``"auc"`` (:data:`VIEW_REWARDS`, module docstring).
     :param auc_scale: ``reward="auc"``: the return is ``-auc_scale`` times the episode's AUC (plus a constant).
+    :param mix_with: a second base env, ``{"base_id": ..., **its settings}`` (module docstring).
+    :param mix_every: one reset in ``mix_every`` uses ``mix_with``'s base (module docstring).
     :param settings: every other keyword goes to ``gymnasium.make(base_id, ...)``.
     """
 
@@ -443,6 +448,7 @@ class ExploreViewsEnv(gym.Env):
         crop_size: int = VIEW_DEFAULTS["crop_size"],
         overview_size: int = VIEW_DEFAULTS["overview_size"],
         mix_with: dict[str, Any] | None = None,
+        mix_every: int = 2,
         reward: str = VIEW_DEFAULTS["reward"],
         auc_scale: float = VIEW_DEFAULTS["auc_scale"],
         **settings: Any,
@@ -464,6 +470,9 @@ class ExploreViewsEnv(gym.Env):
             "overview_size": overview_size,
         }
         sources = [(base_id, settings)]
+        self.mix_every = check_positive_int(mix_every, "mix_every")
+        if self.mix_every < 2:
+            raise ValueError(f"mix_every must be an integer of at least 2, got {mix_every!r}")
         if mix_with is not None:
             if not isinstance(mix_with, dict) or "base_id" not in mix_with:
                 raise ValueError(f"mix_with must be a dict with a 'base_id' and that env's settings, got {mix_with!r}")
@@ -486,6 +495,7 @@ class ExploreViewsEnv(gym.Env):
         self._info: dict[str, Any] = {}
         self._seeds = np.random.default_rng()
         self.invalid_actions = 0
+        self._turn = 0  # the last reset's seed, or its place after the last seeded one
 
     @property
     def base(self) -> ActiveMappingEnv:
@@ -511,7 +521,10 @@ class ExploreViewsEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         """Reset the base env (same seed and options) and the driver (same seed); the first decision's observation."""
         super().reset(seed=seed)
-        source = seed % len(self.bases) if seed is not None else (self.source + 1) % len(self.bases)
+        # An unseeded reset takes the turn after the last one: with mix_every 2, the other source.
+        turn = seed if seed is not None else self._turn + 1
+        self._turn = turn
+        source = int(len(self.bases) > 1 and turn % self.mix_every == self.mix_every - 1)
         base_obs, info = self.bases[source].reset(seed=seed, options=options)
         self.source = source
         if seed is not None:

@@ -134,13 +134,31 @@ def move_kernel(
 @njit(cache=True, error_model="numpy")
 def _fits_cells(occ_flat: np.ndarray, geometry: tuple, radius: float, out: np.ndarray) -> None:
     rows, cols, ox, oy, res = geometry
+    # capsule_hits at a cell centre reads cells within floor(0.5 + radius / res) of it; one more
+    # absorbs its rounding. Where that box is inside the grid and holds no obstacle (a summed-area
+    # count says so in O(1)), the disk fits without the exact test.
+    k = int(math.floor(0.5 + radius / res)) + 1
+    counts = np.zeros((rows + 1, cols + 1), dtype=np.int32)
+    for row in range(rows):
+        for col in range(cols):
+            counts[row + 1, col + 1] = (
+                counts[row, col + 1] + counts[row + 1, col] - counts[row, col] + occ_flat[row * cols + col]
+            )
     for row in range(rows):
         y = oy + (row + 0.5) * res
+        r0, r1 = row - k, row + k + 1
         for col in range(cols):
+            i = row * cols + col
+            if occ_flat[i]:
+                out[i] = False
+                continue
+            c0, c1 = col - k, col + k + 1
+            if r0 >= 0 and c0 >= 0 and r1 <= rows and c1 <= cols:
+                if counts[r1, c1] - counts[r0, c1] - counts[r1, c0] + counts[r0, c0] == 0:
+                    out[i] = True
+                    continue
             x = ox + (col + 0.5) * res
-            out[row * cols + col] = not occ_flat[row * cols + col] and not capsule_hits(
-                occ_flat, geometry, x, y, x, y, radius
-            )
+            out[i] = not capsule_hits(occ_flat, geometry, x, y, x, y, radius)
 
 
 def fits_mask(grid_map: GridMap, radius_m: float) -> np.ndarray:

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from envs.generators import maze_map
 from envs.maps import GridMap, draw_start
-from envs.robot import disk_fits, move, segment_box_dist2
+from envs.robot import disk_fits, fits_mask, move, segment_box_dist2
 
 coord = st.floats(-3.0, 3.0, allow_nan=False)
 
@@ -112,3 +112,21 @@ def test_random_drives_never_overlap_an_obstacle_along_the_whole_path(seed):
             assert not disk_overlaps(m, mid[0], mid[1], radius)
         pose = new
     assert moved > 100
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_fits_mask_equals_disk_fits_at_every_cell_centre(seed):
+    # The whole-grid mask skips the exact test where no obstacle is near; the oracle tests every cell.
+    rng = np.random.default_rng(seed)
+    rows, cols = rng.integers(1, 30, size=2)
+    occ = rng.random((rows, cols)) < rng.choice([0.0, 0.01, 0.05, 0.3])
+    res = float(rng.choice([0.05, 0.1, 0.137]))
+    origin = (float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)))
+    m = GridMap(occ, res, origin)
+    for radius in (0.5 * res, res, 2.5 * res, float(rng.uniform(0.01, 0.6))):
+        mask = fits_mask(m, radius)
+        ys, xs = origin[1] + (np.arange(rows) + 0.5) * res, origin[0] + (np.arange(cols) + 0.5) * res
+        oracle = np.array(
+            [[not occ[i, j] and disk_fits(m, xs[j], ys[i], radius) for j in range(cols)] for i in range(rows)]
+        )
+        np.testing.assert_array_equal(mask, oracle)

@@ -217,6 +217,32 @@ def test_two_map_sources_alternate_by_seed(dungeon_dir):
     assert env.base.map_shape == (64, 64)
 
 
+def test_mix_every_gives_the_second_source_one_reset_in_k(dungeon_dir):
+    env = ExploreViewsEnv(
+        mix_with={"base_id": "exactmap/ExploreFolder-v0", "map_dir": str(dungeon_dir)}, mix_every=3, max_steps=5
+    )
+    shapes = []
+    for seed in range(6):
+        env.reset(seed=seed)
+        shapes.append(env.base.map_shape)
+    assert shapes == [(64, 64), (64, 64), (240, 320)] * 2
+    env.reset(seed=10)
+    assert [env.reset()[1] is not None and env.base.map_shape for _ in range(3)] == [(240, 320), (64, 64), (64, 64)]
+    # A seed of the first source gives the episode of the plain base id, view for view.
+    plain = ExploreViewsEnv(max_steps=5)
+    for a, b in zip(env.reset(seed=4), plain.reset(seed=4), strict=True):
+        if isinstance(a, dict) and "crop" in a:
+            for key in a:
+                np.testing.assert_array_equal(a[key], b[key])
+    np.testing.assert_array_equal(env.action_masks(), plain.action_masks())
+    assert env.step(0)[1] == plain.step(0)[1]
+    for bad in (1, 0, -2):
+        with pytest.raises(ValueError, match="mix_every must be"):
+            ExploreViewsEnv(mix_every=bad)
+    with pytest.raises(TypeError, match="mix_every"):
+        ExploreViewsEnv(mix_every=2.5)
+
+
 def test_the_agent_sees_and_does_what_the_env_shows():
     """Same seed: the agent's decisions on the base env are the env's, observation for observation."""
     settings = {"max_steps": 150}
