@@ -99,6 +99,10 @@ COLUMNS = [
     "decision_ms",
 ]
 
+def _discrete(env: gym.Env) -> bool:
+    return isinstance(env.action_space, gym.spaces.Discrete)
+
+
 #: Agent name -> factory ``(env, ppo_model_dir) -> Agent``.
 AGENTS: dict[str, Callable[[gym.Env, Path], Agent]] = {
     "random": lambda env, _: RandomAgent(env),
@@ -106,9 +110,14 @@ AGENTS: dict[str, Callable[[gym.Env, Path], Agent]] = {
     "explore-lite": lambda env, _: FrontierAgent.explore_lite(env),
     "infogain": lambda env, _: InfoGainAgent(env),
     "infogain-exact": lambda env, _: InfoGainAgent(env, method="exact", name="infogain-exact"),
-    "ppo": lambda env, model: SB3Agent.load(model, env),
+    "ppo": lambda env, model: SB3Agent.load(model, env, guard=_discrete(env)),  # forward masked at believed walls
+    "ppo-unguarded": lambda env, model: SB3Agent.load(model, env, name="ppo-unguarded"),
     "ppo-views": lambda env, _: ViewAgent.load(SHIPPED_VIEWS, env),  # the shipped view model (agents.views_agent)
 }
+
+
+#: The agents that run the ``--ppo-model`` (the shipped PPO model by default).
+PPO_AGENTS = frozenset({"ppo", "ppo-unguarded"})
 
 
 def model_fingerprint(run_dir: str | Path) -> str:
@@ -433,12 +442,12 @@ def evaluate(
         tuple(agents),
         seed,
         ppo_model=None if shipped else str(Path(ppo_model).resolve()),
-        ppo_fingerprint=model_fingerprint(ppo_model) if "ppo" in agents else None,
+        ppo_fingerprint=model_fingerprint(ppo_model) if PPO_AGENTS & set(agents) else None,
         record=settings["env_kwargs"],
         threads=max(1, (os.cpu_count() or 1) // (workers or 1)) if backend == "local" else 1,
     )
     state = WorkerState(spec, check_files=False)  # bad settings fail here, before any file
-    if "ppo" in agents:  # finished ppo episodes of another model must not be mixed in
+    if PPO_AGENTS & set(agents):  # finished ppo episodes of another model must not be mixed in
         settings["ppo_model"] = spec.ppo_fingerprint
     _check_settings(run, settings)
     maps = describe_map_source(base_env(state.env).config, state.folder)

@@ -8,6 +8,7 @@ runs about twice as fast as NatureCNN on this machine's CPU (``../shared/docs/de
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 from typing import Any, cast
@@ -25,10 +26,11 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 from torch import nn
 
 import envs  # noqa: F401  (registers the ids)
-from agents.base import Agent
+from agents.base import Agent, base_env
 from agents.modelfiles import verify_model_dir
 from agents.vec_env import SB3VecEnvAdapter
-from envs import EgocentricCrop, EgocentricCropVector
+from envs import EgocentricCrop, EgocentricCropVector, GridMap
+from envs.robot import Action, move
 
 __all__ = [
     "ALGORITHMS",
@@ -37,6 +39,7 @@ __all__ = [
     "POLICIES",
     "SB3Agent",
     "TinyCNN",
+    "believed_blocked",
     "make_env",
     "make_model",
     "make_training_vec_env",
@@ -224,10 +227,17 @@ class SB3Agent(Agent):
     policy's distribution with the agent's seeded generator (``deterministic=False``), or are its
     mode.
 
+    With ``guard=True`` (discrete actions only) the agent never drives forward into what it believes
+    is a wall: when the forward step would hit a cell of the belief above 0.5 (more likely occupied
+    than free, :func:`believed_blocked`), forward gets probability 0 and the policy's turns share
+    the rest. It reads the belief the policy is shown, never the true map; an obstacle it has not
+    seen yet can still be hit.
+
     :param env: the raw env (the ``Dict`` observation) the agent acts in.
     :param model: a trained PPO or DQN model on the crop.
     :param crop_kwargs: the crop the model was trained on.
     :param deterministic: take the most likely action instead of sampling.
+    :param guard: mask the forward action where the belief says it would hit (discrete actions).
     :param name: label for tables.
     """
 
@@ -237,6 +247,7 @@ class SB3Agent(Agent):
         model: BaseAlgorithm,
         crop_kwargs: dict[str, Any] | None = None,
         deterministic: bool = False,
+        guard: bool = False,
         name: str = "ppo",
     ) -> None:
         super().__init__(env)
@@ -251,6 +262,12 @@ class SB3Agent(Agent):
             )
         if model.action_space != self.action_space:
             raise ValueError(f"the model acts in {model.action_space}, the env in {self.action_space}")
+        if not isinstance(guard, bool):
+            raise TypeError(f"guard must be a bool, got {guard!r}")
+        if guard and not isinstance(self.action_space, spaces.Discrete):
+            raise ValueError(f"guard needs discrete actions (forward, left, right), the env has {self.action_space}")
+        self.guard = guard
+        self.guarded = 0  # steps of the episode where the guard took forward away
 
     @classmethod
     def load(cls, run_dir: str | Path, env: gym.Env, model_file: str = "model.zip", **kwargs: Any) -> SB3Agent:
@@ -268,9 +285,13 @@ class SB3Agent(Agent):
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
         self.crop.clear_trail()
+        self.guarded = 0
 
     def act(self, obs: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> Any:
         image = self.crop.observation(obs)
+        if self.guard and believed_blocked(self.env, obs):
+            self.guarded += 1
+            return self._act_without_forward(image)
         if self.deterministic or not isinstance(self.model, PPO):
             action, _ = self.model.predict(image, deterministic=True)  # DQN: the greedy action
             return int(action) if isinstance(self.action_space, spaces.Discrete) else action
@@ -285,3 +306,35 @@ class SB3Agent(Agent):
         action = mean + std * self.rng.standard_normal(mean.shape)
         box = cast(spaces.Box, self.action_space)  # not Discrete: the continuous envs' Box
         return np.clip(action, box.low, box.high).astype(np.float32)
+
+    def _act_without_forward(self, image: np.ndarray) -> int:
+        """A turn: the policy's most likely one, or one drawn by the policy's odds of the two."""
+        policy: Any = self.model.policy  # an ActorCriticCnnPolicy (PPO) or a DQN's CnnPolicy
+        with torch.no_grad():
+            tensor, _ = policy.obs_to_tensor(image)
+            if isinstance(self.model, PPO):
+                scores = policy.get_distribution(tensor).distribution.probs[0].numpy().astype(np.float64)
+            else:  # DQN: its Q-values, of which only the order is used
+                scores = policy.q_net(tensor)[0].numpy().astype(np.float64)
+        turns = np.array([Action.LEFT, Action.RIGHT])
+        if self.deterministic or not isinstance(self.model, PPO):
+            return int(turns[np.argmax(scores[turns])])
+        odds = scores[turns]
+        total = odds.sum()
+        return int(self.rng.choice(turns, p=odds / total if total > 0.0 else None))
+
+
+def believed_blocked(env: gym.Env, obs: dict[str, np.ndarray], threshold: float = 0.5) -> bool:
+    """True when the forward step would hit a cell the belief holds more likely occupied than free.
+
+    The move is checked as the env checks a move (:func:`envs.robot.move`: the robot's disk swept
+    along the step), but against the cells of ``obs["map"]`` above ``threshold`` instead of the
+    true map; cells beyond the grid count as walls, as in the env.
+    """
+    base = base_env(env)
+    prob = obs["map"][0]
+    grid = base.map
+    x, y, c, s = (float(v) for v in obs["pose"])
+    believed = GridMap(prob > threshold, grid.resolution_m, grid.origin_m, name="belief")
+    _, hit = move(believed, (x, y, math.atan2(s, c)), base.config.step_m, 0.0, base.config.robot_radius_m)
+    return hit

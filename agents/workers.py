@@ -123,7 +123,7 @@ class WorkerState:
     def agent(self, name: str) -> Agent:
         """The agent ``name``, made on first use (the PPO model is loaded once per process)."""
         if name not in self._agents:
-            if name == "ppo" and self._check_model and self.spec.ppo_fingerprint is not None:
+            if name in evaluation.PPO_AGENTS and self._check_model and self.spec.ppo_fingerprint is not None:
                 found = model_fingerprint(self.model_dir)
                 if found != self.spec.ppo_fingerprint:
                     raise ValueError(

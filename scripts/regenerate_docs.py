@@ -39,7 +39,7 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
             (["map_log.py", log, "--ism", "exact,logodds", "--out", "results/logs-pictures"],
              {f"results/logs-pictures/{stem}_side_by_side.png": f"docs/logs/{name}.png"}),
         ]  # fmt: skip
-    everyone = "random,frontier,explore-lite,infogain,infogain-exact,ppo"
+    everyone = "random,frontier,explore-lite,infogain,infogain-exact,ppo,ppo-unguarded"
     return {
         "paper": [(["reproduce_paper.py", "--out", "results/paper"], {"results/paper": "docs/paper"})],
         "logs": logs,
@@ -50,7 +50,8 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
         ],
         "dungeon": [
             (["evaluate.py", "--env", "exactmap/ExploreFolder-v0", "--map-dir", str(data / "maps/dungeon"), "--agents",
-              "random,frontier,explore-lite,infogain,ppo", "--episodes", "50", "--out", "results/dungeon"],
+              "random,frontier,explore-lite,infogain,ppo,ppo-unguarded", "--episodes", "50",
+              "--out", "results/dungeon"],
              {"results/dungeon": "docs/results/dungeon"}),
         ],
         "views": [  # the learned view agent against the planners, and an animation of every agent

@@ -14,6 +14,7 @@ import envs  # noqa: F401
 from agents import RandomAgent, SB3Agent, TinyCNN, make_model, make_training_vec_env
 from agents.evaluation import SHIPPED_PPO, make_agent
 from agents.infogain import InfoGainAgent
+from agents.sb3 import believed_blocked
 from envs import ActiveMappingEnv, GridMap
 
 
@@ -184,3 +185,60 @@ def test_infogain_skips_views_far_below_the_best_however_close():
     assert (agent.choose_goal(belief, belief.passable).cell == tuple(int(v) for v in near)) == expect_near
     with pytest.raises(ValueError, match="relative_gain"):
         InfoGainAgent(env, relative_gain=1.5)
+
+
+def known(env: ActiveMappingEnv, pose) -> dict[str, np.ndarray]:
+    """The observation of a robot at ``pose`` that knows the map."""
+    x, y, th = pose
+    belief = np.where(env.map.occupied, 0.9999, 1e-4).astype(np.float32)[None]
+    return {"map": belief, "pose": np.array([x, y, math.cos(th), math.sin(th)], dtype=np.float32)}
+
+
+def test_believed_blocked_on_a_known_map_is_the_env_s_own_collision():
+    env = open_room()
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    said = []
+    for _ in range(400):
+        forward = rng.random() < 0.6
+        obs = known(env, env.pose)
+        before = env.collisions
+        env.step(0 if forward else int(rng.integers(1, 3)))
+        if forward:
+            said.append((believed_blocked(env, obs), env.collisions > before))
+    assert all(blocked == hit for blocked, hit in said)
+    assert sum(hit for _, hit in said) > 10 and sum(not hit for _, hit in said) > 10
+
+
+@pytest.mark.parametrize("algo", ["ppo", "dqn"])
+def test_the_guard_takes_forward_away_only_at_a_believed_wall(algo):
+    venv = make_training_vec_env("exactmap/Explore-v0", n_envs=1, seed=0)
+    model = make_model(algo, venv, seed=0, **({"n_steps": 16, "batch_size": 16} if algo == "ppo" else {}))
+    venv.close()
+    env = open_room()
+    env.reset(seed=0)
+    guarded, plain = SB3Agent(env, model, guard=True), SB3Agent(env, model)
+    facing_wall = known(env, (0.3, 1.05, math.pi))  # 0.05 m of room before the west wall
+    open_floor = known(env, (1.05, 1.05, 0.0))
+    assert believed_blocked(env, facing_wall) and not believed_blocked(env, open_floor)
+    guarded.reset(seed=1)
+    plain.reset(seed=1)
+    at_wall = [guarded.act(facing_wall) for _ in range(300)]
+    assert set(at_wall) <= {1, 2} and guarded.guarded == 300
+    if algo == "ppo":  # an untrained policy drives forward a third of the time, into the wall too
+        assert 0 in {plain.act(facing_wall) for _ in range(300)}
+        assert len(set(at_wall)) == 2  # both turns, by the policy's odds
+    guarded.reset(seed=2)
+    plain.reset(seed=2)
+    assert [guarded.act(open_floor) for _ in range(100)] == [plain.act(open_floor) for _ in range(100)]
+    assert guarded.guarded == 0
+    deterministic = SB3Agent(env, model, guard=True, deterministic=True)
+    assert deterministic.act(facing_wall) in (1, 2)
+    with pytest.raises(TypeError, match="guard must be a bool"):
+        SB3Agent(env, model, guard="yes")
+    if algo == "ppo":
+        cont = make_training_vec_env("exactmap/ExploreContinuous-v0", n_envs=1, seed=0)
+        steering = make_model("ppo", cont, seed=0, n_steps=16, batch_size=16)
+        cont.close()
+        with pytest.raises(ValueError, match="guard needs discrete actions"):
+            SB3Agent(gym.make("exactmap/ExploreContinuous-v0"), steering, guard=True)
