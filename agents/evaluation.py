@@ -99,6 +99,7 @@ COLUMNS = [
     "decision_ms",
 ]
 
+
 def _discrete(env: gym.Env) -> bool:
     return isinstance(env.action_space, gym.spaces.Discrete)
 
