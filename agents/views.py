@@ -603,6 +603,14 @@ class ExploreViewsEnv(gym.Env):
         prior = self.base.prior_region_entropy_bits
         return self.auc_scale * held / (budget * prior) if prior > 0 else 0.0
 
+    def tail_return(self) -> float:
+        """``reward="auc"``: the return of holding the current entropy to the end of the budget (minus
+        ``auc_scale`` times the AUC of the steps still to come, were nothing more seen): what a
+        rollout cut short adds so that every rollout is scored over the same budget."""
+        if self._obs is None:
+            raise RuntimeError("call reset() before tail_return()")
+        return -self._auc_reward(0.0, self._info["region_entropy_bits"], True)
+
     def _slot(self, action: Any) -> int:
         if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer, np.ndarray)):
             raise TypeError(f"action must be an integer slot in [0, {self.driver.n_candidates}), got {action!r}")

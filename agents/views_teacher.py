@@ -88,7 +88,7 @@ def _greedy_return(env: gym.Env, horizon: int) -> float:
         if terminated or truncated:
             return total
     view: Any = env.unwrapped  # an agents.views.ExploreViewsEnv
-    return total - view._auc_reward(0.0, view._info["region_entropy_bits"], True)
+    return total + view.tail_return()
 
 
 def check_count(value: Any, name: str, least: int) -> int:

@@ -206,6 +206,29 @@ def test_the_auc_reward_sums_to_the_harness_auc(ends):
     np.testing.assert_allclose(total, -7.0 * auc + 7.0 * entropy[0] / (2 * budget * prior), rtol=1e-12)
 
 
+def test_the_tail_return_completes_a_cut_episode_as_if_its_entropy_held():
+    env = ExploreViewsEnv(reward="auc", auc_scale=7.0, max_steps=400)
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.tail_return()
+    _, info = env.reset(seed=2)
+    entropy = [info["region_entropy_bits"]]
+    step = env.base.step
+
+    def recording(action):
+        out = step(action)
+        entropy.append(out[4]["region_entropy_bits"])
+        return out
+
+    env.base.step = recording
+    total = sum(env.step(first_valid(env))[1] for _ in range(3))
+    assert env.base.steps < 400  # cut short, not ended
+    budget, prior = 400, env.base.prior_region_entropy_bits
+    held = np.concatenate([entropy, np.full(budget + 1 - len(entropy), entropy[-1])])
+    auc = np.trapezoid(held) / (budget * prior)
+    expected = -7.0 * auc + 7.0 * entropy[0] / (2 * budget * prior)
+    np.testing.assert_allclose(total + env.tail_return(), expected, rtol=1e-12)
+
+
 def test_two_map_sources_alternate_by_seed(dungeon_dir):
     env = ExploreViewsEnv(mix_with={"base_id": "exactmap/ExploreFolder-v0", "map_dir": str(dungeon_dir)})
     obs, _ = env.reset(seed=1)
