@@ -114,10 +114,11 @@ def episode_gifs(
     env_kwargs: dict[str, Any] | None = None,
     seed: int = 0,
     ppo_model: str | Path | None = None,
+    views_model: str | Path | None = None,
 ) -> list[Path]:
     """``<out>/episode0_<agent>.gif`` for every agent: episode 0 of an evaluation with seed ``seed``
     (on a map folder, map 0), as :func:`agents.evaluation.evaluate` ran it."""
-    from agents.evaluation import SHIPPED_PPO, make_agent
+    from agents.evaluation import SHIPPED_PPO, SHIPPED_VIEWS, make_agent
 
     env = gym.make(env_id, render_mode="rgb_array", **(env_kwargs or {}))
     options = {"map_index": 0} if base_env(env).folder is not None else None
@@ -126,7 +127,7 @@ def episode_gifs(
     paths = []
     try:
         for name in agents:
-            agent = make_agent(name, env, SHIPPED_PPO if ppo_model is None else ppo_model)
+            agent = make_agent(name, env, SHIPPED_PPO if ppo_model is None else ppo_model, views_model or SHIPPED_VIEWS)
             frames, _ = record_episode(env, agent, seed, options)
             paths.append(save_gif(frames, folder / f"episode0_{name}.gif"))
     finally:

@@ -104,21 +104,25 @@ def _discrete(env: gym.Env) -> bool:
     return isinstance(env.action_space, gym.spaces.Discrete)
 
 
-#: Agent name -> factory ``(env, ppo_model_dir) -> Agent``.
-AGENTS: dict[str, Callable[[gym.Env, Path], Agent]] = {
-    "random": lambda env, _: RandomAgent(env),
-    "frontier": lambda env, _: FrontierAgent(env),
-    "explore-lite": lambda env, _: FrontierAgent.explore_lite(env),
-    "infogain": lambda env, _: InfoGainAgent(env),
-    "infogain-exact": lambda env, _: InfoGainAgent(env, method="exact", name="infogain-exact"),
-    "ppo": lambda env, model: SB3Agent.load(model, env, guard=_discrete(env)),  # forward masked at believed walls
-    "ppo-unguarded": lambda env, model: SB3Agent.load(model, env, name="ppo-unguarded"),
-    "ppo-views": lambda env, _: ViewAgent.load(SHIPPED_VIEWS, env),  # the shipped view model (agents.views_agent)
+#: Agent name -> factory ``(env, ppo_model_dir, views_model_dir) -> Agent``.
+AGENTS: dict[str, Callable[[gym.Env, Path, Path], Agent]] = {
+    "random": lambda env, _, __: RandomAgent(env),
+    "frontier": lambda env, _, __: FrontierAgent(env),
+    "explore-lite": lambda env, _, __: FrontierAgent.explore_lite(env),
+    "infogain": lambda env, _, __: InfoGainAgent(env),
+    "infogain-exact": lambda env, _, __: InfoGainAgent(env, method="exact", name="infogain-exact"),
+    "ppo": lambda env, ppo, _: SB3Agent.load(ppo, env, guard=_discrete(env)),  # forward masked at believed walls
+    "ppo-unguarded": lambda env, ppo, _: SB3Agent.load(ppo, env, name="ppo-unguarded"),
+    "ppo-views": lambda env, _, views: ViewAgent.load(views, env),  # a view model (agents.views_agent)
 }
 
 
 #: The agents that run the ``--ppo-model`` (the shipped PPO model by default).
 PPO_AGENTS = frozenset({"ppo", "ppo-unguarded"})
+#: The agents that run the ``--views-model`` (the shipped view model by default).
+VIEWS_AGENTS = frozenset({"ppo-views"})
+#: The keys of ``run.json``'s settings that name a model by its fingerprint.
+MODEL_KEYS = ("ppo_model", "views_model")
 
 
 def model_fingerprint(run_dir: str | Path) -> str:
@@ -129,11 +133,13 @@ def model_fingerprint(run_dir: str | Path) -> str:
     return "sha256:" + hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
-def make_agent(name: str, env: gym.Env, ppo_model: str | Path = SHIPPED_PPO) -> Agent:
+def make_agent(
+    name: str, env: gym.Env, ppo_model: str | Path = SHIPPED_PPO, views_model: str | Path = SHIPPED_VIEWS
+) -> Agent:
     """The agent called ``name`` (a key of :data:`AGENTS`) for ``env``."""
     if name not in AGENTS:
         raise ValueError(f"unknown agent {name!r}; choose from {sorted(AGENTS)}")
-    agent = AGENTS[name](env, Path(ppo_model))
+    agent = AGENTS[name](env, Path(ppo_model), Path(views_model))
     agent.name = name
     return agent
 
@@ -339,17 +345,39 @@ class EpisodesFailed(RuntimeError):
 
 
 def _check_settings(run: Path, settings: dict[str, Any]) -> None:
-    """Refuse a results folder made with other settings; keep the record of an earlier ppo model."""
+    """Refuse a results folder made with other settings; keep the record of an earlier model."""
     settings_path = run / "run.json"
     saved = json.loads(settings_path.read_text()).get("settings", {}) if settings_path.is_file() else {}
-    same = comparable({k: v for k, v in saved.items() if k != "ppo_model"}) == comparable(
-        {k: v for k, v in settings.items() if k != "ppo_model"}
+    same = comparable({k: v for k, v in saved.items() if k not in MODEL_KEYS}) == comparable(
+        {k: v for k, v in settings.items() if k not in MODEL_KEYS}
     )
-    model, saved_model = settings.get("ppo_model"), saved.get("ppo_model")
-    if saved and (not same or (model and saved_model and model != saved_model)):
+    # A model counts only where both runs used it: a rerun without the ppo agent may continue a folder with ppo rows.
+    other_model = any(settings.get(k) and saved.get(k) and settings[k] != saved[k] for k in MODEL_KEYS)
+    if saved and (not same or other_model):
         raise ValueError(f"{run} holds results of other settings {saved}; use another --out or the same settings")
-    if saved_model and not model:
-        settings["ppo_model"] = saved_model  # keep the record of the model behind earlier ppo rows
+    for key in MODEL_KEYS:
+        if saved.get(key) and not settings.get(key):
+            settings[key] = saved[key]  # keep the record of the model behind earlier rows
+
+
+def _models(agents: list[str], ppo_model: str | Path, views_model: str | Path) -> dict[str, str | None]:
+    """The model folders of an :class:`agents.workers.EvalSpec` (None: the shipped one) and the
+    fingerprints of those an agent of the run uses (None for the others)."""
+    used = set(agents)
+    out: dict[str, str | None] = {}
+    for key, folder, shipped, users in (
+        ("ppo", ppo_model, SHIPPED_PPO, PPO_AGENTS),
+        ("views", views_model, SHIPPED_VIEWS, VIEWS_AGENTS),
+    ):
+        resolved = Path(folder).resolve()
+        out[f"{key}_model"] = None if resolved == Path(shipped).resolve() else str(resolved)
+        out[f"{key}_fingerprint"] = model_fingerprint(folder) if users & used else None
+    return out
+
+
+def _model_settings(models: dict[str, str | None]) -> dict[str, str]:
+    """The ``run.json`` settings of the models the run uses: ``ppo_model``/``views_model`` by fingerprint."""
+    return {key: fp for key in MODEL_KEYS if (fp := models[key.replace("_model", "_fingerprint")]) is not None}
 
 
 def _check_backend(backend: str, workers: int | None, ray_address: str | None) -> None:
@@ -384,6 +412,7 @@ def evaluate(
     map_dir: str | None = None,
     env_kwargs: dict[str, Any] | None = None,
     ppo_model: str | Path = SHIPPED_PPO,
+    views_model: str | Path = SHIPPED_VIEWS,
     progress: bool = True,
     command: str | None = None,
     map_path: str | None = None,
@@ -407,7 +436,8 @@ def evaluate(
         episode ``i`` takes map ``i % len(folder)``).
     :param env_kwargs: more settings for ``gymnasium.make``; any of them may hold a map (a
         ``GridMap`` ``map_source``, ``map_path``, ``map_dir``), recorded by its hash (:mod:`agents.records`).
-    :param ppo_model: a run folder of ``scripts/train.py`` for the ``ppo`` agent.
+    :param ppo_model: a run folder of ``scripts/train.py`` for the ``ppo`` agents.
+    :param views_model: a run folder of ``scripts/train.py --algo maskable-ppo`` for ``ppo-views``.
     :param map_path: one map file, a ROS ``map_server`` YAML or an image (sets the env's
         ``map_path``; an image needs ``env_kwargs={"map_kwargs": {"pixel_m": ...}}``).
     :param log: where to say which maps are read and how, and which workers died (None: nowhere).
@@ -436,20 +466,18 @@ def evaluate(
             kwargs[key] = str(value)
     run = Path(out)
     settings: dict[str, Any] = {"env_id": env_id, "env_kwargs": describe_settings(kwargs), "seed": seed}
-    shipped = Path(ppo_model).resolve() == SHIPPED_PPO
+    models = _models(agents, ppo_model, views_model)
     spec = EvalSpec(
         env_id,
         kwargs,
         tuple(agents),
         seed,
-        ppo_model=None if shipped else str(Path(ppo_model).resolve()),
-        ppo_fingerprint=model_fingerprint(ppo_model) if PPO_AGENTS & set(agents) else None,
+        **models,
         record=settings["env_kwargs"],
         threads=max(1, (os.cpu_count() or 1) // (workers or 1)) if backend == "local" else 1,
     )
     state = WorkerState(spec, check_files=False)  # bad settings fail here, before any file
-    if PPO_AGENTS & set(agents):  # finished ppo episodes of another model must not be mixed in
-        settings["ppo_model"] = spec.ppo_fingerprint
+    settings.update(_model_settings(models))  # finished episodes of another model must not be mixed in
     _check_settings(run, settings)
     maps = describe_map_source(base_env(state.env).config, state.folder)
     if log is not None:

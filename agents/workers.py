@@ -22,7 +22,7 @@ import gymnasium as gym
 
 from agents import evaluation
 from agents.base import Agent, base_env
-from agents.evaluation import SHIPPED_PPO, EpisodeResult, make_agent, model_fingerprint
+from agents.evaluation import SHIPPED_PPO, SHIPPED_VIEWS, EpisodeResult, make_agent, model_fingerprint
 from agents.records import comparable, describe_settings
 
 __all__ = ["EvalSpec", "Outcome", "WorkerState", "describe_error", "limit_threads", "run_task", "worker_state"]
@@ -39,6 +39,8 @@ class EvalSpec:
     :param ppo_model: the PPO run folder; None: the model shipped with the worker's own install.
     :param ppo_fingerprint: :func:`agents.evaluation.model_fingerprint` of the model at the head,
         checked by the workers (None when no agent is ``ppo``).
+    :param views_model: the view model's run folder; None: the shipped one.
+    :param views_fingerprint: its fingerprint at the head (None when no agent is ``ppo-views``).
     :param record: :func:`agents.records.describe_settings` of ``env_kwargs`` at the head, checked
         by the workers (their map files must hash the same).
     :param threads: torch and numba threads per worker process.
@@ -52,10 +54,13 @@ class EvalSpec:
     ppo_fingerprint: str | None
     record: dict[str, Any]
     threads: int = 1
+    views_model: str | None = None
+    views_fingerprint: str | None = None
     key: str = field(init=False)
 
     def __post_init__(self) -> None:
-        text = json.dumps([self.env_id, self.record, self.agents, self.seed, self.ppo_fingerprint], sort_keys=True)
+        fingerprints = [self.ppo_fingerprint, self.views_fingerprint]
+        text = json.dumps([self.env_id, self.record, self.agents, self.seed, *fingerprints], sort_keys=True)
         object.__setattr__(self, "key", hashlib.sha256(text.encode()).hexdigest()[:16])
 
 
@@ -120,18 +125,31 @@ class WorkerState:
     def model_dir(self) -> str:
         return str(SHIPPED_PPO if self.spec.ppo_model is None else self.spec.ppo_model)
 
+    @property
+    def views_dir(self) -> str:
+        return str(SHIPPED_VIEWS if self.spec.views_model is None else self.spec.views_model)
+
     def agent(self, name: str) -> Agent:
-        """The agent ``name``, made on first use (the PPO model is loaded once per process)."""
+        """The agent ``name``, made on first use (a model is loaded once per process)."""
         if name not in self._agents:
-            if name in evaluation.PPO_AGENTS and self._check_model and self.spec.ppo_fingerprint is not None:
-                found = model_fingerprint(self.model_dir)
-                if found != self.spec.ppo_fingerprint:
-                    raise ValueError(
-                        f"the PPO model at {self.model_dir} on this worker is {found}, the run's is "
-                        f"{self.spec.ppo_fingerprint}: every machine must hold the same model"
-                    )
-            self._agents[name] = make_agent(name, self.env, self.model_dir)
+            if self._check_model:
+                if name in evaluation.PPO_AGENTS:
+                    self._check_fingerprint("PPO", self.model_dir, self.spec.ppo_fingerprint)
+                if name in evaluation.VIEWS_AGENTS:
+                    self._check_fingerprint("view", self.views_dir, self.spec.views_fingerprint)
+            self._agents[name] = make_agent(name, self.env, self.model_dir, self.views_dir)
         return self._agents[name]
+
+    @staticmethod
+    def _check_fingerprint(kind: str, folder: str, expected: str | None) -> None:
+        if expected is None:
+            return
+        found = model_fingerprint(folder)
+        if found != expected:
+            raise ValueError(
+                f"the {kind} model at {folder} on this worker is {found}, the run's is {expected}: "
+                "every machine must hold the same model"
+            )
 
     def map_name(self, episode: int) -> str:
         """The file name of episode ``episode``'s map, or the env's own map (for failure reports)."""

@@ -3,7 +3,7 @@
     python scripts/evaluate.py [--env exactmap/Explore-v0] [--agents random,frontier,infogain,ppo]
                                [--episodes 20] [--seed 0] [--out results/default]
                                [--map FILE | --map-dir DIR] [--pixel-m M] [--env-kwargs JSON]
-                               [--ppo-model RUN_DIR]
+                               [--ppo-model RUN_DIR] [--views-model RUN_DIR]
 
 With no arguments it runs the default comparison (four agents, 20 episodes of Explore-v0, about
 two minutes here) into ``results/default``. It writes ``episodes.csv`` (one row per agent and
@@ -40,7 +40,7 @@ from agents.cli import (
     positive_int,
     say,
 )
-from agents.evaluation import AGENTS, SHIPPED_PPO, EpisodesFailed, evaluate
+from agents.evaluation import AGENTS, SHIPPED_PPO, SHIPPED_VIEWS, EpisodesFailed, evaluate
 from agents.interrupt import interruptible
 from agents.report import write_report
 
@@ -67,7 +67,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="episode i uses seed SEED + i")
     parser.add_argument("--out", type=output_folder, default=Path("results/default"), help="the results folder")
     parser.add_argument("--env-kwargs", type=json_object, default=None, help="JSON settings for gymnasium.make")
-    parser.add_argument("--ppo-model", type=input_folder, default=SHIPPED_PPO, help="a run folder of scripts/train.py")
+    parser.add_argument(
+        "--ppo-model",
+        type=input_folder,
+        default=SHIPPED_PPO,
+        help="a run folder of scripts/train.py, for the ppo agents",
+    )
+    parser.add_argument(
+        "--views-model",
+        type=input_folder,
+        default=SHIPPED_VIEWS,
+        help="a run folder of scripts/train.py --algo maskable-ppo, for ppo-views",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
         "--gif",
@@ -113,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed,
             env_kwargs=kwargs,
             ppo_model=args.ppo_model,
+            views_model=args.views_model,
             progress=not args.no_progress,
             command=command,
             log=say,
@@ -133,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     print(paths["summary_md"].read_text())
     print(f"results in {args.out}/: " + ", ".join(p.name for p in paths.values()) + ", episodes.csv")
     if args.gif:
-        gifs = episode_gifs(args.out, args.env, args.agents, kwargs, args.seed, args.ppo_model)
+        gifs = episode_gifs(args.out, args.env, args.agents, kwargs, args.seed, args.ppo_model, args.views_model)
         print("animations: " + ", ".join(p.name for p in gifs))
     if failed is not None:
         say(str(failed))

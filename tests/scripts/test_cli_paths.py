@@ -55,6 +55,7 @@ CASES = {
     "evaluate": [
         ("--out", ["--out", "{}"], ["file", "under_file", "unwritable"]),
         ("--ppo-model", ["--ppo-model", "{}"], ["file", "missing"]),
+        ("--views-model", ["--views-model", "{}"], ["file", "missing"]),
         ("--map", ["--map", "{}"], ["folder", "missing"]),
         ("--map-dir", ["--map-dir", "{}"], ["file", "missing"]),
     ],

@@ -9,7 +9,7 @@ import shutil
 import pytest
 
 import agents.evaluation as evaluation
-from agents.evaluation import COLUMNS, SHIPPED_PPO, read_episodes
+from agents.evaluation import COLUMNS, SHIPPED_PPO, SHIPPED_VIEWS, read_episodes
 
 REQUIRED = [
     "agent",
@@ -112,6 +112,28 @@ def test_a_rerun_after_an_interruption_keeps_finished_episodes(load_script, tmp_
     with pytest.raises(SystemExit):
         run(evaluate, out, "--ppo-model", str(other), agents="ppo", episodes=1)
     assert json.loads((out / "run.json").read_text())["settings"]["seed"] == 0
+
+
+def test_views_model_runs_another_view_model_and_a_folder_keeps_to_one(load_script, tmp_path):
+    evaluate = load_script("evaluate")
+    copy, other = tmp_path / "copy", tmp_path / "other"
+    shutil.copytree(SHIPPED_VIEWS, copy)  # the same model, elsewhere
+    shutil.copytree(SHIPPED_VIEWS, other)
+    with open(other / "model.zip", "ab") as fh:
+        fh.write(b"\0")
+    shipped_out, copy_out = tmp_path / "shipped", tmp_path / "copied"
+    assert run(evaluate, shipped_out, agents="ppo-views", episodes=1) == 0
+    assert run(evaluate, copy_out, "--views-model", str(copy), agents="ppo-views", episodes=1) == 0
+    [a], [b] = read_episodes(shipped_out / "episodes.csv"), read_episodes(copy_out / "episodes.csv")
+    assert {k: v for k, v in a.items() if k not in ("wall_time_s", "decision_ms")} == {
+        k: v for k, v in b.items() if k not in ("wall_time_s", "decision_ms")
+    }
+    recorded = json.loads((copy_out / "run.json").read_text())["settings"]
+    assert recorded["views_model"].startswith("sha256:") and "ppo_model" not in recorded
+    with pytest.raises(SystemExit):  # another view model into the folder: its rows would mix
+        run(evaluate, copy_out, "--views-model", str(other), agents="ppo-views", episodes=2)
+    assert len(read_episodes(copy_out / "episodes.csv")) == 1
+    assert run(evaluate, copy_out, agents="random,ppo-views", episodes=1) == 0  # the same model, shipped
 
 
 def test_bad_arguments_are_refused(load_script, tmp_path):
