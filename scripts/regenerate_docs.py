@@ -58,7 +58,7 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
             (["evaluate.py", "--agents", "frontier,infogain,ppo-views", "--episodes", "50", "--out",
               "results/views-explore-v0"], {"results/views-explore-v0": "docs/results/views-explore-v0"}),
             (["evaluate.py", "--env", "exactmap/ExploreFolder-v0", "--map-dir", str(data / "maps/dungeon"), "--agents",
-              "frontier,infogain,ppo-views", "--episodes", "20", "--gif", "--out", "results/views-dungeon"],
+              "frontier,infogain,ppo-views", "--episodes", "50", "--gif", "--out", "results/views-dungeon"],
              {"results/views-dungeon": "docs/results/views-dungeon"}),
         ],
     }  # fmt: skip
