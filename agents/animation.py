@@ -127,7 +127,7 @@ def episode_gifs(
     paths = []
     try:
         for name in agents:
-            agent = make_agent(name, env, SHIPPED_PPO if ppo_model is None else ppo_model, views_model or SHIPPED_VIEWS)
+            agent = make_agent(name, env, ppo_model or SHIPPED_PPO, views_model or SHIPPED_VIEWS)
             frames, _ = record_episode(env, agent, seed, options)
             paths.append(save_gif(frames, folder / f"episode0_{name}.gif"))
     finally:

@@ -377,7 +377,8 @@ def _models(agents: list[str], ppo_model: str | Path, views_model: str | Path) -
 
 def _model_settings(models: dict[str, str | None]) -> dict[str, str]:
     """The ``run.json`` settings of the models the run uses: ``ppo_model``/``views_model`` by fingerprint."""
-    return {key: fp for key in MODEL_KEYS if (fp := models[key.replace("_model", "_fingerprint")]) is not None}
+    recorded = {"ppo_model": models["ppo_fingerprint"], "views_model": models["views_fingerprint"]}
+    return {key: fingerprint for key, fingerprint in recorded.items() if fingerprint is not None}
 
 
 def _check_backend(backend: str, workers: int | None, ray_address: str | None) -> None:

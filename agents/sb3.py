@@ -295,10 +295,7 @@ class SB3Agent(Agent):
         if self.deterministic or not isinstance(self.model, PPO):
             action, _ = self.model.predict(image, deterministic=True)  # DQN: the greedy action
             return int(action) if isinstance(self.action_space, spaces.Discrete) else action
-        policy = self.model.policy
-        with torch.no_grad():
-            tensor, _ = policy.obs_to_tensor(image)
-            dist: Any = policy.get_distribution(tensor).distribution  # Categorical (Discrete) or Normal (Box)
+        dist = self._distribution(image)
         if isinstance(self.action_space, spaces.Discrete):
             probs = dist.probs[0].numpy().astype(np.float64)
             return int(self.rng.choice(probs.size, p=probs / probs.sum()))
@@ -307,14 +304,21 @@ class SB3Agent(Agent):
         box = cast(spaces.Box, self.action_space)  # not Discrete: the continuous envs' Box
         return np.clip(action, box.low, box.high).astype(np.float32)
 
-    def _act_without_forward(self, image: np.ndarray) -> int:
-        """A turn: the policy's most likely one, or one drawn by the policy's odds of the two."""
-        policy: Any = self.model.policy  # an ActorCriticCnnPolicy (PPO) or a DQN's CnnPolicy
+    def _distribution(self, image: np.ndarray) -> Any:
+        """A PPO policy's action distribution at ``image``: Categorical (Discrete) or Normal (Box)."""
+        policy: Any = self.model.policy  # an ActorCriticCnnPolicy
         with torch.no_grad():
             tensor, _ = policy.obs_to_tensor(image)
-            if isinstance(self.model, PPO):
-                scores = policy.get_distribution(tensor).distribution.probs[0].numpy().astype(np.float64)
-            else:  # DQN: its Q-values, of which only the order is used
+            return policy.get_distribution(tensor).distribution
+
+    def _act_without_forward(self, image: np.ndarray) -> int:
+        """A turn: the policy's most likely one, or one drawn by the policy's odds of the two."""
+        if isinstance(self.model, PPO):
+            scores = self._distribution(image).probs[0].numpy().astype(np.float64)
+        else:  # DQN: its Q-values, of which only the order is used
+            policy: Any = self.model.policy
+            with torch.no_grad():
+                tensor, _ = policy.obs_to_tensor(image)
                 scores = policy.q_net(tensor)[0].numpy().astype(np.float64)
         turns = np.array([Action.LEFT, Action.RIGHT])
         if self.deterministic or not isinstance(self.model, PPO):

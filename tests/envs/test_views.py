@@ -168,14 +168,8 @@ def test_bad_input_is_refused_naming_it():
         ExploreViewsEnv(reward="auc", auc_scale=0.0)
 
 
-@pytest.mark.parametrize("ends", ["terminated", "truncated"])
-def test_the_auc_reward_sums_to_the_harness_auc(ends):
-    """With reward="auc" an episode's return is -auc_scale times the AUC that agents.evaluation
-    computes from the low-level region entropies, plus the constant of the reset's entropy; invalid
-    no-ops on the way hold the entropy for their step."""
-    settings = dict(SMALL, max_steps=400) if ends == "terminated" else {"max_steps": 12}
-    env = ExploreViewsEnv(reward="auc", auc_scale=7.0, n_candidates=24, **settings)
-    _, info = env.reset(seed=1)  # a seed whose first decision has padded slots
+def record_entropies(env: ExploreViewsEnv, info: dict) -> list[float]:
+    """The region entropy after the reset (``info``) and after every later low-level step, as the harness sees them."""
     entropy = [info["region_entropy_bits"]]
     step = env.base.step
 
@@ -184,7 +178,26 @@ def test_the_auc_reward_sums_to_the_harness_auc(ends):
         entropy.append(out[4]["region_entropy_bits"])
         return out
 
-    env.base.step = recording  # the low-level steps the view-steps drive, as the harness sees them
+    env.base.step = recording
+    return entropy
+
+
+def harness_auc_return(entropy: list[float], budget: int, prior: float, scale: float) -> float:
+    """``-scale`` times agents.evaluation's AUC of ``entropy`` held to the budget, plus the reset's constant."""
+    held = np.concatenate([entropy, np.full(budget + 1 - len(entropy), entropy[-1])])
+    auc = np.trapezoid(held) / (budget * prior)  # agents.evaluation's formula
+    return -scale * auc + scale * entropy[0] / (2 * budget * prior)
+
+
+@pytest.mark.parametrize("ends", ["terminated", "truncated"])
+def test_the_auc_reward_sums_to_the_harness_auc(ends):
+    """With reward="auc" an episode's return is -auc_scale times the AUC that agents.evaluation
+    computes from the low-level region entropies, plus the constant of the reset's entropy; invalid
+    no-ops on the way hold the entropy for their step."""
+    settings = dict(SMALL, max_steps=400) if ends == "terminated" else {"max_steps": 12}
+    env = ExploreViewsEnv(reward="auc", auc_scale=7.0, n_candidates=24, **settings)
+    _, info = env.reset(seed=1)  # a seed whose first decision has padded slots
+    entropy = record_entropies(env, info)
     total, invalid, done = 0.0, 0, False
     for _ in range(200):
         padded = np.flatnonzero(~env.action_masks())
@@ -200,10 +213,8 @@ def test_the_auc_reward_sums_to_the_harness_auc(ends):
             done = True
             break
     assert done and invalid == 1 and (terminated if ends == "terminated" else truncated and not terminated)
-    budget, prior = settings["max_steps"], env.base.prior_region_entropy_bits
-    held = np.concatenate([entropy, np.full(budget + 1 - len(entropy), entropy[-1])])
-    auc = np.trapezoid(held) / (budget * prior)  # agents.evaluation's formula
-    np.testing.assert_allclose(total, -7.0 * auc + 7.0 * entropy[0] / (2 * budget * prior), rtol=1e-12)
+    expected = harness_auc_return(entropy, settings["max_steps"], env.base.prior_region_entropy_bits, 7.0)
+    np.testing.assert_allclose(total, expected, rtol=1e-12)
 
 
 def test_the_tail_return_completes_a_cut_episode_as_if_its_entropy_held():
@@ -211,21 +222,10 @@ def test_the_tail_return_completes_a_cut_episode_as_if_its_entropy_held():
     with pytest.raises(RuntimeError, match="call reset"):
         env.tail_return()
     _, info = env.reset(seed=2)
-    entropy = [info["region_entropy_bits"]]
-    step = env.base.step
-
-    def recording(action):
-        out = step(action)
-        entropy.append(out[4]["region_entropy_bits"])
-        return out
-
-    env.base.step = recording
+    entropy = record_entropies(env, info)
     total = sum(env.step(first_valid(env))[1] for _ in range(3))
     assert env.base.steps < 400  # cut short, not ended
-    budget, prior = 400, env.base.prior_region_entropy_bits
-    held = np.concatenate([entropy, np.full(budget + 1 - len(entropy), entropy[-1])])
-    auc = np.trapezoid(held) / (budget * prior)
-    expected = -7.0 * auc + 7.0 * entropy[0] / (2 * budget * prior)
+    expected = harness_auc_return(entropy, 400, env.base.prior_region_entropy_bits, 7.0)
     np.testing.assert_allclose(total + env.tail_return(), expected, rtol=1e-12)
 
 
