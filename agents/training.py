@@ -60,7 +60,14 @@ from agents.sb3 import (
     ray_env_workers,
 )
 from agents.views_agent import VIEW_ALGORITHMS, make_views_model, make_views_vec_env
-from agents.views_teacher import TEACHER_DEFAULTS, check_count, collect_teacher_episodes, fit_to_teacher, teacher_seeds
+from agents.views_teacher import (
+    NOISE_KINDS,
+    TEACHER_DEFAULTS,
+    check_count,
+    collect_teacher_episodes,
+    fit_to_teacher,
+    teacher_seeds,
+)
 from envs.mapfiles import describe_map_source
 
 __all__ = [
@@ -300,6 +307,8 @@ def _check_resume(
         saved = json.loads(cfg_path.read_text())
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise ValueError(f"cannot resume {run}: {cfg_path} is not valid JSON ({err})") from None
+    if isinstance(saved.get("teacher"), dict):
+        saved["teacher"].setdefault("noise", "sampled")  # a run of a release before the setting
     differ = sorted(k for k in config if comparable(saved.get(k)) != comparable(json.loads(json.dumps(config[k]))))
     if differ:
         raise ValueError(f"cannot resume {run}: its config differs in {differ}; use the same arguments")
@@ -319,19 +328,23 @@ def _check_resume(
 
 
 def _teacher_settings(
-    algo: str, env_kwargs: dict[str, Any] | None, episodes: int, workers: int, epochs: int
+    algo: str, env_kwargs: dict[str, Any] | None, episodes: int, workers: int, epochs: int, noise: str = "sampled"
 ) -> dict[str, Any] | None:
-    """The teacher's part of ``config.json`` (None without a teacher); refuses settings it cannot use."""
+    """The teacher's part of ``config.json`` (None without a teacher); refuses settings it cannot use.
+    ``noise="none"`` (noise-free rollouts) runs one rollout per slot, the only distinct one."""
     check_count(episodes, "teacher_episodes", 0)
     check_count(workers, "teacher_workers", 1)
     check_count(epochs, "teacher_epochs", 1)
+    if noise not in NOISE_KINDS:
+        raise ValueError(f"teacher_noise must be one of {list(NOISE_KINDS)}, got {noise!r}")
     if episodes == 0:
         return None
     if algo not in VIEW_ALGORITHMS:
         raise ValueError(f"teacher_episodes needs algo 'maskable-ppo' on a view-level id, got algo {algo!r}")
     if (env_kwargs or {}).get("reward") != "auc":
         raise ValueError("teacher_episodes needs the view env's reward='auc' (--env-kwargs '{\"reward\": \"auc\"}')")
-    return {"episodes": episodes, "epochs": epochs, **TEACHER_DEFAULTS}
+    rollouts = 1 if noise == "none" else TEACHER_DEFAULTS["rollouts"]
+    return {"episodes": episodes, "epochs": epochs, **TEACHER_DEFAULTS, "rollouts": rollouts, "noise": noise}
 
 
 def _imitate(
@@ -355,6 +368,7 @@ def _imitate(
         horizon=teacher["horizon"],
         rollouts=teacher["rollouts"],
         decisions=teacher["decisions"],
+        noise=teacher["noise"],
         workers=workers,
         progress=progress,
         log=log,
@@ -420,6 +434,7 @@ def train(
     teacher_episodes: int = 0,
     teacher_workers: int = 1,
     teacher_epochs: int = 100,
+    teacher_noise: str = "sampled",
 ) -> Path:
     """Train ``algo`` on ``env_id`` (through the crop of :data:`agents.sb3.CROP_KWARGS`) into ``out``.
 
@@ -452,6 +467,9 @@ def train(
         ``teacher/``, the fitted model as the checkpoint of step 0). 0: PPO from scratch.
     :param teacher_workers: local processes that collect the teacher's episodes.
     :param teacher_epochs: passes of the fit over the teacher's decisions.
+    :param teacher_noise: the teacher's rollouts' readings: ``"sampled"`` (4 rollouts per slot) or
+        ``"none"`` (the true ranges, one deterministic rollout per slot; the episodes themselves
+        stay noisy).
     :return: the path of the final ``model.zip``.
     """
     if algo not in ALGORITHMS:
@@ -479,7 +497,7 @@ def train(
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
     if vec == "ray":
         env_workers = ray_env_workers(n_envs, env_workers)  # refused here, before any file
-    teacher = _teacher_settings(algo, env_kwargs, teacher_episodes, teacher_workers, teacher_epochs)
+    teacher = _teacher_settings(algo, env_kwargs, teacher_episodes, teacher_workers, teacher_epochs, teacher_noise)
     if tensorboard_log is not None:
         try:
             import tensorboard  # noqa: F401

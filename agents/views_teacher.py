@@ -50,6 +50,7 @@ from agents.interrupt import deferred
 from agents.views import FEATURES
 
 __all__ = [
+    "NOISE_KINDS",
     "TEACHER_DEFAULTS",
     "check_count",
     "collect_teacher_episode",
@@ -66,6 +67,7 @@ TEACHER_DEFAULTS: dict[str, Any] = {
     "top": 6,  # slots tried per decision, best utility first
     "horizon": 20,  # greedy decisions after the tried one before the tail is held
     "rollouts": 4,  # rollouts per slot, each on its own noise (shared by the slots)
+    "noise": "sampled",  # the rollouts' readings: "sampled" from the env's sensor, or "none" (the true ranges)
     "decisions": 4,  # the teacher's decisions per episode (the first ones); greedy after them
     "tau": 0.25,  # temperature of the soft target, in units of the return (auc_scale x AUC)
     "learning_rate": 1e-3,  # of the fit (PPO's own after it is untouched)
@@ -91,6 +93,17 @@ def _greedy_return(env: gym.Env, horizon: int) -> float:
     return total + view.tail_return()
 
 
+#: What the teacher's rollouts read (:func:`rollout_values`).
+NOISE_KINDS = ("sampled", "none")
+
+
+def _check_noise(noise: Any, rollouts: int) -> None:
+    if noise not in NOISE_KINDS:
+        raise ValueError(f"noise must be one of {list(NOISE_KINDS)}, got {noise!r}")
+    if noise == "none" and rollouts != 1:
+        raise ValueError(f"noise 'none' makes every rollout the same: rollouts must be 1, got {rollouts}")
+
+
 def check_count(value: Any, name: str, least: int) -> int:
     """``value`` as an int of at least ``least``, or a ValueError naming ``name`` (bools refused)."""
     if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < least:
@@ -104,6 +117,7 @@ def rollout_values(
     top: int = TEACHER_DEFAULTS["top"],
     horizon: int = TEACHER_DEFAULTS["horizon"],
     rollouts: int = TEACHER_DEFAULTS["rollouts"],
+    noise: str = TEACHER_DEFAULTS["noise"],
 ) -> np.ndarray:
     """The teacher's score of each of the ``top`` first valid slots (NaN for the others); the env is untouched.
 
@@ -112,10 +126,15 @@ def rollout_values(
     :param top: slots tried, in slot order (best utility first).
     :param horizon: greedy view-steps after the tried one.
     :param rollouts: rollouts per slot; the score is their mean return.
+    :param noise: ``"sampled"``: the rollouts draw their readings from the env's sensor; ``"none"``:
+        every reading is the true range (:meth:`ism.BeamModel.noiseless`, the belief still updated
+        with the env's sensor model), so a rollout is deterministic, ``rollouts`` must be 1 and
+        ``noise_seed`` is not used.
     """
     view = _check_auc_env(env)
     top, horizon = check_count(top, "top", 1), check_count(horizon, "horizon", 0)
     rollouts = check_count(rollouts, "rollouts", 1)
+    _check_noise(noise, rollouts)
     entropy = tuple(np.atleast_1d(np.asarray(noise_seed, dtype=np.int64)).tolist())
     values = np.full(view.action_space.n, np.nan)
     for slot in np.flatnonzero(view.action_masks())[:top]:
@@ -123,7 +142,10 @@ def rollout_values(
         for r in range(rollouts):
             trial = copy.deepcopy(env)
             copied: Any = trial.unwrapped  # an agents.views.ExploreViewsEnv
-            copied.base.np_random = np.random.default_rng([*entropy, r])
+            if noise == "none":
+                copied.base.simulate_with(copied.base.config.sim.noiseless())
+            else:
+                copied.base.np_random = np.random.default_rng([*entropy, r])
             _, reward, terminated, truncated, _ = trial.step(int(slot))
             returns.append(float(reward) + (0.0 if terminated or truncated else _greedy_return(trial, horizon)))
             trial.close()
@@ -139,9 +161,11 @@ def collect_teacher_episode(
     horizon: int = TEACHER_DEFAULTS["horizon"],
     rollouts: int = TEACHER_DEFAULTS["rollouts"],
     decisions: int = TEACHER_DEFAULTS["decisions"],
+    noise: str = TEACHER_DEFAULTS["noise"],
 ) -> dict[str, np.ndarray]:
     """One episode of a view id (``reward="auc"``) reset with ``seed``, its first ``decisions``
     decisions the teacher's (:func:`rollout_values`, noise seeded by ``(seed, decision)``), the rest greedy.
+    The episode itself draws its readings from the env's sensor whatever the rollouts' ``noise``.
 
     Returns arrays with one row per teacher's decision: ``obs/<key>`` (the view observation),
     ``mask`` (valid slots), ``values`` (the scores, NaN where untried), ``action`` (the teacher's
@@ -149,6 +173,7 @@ def collect_teacher_episode(
     nothing to learn from it).
     """
     decisions = check_count(decisions, "decisions", 1)
+    _check_noise(noise, check_count(rollouts, "rollouts", 1))
     env = gym.make(env_id, **(env_kwargs or {}))
     try:
         obs, _ = env.reset(seed=seed)
@@ -161,7 +186,7 @@ def collect_teacher_episode(
             mask = view.action_masks()
             slot = 0
             if decision < decisions and mask.sum() > 1:
-                values = rollout_values(env, (seed, decision), top, horizon, rollouts)
+                values = rollout_values(env, (seed, decision), top, horizon, rollouts, noise)
                 slot = int(np.nanargmax(values))
                 for key, value in obs.items():
                     rows[f"obs/{key}"].append(value)
@@ -351,6 +376,7 @@ def collect_teacher_episodes(
     horizon: int = TEACHER_DEFAULTS["horizon"],
     rollouts: int = TEACHER_DEFAULTS["rollouts"],
     decisions: int = TEACHER_DEFAULTS["decisions"],
+    noise: str = TEACHER_DEFAULTS["noise"],
     workers: int = 1,
     progress: bool = True,
     log: Callable[[str], None] | None = None,
@@ -366,7 +392,8 @@ def collect_teacher_episodes(
     path = {seed: out / f"episode_{seed}.npz" for seed in seeds}
     saved = {seed: _read_episode(path[seed], log) for seed in seeds if path[seed].is_file()}
     todo = [seed for seed in seeds if saved.get(seed) is None]
-    settings = (top, horizon, rollouts, decisions)
+    _check_noise(noise, check_count(rollouts, "rollouts", 1))
+    settings = (top, horizon, rollouts, decisions, noise)
     bar = tqdm(total=len(seeds), initial=len(seeds) - len(todo), desc="teacher episodes", disable=not progress)
 
     def save(seed: int, episode: dict[str, Any]) -> None:  # Any: numpy's stubs read a key as allow_pickle

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
@@ -14,7 +15,7 @@ from envs.maps import GridMap, ReachableRegion
 from envs.render import HumanViewer
 from envs.sim import SCAN_ONLY, STEP, Workspace, make_spec, run_step
 from envs.state import EpisodeState
-from ism import OccupancyGrid
+from ism import BeamModel, OccupancyGrid
 from ism.batch import method_kernel_args
 from ism.sampling import pcg64_state, set_pcg64_state
 
@@ -195,6 +196,27 @@ class ActiveMappingEnv(gym.Env):
         if self._viewer is not None:
             self._viewer.close()
             self._viewer = None
+
+    def simulate_with(self, sensor: BeamModel) -> None:
+        """Draw the readings from ``sensor`` from the next step on; the belief's update keeps
+        ``config.sensor``. ``config.sim_sensor`` becomes ``sensor`` (a later ``reset`` keeps it).
+
+        The rollout teacher's noise-free rollouts use it on their copies of an env
+        (:meth:`ism.BeamModel.noiseless`, :mod:`agents.views_teacher`).
+
+        :param sensor: a beam model with the same rays (count and field of view) and ``z_max_m`` as
+            the current simulation sensor, so the truth cast and the observation are unchanged.
+        """
+        if not isinstance(sensor, BeamModel):
+            raise TypeError(f"sensor must be an ism.BeamModel, got {type(sensor).__name__}")
+        sim = self.config.sim
+        if (sensor.n_rays, sensor.fov_rad, sensor.z_max_m) != (sim.n_rays, sim.fov_rad, sim.z_max_m):
+            raise ValueError(
+                "sensor must cast the simulation sensor's rays to its range: n_rays, fov_rad, z_max_m = "
+                f"{(sim.n_rays, sim.fov_rad, sim.z_max_m)}, got {(sensor.n_rays, sensor.fov_rad, sensor.z_max_m)}"
+            )
+        self.config = replace(self.config, sim_sensor=sensor)
+        self._spec = make_spec(self.config, self._spec.method_code, self._spec.method_params)
 
     # ------------------------------------------------------------- internals
     def _decode(self, action: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -22,7 +22,7 @@ cameras and lidars report nothing closer than their minimum range.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -359,6 +359,25 @@ class BeamModel:
         if self.n_rays == 1:
             return np.zeros(1)
         return np.linspace(-0.5 * self.fov_rad, 0.5 * self.fov_rad, self.n_rays)
+
+    def noiseless(self) -> BeamModel:
+        """This sensor with its noise taken out: every reading is the true first hit (to within the
+        nanometre of the least ``sigma_a_m``), a max reading where nothing is in range or the hit is
+        in the blind zone, and never a short, random or dropped reading. The rays, range and
+        ``no_return`` code are this sensor's. For simulating readings only (the rollout teacher's
+        noise-free rollouts, :mod:`agents.views_teacher`); as a mapping model it would trust every
+        reading completely."""
+        return replace(
+            self,
+            w_hit=1.0,
+            sigma_a_m=_SIGMA_FLOOR_M,
+            sigma_b_per_m=0.0,
+            sigma_linear=0.0,
+            w_max=0.0,
+            q_max=1.0,
+            w_short=0.0,
+            name=f"{self.name}, noise-free",
+        )
 
     def sigma_m(self, d_m: np.ndarray | float) -> np.ndarray:
         """Hit noise ``sigma(d) = sigma_a_m + sigma_linear * d + sigma_b_per_m * d**2`` in metres

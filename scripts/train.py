@@ -7,6 +7,7 @@
                             [--tensorboard DIR] [--vec native|dummy] [--torch-threads N]
                             [--backend local|ray] [--env-workers A] [--envs-per-worker B] [--ray-address ADDR]
                             [--teacher-episodes N] [--teacher-workers W] [--teacher-epochs E]
+                            [--teacher-noise {sampled,none}]
 
 Writes the run folder described in :mod:`agents.training` (config, checkpoints, evaluations,
 learning curve, final model) and a plot of the learning curve. ``--resume`` continues an
@@ -139,6 +140,13 @@ def main(argv: list[str] | None = None) -> int:
         default=100,
         help="passes of the fit over the teacher's decisions (the one best on the held-out episodes is kept)",
     )
+    teacher.add_argument(
+        "--teacher-noise",
+        choices=["sampled", "none"],
+        default="sampled",
+        help="the teacher's rollouts' readings: sampled from the sensor (4 rollouts per slot) or none, "
+        "the true ranges (1 rollout per slot, 4x cheaper); the episodes themselves stay noisy",
+    )
     cluster = parser.add_argument_group("env workers on Ray (README: Parallel and distributed evaluation)")
     cluster.add_argument(
         "--backend",
@@ -208,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
             teacher_episodes=args.teacher_episodes,
             teacher_workers=args.teacher_workers,
             teacher_epochs=args.teacher_epochs,
+            teacher_noise=args.teacher_noise,
         )
     except (ValueError, TypeError, FileExistsError, FileNotFoundError, gym.error.Error) as err:
         parser.error(str(err))

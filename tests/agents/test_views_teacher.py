@@ -86,6 +86,38 @@ def test_to_the_end_slot_zero_is_worth_the_greedy_episode_return_on_the_same_noi
     assert greedy_rest(own) != pytest.approx(value, rel=1e-9)  # the episode's own noise is not what was scored
 
 
+def test_noise_free_values_are_the_returns_of_noise_free_copies_and_do_not_depend_on_the_seed():
+    env = views_env()
+    env.reset(seed=4)
+    env.step(0)
+    before = state_of(env)
+    values = rollout_values(env, (4, 1), top=3, horizon=2, rollouts=1, noise="none")
+    assert all(np.array_equal(a, b) for a, b in zip(before, state_of(env), strict=True))
+    assert env.unwrapped.base.config.sim == env.unwrapped.base.config.sensor  # the env itself stays noisy
+    assert np.array_equal(rollout_values(env, 99, top=3, horizon=2, rollouts=1, noise="none"), values, equal_nan=True)
+    sampled = rollout_values(env, (4, 1), top=3, horizon=2, rollouts=1)
+    tried = np.flatnonzero(np.isfinite(values))
+    assert len(tried) >= 2 and not np.allclose(values[tried], sampled[tried], rtol=1e-9)
+    for slot in tried:
+        trial = copy.deepcopy(env)
+        base = trial.unwrapped.base
+        base.simulate_with(base.config.sensor.noiseless())
+        _, reward, terminated, truncated, _ = trial.step(int(slot))
+        expected = reward + (0.0 if terminated or truncated else greedy_rest(trial, 2))
+        assert values[slot] == pytest.approx(expected, rel=1e-12, abs=1e-12)
+
+
+def test_noise_free_rollouts_are_one_per_slot():
+    env = views_env()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="rollouts must be 1"):
+        rollout_values(env, rollouts=2, noise="none")
+    with pytest.raises(ValueError, match="noise must be one of"):
+        rollout_values(env, rollouts=1, noise="gaussian")
+    with pytest.raises(ValueError, match="rollouts must be 1"):
+        collect_teacher_episode("exactmap/ExploreViews-v0", 5, TINY, rollouts=4, noise="none")
+
+
 def test_the_teacher_needs_the_auc_reward_and_sane_settings():
     env = views_env(reward="entropy")
     env.reset(seed=0)
@@ -212,6 +244,9 @@ def test_train_fits_to_the_teacher_before_ppo_and_resumes_after_it(tmp_path):
     assert (run / "checkpoints" / "model_0_steps.zip").is_file()
     fit = json.loads((run / "teacher" / "fit.json").read_text())
     assert fit["decisions"] >= 1 and 1 <= fit["epoch"] <= 2
+    assert config["teacher"]["noise"] == "sampled" and config["teacher"]["rollouts"] == 4
+    del config["teacher"]["noise"]  # a run of a release before the setting resumes as sampled
+    (run / "config.json").write_text(json.dumps(config))
     train(run, total_steps=32, resume=True, **common)
     assert latest_checkpoint(run)[1] == 32
     with pytest.raises(ValueError, match="config differs"):
@@ -226,6 +261,7 @@ def test_train_fits_to_the_teacher_before_ppo_and_resumes_after_it(tmp_path):
         ({"teacher_episodes": -1}, "teacher_episodes"),
         ({"teacher_episodes": 2, "teacher_workers": 0}, "teacher_workers"),
         ({"teacher_episodes": 2, "teacher_epochs": 0}, "teacher_epochs"),
+        ({"teacher_episodes": 2, "teacher_noise": "gaussian"}, "teacher_noise"),
     ],
 )
 def test_train_refuses_teacher_settings_it_cannot_use(tmp_path, kwargs, message):
@@ -241,7 +277,9 @@ def test_train_py_fits_to_the_teacher_alone_with_zero_steps_and_plots_the_fit(tm
     run = tmp_path / "run"
     argv = ["--env", "exactmap/ExploreViews-v0", "--algo", "maskable-ppo", "--env-kwargs", json.dumps(TINY)]
     argv += ["--steps", "0", "--teacher-episodes", "2", "--teacher-epochs", "3", "--out", str(run), "--no-progress"]
-    assert train_main(argv) == 0
+    assert train_main([*argv, "--teacher-noise", "none"]) == 0
+    teacher = json.loads((run / "config.json").read_text())["teacher"]
+    assert teacher["noise"] == "none" and teacher["rollouts"] == 1
     assert (run / "model.zip").is_file() and (run / "checkpoints" / "model_0_steps.zip").is_file()
     assert not (run / "learning_curve.csv").exists()  # no PPO, no evaluations
     fit = (run / "teacher" / "fit.csv").read_text().splitlines()

@@ -241,3 +241,42 @@ def test_two_human_viewers_can_live_side_by_side(monkeypatch):
     b.step(0)
     a.close()
     b.close()
+
+
+def test_simulate_with_a_noiseless_sensor_reads_the_true_ranges_and_keeps_the_mapping_sensor():
+    from ism import OccupancyGrid
+    from ism.raycast import cast_ranges
+
+    env = ActiveMappingEnv()
+    env.reset(seed=5)
+    mapping = env.config.sensor
+    clean = env.config.sim.noiseless()
+    env.simulate_with(clean)
+    assert env.config.sim is clean and env.config.sensor == mapping
+    grid = OccupancyGrid(env.map.shape, env.resolution_m, env.origin_m)
+    for k in range(12):
+        env.step([0, 0, 1][k % 3])
+        truth = cast_ranges(env.map.occupied, grid, env.pose, env.angles_rad, clean.z_max_m)
+        inside = np.isfinite(truth) & (truth >= clean.z_min_m)
+        assert inside.any() and not inside.all()
+        np.testing.assert_allclose(env.readings_m[inside], truth[inside], rtol=0, atol=1e-7)
+        assert np.all(env.readings_m[~inside] == clean.z_max_m)  # a max reading, never a dropped one
+    env.reset(seed=5)
+    assert env.config.sim is clean  # kept over a reset
+    # the check above tells the two apart: the default sensor's readings of the same scan are off
+    noisy = ActiveMappingEnv()
+    noisy.reset(seed=5)
+    truth = cast_ranges(noisy.map.occupied, grid, noisy.pose, noisy.angles_rad, clean.z_max_m)
+    inside = np.isfinite(truth) & (truth >= clean.z_min_m)
+    assert np.abs(noisy.readings_m[inside] - truth[inside]).max() > 1e-3
+
+
+def test_simulate_with_refuses_a_sensor_of_other_rays():
+    env = ActiveMappingEnv()
+    env.reset(seed=0)
+    before = env.config
+    with pytest.raises(ValueError, match="n_rays, fov_rad, z_max_m"):
+        env.simulate_with(lidar(n_rays=45, max_range_m=3.0))
+    with pytest.raises(TypeError, match="sensor must be an ism.BeamModel"):
+        env.simulate_with("lidar")  # type: ignore[arg-type]
+    assert env.config is before

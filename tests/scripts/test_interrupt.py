@@ -39,7 +39,8 @@ class Child:
 
     def __init__(self, script: str, args: list[str], folder: Path) -> None:
         self.out, self.err = folder / f"{script}.out", folder / f"{script}.err"
-        env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
+        # faulthandler: should a child ever crash instead of stopping, its stderr holds the stack.
+        env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1", "PYTHONFAULTHANDLER": "1"}
         with open(self.out, "w") as out, open(self.err, "w") as err:
             self.proc = subprocess.Popen(
                 [sys.executable, str(ROOT / "scripts" / f"{script}.py"), *args], stdout=out, stderr=err, env=env
@@ -118,7 +119,7 @@ def test_an_interrupted_evaluation_resumes_to_the_same_episodes(signum, point, u
         csv_path = out / "episodes.csv"
         child.wait_for(lambda: csv_path.is_file() and len(csv_path.read_text().splitlines()) >= 2)
     status, last = child.stop(signum)
-    assert status == STATUS[signum]
+    assert status == STATUS[signum], child.text()
     assert last.startswith(
         f"interrupted by {signal.Signals(signum).name}; to continue, rerun: python scripts/evaluate.py"
     )
@@ -269,7 +270,7 @@ def test_an_interrupted_log_mapping_reruns_to_the_same_maps(signum, long_log, lo
     else:  # after the first map is written, while the second is made
         child.wait_for(lambda: (out / "sim_exact.png").is_file())
     status, last = child.stop(signum)
-    assert status == STATUS[signum] and "made again from the start" in last
+    assert status == STATUS[signum] and "made again from the start" in last, child.text()
     assert temporaries(tmp_path) == [] and not (out / "sim_side_by_side.png").exists()
     assert load_script("map_log").main(rerun_args(last, "map_log")) == 0
     for method in ("exact", "logodds"):
