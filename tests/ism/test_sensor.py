@@ -244,3 +244,26 @@ def test_linear_noise_widens_the_hit_peak_with_range():
         # one sigma out it keeps exp(-1/2) of the peak
         assert float(grows.pdf(d + s, d)) == pytest.approx(float(grows.pdf(d, d)) * math.exp(-0.5), rel=1e-12)
     assert float(flat.pdf(10.0, 10.0)) == pytest.approx(1.0 / (0.02 * math.sqrt(2.0 * math.pi)), rel=1e-12)
+
+
+@pytest.mark.parametrize("sensor", [ism.lidar(), ism.kinect()], ids=["lidar", "kinect"])
+def test_a_noiseless_sensor_reads_the_true_first_hit_with_the_same_rays(sensor):
+    clean = sensor.noiseless()
+    assert (clean.n_rays, clean.fov_rad, clean.z_min_m, clean.z_max_m, clean.no_return) == (
+        sensor.n_rays,
+        sensor.fov_rad,
+        sensor.z_min_m,
+        sensor.z_max_m,
+        sensor.no_return,
+    )
+    assert np.array_equal(clean.angles(), sensor.angles())
+    rng = np.random.default_rng(0)
+    hits = rng.uniform(clean.z_min_m, clean.z_max_m, 5000)
+    hits[::7] = np.inf  # nothing in range
+    hits[::11] = 0.5 * clean.z_min_m  # in the blind zone
+    readings = clean.sample(hits, rng)
+    inside = np.isfinite(hits) & (hits >= clean.z_min_m)
+    np.testing.assert_allclose(readings[inside], hits[inside], rtol=0, atol=1e-7)
+    assert np.all(readings[~inside] == clean.z_max_m)
+    noisy = sensor.sample(hits, np.random.default_rng(0))
+    assert np.abs(noisy[inside] - hits[inside]).max() > 1e-3  # the test above tells them apart
