@@ -44,7 +44,7 @@ SHIPPED_MODEL_SHA256 = "e4d6d3680228c0b8968d3078ca16436ae9d16ac2432147792c6c116c
 #: The view agent's model shipped with the package (what ``--agents ppo-views`` loads).
 SHIPPED_VIEWS_DIR = Path(__file__).resolve().parent / "models" / "ppo-views"
 #: SHA-256 of its ``model.zip``, recorded when it was trained.
-SHIPPED_VIEWS_SHA256 = "9f2d8a7b36f4ced42a2deb7df8ba929f08cc289dd065f7f816bfcba99052dd51"
+SHIPPED_VIEWS_SHA256 = "23f2d54c72224bcdd311164547a0311141ae8e32bd6dfabad622ff72206e227a"
 #: ``config.json`` is a few hundred bytes; anything above this is not one.
 MAX_CONFIG_BYTES = 1 << 20
 #: The uncompressed size a model archive may claim (the shipped one is 2.2 MB).
