@@ -15,6 +15,10 @@ the episode itself goes on to draw. (With the episode's own stream, a teacher th
 rollouts picks whichever slot met the luckiest readings: on 10 Explore-v0 episodes it beat the
 greedy choice by 12 %, against 6 % with independent noise. One rollout's return varies by 0.3-0.8
 between noise draws, as much as the differences between slots, hence the mean over several.)
+With ``noise="none"`` the copies read the true ranges instead (:meth:`ism.BeamModel.noiseless`,
+through :meth:`envs.ActiveMappingEnv.simulate_with`; the belief is still updated with the env's
+sensor model): one deterministic rollout per slot, a quarter of the cost, scores exact for a world
+without noise. The episode the teacher drives stays noisy either way.
 
 By the policy-improvement theorem, choosing the best-scored slot does at least as well as the
 greedy choice in expectation, as far as the scores are right. The teacher costs ``top x
@@ -387,12 +391,12 @@ def collect_teacher_episodes(
     aside as ``.damaged``, said to ``log``, and its episode run again). ``workers`` > 1 runs the
     episodes in that many local processes (spawned, one thread each)."""
     workers = check_count(workers, "workers", 1)
+    _check_noise(noise, check_count(rollouts, "rollouts", 1))
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     path = {seed: out / f"episode_{seed}.npz" for seed in seeds}
     saved = {seed: _read_episode(path[seed], log) for seed in seeds if path[seed].is_file()}
     todo = [seed for seed in seeds if saved.get(seed) is None]
-    _check_noise(noise, check_count(rollouts, "rollouts", 1))
     settings = (top, horizon, rollouts, decisions, noise)
     bar = tqdm(total=len(seeds), initial=len(seeds) - len(todo), desc="teacher episodes", disable=not progress)
 

@@ -107,7 +107,10 @@ def test_noise_free_values_are_the_returns_of_noise_free_copies_and_do_not_depen
         assert values[slot] == pytest.approx(expected, rel=1e-12, abs=1e-12)
 
 
-def test_noise_free_rollouts_are_one_per_slot():
+def test_noise_free_rollouts_are_one_per_slot(tmp_path):
+    with pytest.raises(ValueError, match="rollouts must be 1"):
+        collect_teacher_episodes(tmp_path / "t", "exactmap/ExploreViews-v0", [1], TINY, noise="none")
+    assert not (tmp_path / "t").exists()  # refused before the folder is made
     env = views_env()
     env.reset(seed=0)
     with pytest.raises(ValueError, match="rollouts must be 1"):
