@@ -61,9 +61,9 @@ from agents.sb3 import (
 )
 from agents.views_agent import VIEW_ALGORITHMS, make_views_model, make_views_vec_env
 from agents.views_teacher import (
-    NOISE_KINDS,
     TEACHER_DEFAULTS,
     check_count,
+    check_noise,
     collect_teacher_episodes,
     fit_to_teacher,
     teacher_seeds,
@@ -335,8 +335,7 @@ def _teacher_settings(
     check_count(episodes, "teacher_episodes", 0)
     check_count(workers, "teacher_workers", 1)
     check_count(epochs, "teacher_epochs", 1)
-    if noise not in NOISE_KINDS:
-        raise ValueError(f"teacher_noise must be one of {list(NOISE_KINDS)}, got {noise!r}")
+    check_noise(noise, name="teacher_noise")
     if episodes == 0:
         return None
     if algo not in VIEW_ALGORITHMS:

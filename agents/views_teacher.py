@@ -57,6 +57,7 @@ __all__ = [
     "NOISE_KINDS",
     "TEACHER_DEFAULTS",
     "check_count",
+    "check_noise",
     "collect_teacher_episode",
     "collect_teacher_episodes",
     "fit_to_teacher",
@@ -101,11 +102,13 @@ def _greedy_return(env: gym.Env, horizon: int) -> float:
 NOISE_KINDS = ("sampled", "none")
 
 
-def _check_noise(noise: Any, rollouts: int) -> None:
+def check_noise(noise: Any, rollouts: int = 1, name: str = "noise") -> str:
+    """``noise`` if it is one of :data:`NOISE_KINDS` and fits ``rollouts``, else a ValueError naming ``name``."""
     if noise not in NOISE_KINDS:
-        raise ValueError(f"noise must be one of {list(NOISE_KINDS)}, got {noise!r}")
+        raise ValueError(f"{name} must be one of {list(NOISE_KINDS)}, got {noise!r}")
     if noise == "none" and rollouts != 1:
         raise ValueError(f"noise 'none' makes every rollout the same: rollouts must be 1, got {rollouts}")
+    return str(noise)
 
 
 def check_count(value: Any, name: str, least: int) -> int:
@@ -138,7 +141,7 @@ def rollout_values(
     view = _check_auc_env(env)
     top, horizon = check_count(top, "top", 1), check_count(horizon, "horizon", 0)
     rollouts = check_count(rollouts, "rollouts", 1)
-    _check_noise(noise, rollouts)
+    check_noise(noise, rollouts)
     entropy = tuple(np.atleast_1d(np.asarray(noise_seed, dtype=np.int64)).tolist())
     values = np.full(view.action_space.n, np.nan)
     for slot in np.flatnonzero(view.action_masks())[:top]:
@@ -177,7 +180,7 @@ def collect_teacher_episode(
     nothing to learn from it).
     """
     decisions = check_count(decisions, "decisions", 1)
-    _check_noise(noise, check_count(rollouts, "rollouts", 1))
+    check_noise(noise, check_count(rollouts, "rollouts", 1))
     env = gym.make(env_id, **(env_kwargs or {}))
     try:
         obs, _ = env.reset(seed=seed)
@@ -391,7 +394,7 @@ def collect_teacher_episodes(
     aside as ``.damaged``, said to ``log``, and its episode run again). ``workers`` > 1 runs the
     episodes in that many local processes (spawned, one thread each)."""
     workers = check_count(workers, "workers", 1)
-    _check_noise(noise, check_count(rollouts, "rollouts", 1))
+    check_noise(noise, check_count(rollouts, "rollouts", 1))
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     path = {seed: out / f"episode_{seed}.npz" for seed in seeds}
