@@ -30,23 +30,43 @@ from agents.base import Agent, base_env
 from agents.modelfiles import verify_model_dir
 from agents.vec_env import SB3VecEnvAdapter
 from envs import EgocentricCrop, EgocentricCropVector, GridMap
+from envs.keys import check_keys
 from envs.robot import Action, move
 
 __all__ = [
     "ALGORITHMS",
+    "CROP_KEYS",
     "CROP_KWARGS",
     "DEFAULT_HYPERPARAMS",
     "POLICIES",
     "SB3Agent",
     "TinyCNN",
     "believed_blocked",
+    "crop_settings",
     "make_env",
     "make_model",
     "make_training_vec_env",
 ]
 
-#: The crop the models see (see :class:`envs.EgocentricCrop`).
+#: The crop the models see by default (see :class:`envs.EgocentricCrop`).
 CROP_KWARGS: dict[str, Any] = {"size": 48, "rotate": True, "trail": True}
+
+#: The settings a training run's crop may change (:func:`crop_settings`).
+CROP_KEYS = ("size", "rotate", "trail", "outside", "overview")
+
+
+def crop_settings(crop_kwargs: dict[str, Any] | None) -> dict[str, Any]:
+    """:data:`CROP_KWARGS` with ``crop_kwargs`` over it; refuses a key outside :data:`CROP_KEYS`
+    (naming the closest) and, at the crop's own checks, a bad value, naming the setting."""
+    if crop_kwargs is None:
+        return dict(CROP_KWARGS)
+    if not isinstance(crop_kwargs, dict):
+        raise TypeError(f"crop_kwargs must be a dict of crop settings {list(CROP_KEYS)}, got {crop_kwargs!r}")
+    check_keys(crop_kwargs, CROP_KEYS, "crop setting(s)")
+    crop = {**CROP_KWARGS, **crop_kwargs}
+    EgocentricCrop(envs.ActiveMappingEnv(), **crop)  # the crop's own checks, before anything is built on it
+    return crop
+
 
 #: The algorithms a run folder may name. ``maskable-ppo`` (sb3-contrib) trains the view-level env
 #: (:mod:`agents.views`), built by :mod:`agents.views_agent`, not by :func:`make_model`.
@@ -334,11 +354,19 @@ def believed_blocked(env: gym.Env, obs: dict[str, np.ndarray], threshold: float 
     The move is checked as the env checks a move (:func:`envs.robot.move`: the robot's disk swept
     along the step), but against the cells of ``obs["map"]`` above ``threshold`` instead of the
     true map; cells beyond the grid count as walls, as in the env.
+
+    The observed pose is float32, the env's float64. A robot may stand exactly one radius from a
+    wall (the env counts an overlap, not a touch), and the rounding of its pose to float32 can
+    turn that touch into an overlap of a fraction of a micrometre, after which every forward step
+    would look blocked and the robot would turn in place for the rest of the episode. So the disk
+    checked is smaller by four float32 roundings of the pose's coordinates: a touch stays a touch,
+    and any step that moves into a wall still hits it.
     """
     base = base_env(env)
     prob = obs["map"][0]
     grid = base.map
     x, y, c, s = (float(v) for v in obs["pose"])
+    slack = 2.0**-22 * max(1.0, abs(x), abs(y))  # 4 units in the last place of a float32 coordinate
     believed = GridMap(prob > threshold, grid.resolution_m, grid.origin_m, name="belief")
-    _, hit = move(believed, (x, y, math.atan2(s, c)), base.config.step_m, 0.0, base.config.robot_radius_m)
+    _, hit = move(believed, (x, y, math.atan2(s, c)), base.config.step_m, 0.0, base.config.robot_radius_m - slack)
     return hit

@@ -52,9 +52,9 @@ from agents.modelfiles import check_model_archive
 from agents.records import comparable, describe_settings
 from agents.sb3 import (
     ALGORITHMS,
-    CROP_KWARGS,
     DEFAULT_HYPERPARAMS,
     VEC_KINDS,
+    crop_settings,
     make_model,
     make_training_vec_env,
     ray_env_workers,
@@ -434,8 +434,9 @@ def train(
     teacher_workers: int = 1,
     teacher_epochs: int = 100,
     teacher_noise: str = "sampled",
+    crop_kwargs: dict[str, Any] | None = None,
 ) -> Path:
-    """Train ``algo`` on ``env_id`` (through the crop of :data:`agents.sb3.CROP_KWARGS`) into ``out``.
+    """Train ``algo`` on ``env_id`` (through the crop of ``crop_kwargs``) into ``out``.
 
     :param out: the run folder (created).
     :param algo: ``"ppo"`` or ``"dqn"`` on the crop, or ``"maskable-ppo"`` on a view-level id
@@ -469,6 +470,9 @@ def train(
     :param teacher_noise: the teacher's rollouts' readings: ``"sampled"`` (4 rollouts per slot) or
         ``"none"`` (the true ranges, one deterministic rollout per slot; the episodes themselves
         stay noisy).
+    :param crop_kwargs: ``ppo``/``dqn``: settings of the crop over :data:`agents.sb3.CROP_KWARGS`
+        (e.g. ``{"overview": 4}``, :class:`envs.EgocentricCrop`), recorded in ``config.json``, where
+        :meth:`agents.SB3Agent.load` reads them. The view-level env has its own observation.
     :return: the path of the final ``model.zip``.
     """
     if algo not in ALGORITHMS:
@@ -477,6 +481,9 @@ def train(
         raise ValueError(f"vec must be one of {list(VEC_KINDS)}, got {vec!r}")
     if algo in VIEW_ALGORITHMS:
         vec = "dummy"  # a view-step runs one slot's planner in Python: there is no native batch of them
+        if crop_kwargs is not None:
+            raise ValueError(f"crop_kwargs is for the crop of ppo and dqn; {algo} sees the view-level observation")
+    crop = crop_settings(crop_kwargs)
     if (
         not isinstance(total_steps, int)
         or isinstance(total_steps, bool)
@@ -514,7 +521,7 @@ def train(
         "env_kwargs": describe_settings(env_kwargs),
         "algo": algo,
         "hyperparams": {**DEFAULT_HYPERPARAMS[algo], **(hyperparams or {})},
-        "crop_kwargs": CROP_KWARGS,
+        "crop_kwargs": crop,
         "n_envs": n_envs,
         "seed": seed,
         **({"teacher": teacher} if teacher else {}),
@@ -549,9 +556,10 @@ def train(
         eval_env = make_views_vec_env(env_id, 1, seed + 10_000, env_kwargs)
     else:
         venv = make_training_vec_env(
-            env_id, n_envs, seed, env_kwargs, vec=vec, env_workers=env_workers, ray_address=ray_address
+            env_id, n_envs, seed, env_kwargs, crop, vec=vec, env_workers=env_workers, ray_address=ray_address
         )
-        eval_env = make_training_vec_env(env_id, 1, seed + 10_000, env_kwargs, vec="native" if vec == "ray" else vec)
+        eval_vec = "native" if vec == "ray" else vec
+        eval_env = make_training_vec_env(env_id, 1, seed + 10_000, env_kwargs, crop, vec=eval_vec)
     if checkpoint is None:
         build = make_views_model if views else lambda *args, **kw: make_model(algo, *args, **kw)
         model = build(venv, seed, tensorboard_log, **config["hyperparams"])

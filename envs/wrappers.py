@@ -28,7 +28,14 @@ from numba import njit, prange
 
 from ism._checks import check_fraction, check_positive_int
 
-__all__ = ["EgocentricCrop", "EgocentricCropVector", "egocentric_crop", "egocentric_crop_batch"]
+__all__ = [
+    "EgocentricCrop",
+    "EgocentricCropVector",
+    "egocentric_crop",
+    "egocentric_crop_batch",
+    "egocentric_overview",
+    "egocentric_overview_batch",
+]
 
 _MIN_CNN_SIDE = 36
 
@@ -138,12 +145,122 @@ def egocentric_crop_batch(
         egocentric_crop(beliefs[n], poses[n], origin_x_m, origin_y_m, resolution_m, rotate, outside, visited[n], out[n])
 
 
-def _image_space(size: object, trail: bool) -> tuple[int, spaces.Box]:
-    """The checked crop side and the uint8 image space of one crop."""
+@njit(cache=True, nogil=True)
+def egocentric_overview(
+    belief: np.ndarray,
+    pose: np.ndarray,
+    origin_x_m: float,
+    origin_y_m: float,
+    resolution_m: float,
+    rotate: bool,
+    outside: int,
+    spacing: int,
+    visited: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Write the coarse egocentric layers (``overview=spacing`` of :class:`EgocentricCrop`) into ``out``.
+
+    The same square as :func:`egocentric_crop`, turned and centred the same way, but each pixel
+    covers ``spacing`` x ``spacing`` cells: it is the mean of ``spacing**2`` samples, one at the
+    centre of each cell-sized sub-square (the sample points of a crop with pixels one cell apart, so
+    ``spacing=1`` gives the crop's pixels, up to the rounding of a tie). Channel 0 is ``rint`` of the
+    mean of ``255 p`` (``outside`` for a sample beyond the map), in float64; with two channels in
+    ``out``, channel 1 is 255 where any sample falls in a visited cell. ``visited`` is only read:
+    :func:`egocentric_crop` marks the robot's cell first. Allocates nothing.
+
+    :param spacing: cells per pixel side, >= 1.
+    :param out: uint8 ``(channels, size, size)`` with 1 (occupancy) or 2 (and trail) channels; overwritten.
+
+    The other parameters are those of :func:`egocentric_crop`.
+    """
+    x, y = np.float64(pose[0]), np.float64(pose[1])
+    c, s = np.float64(pose[2]), np.float64(pose[3])
+    heading = math.atan2(s, c) if rotate else 0.5 * math.pi
+    ch, sh = math.cos(heading), math.sin(heading)
+    rows, cols = belief.shape
+    size = out.shape[1]
+    half = float(size // 2)
+    base_x = (x - origin_x_m) / resolution_m
+    base_y = (y - origin_y_m) / resolution_m
+    trail = out.shape[0] == 2
+    step = float(spacing)
+    centre = 0.5 * (step - 1.0)
+    n = float(spacing * spacing)
+    for i in range(size):
+        ahead = half - float(i)
+        for j in range(size):
+            right = float(j) - half
+            total = 0.0
+            seen = False
+            # Sub-row a runs from the square's far edge towards the robot, sub-column b from left to right;
+            # the sums run in this order in the oracle too, so the roundings agree.
+            for a in range(spacing):
+                sub_ahead = ahead * step + (centre - float(a))
+                for b in range(spacing):
+                    sub_right = right * step + (float(b) - centre)
+                    gx = base_x + sub_ahead * ch + sub_right * sh
+                    gy = base_y + sub_ahead * sh - sub_right * ch
+                    col, row = math.floor(gx), math.floor(gy)
+                    if 0 <= row < rows and 0 <= col < cols:
+                        total = total + np.float64(belief[row, col]) * 255.0
+                        if trail and visited[row, col]:
+                            seen = True
+                    else:
+                        total = total + float(outside)
+            v = np.rint(total / n)
+            out[0, i, j] = 0 if v < 0.0 else (255 if v > 255.0 else np.uint8(v))
+            if trail:
+                out[1, i, j] = 255 if seen else 0
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def egocentric_overview_batch(
+    beliefs: np.ndarray,
+    poses: np.ndarray,
+    origin_x_m: float,
+    origin_y_m: float,
+    resolution_m: float,
+    rotate: bool,
+    outside: int,
+    spacing: int,
+    visited: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """:func:`egocentric_overview` of every slot of a batch, slots in parallel (as :func:`egocentric_crop_batch`)."""
+    for n in prange(beliefs.shape[0]):
+        egocentric_overview(
+            beliefs[n], poses[n], origin_x_m, origin_y_m, resolution_m, rotate, outside, spacing, visited[n], out[n]
+        )
+
+
+def _image_space(size: object, trail: bool, overview: object) -> tuple[int, int, spaces.Box]:
+    """The checked crop side and overview spacing, and the uint8 image space of one crop."""
     side = check_positive_int(size, "size")
     if side < _MIN_CNN_SIDE:
         raise ValueError(f"size must be >= {_MIN_CNN_SIDE} cells (SB3's NatureCNN), got {size}")
-    return side, spaces.Box(0, 255, (2 if trail else 1, side, side), np.uint8)
+    if not isinstance(overview, (int, np.integer)) or isinstance(overview, (bool, np.bool_)) or overview < 0:
+        raise ValueError(f"overview must be 0 (none) or a positive integer of cells per pixel, got {overview!r}")
+    layers = 2 if trail else 1
+    return side, int(overview), spaces.Box(0, 255, (2 * layers if overview else layers, side, side), np.uint8)
+
+
+def _crop_into(
+    belief: np.ndarray,
+    pose: np.ndarray,
+    origin_m: tuple[float, float],
+    resolution_m: float,
+    rotate: bool,
+    outside: int,
+    overview: int,
+    visited: np.ndarray,
+    image: np.ndarray,
+) -> None:
+    """One slot's crop, then its overview layers (with ``overview``), into ``image``."""
+    layers = image.shape[0] // 2 if overview else image.shape[0]
+    ox, oy = origin_m
+    egocentric_crop(belief, pose, ox, oy, resolution_m, rotate, outside, visited, image[:layers])
+    if overview:
+        egocentric_overview(belief, pose, ox, oy, resolution_m, rotate, outside, overview, visited, image[layers:])
 
 
 def _check_dict_space(space: gym.Space, what: str) -> None:
@@ -160,12 +277,19 @@ class EgocentricCrop(gym.ObservationWrapper):
     otherwise +y points up. Pixel ``(size // 2, size // 2)`` is the robot's position; pixels are
     one cell apart and take the value of the cell they fall in.
 
+    With ``overview=k`` (k >= 1) the same channels follow again, coarse: the same square turned
+    and centred the same way, but with pixels ``k`` cells apart, each the mean of the ``k`` x ``k``
+    cells it covers (:func:`egocentric_overview`; its trail channel is 255 where any of them was
+    visited). The image then shows ``k`` times as far, so rooms beyond the fine crop stay in view:
+    with ``size=48, overview=4`` the fine layers reach 24 cells from the robot, the coarse 96.
+
     :param env: an :class:`envs.ActiveMappingEnv` (or a wrapper of one).
     :param size: side of the crop in cells, >= 36 so that SB3's NatureCNN fits.
     :param rotate: turn the crop with the robot's heading.
     :param trail: add the trail channel.
     :param outside: occupancy shown beyond the map, in ``[0, 1]`` (1: walls).
     :param keep_pose: return ``{"image": crop, "pose": pose}`` instead of the crop alone.
+    :param overview: 0 (none), or the cells per pixel side of the coarse layers that follow the crop's.
     """
 
     def __init__(
@@ -176,10 +300,11 @@ class EgocentricCrop(gym.ObservationWrapper):
         trail: bool = True,
         outside: float = 1.0,
         keep_pose: bool = False,
+        overview: int = 0,
     ) -> None:
         super().__init__(env)
         _check_dict_space(env.observation_space, "env")
-        self.size, image = _image_space(size, trail)
+        self.size, self.overview, image = _image_space(size, trail, overview)
         self._image_shape = image.shape
         self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
         self.outside = round(255.0 * check_fraction(outside, "outside"))
@@ -205,14 +330,14 @@ class EgocentricCrop(gym.ObservationWrapper):
         """The crop (and the pose, with ``keep_pose``) of one observation of the wrapped env."""
         # A fresh array on every call: gymnasium's checker demands it and callers may keep the crop.
         image = np.empty(self._image_shape, np.uint8)
-        egocentric_crop(
+        _crop_into(
             observation["map"][0],
             observation["pose"],
-            self._origin_m[0],
-            self._origin_m[1],
+            self._origin_m,
             self._res,
             self.rotate,
             self.outside,
+            self.overview,
             self._visited,
             image,
         )
@@ -276,6 +401,7 @@ class EgocentricCropVector(VectorWrapper):
     :param trail: add the trail channel.
     :param outside: occupancy shown beyond the map, in ``[0, 1]`` (1: walls).
     :param keep_pose: return ``{"image": crops, "pose": poses}`` instead of the crops alone.
+    :param overview: 0 (none), or the cells per pixel side of the coarse layers (:class:`EgocentricCrop`).
     """
 
     def __init__(
@@ -286,6 +412,7 @@ class EgocentricCropVector(VectorWrapper):
         trail: bool = True,
         outside: float = 1.0,
         keep_pose: bool = False,
+        overview: int = 0,
     ) -> None:
         super().__init__(env)  # refuses anything that is not a VectorEnv
         single = cast(spaces.Dict, env.single_observation_space)
@@ -297,7 +424,7 @@ class EgocentricCropVector(VectorWrapper):
             raise ValueError(
                 f"env.metadata['autoreset_mode'] must be one of {[m.value for m in AutoresetMode]}, got {raw_mode!r}"
             ) from None
-        self.size, image = _image_space(size, trail)
+        self.size, self.overview, image = _image_space(size, trail, overview)
         self._image_shape = image.shape
         self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
         self.outside = round(255.0 * check_fraction(outside, "outside"))
@@ -344,17 +471,25 @@ class EgocentricCropVector(VectorWrapper):
     def observations(self, observations: dict[str, np.ndarray]) -> Any:
         """The crops (and poses, with ``keep_pose``) of a batch of observations; updates the trails."""
         images = np.empty((self.num_envs, *self._image_shape), dtype=np.uint8)
+        beliefs, poses = observations["map"][:, 0], observations["pose"]
+        ox, oy = self._origin_m
+        layers = self._image_shape[0] // 2 if self.overview else self._image_shape[0]
         egocentric_crop_batch(
-            observations["map"][:, 0],
-            observations["pose"],
-            self._origin_m[0],
-            self._origin_m[1],
-            self._res,
-            self.rotate,
-            self.outside,
-            self._visited,
-            images,
+            beliefs, poses, ox, oy, self._res, self.rotate, self.outside, self._visited, images[:, :layers]
         )
+        if self.overview:
+            egocentric_overview_batch(
+                beliefs,
+                poses,
+                ox,
+                oy,
+                self._res,
+                self.rotate,
+                self.outside,
+                self.overview,
+                self._visited,
+                images[:, layers:],
+            )
         if self.keep_pose:
             return {"image": images, "pose": np.array(observations["pose"], copy=True)}
         return images
@@ -371,14 +506,14 @@ class EgocentricCropVector(VectorWrapper):
         cropped = np.full(self.num_envs, None, dtype=object)
         for i in np.flatnonzero(present):
             image = np.empty(self._image_shape, dtype=np.uint8)
-            egocentric_crop(
+            _crop_into(
                 final[i]["map"][0],
                 final[i]["pose"],
-                self._origin_m[0],
-                self._origin_m[1],
+                self._origin_m,
                 self._res,
                 self.rotate,
                 self.outside,
+                self.overview,
                 self._visited[i],
                 image,
             )

@@ -3,7 +3,7 @@
     python scripts/train.py [--env exactmap/Explore-v0] [--algo ppo|dqn|maskable-ppo] [--steps 300000]
                             [--hyperparams YAML] [--n-envs 8] [--seed 0] [--out runs/ppo] [--resume]
                             [--checkpoint-every 50000] [--eval-every 20000] [--eval-episodes 8]
-                            [--map FILE | --map-dir DIR] [--pixel-m M] [--env-kwargs JSON]
+                            [--map FILE | --map-dir DIR] [--pixel-m M] [--env-kwargs JSON] [--crop-kwargs JSON]
                             [--tensorboard DIR] [--vec native|dummy] [--torch-threads N]
                             [--backend local|ray] [--env-workers A] [--envs-per-worker B] [--ray-address ADDR]
                             [--teacher-episodes N] [--teacher-workers W] [--teacher-epochs E]
@@ -103,6 +103,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--eval-every", type=positive_int, default=20_000, help="env steps between evaluations")
     parser.add_argument("--eval-episodes", type=positive_int, default=8, help="episodes per evaluation")
     parser.add_argument("--env-kwargs", type=json_object, default=None, help="JSON settings for gymnasium.make")
+    parser.add_argument(
+        "--crop-kwargs",
+        type=json_object,
+        default=None,
+        help="ppo and dqn: JSON settings of the crop the model sees, over the default "
+        '{"size": 48, "rotate": true, "trail": true}, e.g. \'{"overview": 4}\' adds coarse layers of 4 x 4 cells a '
+        "pixel (envs.EgocentricCrop)",
+    )
     parser.add_argument(
         "--tensorboard", type=output_folder, default=None, help="TensorBoard log folder (pip install tensorboard)"
     )
@@ -217,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
             teacher_workers=args.teacher_workers,
             teacher_epochs=args.teacher_epochs,
             teacher_noise=args.teacher_noise,
+            crop_kwargs=args.crop_kwargs,
         )
     except (ValueError, TypeError, FileExistsError, FileNotFoundError, gym.error.Error) as err:
         parser.error(str(err))

@@ -210,6 +210,22 @@ def test_believed_blocked_on_a_known_map_is_the_env_s_own_collision():
     assert sum(hit for _, hit in said) > 10 and sum(not hit for _, hit in said) > 10
 
 
+def test_a_robot_touching_a_wall_is_not_blocked_by_its_float32_pose():
+    # Seen on Explore-v0 (seed 20042): a start one radius below the north wall. In float64 the disk
+    # touches the wall; the observation's float32 y (6.1500001) makes it overlap, and before the
+    # guard allowed for that, it took every forward step away and the robot turned for 400 steps.
+    occ = np.zeros((64, 64), dtype=bool)
+    occ[63, :] = True
+    start = (0.85, 6.15, 0.0)
+    env = ActiveMappingEnv(map_source=GridMap(occ, 0.1, start_pose=start))
+    env.reset(seed=0)
+    assert float(np.float32(6.15)) > 6.15  # the rounding this test is about
+    east, north = known(env, start), known(env, (0.85, 6.15, math.pi / 2))
+    assert not believed_blocked(env, east) and believed_blocked(env, north)
+    env.step(0)  # the env, in float64, agrees: east is free
+    assert env.collisions == 0 and env.pose[0] > start[0]
+
+
 @pytest.mark.parametrize("algo", ["ppo", "dqn"])
 def test_the_guard_takes_forward_away_only_at_a_believed_wall(algo):
     venv = make_training_vec_env("exactmap/Explore-v0", n_envs=1, seed=0)

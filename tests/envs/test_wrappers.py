@@ -62,11 +62,11 @@ def test_bad_wrapper_arguments():
         EgocentricCrop(gym.make("CartPole-v1"))
 
 
-@pytest.mark.parametrize("keep_pose", [False, True])
-def test_sb3_checker_is_silent_on_the_wrapped_env(keep_pose):
+@pytest.mark.parametrize(("keep_pose", "overview"), [(False, 0), (True, 0), (False, 4)])
+def test_sb3_checker_is_silent_on_the_wrapped_env(keep_pose, overview):
     import warnings
 
-    env = EgocentricCrop(ActiveMappingEnv(), keep_pose=keep_pose)
+    env = EgocentricCrop(ActiveMappingEnv(), keep_pose=keep_pose, overview=overview)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sb3_check_env(env, warn=True)
@@ -77,6 +77,7 @@ def test_sb3_checker_is_silent_on_the_wrapped_env(keep_pose):
     ("wrap", "policy", "kwargs"),
     [
         (lambda e: EgocentricCrop(e), "CnnPolicy", {}),
+        (lambda e: EgocentricCrop(e, overview=4), "CnnPolicy", {}),
         (lambda e: EgocentricCrop(e, keep_pose=True), "MultiInputPolicy", {}),
         (lambda e: e, "MultiInputPolicy", {"normalize_images": False}),
     ],

@@ -75,3 +75,50 @@ def test_dqn_resumes_with_its_replay_buffer(load_script, tmp_path):
     assert 180 < model.replay_buffer.size() <= 384 // 2
     agent = SB3Agent.load(out, gym.make("exactmap/Explore-v0", max_steps=30))
     assert agent.model.num_timesteps == 384
+
+
+def test_crop_kwargs_reach_the_model_its_config_and_the_agent(load_script, tmp_path, capsys):
+    train = load_script("train")
+    out = tmp_path / "run"
+    crop = ["--crop-kwargs", '{"overview": 3}']
+    args = ["--steps", "128", "--out", str(out), "--env-kwargs", '{"max_steps": 20}', *crop, *TINY]
+    assert train.main(args) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["crop_kwargs"] == {"size": 48, "rotate": True, "trail": True, "overview": 3}
+    env = gym.make("exactmap/Explore-v0", max_steps=20)
+    agent = SB3Agent.load(out, env)
+    assert agent.model.observation_space.shape == (4, 48, 48)  # the crop's two layers, then the overview's
+    agent.reset(seed=1)
+    obs, info = env.reset(seed=1)
+    assert agent.act(obs, info) in (0, 1, 2)
+    # A resume must see the same crop: without the flag it is another run's setting.
+    resume = ["--steps", "512", "--out", str(out), "--env-kwargs", '{"max_steps": 20}', "--resume", *TINY]
+    with pytest.raises(SystemExit):
+        train.main(resume)
+    assert "crop_kwargs" in capsys.readouterr().err
+    assert train.main([*resume, *crop]) == 0
+
+
+@pytest.mark.parametrize(
+    ("crop", "message"),
+    [
+        ('{"overveiw": 4}', "did you mean 'overview'"),
+        ('{"overview": 0.5}', "overview must be 0"),
+        ('{"size": 12}', "size must be >= 36"),
+    ],
+)
+def test_bad_crop_kwargs_are_refused_by_name_before_any_file(load_script, tmp_path, capsys, crop, message):
+    train = load_script("train")
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit):
+        train.main(["--steps", "128", "--out", str(out), "--crop-kwargs", crop, *TINY])
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_the_view_algorithm_refuses_crop_kwargs(load_script, tmp_path, capsys):
+    train = load_script("train")
+    args = ["--env", "exactmap/ExploreViews-v0", "--algo", "maskable-ppo", "--steps", "16"]
+    with pytest.raises(SystemExit):
+        train.main([*args, "--out", str(tmp_path / "run"), "--crop-kwargs", '{"overview": 4}', *TINY])
+    assert "view-level observation" in capsys.readouterr().err
