@@ -40,7 +40,7 @@ __all__ = [
 #: The model shipped with the package (what ``--agents ppo`` loads).
 SHIPPED_MODEL_DIR = Path(__file__).resolve().parent / "models" / "ppo-explore-v0"
 #: SHA-256 of the shipped ``model.zip``, recorded when it was trained.
-SHIPPED_MODEL_SHA256 = "e4d6d3680228c0b8968d3078ca16436ae9d16ac2432147792c6c116cca694dfa"
+SHIPPED_MODEL_SHA256 = "19956f40388671865e1ce4bf4602fdd97f972435a34ffa064760735885aebea8"
 #: The view agent's model shipped with the package (what ``--agents ppo-views`` loads).
 SHIPPED_VIEWS_DIR = Path(__file__).resolve().parent / "models" / "ppo-views"
 #: SHA-256 of its ``model.zip``, recorded when it was trained.
