@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import gymnasium as gym
@@ -157,8 +158,11 @@ def test_the_shipped_ppo_model_loads_and_acts():
     obs, info = env.reset(seed=0)
     for _ in range(5):
         obs, *_, info = env.step(agent.act(obs, info))
+    crop = json.loads((SHIPPED_PPO / "config.json").read_text())["crop_kwargs"]
     with pytest.raises(ValueError, match="acts in"):
-        SB3Agent(gym.make("exactmap/ExploreContinuous-v0"), agent.model)
+        SB3Agent(gym.make("exactmap/ExploreContinuous-v0"), agent.model, crop)
+    with pytest.raises(ValueError, match="pass the crop_kwargs it was trained with"):
+        SB3Agent(env, agent.model, {"size": 48, "rotate": True, "trail": True})
     with pytest.raises(ValueError, match="unknown agent"):
         make_agent("greedy", env)
 
