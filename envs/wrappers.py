@@ -11,7 +11,9 @@ Which wrapper goes with which SB3 policy:
 
 :class:`EgocentricCropVector` is the same crop over a ``gymnasium.vector.VectorEnv`` (one trail per
 slot, the terminal observations of ``SAME_STEP`` autoresets cropped too). Both call one numba
-kernel, :func:`egocentric_crop` (:func:`egocentric_crop_batch` for a batch).
+kernel, :func:`egocentric_crop` (:func:`egocentric_crop_batch` for a batch), and with
+``overview=k`` a second, :func:`egocentric_overview` (:func:`egocentric_overview_batch`), for the
+coarse layers of ``k`` x ``k`` cells a pixel that follow the crop's.
 """
 
 from __future__ import annotations
