@@ -43,6 +43,20 @@ _MIN_CNN_SIDE = 36
 
 
 @njit(cache=True, nogil=True)
+def _crop_frame(
+    pose: np.ndarray, origin_x_m: float, origin_y_m: float, resolution_m: float, rotate: bool
+) -> tuple[float, float, float, float]:
+    """The robot's position in cell units, ``(base_x, base_y)``, and the cosine and sine of the
+    crop's up direction (the heading, or ``pi / 2`` without ``rotate``): the frame both kernels sample in."""
+    # np.float64, not float(): numba's float() keeps a float32 as float32, and atan2 would then run in
+    # single precision (atan2f), unlike the Python floats of the NumPy crop.
+    x, y = np.float64(pose[0]), np.float64(pose[1])
+    c, s = np.float64(pose[2]), np.float64(pose[3])
+    heading = math.atan2(s, c) if rotate else 0.5 * math.pi
+    return (x - origin_x_m) / resolution_m, (y - origin_y_m) / resolution_m, math.cos(heading), math.sin(heading)
+
+
+@njit(cache=True, nogil=True)
 def egocentric_crop(
     belief: np.ndarray,
     pose: np.ndarray,
@@ -77,17 +91,10 @@ def egocentric_crop(
     :param visited: bool ``(rows, cols)``, the cells visited this episode; updated in place.
     :param out: uint8 ``(channels, size, size)`` with 1 (occupancy) or 2 (and trail) channels; overwritten.
     """
-    # np.float64, not float(): numba's float() keeps a float32 as float32, and atan2 would then run in
-    # single precision (atan2f), unlike the Python floats of the NumPy crop.
-    x, y = np.float64(pose[0]), np.float64(pose[1])
-    c, s = np.float64(pose[2]), np.float64(pose[3])
-    heading = math.atan2(s, c) if rotate else 0.5 * math.pi
-    ch, sh = math.cos(heading), math.sin(heading)
+    base_x, base_y, ch, sh = _crop_frame(pose, origin_x_m, origin_y_m, resolution_m, rotate)
     rows, cols = belief.shape
     size = out.shape[1]
     half = float(size // 2)
-    base_x = (x - origin_x_m) / resolution_m
-    base_y = (y - origin_y_m) / resolution_m
     trail = out.shape[0] == 2
     if trail:
         # The robot's own pixel samples exactly (base_x, base_y), so its cell is in the trail at once.
@@ -175,15 +182,10 @@ def egocentric_overview(
 
     The other parameters are those of :func:`egocentric_crop`.
     """
-    x, y = np.float64(pose[0]), np.float64(pose[1])
-    c, s = np.float64(pose[2]), np.float64(pose[3])
-    heading = math.atan2(s, c) if rotate else 0.5 * math.pi
-    ch, sh = math.cos(heading), math.sin(heading)
+    base_x, base_y, ch, sh = _crop_frame(pose, origin_x_m, origin_y_m, resolution_m, rotate)
     rows, cols = belief.shape
     size = out.shape[1]
     half = float(size // 2)
-    base_x = (x - origin_x_m) / resolution_m
-    base_y = (y - origin_y_m) / resolution_m
     trail = out.shape[0] == 2
     step = float(spacing)
     centre = 0.5 * (step - 1.0)
