@@ -22,17 +22,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs import ActiveMappingEnv
+from envs.unwrapped import base_env
 
 __all__ = ["Agent", "RandomAgent", "base_env"]
-
-
-def base_env(env: gym.Env) -> ActiveMappingEnv:
-    """The :class:`envs.ActiveMappingEnv` under any wrappers, or a TypeError naming what was given."""
-    base = getattr(env, "unwrapped", env)
-    if not isinstance(base, ActiveMappingEnv):
-        raise TypeError(f"env must be an envs.ActiveMappingEnv or a wrapper of one, got {type(base).__name__}")
-    return base
 
 
 class Agent(ABC):

@@ -202,7 +202,7 @@ class ActiveMappingEnv(gym.Env):
         ``config.sensor``. ``config.sim_sensor`` becomes ``sensor`` (a later ``reset`` keeps it).
 
         The rollout teacher's noise-free rollouts use it on their copies of an env
-        (:meth:`ism.BeamModel.noiseless`, :mod:`agents.views_teacher`).
+        (:meth:`ism.BeamModel.noiseless`, :mod:`agents.rl.views_teacher`).
 
         :param sensor: a beam model with the same rays (count and field of view) and ``z_max_m`` as
             the current simulation sensor, so the truth cast and the observation are unchanged.

@@ -1,6 +1,6 @@
 """What must hold after every step of an env, as checks that describe what they find.
 
-The soak (``scripts/soak.py``, :mod:`agents.soak`) runs them for a million steps and the stateful
+The soak (``scripts/soak.py``, :mod:`agents.evaluation.soak`) runs them for a million steps and the stateful
 fuzz tests after every accepted call; both report the strings these functions return (an empty
 list is a pass). They read an :class:`envs.state.EpisodeState` slot, so the single env and every
 slot of the vector env are checked alike.

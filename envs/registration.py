@@ -59,18 +59,18 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
 
 
 #: The decision-level ids (choose among candidate views; a planner drives): id -> (what it is,
-#: entry point, settings). The env is defined in :mod:`agents.views`, beside the planners it drives
-#: with (``envs`` cannot import ``agents``), so it is registered by a string entry point that imports
-#: that module only when one of these ids is made. They have no vector entry point.
+#: entry point, settings). The env is :mod:`envs.views` over the navigation of :mod:`envs.navigation`;
+#: its string entry point imports that module (and scipy's image routines) only when one of these
+#: ids is made, for the start-up time of ``import envs``. They have no vector entry point.
 VIEW_VARIANTS: dict[str, tuple[str, str, dict[str, Any]]] = {
     "ExploreViews-v0": (
         "Explore-v0's maps and physics; the action chooses one of 16 candidate views, a planner drives there",
-        "agents.views:make_views_env",
+        "envs.views:make_views_env",
         {"base_id": f"{NAMESPACE}/Explore-v0"},
     ),
     "ExploreViewsFolder-v0": (
         "as ExploreViews-v0 on ExploreFolder-v0 (map_dir=..., required), e.g. the DungeonMaps",
-        "agents.views:make_views_folder_env",
+        "envs.views:make_views_folder_env",
         {"base_id": f"{NAMESPACE}/ExploreFolder-v0"},
     ),
 }

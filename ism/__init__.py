@@ -1,16 +1,16 @@
 """exactmap's core: occupancy grids updated by the exact inverse sensor model.
 
 Kaufman, Lee, Ai, Moskowitz, "Bayesian Occupancy Grid Mapping via an Exact Inverse Sensor
-Model", ACC 2016. Imports numpy, scipy and numba only; ``ism.bags`` reads ROS bags with
+Model", ACC 2016. Imports numpy, scipy and numba only; ``ism.logs.bags`` reads ROS bags with
 ``rosbags``, which it imports inside its functions, so ``import ism`` does not load it.
 """
 
 from ism.approx import approx_update, logodds_update
 from ism.batch import BatchScanUpdate, GridBatch, update_scan_batch
-from ism.bruteforce import ray_posterior_bruteforce
 from ism.evidence import scan_log_evidence
 from ism.exact import ray_posterior, sequential_update, synergistic_update
 from ism.grid import OccupancyGrid, cell_entropy_bits, entropy_bits
+from ism.oracles.bruteforce import ray_posterior_bruteforce
 from ism.raycast import RayCells, cast_ranges, traverse_ray
 from ism.scan import ScanUpdate
 from ism.sensor import BeamModel, hokuyo, kinect, lidar, xtion

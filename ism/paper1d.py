@@ -19,8 +19,8 @@ import numpy as np
 from numba import njit
 
 from ism.approx import approx_ray
-from ism.bruteforce import enumerate_posterior, ray_posterior_bruteforce
 from ism.exact import ray_posterior, ray_posterior_odds
+from ism.oracles.bruteforce import enumerate_posterior, ray_posterior_bruteforce
 from ism.sensor import BeamModel, SensorParams, lidar, likelihood_into
 
 __all__ = ["PAPER_1D", "best_time", "speedup_table", "theory_ratio", "time_1d"]

@@ -365,7 +365,7 @@ class BeamModel:
         nanometre of the least ``sigma_a_m``), a max reading where nothing is in range or the hit is
         in the blind zone, and never a short, random or dropped reading. The rays, range and
         ``no_return`` code are this sensor's. For simulating readings only (the rollout teacher's
-        noise-free rollouts, :mod:`agents.views_teacher`); as a mapping model it would trust every
+        noise-free rollouts, :mod:`agents.rl.views_teacher`); as a mapping model it would trust every
         reading completely."""
         return replace(
             self,

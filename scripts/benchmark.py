@@ -36,23 +36,23 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 import envs  # noqa: F401  (registers the exactmap/ ids)
 import ism
-from agents.base import base_env
-from agents.cli import ArgumentParser, HelpFormatter, output_file
-from agents.evaluation import evaluate
-from agents.frontier import FrontierAgent
-from agents.infogain import InfoGainAgent
-from agents.interrupt import interruptible
-from agents.sb3 import DEFAULT_HYPERPARAMS, make_model, make_training_vec_env
-from agents.training import TorchThreadsByPhase, default_torch_threads, update_torch_threads
+from agents.cli.arguments import ArgumentParser, HelpFormatter, output_file
+from agents.common.interrupt import interruptible
+from agents.evaluation.runner import evaluate
+from agents.planning.frontier import FrontierAgent
+from agents.planning.infogain import InfoGainAgent
+from agents.rl.sb3 import DEFAULT_HYPERPARAMS, make_model, make_training_vec_env
+from agents.rl.training import TorchThreadsByPhase, default_torch_threads, update_torch_threads
 from envs.robot import move_kernel
 from envs.sim import STEP, StepParams, step_slots, step_slots_parallel
+from envs.unwrapped import base_env
 from envs.vector import ActiveMappingVectorEnv
 from ism.batch import scan_slot
 from ism.files import write_text_atomic
 from ism.gain import scan_gains
+from ism.oracles.reference import synergistic_update_numpy
 from ism.paper1d import PAPER_1D, best_time, time_1d
 from ism.raycast import cast_scan
-from ism.reference import synergistic_update_numpy
 from ism.sampling import sample_into
 from ism.sensor import SensorParams
 
@@ -354,7 +354,7 @@ def time_ppo(
     """Frames per second of PPO with the shipped configuration (8 envs, :data:`DEFAULT_HYPERPARAMS`)
     on Explore-v0, after one rollout of warm-up; ``frozen``: on :class:`FrozenVecEnv` over ``vec``.
     Torch runs ``torch_threads`` threads while the envs step and ``update_threads`` (default: the
-    same) while PPO trains, as ``scripts/train.py`` does (:class:`agents.training.TorchThreadsByPhase`)."""
+    same) while PPO trains, as ``scripts/train.py`` does (:class:`agents.rl.training.TorchThreadsByPhase`)."""
     saved = torch.get_num_threads()
     torch.set_num_threads(torch_threads)
     phases = TorchThreadsByPhase(torch_threads, torch_threads if update_threads is None else update_threads)
@@ -478,9 +478,9 @@ def transfer_sizes() -> dict:
     """Bytes that travel (pickled, as Ray and the local pipes send them): an evaluation's spec, one
     episode's task and outcome (no frame: only episode 0 sends one), and one step of an actor of
     RayVecEnv with 4 envs (its actions down, its observations, rewards, dones and infos up)."""
-    from agents.ray_vec_env import _EnvActor
-    from agents.sb3 import CROP_KWARGS
-    from agents.workers import EvalSpec, WorkerState
+    from agents.parallel.spec import EvalSpec, WorkerState
+    from agents.rl.crop import CROP_KWARGS
+    from agents.rl.ray_vec_env import _EnvActor
 
     spec = EvalSpec(EVAL_RUN["env_id"], {}, ("frontier",), 0, None, None, {}, 1)
     state = WorkerState(spec, check_files=False)
@@ -507,7 +507,7 @@ def transfer_sizes() -> dict:
 def run_parallel(quick: bool) -> dict:
     """Evaluation on local workers and Ray against the serial run, the machine's own parallel
     capacity measured in the same run, PPO on RayVecEnv against the local batch, transfer sizes."""
-    from agents.ray_backend import ray_session
+    from agents.common.raycluster import ray_session
 
     run = dict(EVAL_RUN, episodes=4) if quick else dict(EVAL_RUN)
     out: dict = {"load_average_1min_at_start": os.getloadavg()[0], "eval_run": run}
@@ -536,7 +536,7 @@ def run_parallel(quick: bool) -> dict:
     # machine's fast phases.
     ppo_steps = 256 if quick else 4096
     # Torch threads while the envs step and while PPO trains: 1 and 1, 2 and 2, 1 and 2 (train.py's
-    # default, agents.training.TorchThreadsByPhase).
+    # default, agents.rl.training.TorchThreadsByPhase).
     for _ in range(1 if quick else 2):
         for threads, update in ((1, 1), (2, 2), (1, 2)):
             for vec_kind in ("native", "ray"):

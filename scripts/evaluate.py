@@ -10,7 +10,7 @@ two minutes here) into ``results/default``. It writes ``episodes.csv`` (one row 
 episode), ``summary.csv`` and ``summary.md`` (mean and 95 % confidence interval per agent and
 metric), ``entropy.png``, ``coverage.png``, ``final_maps.png`` and the curves of every episode
 (``traces/``). Results are written as each episode finishes; rerunning an interrupted command
-continues where it stopped. Agents: see ``agents.evaluation.AGENTS``.
+continues where it stopped. Agents: see ``agents.evaluation.runner.AGENTS``.
 
 Your own maps: ``--map room.yaml`` (a ROS map_server file), ``--map plan.png --pixel-m 0.05`` (an
 image and its scale), ``--map-dir DIR`` (a folder of images or of ROS YAML files); the run says
@@ -27,9 +27,7 @@ from pathlib import Path
 import gymnasium as gym
 
 import envs  # noqa: F401  (registers the ids)
-from agents.animation import episode_gifs
-from agents.base import base_env
-from agents.cli import (
+from agents.cli.arguments import (
     ArgumentParser,
     HelpFormatter,
     add_map_arguments,
@@ -40,9 +38,12 @@ from agents.cli import (
     positive_int,
     say,
 )
-from agents.evaluation import AGENTS, SHIPPED_PPO, SHIPPED_VIEWS, EpisodesFailed, evaluate
-from agents.interrupt import interruptible
-from agents.report import write_report
+from agents.common.interrupt import interruptible
+from agents.evaluation.animation import episode_gifs
+from agents.evaluation.report import write_report
+from agents.evaluation.runner import EpisodesFailed, evaluate
+from agents.registry import AGENTS, SHIPPED_PPO, SHIPPED_VIEWS
+from envs.unwrapped import base_env
 
 
 def agent_list(text: str) -> list[str]:

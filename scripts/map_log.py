@@ -6,7 +6,7 @@
     python scripts/map_log.py BAG --scan-topic /scan --base-frame base_link [--laser-frame laser] [...]
 
 A BAG is a ROS 1 ``.bag`` file, a ROS 2 bag folder, or a ROS 2 ``.db3``/``.mcap`` file
-(``ism.bags.read_bag``: the scans' poses from the Odometry topic or from /tf, interpolated at each
+(``ism.logs.bags.read_bag``: the scans' poses from the Odometry topic or from /tf, interpolated at each
 scan's stamp, the laser's mount from /tf_static); it is mapped as a log is.
 
 For each method it writes ``DIR/<log>_<method>.npz`` (an ``ism.OccupancyGrid``) and a PNG
@@ -18,11 +18,11 @@ readings (the evidence ``Z``, with one sensor model for every map); a map at the
 too, as a reference.
 
 With ``--calibrate`` the beam model and the prior are also fitted to the mapping scans, for each
-method on its own maps (``ism.calibrate.calibrate_log``; the held-out scans are never used), and
+method on its own maps (``ism.logs.calibrate.calibrate_log``; the held-out scans are never used), and
 every method maps the log twice, with the default model and with its fitted one, each map scored
 under its own model;
 the calibrated maps are ``DIR/<log>_<method>_calibrated.npz`` and ``.png``. The no-return code is
-the log's commonest top reading (``ism.calibrate.find_no_return_code``) unless ``--no-return``
+the log's commonest top reading (``ism.logs.calibrate.find_no_return_code``) unless ``--no-return``
 gives it.
 """
 
@@ -37,13 +37,19 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 from tqdm import tqdm
 
-from agents.cli import ArgumentParser, HelpFormatter, input_file, input_folder, output_file, output_folder
-from agents.files import write_atomic, write_text_atomic
-from agents.interrupt import interruptible
+from agents.cli.arguments import ArgumentParser, HelpFormatter, input_file, input_folder, output_file, output_folder
+from agents.common.files import write_atomic, write_text_atomic
+from agents.common.interrupt import interruptible
 from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb
 from ism import METHODS
-from ism.calibrate import apply_no_return, calibrate_log, calibration_record, describe_calibration, find_no_return_code
-from ism.logmap import grid_for_log, heldout_log_likelihood, map_log, read_log, sensor_for_log, split_scans
+from ism.logs.calibrate import (
+    apply_no_return,
+    calibrate_log,
+    calibration_record,
+    describe_calibration,
+    find_no_return_code,
+)
+from ism.logs.logmap import grid_for_log, heldout_log_likelihood, map_log, read_log, sensor_for_log, split_scans
 
 
 def parse_methods(text: str) -> list[str]:

@@ -17,8 +17,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from agents.cli import ArgumentParser, HelpFormatter, positive_int, say
-from agents.interrupt import interruptible
+from agents.cli.arguments import ArgumentParser, HelpFormatter, positive_int, say
+from agents.common.interrupt import interruptible
 from envs.data import data_dir
 
 ROOT = Path(__file__).resolve().parents[1]

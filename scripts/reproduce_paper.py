@@ -22,9 +22,9 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from agents.cli import ArgumentParser, HelpFormatter, output_folder  # noqa: E402
-from agents.files import write_atomic, write_text_atomic  # noqa: E402
-from agents.interrupt import interruptible  # noqa: E402
+from agents.cli.arguments import ArgumentParser, HelpFormatter, output_folder  # noqa: E402
+from agents.common.files import write_atomic, write_text_atomic  # noqa: E402
+from agents.common.interrupt import interruptible  # noqa: E402
 from envs.generators import paper_map  # noqa: E402
 from envs.paper import MODELS, kinect_640, run_figure_eight, single_scan  # noqa: E402
 from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb  # noqa: E402

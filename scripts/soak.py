@@ -5,7 +5,7 @@
                            [--agent frontier] [--seed 0] [--map-dir DIR] [--json soak.json]
 
 For every id it runs the single env under random actions, the single env driven by a planner,
-and the native vector env under random actions (``agents.soak``), checking the belief, the
+and the native vector env under random actions (``agents.evaluation.soak``), checking the belief, the
 robot's pose, the info, the running sums and the per-episode reward ledger, and sampling the
 resident memory. It prints a table and writes a JSON report (``steps``, ``violations`` with the
 first few described, ``rss_start_mb``, ``rss_end_mb``, ``rss_growth_mb`` per id, and every run).
@@ -27,11 +27,11 @@ import numpy as np
 from tqdm import tqdm
 
 import envs
-from agents.cli import ArgumentParser, HelpFormatter, input_folder, output_file, positive_int
-from agents.evaluation import AGENTS
-from agents.files import write_text_atomic
-from agents.interrupt import interruptible
-from agents.soak import MODES, SoakResult, soak
+from agents.cli.arguments import ArgumentParser, HelpFormatter, input_folder, output_file, positive_int
+from agents.common.files import write_text_atomic
+from agents.common.interrupt import interruptible
+from agents.evaluation.soak import MODES, SoakResult, soak
+from agents.registry import AGENTS
 from envs.generators import rooms_map
 from envs.loaders import save_image_map
 

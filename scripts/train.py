@@ -9,15 +9,15 @@
                             [--teacher-episodes N] [--teacher-workers W] [--teacher-epochs E]
                             [--teacher-noise {sampled,none}]
 
-Writes the run folder described in :mod:`agents.training` (config, checkpoints, evaluations,
+Writes the run folder described in :mod:`agents.rl.training` (config, checkpoints, evaluations,
 learning curve, final model) and a plot of the learning curve. ``--resume`` continues an
 interrupted run from its newest complete checkpoint (and says which; a damaged one is reported and
 set aside); a total at or below what is trained is refused. Ctrl-C or SIGTERM saves a checkpoint,
-prints the command that resumes and exits with 130 / 143 (:mod:`agents.interrupt`). The model
+prints the command that resumes and exits with 130 / 143 (:mod:`agents.common.interrupt`). The model
 loads with ``agents.SB3Agent.load(out, env)`` and evaluates with
 ``scripts/evaluate.py --agents ppo --ppo-model OUT``. ``--map`` / ``--map-dir`` train on your own
 maps (README: Use your own map). ``--backend ray --env-workers A --envs-per-worker B`` steps the
-A x B envs in A Ray actors (:class:`agents.ray_vec_env.RayVecEnv`), on this machine or a cluster
+A x B envs in A Ray actors (:class:`agents.rl.ray_vec_env.RayVecEnv`), on this machine or a cluster
 (``--ray-address auto``); the rollouts are those of the local batch.
 """
 
@@ -31,7 +31,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from agents.cli import (
+from agents.cli.arguments import (
     ArgumentParser,
     HelpFormatter,
     add_map_arguments,
@@ -42,11 +42,11 @@ from agents.cli import (
     positive_int,
     say,
 )
-from agents.interrupt import interruptible
-from agents.report import plot_learning_curve, plot_teacher_fit
-from agents.sb3 import ALGORITHMS, POLICIES
-from agents.training import train
-from agents.zoo import load_zoo_hyperparams
+from agents.common.interrupt import interruptible
+from agents.evaluation.report import plot_learning_curve, plot_teacher_fit
+from agents.rl.sb3 import ALGORITHMS, POLICIES
+from agents.rl.training import train
+from agents.rl.zoo import load_zoo_hyperparams
 
 
 def ray_layout(parser: ArgumentParser, args: Any, n_envs: int | None) -> tuple[int, int]:

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.evaluation import evaluate, read_episodes
-from agents.report import write_report
+from agents.evaluation.report import write_report
+from agents.evaluation.runner import evaluate, read_episodes
 from envs import GridMap, save_image_map
 
 #: Three agents (one of them the shipped PPO model) on two short episodes.

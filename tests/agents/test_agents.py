@@ -13,9 +13,9 @@ from gymnasium import spaces
 
 import envs  # noqa: F401
 from agents import RandomAgent, SB3Agent, TinyCNN, make_model, make_training_vec_env
-from agents.evaluation import SHIPPED_PPO, make_agent
-from agents.infogain import InfoGainAgent
-from agents.sb3 import believed_blocked
+from agents.planning.infogain import InfoGainAgent
+from agents.registry import SHIPPED_PPO, make_agent
+from agents.rl.sb3 import believed_blocked
 from envs import ActiveMappingEnv, GridMap
 
 

@@ -1,5 +1,5 @@
 """Over 20 seeded episodes of the default id, the planners and the learned view agent (the shipped
-model, agents.views_agent) beat random at the same step budget.
+model, agents.rl.views_agent) beat random at the same step budget.
 
 A paired one-sided Wilcoxon signed-rank test per metric (the same maps, starts and noise seeds for
 every agent), at the 0.1 % level; the budget is cut to 100 steps to keep the test short.
@@ -13,9 +13,10 @@ from scipy import stats
 
 import envs  # noqa: F401
 from agents import RandomAgent
-from agents.evaluation import make_agent, run_episode
-from agents.frontier import FrontierAgent
-from agents.infogain import InfoGainAgent
+from agents.planning.frontier import FrontierAgent
+from agents.planning.infogain import InfoGainAgent
+from agents.registry import make_agent
+from agents.rollout import run_episode
 
 EPISODES = 20
 BUDGET = 100

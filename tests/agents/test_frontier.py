@@ -7,10 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from agents.frontier import FrontierAgent, frontier_regions, frontier_targets
-from agents.gridplan import dijkstra
-from agents.planner import Belief
+from agents.planning.frontier import FrontierAgent
 from envs import ActiveMappingEnv, GridMap
+from envs.navigation.driver import Belief
+from envs.navigation.frontiers import frontier_regions, frontier_targets
+from envs.navigation.gridplan import dijkstra
 
 
 def belief_from(prob: np.ndarray, cell: tuple[int, int], free_below: float = 0.05) -> Belief:
@@ -119,7 +120,7 @@ def test_the_action_conversion_reaches_a_goal_in_open_space():
         agent = FrontierAgent(env)
         agent.reset(seed=1)
         obs, info = env.reset(seed=1)
-        from agents.planner import Goal
+        from envs.navigation.driver import Goal
 
         belief = agent.read_belief(obs)
         reach = np.where(belief.passable & np.isfinite(belief.dist_m), belief.dist_m, -1.0)
@@ -150,7 +151,7 @@ def test_a_start_exactly_one_radius_from_a_wall_does_not_freeze_the_agent():
     # The env allows it; the float32 pose of the observation puts the robot 1e-7 m into the wall.
     import gymnasium as gym
 
-    from agents.evaluation import run_episode
+    from agents.rollout import run_episode
 
     env = gym.make("exactmap/ExploreHall-v0")
     row = run_episode(env, FrontierAgent(env), seed=2).row

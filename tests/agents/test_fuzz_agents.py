@@ -12,8 +12,8 @@ import pytest
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, precondition, rule
 
-from agents.evaluation import make_agent
-from agents.planner import PlanningAgent
+from agents.planning.planner import PlanningAgent
+from agents.registry import make_agent
 from envs import ActiveMappingEnv
 from envs.generators import hall_map, maze_map, rooms_map
 from tests.fuzzing import fuzz_settings

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from agents.gridplan import PlanOptions, dijkstra, dijkstra_reference, extract_path, passable_cells
+from envs.navigation.gridplan import PlanOptions, dijkstra, dijkstra_reference, extract_path, passable_cells
 
 
 @pytest.mark.parametrize("seed", range(6))

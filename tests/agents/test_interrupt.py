@@ -1,4 +1,4 @@
-"""agents.interrupt in-process: a signal that strikes inside a finaliser is not lost."""
+"""agents.common.interrupt in-process: a signal that strikes inside a finaliser is not lost."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from agents.interrupt import Interrupted, stop_signals
+from agents.common.interrupt import Interrupted, stop_signals
 
 
 class _SignalledOnDelete:

@@ -9,10 +9,10 @@ import zipfile
 import gymnasium as gym
 import pytest
 
-import agents.modelfiles as mf
+import agents.rl.modelfiles as mf
 import envs  # noqa: F401
-from agents.modelfiles import SHIPPED_MODEL_DIR, SHIPPED_MODEL_SHA256, file_sha256, verify_model_dir
-from agents.sb3 import ALGORITHMS, SB3Agent
+from agents.rl.modelfiles import SHIPPED_MODEL_DIR, SHIPPED_MODEL_SHA256, file_sha256, verify_model_dir
+from agents.rl.sb3 import ALGORITHMS, SB3Agent
 
 
 @pytest.fixture

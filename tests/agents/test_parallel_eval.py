@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from agents.evaluation import EpisodesFailed, evaluate, read_episodes
+from agents.evaluation.runner import EpisodesFailed, evaluate, read_episodes
 from tests.agents.parallel_cases import (
     CASE,
     assert_same_results,
@@ -42,7 +42,7 @@ def test_two_workers_give_the_serial_results(serial, tmp_path):
 
 def test_a_killed_worker_costs_a_retry_of_its_episode_only(serial, tmp_path):
     messages: list[str] = []
-    # A worker holds a task from the moment it exists (agents.process_pool), so this kill lands mid-task.
+    # A worker holds a task from the moment it exists (agents.parallel.processes), so this kill lands mid-task.
     with killing_the_first(lambda: [p.pid for p in mp.active_children() if p.pid is not None]) as killed:
         run_case(tmp_path / "killed", workers=2, log=messages.append)
     assert killed, "no worker process appeared"
@@ -123,7 +123,7 @@ def test_a_worker_limits_torch_and_numba_to_its_share():
     import numba
     import torch
 
-    from agents.workers import limit_threads
+    from agents.common.threads import limit_threads
 
     before = numba.get_num_threads(), torch.get_num_threads()
     try:

@@ -15,10 +15,10 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from agents.evaluation import EpisodesFailed, evaluate, read_episodes  # noqa: E402
-from agents.ray_backend import ray_session  # noqa: E402
-from agents.ray_vec_env import RayVecEnv  # noqa: E402
-from agents.sb3 import make_model, make_training_vec_env  # noqa: E402
+from agents.common.raycluster import ray_session  # noqa: E402
+from agents.evaluation.runner import EpisodesFailed, evaluate, read_episodes  # noqa: E402
+from agents.rl.ray_vec_env import RayVecEnv  # noqa: E402
+from agents.rl.sb3 import make_model, make_training_vec_env  # noqa: E402
 from tests.agents.parallel_cases import (  # noqa: E402
     CASE,
     assert_same_results,
@@ -135,8 +135,8 @@ def test_a_ray_vec_env_whose_links_cannot_be_reached_steps_through_ray_calls(mon
     def unreachable(*args, **kwargs):
         raise TimeoutError("timed out")
 
-    monkeypatch.setattr("agents.ray_vec_env.CONNECT_TIMEOUT_S", 1.0)  # how long each actor waits for its link
-    monkeypatch.setattr("agents.ray_vec_env.socket.create_connection", unreachable)
+    monkeypatch.setattr("agents.rl.ray_vec_env.CONNECT_TIMEOUT_S", 1.0)  # how long each actor waits for its link
+    monkeypatch.setattr("agents.rl.ray_vec_env.socket.create_connection", unreachable)
     fallback = RayVecEnv(**settings)
     try:
         assert fallback.direct_links == 0

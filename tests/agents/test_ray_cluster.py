@@ -15,10 +15,10 @@ pytest.importorskip("ray")
 
 from ray.cluster_utils import Cluster  # noqa: E402
 
-from agents.evaluation import read_episodes  # noqa: E402
-from agents.ray_backend import local_instance_environment  # noqa: E402
-from agents.ray_vec_env import RayVecEnv  # noqa: E402
-from agents.sb3 import make_training_vec_env  # noqa: E402
+from agents.common.raycluster import local_instance_environment  # noqa: E402
+from agents.evaluation.runner import read_episodes  # noqa: E402
+from agents.rl.ray_vec_env import RayVecEnv  # noqa: E402
+from agents.rl.sb3 import make_training_vec_env  # noqa: E402
 from tests.agents.parallel_cases import CASE, assert_same_results, run_case  # noqa: E402
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from agents.report import mean_curves, tile_frames
+from agents.evaluation.report import mean_curves, tile_frames
 
 
 def write_trace(out, agent, episode, entropy, coverage, path_m):

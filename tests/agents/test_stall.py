@@ -13,12 +13,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import envs  # noqa: F401
-from agents.frontier import FrontierAgent
-from agents.gridplan import PlanOptions, mark_swept
-from agents.infogain import InfoGainAgent
-from agents.livelock import ProgressMonitor, belief_entropy_bits
+from agents.planning.frontier import FrontierAgent
+from agents.planning.infogain import InfoGainAgent
 from envs import ActiveMappingEnv, GridMap
 from envs.data import data_dir
+from envs.navigation.gridplan import PlanOptions, mark_swept
+from envs.navigation.livelock import ProgressMonitor, belief_entropy_bits
 from envs.robot import Action, capsule_hits, disk_fits
 from tests.fuzzing import fuzz_settings
 

@@ -7,8 +7,8 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
 import envs  # noqa: F401
-from agents.sb3 import make_model, make_training_vec_env
-from agents.training import TorchThreadsByPhase
+from agents.rl.sb3 import make_model, make_training_vec_env
+from agents.rl.training import TorchThreadsByPhase
 
 
 class _Spy(BaseCallback):

@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecCheckNan, VecEnv, V
 
 import envs  # noqa: F401  (registers the ids)
 from agents import SB3VecEnvAdapter, make_model
-from agents.sb3 import make_env
+from agents.rl.sb3 import make_env
 from envs import EgocentricCrop, GridMap
 
 N_ENVS = 2

@@ -1,4 +1,4 @@
-"""agents.animation (scripts/evaluate.py --gif): an episode's frames as a GIF, the same episode as its row."""
+"""agents.evaluation.animation (scripts/evaluate.py --gif): an episode's frames as a GIF, the episode as its row."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import pytest
 from PIL import Image
 
 import envs  # noqa: F401
-from agents.animation import FrameRecorder, episode_gifs, record_episode, save_gif
-from agents.evaluation import run_episode
-from agents.frontier import FrontierAgent
+from agents.evaluation.animation import FrameRecorder, episode_gifs, record_episode, save_gif
+from agents.planning.frontier import FrontierAgent
+from agents.rollout import run_episode
 
 TINY = {"map_kwargs": {"shape": (32, 32)}, "max_steps": 40}
 

@@ -1,4 +1,4 @@
-"""The rollout teacher of the view agent (agents.views_teacher): its values are the returns of the
+"""The rollout teacher of the view agent (agents.rl.views_teacher): its values are the returns of the
 rollouts it describes, it leaves the env as it was, its episodes are saved and resumed, the fit
 learns a choice it is shown, and scripts/train.py runs it before PPO."""
 
@@ -13,9 +13,9 @@ import pytest
 import torch
 
 import envs  # noqa: F401
-from agents.training import latest_checkpoint, train
-from agents.views_agent import make_views_model, make_views_vec_env
-from agents.views_teacher import (
+from agents.rl.training import latest_checkpoint, train
+from agents.rl.views_agent import make_views_model, make_views_vec_env
+from agents.rl.views_teacher import (
     collect_teacher_episode,
     collect_teacher_episodes,
     fit_to_teacher,
@@ -161,7 +161,7 @@ def test_saved_episodes_are_read_back_not_run_again(tmp_path, monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("a saved episode was run again")
 
-    monkeypatch.setattr("agents.views_teacher.collect_teacher_episode", refuse)
+    monkeypatch.setattr("agents.rl.views_teacher.collect_teacher_episode", refuse)
     again = collect_teacher_episodes(
         tmp_path, "exactmap/ExploreViews-v0", seeds, TINY, top=2, horizon=1, rollouts=1, decisions=2, progress=False
     )

@@ -17,12 +17,13 @@ import yaml
 from sb3_contrib import MaskablePPO
 
 import envs  # noqa: F401
-from agents.evaluation import make_agent, run_episode
-from agents.sb3 import ALGORITHMS, DEFAULT_HYPERPARAMS, POLICIES
-from agents.training import latest_checkpoint, train
-from agents.views import FEATURES
-from agents.views_agent import SHIPPED_VIEWS, ViewAgent, ViewPolicy, make_views_model, make_views_vec_env
-from agents.zoo import PACKAGED_DIR, load_zoo_hyperparams
+from agents.registry import make_agent
+from agents.rl.sb3 import ALGORITHMS, DEFAULT_HYPERPARAMS, POLICIES
+from agents.rl.training import latest_checkpoint, train
+from agents.rl.views_agent import SHIPPED_VIEWS, ViewAgent, ViewPolicy, make_views_model, make_views_vec_env
+from agents.rl.zoo import PACKAGED_DIR, load_zoo_hyperparams
+from agents.rollout import run_episode
+from envs.navigation.candidates import FEATURES
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "train.py"
 
@@ -158,7 +159,7 @@ def test_a_bad_hyperparameter_file_is_refused_naming_what_is_wrong(tmp_path, cap
 
 
 def test_the_shipped_view_model_loads_and_is_checked_against_its_hash(tmp_path, monkeypatch):
-    import agents.modelfiles as mf
+    import agents.rl.modelfiles as mf
 
     assert mf.file_sha256(SHIPPED_VIEWS / "model.zip") == mf.SHIPPED_VIEWS_SHA256
     assert (SHIPPED_VIEWS / "model.zip").stat().st_size < 5_000_000  # a few MB

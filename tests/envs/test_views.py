@@ -1,4 +1,4 @@
-"""The decision-level env exactmap/ExploreViews-v0 (agents.views): checkers, masks, the view-step ledger,
+"""The decision-level env exactmap/ExploreViews-v0 (envs.views): checkers, masks, the view-step ledger,
 determinism, pickling, bad input, and the agent seeing exactly what the env shows."""
 
 from __future__ import annotations
@@ -13,8 +13,9 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import envs
-from agents.views import FEATURES, ExploreViewsEnv
-from agents.views_agent import ViewAgent, make_views_model, make_views_vec_env
+from agents.rl.views_agent import ViewAgent, make_views_model, make_views_vec_env
+from envs.navigation.candidates import FEATURES
+from envs.views import ExploreViewsEnv
 
 SMALL = {"map_kwargs": {"shape": (32, 32)}, "max_steps": 150}
 
@@ -183,15 +184,15 @@ def record_entropies(env: ExploreViewsEnv, info: dict) -> list[float]:
 
 
 def harness_auc_return(entropy: list[float], budget: int, prior: float, scale: float) -> float:
-    """``-scale`` times agents.evaluation's AUC of ``entropy`` held to the budget, plus the reset's constant."""
+    """``-scale`` times agents.evaluation.runner's AUC of ``entropy`` held to the budget, plus the reset's constant."""
     held = np.concatenate([entropy, np.full(budget + 1 - len(entropy), entropy[-1])])
-    auc = np.trapezoid(held) / (budget * prior)  # agents.evaluation's formula
+    auc = np.trapezoid(held) / (budget * prior)  # agents.evaluation.runner's formula
     return -scale * auc + scale * entropy[0] / (2 * budget * prior)
 
 
 @pytest.mark.parametrize("ends", ["terminated", "truncated"])
 def test_the_auc_reward_sums_to_the_harness_auc(ends):
-    """With reward="auc" an episode's return is -auc_scale times the AUC that agents.evaluation
+    """With reward="auc" an episode's return is -auc_scale times the AUC that agents.evaluation.runner
     computes from the low-level region entropies, plus the constant of the reset's entropy; invalid
     no-ops on the way hold the entropy for their step."""
     settings = dict(SMALL, max_steps=400) if ends == "terminated" else {"max_steps": 12}

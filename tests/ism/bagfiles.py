@@ -1,7 +1,7 @@
 """Writing small ROS bags for the tests, with rosbags' own writers: ROS 1, ROS 2 sqlite3, ROS 2 MCAP;
 and the simulated episode of the env they are written from.
 
-A bag is written from arrays whose values are known, so that what :func:`ism.bags.read_bag`
+A bag is written from arrays whose values are known, so that what :func:`ism.logs.bags.read_bag`
 reads back can be compared with them: scans (``LaserScan``), poses as ``nav_msgs/Odometry`` or as
 ``/tf`` transforms, and a laser mount on ``/tf_static``.
 """
@@ -21,8 +21,8 @@ from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from envs.env import ActiveMappingEnv
-from ism.bags import yaw_from_quaternion
-from ism.io import LaserLog
+from ism.logs.bags import yaw_from_quaternion
+from ism.logs.carmen import LaserLog
 
 #: The three kinds of bag: ROS 1, and ROS 2 in each storage format.
 KINDS = ("ros1", "sqlite3", "mcap")

@@ -1,4 +1,4 @@
-"""ROS bags (ism.bags): bags written from a simulated episode of the env map exactly as its readings do.
+"""ROS bags (ism.logs.bags): bags written from a simulated episode of the env map exactly as its readings do.
 
 The bags are written by ``tests/ism/bagfiles.py`` with rosbags' own writers, in ROS 1 and in
 ROS 2 (sqlite3 and MCAP), from an episode whose poses and readings are known.
@@ -14,9 +14,9 @@ import sys
 import numpy as np
 import pytest
 
-from ism.bags import BagError, bag_topics, compose, interpolate_poses, is_bag, read_bag, yaw_from_quaternion
-from ism.io import LaserLog
-from ism.logmap import grid_for_log, log_sensor, map_log, read_log, sensor_for_log
+from ism.logs.bags import BagError, bag_topics, compose, interpolate_poses, is_bag, read_bag, yaw_from_quaternion
+from ism.logs.carmen import LaserLog
+from ism.logs.logmap import grid_for_log, log_sensor, map_log, read_log, sensor_for_log
 from tests.ism.bagfiles import KINDS, direct_log, planar_inverse, simulated_episode, spec_of, write_bag
 from tests.ism.test_io import flaser
 
@@ -273,9 +273,10 @@ def test_read_log_tells_bags_from_carmen_logs_and_the_sensor_takes_the_bag_limit
 
 
 def test_import_ism_does_not_load_rosbags():
-    """The layering rule (ism imports numpy and numba): rosbags is imported inside ism.bags' functions only."""
+    """The layering rule (ism imports numpy and numba): rosbags is imported inside ism.logs.bags' functions only."""
     code = (
-        "import sys, ism, ism.bags, ism.logmap, envs; print(sorted(m for m in sys.modules if m.startswith('rosbags')))"
+        "import sys, ism, ism.logs.bags, ism.logs.logmap, envs; "
+        "print(sorted(m for m in sys.modules if m.startswith('rosbags')))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"

@@ -11,7 +11,7 @@ import pytest
 
 import ism
 from ism import OccupancyGrid, cast_ranges
-from ism.calibrate import (
+from ism.logs.calibrate import (
     BOUNDS,
     apply_no_return,
     calibrate_log,
@@ -20,8 +20,8 @@ from ism.calibrate import (
     fit_beam_model,
     prior_from_density,
 )
-from ism.io import LaserLog, carmen_bearings
-from ism.logmap import grid_for_log, log_sensor
+from ism.logs.carmen import LaserLog, carmen_bearings
+from ism.logs.logmap import grid_for_log, log_sensor
 
 TRUE = ism.lidar(
     n_rays=1,

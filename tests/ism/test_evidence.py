@@ -10,8 +10,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from ism import OccupancyGrid, cast_ranges, lidar, traverse_ray
-from ism.bruteforce import ray_posterior_bruteforce
 from ism.evidence import scan_log_evidence
+from ism.oracles.bruteforce import ray_posterior_bruteforce
 
 SENSOR = lidar(n_rays=1, max_range_m=1.0, z_min_m=0.05, sigma_a_m=0.04, w_short=0.1)
 

@@ -210,7 +210,7 @@ RANGE_SENSOR = ism.lidar(n_rays=1, max_range_m=1.2, z_min_m=0.05, sigma_a_m=0.01
 def test_update_with_range_noise_equals_enumeration(method, reading):
     """A 12-cell ray under sigma(d) = a + b d + c d^2: the kernel's posterior equals enumeration of
     eq. 5 over the NumPy reference likelihood (which computes sigma on its own)."""
-    from ism.reference import likelihood_numpy
+    from ism.oracles.reference import likelihood_numpy
 
     rng = np.random.default_rng(int(100 * min(reading, 9.0)))
     grid = OccupancyGrid((1, 12), 0.1, prior=rng.uniform(0.05, 0.9, (1, 12)), outside_prior=0.0)

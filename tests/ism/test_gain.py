@@ -9,8 +9,8 @@ import pytest
 from scipy.integrate import quad
 
 import ism
-from ism.bruteforce import ray_gain_bruteforce
 from ism.gain import ray_gain, scan_gain, scan_gains
+from ism.oracles.bruteforce import ray_gain_bruteforce
 from ism.raycast import traverse_ray
 
 SENSORS = {

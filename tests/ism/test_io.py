@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from envs.data import data_dir
-from ism.io import carmen_bearings, read_carmen
+from ism.logs.carmen import carmen_bearings, read_carmen
 
 SHARED = data_dir() / "data" / "carmen"  # $EXACTMAP_DATA, or ../shared beside the repository
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from ism import OccupancyGrid, cast_ranges
-from ism.io import LaserLog, carmen_bearings
-from ism.logmap import grid_for_log, heldout_log_likelihood, log_sensor, map_log, split_scans
+from ism.logs.carmen import LaserLog, carmen_bearings
+from ism.logs.logmap import grid_for_log, heldout_log_likelihood, log_sensor, map_log, split_scans
 
 
 def simulated_log(n_scans: int = 40, seed: int = 0) -> tuple[LaserLog, np.ndarray, OccupancyGrid]:

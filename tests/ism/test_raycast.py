@@ -10,8 +10,8 @@ from hypothesis import example, given
 from hypothesis import strategies as st
 
 from ism import OccupancyGrid, cast_ranges, traverse_ray
+from ism.oracles.reference import traverse_ray_numpy
 from ism.raycast import ray_direction
-from ism.reference import traverse_ray_numpy
 
 
 def dense_check(grid: OccupancyGrid, x: float, y: float, angle: float, max_range: float, samples: int = 20000) -> None:

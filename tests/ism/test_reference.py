@@ -7,7 +7,7 @@ import pytest
 
 import ism
 from ism import OccupancyGrid, update_scan
-from ism.reference import synergistic_update_numpy
+from ism.oracles.reference import synergistic_update_numpy
 
 
 @pytest.mark.parametrize("seed", range(8))

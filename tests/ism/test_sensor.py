@@ -9,7 +9,7 @@ import pytest
 from scipy import integrate, stats
 
 import ism
-from ism.reference import likelihood_numpy
+from ism.oracles.reference import likelihood_numpy
 from ism.sensor import SensorParams
 
 MODELS = {

@@ -8,7 +8,7 @@ import tracemalloc
 
 import pytest
 
-from ism.io import MAX_BEAMS, MAX_LINE_CHARS, read_carmen
+from ism.logs.carmen import MAX_BEAMS, MAX_LINE_CHARS, read_carmen
 from tests.ism.test_io import HEADER, flaser, write
 
 

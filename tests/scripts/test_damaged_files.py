@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from agents.evaluation import read_episodes
-from agents.training import checkpoint_problem, latest_checkpoint
+from agents.evaluation.runner import read_episodes
+from agents.rl.training import checkpoint_problem, latest_checkpoint
 from tests.scripts.test_interrupt import temporaries
 
 TRAIN = ["--n-envs", "2", "--checkpoint-every", "128", "--env-kwargs", '{"max_steps": 30}', "--no-progress"]

@@ -8,8 +8,10 @@ import shutil
 
 import pytest
 
-import agents.evaluation as evaluation
-from agents.evaluation import COLUMNS, SHIPPED_PPO, SHIPPED_VIEWS, read_episodes
+import agents.rollout as rollout
+from agents.evaluation.runner import read_episodes
+from agents.registry import SHIPPED_PPO, SHIPPED_VIEWS
+from agents.rollout import COLUMNS
 
 REQUIRED = [
     "agent",
@@ -77,7 +79,7 @@ def test_evaluate_writes_every_file_with_the_documented_columns(load_script, tmp
 def test_a_rerun_after_an_interruption_keeps_finished_episodes(load_script, tmp_path, monkeypatch):
     evaluate = load_script("evaluate")
     out = tmp_path / "eval"
-    real = evaluation.run_episode
+    real = rollout.run_episode
     calls = []
 
     def interrupted(*args, **kwargs):
@@ -86,14 +88,14 @@ def test_a_rerun_after_an_interruption_keeps_finished_episodes(load_script, tmp_
         calls.append(args[2])
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(evaluation, "run_episode", interrupted)
+    monkeypatch.setattr(rollout, "run_episode", interrupted)
     with pytest.raises(KeyboardInterrupt):
         run(evaluate, out)
     done = read_episodes(out / "episodes.csv")
     assert [(r["agent"], r["episode"]) for r in done] == [("random", 0), ("random", 1), ("frontier", 0)]
     before = {(r["agent"], r["episode"]): r for r in done}
 
-    monkeypatch.setattr(evaluation, "run_episode", lambda *a, **k: (calls.append(a[2]), real(*a, **k))[1])
+    monkeypatch.setattr(rollout, "run_episode", lambda *a, **k: (calls.append(a[2]), real(*a, **k))[1])
     calls.clear()
     assert run(evaluate, out) == 0
     assert calls == [1]  # only frontier's second episode was left

@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import agents.training as training
-from agents.evaluation import read_episodes
-from agents.interrupt import Interrupted, deferred, interruption_point, stop_signals
-from agents.training import latest_checkpoint
+import agents.rl.training as training
+from agents.common.interrupt import Interrupted, deferred, interruption_point, stop_signals
+from agents.evaluation.runner import read_episodes
+from agents.rl.training import latest_checkpoint
 from ism import OccupancyGrid
 from tests.ism.test_io import flaser
 from tests.ism.test_logmap import simulated_log

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ism import OccupancyGrid
-from ism.logmap import grid_for_log, map_log, sensor_for_log, split_scans
+from ism.logs.logmap import grid_for_log, map_log, sensor_for_log, split_scans
 from tests.ism.bagfiles import direct_log, simulated_episode, spec_of, write_bag
 
 

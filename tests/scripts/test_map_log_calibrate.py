@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from ism.calibrate import BOUNDS, FITTED_FIELDS
+from ism.logs.calibrate import BOUNDS, FITTED_FIELDS
 from tests.ism.test_io import flaser
 from tests.ism.test_logmap import simulated_log
 

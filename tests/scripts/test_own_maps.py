@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import envs  # noqa: F401
-from agents.evaluation import evaluate, read_episodes
+from agents.evaluation.runner import evaluate, read_episodes
 from envs import GridMap, save_image_map, save_ros_map
 
 QUIET = ["--no-progress", "--env-kwargs", '{"max_steps": 8}']

@@ -11,7 +11,7 @@ import pytest
 
 import envs  # noqa: F401
 from agents import SB3Agent
-from agents.training import default_torch_threads, latest_checkpoint, read_learning_curve
+from agents.rl.training import default_torch_threads, latest_checkpoint, read_learning_curve
 
 TINY = ["--n-envs", "2", "--eval-every", "128", "--eval-episodes", "1", "--checkpoint-every", "128", "--no-progress"]
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from agents.evaluation import evaluate
-from agents.training import latest_checkpoint
+from agents.evaluation.runner import evaluate
+from agents.rl.training import latest_checkpoint
 from envs.data import DATA_ENV, data_dir
 
 README = Path(__file__).resolve().parents[2] / "README.md"
@@ -80,12 +80,12 @@ def test_a_refused_evaluation_leaves_the_folder_as_it_was(load_script, tmp_path,
 
 
 def test_run_json_is_written_with_the_first_episode(tmp_path, monkeypatch):
-    import agents.evaluation as evaluation
+    import agents.rollout as rollout
 
     def fails(*args, **kwargs):
         raise RuntimeError("the first episode fails")
 
-    monkeypatch.setattr(evaluation, "run_episode", fails)
+    monkeypatch.setattr(rollout, "run_episode", fails)
     with pytest.raises(RuntimeError):
         evaluate(tmp_path / "eval", agents=["random"], episodes=1, progress=False, log=None)
     assert not (tmp_path / "eval").exists()

@@ -1,0 +1,134 @@
+"""Animations of an episode: the env's own frames (belief, robot and its path, last scan, truth) as a GIF.
+
+``scripts/evaluate.py --gif`` writes ``episode0_<agent>.gif`` for every agent: episode 0 of the
+run replayed (the same seed and map, so the same episode as its row in ``episodes.csv``) with a
+frame every few steps (:data:`MAX_FRAMES` at most, the last step always included), each frame
+shrunk to at most :data:`MAX_WIDTH_PX` pixels wide.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, cast
+
+import gymnasium as gym
+import numpy as np
+from PIL import Image
+
+from agents.base import Agent
+from agents.common.files import write_atomic
+from agents.registry import SHIPPED_PPO, SHIPPED_VIEWS, make_agent
+from agents.rollout import run_episode
+from envs.unwrapped import base_env
+
+__all__ = ["MAX_FRAMES", "MAX_WIDTH_PX", "FrameRecorder", "episode_gifs", "record_episode", "save_gif"]
+
+#: Frames per animation at most (a 1000-step episode is drawn every 17th step).
+MAX_FRAMES = 60
+#: Frame width at most, in pixels.
+MAX_WIDTH_PX = 640
+
+
+class FrameRecorder(gym.Wrapper):
+    """Keeps the env's ``rgb_array`` frame after the reset and after every ``every``-th step.
+
+    :param env: an env made with ``render_mode="rgb_array"``.
+    :param every: keep one frame in this many steps, >= 1 (the last step of an episode is always kept).
+    """
+
+    def __init__(self, env: gym.Env, every: int = 1) -> None:
+        super().__init__(env)
+        if getattr(env, "render_mode", None) != "rgb_array":
+            raise ValueError(f"env must be made with render_mode='rgb_array', got {env.render_mode!r}")
+        if not isinstance(every, int) or isinstance(every, bool) or every < 1:
+            raise ValueError(f"every must be a positive integer, got {every!r}")
+        self.every = every
+        self.frames: list[np.ndarray] = []
+        self._n = 0
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict]:
+        out = self.env.reset(**kwargs)
+        self.frames, self._n = [self._frame()], 0
+        return out
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._n += 1
+        if self._n % self.every == 0 or terminated or truncated:
+            self.frames.append(self._frame())
+        return obs, float(reward), terminated, truncated, info
+
+    def _frame(self) -> np.ndarray:
+        """The env's frame (an ``rgb_array`` env's render is an array)."""
+        return cast(np.ndarray, self.env.render())
+
+
+def record_episode(
+    env: gym.Env, agent: Agent, seed: int, options: dict | None = None, max_frames: int = MAX_FRAMES
+) -> tuple[list[np.ndarray], dict[str, Any]]:
+    """Run one episode as :func:`agents.rollout.run_episode` does; return its frames and its row.
+
+    :param env: an env made with ``render_mode="rgb_array"``.
+    :param max_frames: at most about this many frames: one every ``ceil(max_steps / max_frames)`` steps.
+    """
+    budget = base_env(env).config.max_steps
+    recorder = FrameRecorder(env, every=max(1, -(-budget // max_frames)))
+    row = run_episode(recorder, agent, seed, options).row
+    return recorder.frames, row
+
+
+def save_gif(frames: list[np.ndarray], path: str | Path, fps: float = 10.0, max_width_px: int = MAX_WIDTH_PX) -> Path:
+    """Write ``frames`` (RGB uint8 arrays) as a looping GIF, atomically; the last frame is held for a second.
+
+    :raises ValueError: for no frames, frames of other shapes or dtypes, or a non-positive ``fps``.
+    """
+    if not frames:
+        raise ValueError("frames must hold at least one frame")
+    if not fps > 0:
+        raise ValueError(f"fps must be positive, got {fps!r}")
+    shape = frames[0].shape
+    if any(f.shape != shape or f.dtype != np.uint8 for f in frames) or len(shape) != 3 or shape[2] != 3:
+        raise ValueError(f"frames must be RGB uint8 arrays of one shape (rows, cols, 3), got the first {shape}")
+    scale = min(1.0, max_width_px / shape[1])
+    size = (max(1, round(shape[1] * scale)), max(1, round(shape[0] * scale)))
+    # One palette for the whole animation (from the last frame, which shows the most), so that
+    # colours do not flicker between frames.
+    palette = Image.fromarray(frames[-1]).resize(size, Image.Resampling.LANCZOS).quantize(colors=128)
+    images = [
+        Image.fromarray(f).resize(size, Image.Resampling.LANCZOS).quantize(palette=palette, dither=Image.Dither.NONE)
+        for f in frames
+    ]
+    durations = [round(1000 / fps)] * len(images)
+    durations[-1] = 1000
+    return write_atomic(
+        Path(path),
+        lambda tmp: images[0].save(
+            tmp, format="GIF", save_all=True, append_images=images[1:], duration=durations, loop=0, optimize=True
+        ),
+    )
+
+
+def episode_gifs(
+    out: str | Path,
+    env_id: str,
+    agents: list[str],
+    env_kwargs: dict[str, Any] | None = None,
+    seed: int = 0,
+    ppo_model: str | Path | None = None,
+    views_model: str | Path | None = None,
+) -> list[Path]:
+    """``<out>/episode0_<agent>.gif`` for every agent: episode 0 of an evaluation with seed ``seed``
+    (on a map folder, map 0), as :func:`agents.evaluation.runner.evaluate` ran it."""
+    env = gym.make(env_id, render_mode="rgb_array", **(env_kwargs or {}))
+    options = {"map_index": 0} if base_env(env).folder is not None else None
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    try:
+        for name in agents:
+            agent = make_agent(name, env, ppo_model or SHIPPED_PPO, views_model or SHIPPED_VIEWS)
+            frames, _ = record_episode(env, agent, seed, options)
+            paths.append(save_gif(frames, folder / f"episode0_{name}.gif"))
+    finally:
+        env.close()
+    return paths

@@ -1,0 +1,610 @@
+"""Train an SB3 baseline into a run folder that can be resumed, evaluated and loaded by :class:`agents.SB3Agent`.
+
+A run folder holds:
+
+- ``config.json``: env id and settings, algorithm, hyperparameters, crop, seed, total steps;
+- ``checkpoints/model_<steps>_steps.zip``: periodic checkpoints and one at the end of every session,
+  even one shorter than a rollout or stopped by Ctrl-C or SIGTERM (``resume=True`` continues from
+  the newest complete one; DQN's replay buffer is saved beside it, before the model). A PPO
+  checkpoint can fall inside a rollout: a run resumed from it has counted, but not trained on, that
+  partial rollout (at most ``n_steps * n_envs`` steps);
+- ``eval/evaluations.npz`` and ``best_model.zip``: SB3's evaluation callback on a separately seeded env;
+- ``learning_curve.csv``: every evaluation (timesteps, mean and std of the episode return);
+- ``model.zip``: the final model (and, for DQN, ``replay_buffer.pkl``);
+- ``teacher/`` (a view-level run with ``teacher_episodes``): the rollout teacher's episodes
+  (``episode_<seed>.npz``, :mod:`agents.rl.views_teacher`), ``fit.csv`` (every epoch of the fit to
+  them), ``fit.json`` (the epoch kept) and the fitted policy as ``checkpoints/model_0_steps.zip``.
+
+Checkpoints and run files are written atomically (:mod:`ism.files`), and SIGINT and SIGTERM are
+held while SB3's callbacks save (:func:`agents.common.interrupt.deferred`), so an interrupted session
+leaves complete files. A checkpoint cut short all the same (a power loss, a full disk) is found on
+resume: it is reported, renamed ``<name>.damaged``, and the one before it is used; a damaged
+``eval/evaluations.npz`` is set aside likewise (the learning curve restarts with the session).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import re
+import sys
+import time
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, cast
+
+import gymnasium as gym
+import numba
+import numpy as np
+import stable_baselines3
+import torch
+from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from tqdm import tqdm
+
+from agents.common.files import write_atomic, write_csv_atomic, write_text_atomic
+from agents.common.interrupt import deferred, interruption_point
+from agents.common.records import comparable, describe_settings
+from agents.rl.curves import read_learning_curve
+from agents.rl.modelfiles import check_model_archive, moved_modules
+from agents.rl.sb3 import (
+    ALGORITHMS,
+    DEFAULT_HYPERPARAMS,
+    VEC_KINDS,
+    crop_settings,
+    make_model,
+    make_training_vec_env,
+    ray_env_workers,
+)
+from agents.rl.views_agent import VIEW_ALGORITHMS, make_views_model, make_views_vec_env
+from agents.rl.views_teacher import (
+    TEACHER_DEFAULTS,
+    check_count,
+    check_noise,
+    collect_teacher_episodes,
+    fit_to_teacher,
+    teacher_seeds,
+)
+from envs.mapfiles import describe_map_source
+
+__all__ = [
+    "TorchThreadsByPhase",
+    "default_torch_threads",
+    "latest_checkpoint",
+    "read_learning_curve",
+    "train",
+    "update_torch_threads",
+]
+
+_CHECKPOINT = re.compile(r"model_(\d+)_steps\.zip$")
+
+
+class _Progress(BaseCallback):
+    """Progress over the run's total steps, with the mean episode return and the env steps per
+    second: a tqdm bar (SB3's own needs ``rich``), or without one a plain line every twentieth of
+    the run (logs and CI have no terminal for a bar)."""
+
+    def __init__(self, total: int, done: int, bar: bool, log: Callable[[str], None] | None) -> None:
+        super().__init__()
+        self.total, self.start, self.use_bar, self.log = total, done, bar, log
+        self.every = max((total - done) // 20, 1)
+        self.bar: tqdm | None = None
+
+    def _on_training_start(self) -> None:
+        self.t0, self.n0 = time.perf_counter(), self.model.num_timesteps
+        self.next_mark = self.n0 + self.every
+        if self.use_bar:
+            self.bar = tqdm(total=self.total, initial=self.start, unit="step", desc="training", dynamic_ncols=True)
+
+    def _status(self) -> str:
+        episodes = list(self.model.ep_info_buffer or ())
+        ret = f"return {np.mean([e['r'] for e in episodes]):.2f}" if episodes else "no episode finished yet"
+        fps = (self.model.num_timesteps - self.n0) / max(time.perf_counter() - self.t0, 1e-9)
+        return f"{ret} (last {len(episodes)} episodes), {fps:.0f} steps/s"
+
+    def _on_step(self) -> bool:
+        n = self.model.num_timesteps
+        if self.bar is not None:
+            self.bar.update(n - self.bar.n)
+        if n >= self.next_mark:
+            self.next_mark += self.every
+            if self.bar is not None:
+                self.bar.set_postfix_str(self._status())
+            elif self.log is not None:
+                self.log(f"steps {n}/{self.total}: {self._status()}")
+        return True
+
+    def close(self) -> None:
+        """Close the bar (also when the session stops early)."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+    def _on_training_end(self) -> None:
+        self.close()
+        if self.log is not None:
+            self.log(f"trained to {self.model.num_timesteps} steps: {self._status()}")
+
+
+class _Checkpoints(BaseCallback):
+    """A checkpoint every ``every`` calls (``every * n_envs`` env steps), written atomically
+    (SB3's ``CheckpointCallback`` writes in place, so a stop in the middle leaves half a file)."""
+
+    def __init__(self, every: int, run: Path, algo: str) -> None:
+        super().__init__()
+        self.every, self.run, self.algo = every, run, algo
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.every == 0:
+            _save_checkpoint(self.model, self.run, self.algo)
+        return True
+
+
+class _Evaluations(EvalCallback):
+    """SB3's evaluation callback that a signal may stop between the steps of an evaluation (it runs
+    with signals held, :class:`_Guarded`, because it saves ``evaluations.npz`` and ``best_model.zip``
+    in place afterwards)."""
+
+    def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
+        interruption_point()
+        super()._log_success_callback(locals_, globals_)
+
+
+class _MaskableEvaluations(_Evaluations, MaskableEvalCallback):
+    """:class:`_Evaluations` with sb3-contrib's masked evaluation (for ``maskable-ppo``)."""
+
+
+class _Guarded(CallbackList):
+    """The callbacks, with SIGINT and SIGTERM held while they run: they save files."""
+
+    def _on_step(self) -> bool:
+        with deferred():
+            return super()._on_step()
+
+
+def default_torch_threads(vec: str) -> int:
+    """Torch threads that leave the cores of the batch's numba threads alone.
+
+    A small convolution takes 100x longer when one of torch's OpenMP threads shares a core with
+    another busy thread (its barrier waits for the descheduled thread; ``../shared/docs/design.md``).
+    The native batch (``vec="native"``) steps on ``numba.get_num_threads()`` threads: the main
+    thread, which torch shares, and the pool's workers, which spin for a while after each step.
+    Torch gets the main thread's core and the cores beyond the workers', at least one (one on two
+    cores); with ``vec="dummy"`` numba starts no pool and torch gets every core. With ``vec="ray"``
+    torch gets one thread: a local Ray instance's actors take a CPU each (two torch threads beside
+    two busy actors ran PPO 5x slower here); on a cluster whose actors run elsewhere, set
+    ``torch_threads`` (``--torch-threads``).
+    """
+    if vec == "ray":
+        return 1
+    workers = numba.get_num_threads() - 1 if vec == "native" else 0
+    return max(1, (os.cpu_count() or 1) - workers)
+
+
+def update_torch_threads() -> int:
+    """Torch threads for SB3's gradient updates: every CPU. While the model trains on a rollout the
+    envs wait (numba's pool, Ray's local actors and the single envs all idle), so nothing shares a
+    core with torch then."""
+    return os.cpu_count() or 1
+
+
+class TorchThreadsByPhase(BaseCallback):
+    """Torch's thread count by phase: ``rollout`` while the envs step, ``update`` while SB3 trains
+    on what they collected (on-policy after each rollout, off-policy after each collection)."""
+
+    def __init__(self, rollout: int, update: int) -> None:
+        super().__init__()
+        self.rollout, self.update = rollout, update
+
+    def _on_rollout_start(self) -> None:
+        torch.set_num_threads(self.rollout)
+
+    def _on_rollout_end(self) -> None:
+        torch.set_num_threads(self.update)
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def _checkpoints(run_dir: str | Path) -> list[tuple[int, Path]]:
+    """``(steps, path)`` of every ``checkpoints/model_<steps>_steps.zip`` of a run, newest first."""
+    found = []
+    for path in (Path(run_dir) / "checkpoints").glob("model_*_steps.zip"):
+        match = _CHECKPOINT.search(path.name)
+        if match:
+            found.append((int(match.group(1)), path))
+    return sorted(found, reverse=True)
+
+
+def checkpoint_problem(path: str | Path) -> str | None:
+    """Why a checkpoint cannot be resumed from (a truncated or damaged archive), or None if it is complete."""
+    try:
+        check_model_archive(Path(path))
+        with zipfile.ZipFile(path) as archive:
+            bad = archive.testzip()  # reads every member: a cut or corrupted one fails its CRC
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as err:
+        return str(err)
+    return None if bad is None else f"{path}: member {bad!r} fails its checksum"
+
+
+def latest_checkpoint(run_dir: str | Path) -> tuple[Path, int] | None:
+    """The newest complete ``checkpoints/model_<steps>_steps.zip`` of a run and its step count, or None."""
+    for steps, path in _checkpoints(run_dir):
+        if checkpoint_problem(path) is None:
+            return path, steps
+    return None
+
+
+def _set_aside(path: Path, problem: str, log: Callable[[str], None] | None, instead: str) -> None:
+    """Rename a damaged file ``<name>.damaged`` (kept for a look, out of the way of the next save) and say so."""
+    aside = path.with_name(path.name + ".damaged")
+    os.replace(path, aside)
+    if log is not None:
+        log(f"damaged: {problem}; renamed it {aside.name}, {instead}")
+
+
+def _write_learning_curve(run_dir: Path) -> Path | None:
+    npz = run_dir / "eval" / "evaluations.npz"
+    if not npz.is_file():
+        return None
+    data = np.load(npz, allow_pickle=False)
+    rows = ["timesteps,mean_return,std_return,mean_length"]
+    for t, r, n in zip(data["timesteps"], data["results"], data["ep_lengths"]):
+        rows.append(f"{int(t)},{float(np.mean(r)):.6g},{float(np.std(r)):.6g},{float(np.mean(n)):.6g}")
+    path = run_dir / "learning_curve.csv"
+    write_text_atomic(path, "\n".join(rows) + "\n")
+    return path
+
+
+def _restore_evaluations(callback: EvalCallback, npz: Path, up_to: int, log: Callable[[str], None] | None) -> None:
+    """Give a resumed run's evaluation callback the evaluations made up to its checkpoint."""
+    if not npz.is_file():
+        return
+    try:
+        with np.load(npz, allow_pickle=False) as stored:
+            data = {k: stored[k] for k in ("timesteps", "results", "ep_lengths")}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
+        _set_aside(npz, f"{npz}: {err}", log, "the learning curve restarts with this session")
+        return
+    keep = data["timesteps"] <= up_to
+    callback.evaluations_timesteps = [int(t) for t in data["timesteps"][keep]]
+    callback.evaluations_results = [list(r) for r in data["results"][keep]]
+    callback.evaluations_length = [list(n) for n in data["ep_lengths"][keep]]
+    if callback.evaluations_results:
+        callback.best_mean_reward = float(max(np.mean(r) for r in callback.evaluations_results))
+
+
+def _save_checkpoint(model: Any, run: Path, algo: str) -> Path:
+    """``checkpoints/model_<steps>_steps.zip`` of the model as it is (DQN's replay buffer first, so
+    that a complete model file means a complete checkpoint); kept if that step count has one."""
+    n = model.num_timesteps
+    folder = run / "checkpoints"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"model_{n}_steps.zip"
+    if path.is_file():
+        return path
+    if algo == "dqn":
+        write_atomic(folder / f"model_replay_buffer_{n}_steps.pkl", model.save_replay_buffer)
+    return write_atomic(path, model.save)
+
+
+def _check_resume(
+    run: Path, config: dict[str, Any], total_steps: int, log: Callable[[str], None] | None
+) -> tuple[Path, int] | None:
+    """The checkpoint a resumed run continues from, None to start it (it has none yet); refuses a
+    run of other settings or one already trained to ``total_steps``."""
+    cfg_path = run / "config.json"
+    if not cfg_path.is_file():
+        if _checkpoints(run):
+            raise FileNotFoundError(f"cannot resume {run}: it has checkpoints but no config.json")
+        if log is not None:
+            log(f"nothing to resume in {run} (stopped before it was recorded): starting the run")
+        return None
+    try:
+        saved = json.loads(cfg_path.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ValueError(f"cannot resume {run}: {cfg_path} is not valid JSON ({err})") from None
+    if isinstance(saved.get("teacher"), dict):
+        saved["teacher"].setdefault("noise", "sampled")  # a run of a release before the setting
+    differ = sorted(k for k in config if comparable(saved.get(k)) != comparable(json.loads(json.dumps(config[k]))))
+    if differ:
+        raise ValueError(f"cannot resume {run}: its config differs in {differ}; use the same arguments")
+    checkpoint = latest_checkpoint(run)
+    if checkpoint is not None and total_steps <= checkpoint[1]:
+        raise ValueError(
+            f"cannot resume {run} to {total_steps} steps: it has trained {checkpoint[1]} steps already "
+            f"({checkpoint[0].name}); pass a larger total (--steps) to train on"
+        )
+    for steps, path in _checkpoints(run):  # the damaged ones newer than it, out of the way of the next saves
+        if checkpoint is not None and steps <= checkpoint[1]:
+            break
+        _set_aside(path, checkpoint_problem(path) or f"{path} unreadable", log, "resuming from an earlier checkpoint")
+    if checkpoint is None and log is not None:
+        log(f"{run} has no complete checkpoint (stopped before its first): training from the start")
+    return checkpoint
+
+
+def _teacher_settings(
+    algo: str, env_kwargs: dict[str, Any] | None, episodes: int, workers: int, epochs: int, noise: str = "sampled"
+) -> dict[str, Any] | None:
+    """The teacher's part of ``config.json`` (None without a teacher); refuses settings it cannot use.
+    ``noise="none"`` (noise-free rollouts) runs one rollout per slot, the only distinct one."""
+    check_count(episodes, "teacher_episodes", 0)
+    check_count(workers, "teacher_workers", 1)
+    check_count(epochs, "teacher_epochs", 1)
+    check_noise(noise, name="teacher_noise")
+    if episodes == 0:
+        return None
+    if algo not in VIEW_ALGORITHMS:
+        raise ValueError(f"teacher_episodes needs algo 'maskable-ppo' on a view-level id, got algo {algo!r}")
+    if (env_kwargs or {}).get("reward") != "auc":
+        raise ValueError("teacher_episodes needs the view env's reward='auc' (--env-kwargs '{\"reward\": \"auc\"}')")
+    rollouts = 1 if noise == "none" else TEACHER_DEFAULTS["rollouts"]
+    return {"episodes": episodes, "epochs": epochs, **TEACHER_DEFAULTS, "rollouts": rollouts, "noise": noise}
+
+
+def _imitate(
+    model: Any,
+    run: Path,
+    env_id: str,
+    env_kwargs: dict[str, Any] | None,
+    seed: int,
+    teacher: dict[str, Any],
+    workers: int,
+    progress: bool,
+    log: Callable[[str], None] | None,
+) -> None:
+    """Collect the teacher's episodes into ``run/teacher`` and fit ``model``'s policy to them."""
+    data = collect_teacher_episodes(
+        run / "teacher",
+        env_id,
+        teacher_seeds(seed, teacher["episodes"]),
+        env_kwargs,
+        top=teacher["top"],
+        horizon=teacher["horizon"],
+        rollouts=teacher["rollouts"],
+        decisions=teacher["decisions"],
+        noise=teacher["noise"],
+        workers=workers,
+        progress=progress,
+        log=log,
+    )
+    history: list[dict[str, float]] = []
+    stats = fit_to_teacher(
+        model,
+        data,
+        epochs=teacher["epochs"],
+        tau=teacher["tau"],
+        seed=seed,
+        learning_rate=teacher["learning_rate"],
+        on_epoch=lambda _, s: history.append(s),
+    )
+    write_csv_atomic(run / "teacher" / "fit.csv", list(history[0]), history)
+    record = {key: None if np.isnan(value) else value for key, value in stats.items()}  # NaN: nothing held out
+    write_text_atomic(run / "teacher" / "fit.json", json.dumps(record, indent=2) + "\n")
+    if log is not None:
+        log(
+            f"fitted to the teacher's {int(stats['decisions'])} decisions (epoch {int(stats['epoch'])} kept): "
+            f"over the greedy choice, {stats['holdout_gain']:+.3f} per held-out decision "
+            f"(the teacher's own {stats['teacher_gain']:+.3f}), {stats['train_gain']:+.3f} per training decision"
+        )
+
+
+def _load_replay_buffer(model: Any, path: Path, log: Callable[[str], None] | None) -> None:
+    """DQN's experience at its checkpoint; without it (missing, or cut short) the buffer refills, as said."""
+    try:
+        model.load_replay_buffer(path)
+    except (OSError, EOFError, pickle.UnpicklingError, ValueError, AttributeError) as err:
+        if log is not None:
+            log(f"replay buffer {path} unusable ({type(err).__name__}: {err}): resuming with an empty buffer")
+
+
+def train(
+    out: str | Path,
+    env_id: str = "exactmap/Explore-v0",
+    algo: str = "ppo",
+    total_steps: int = 300_000,
+    n_envs: int = 8,
+    seed: int = 0,
+    env_kwargs: dict[str, Any] | None = None,
+    hyperparams: dict[str, Any] | None = None,
+    checkpoint_every: int = 50_000,
+    eval_every: int = 20_000,
+    eval_episodes: int = 8,
+    resume: bool = False,
+    tensorboard_log: str | None = None,
+    progress: bool = True,
+    command: str | None = None,
+    vec: str = "native",
+    torch_threads: int | None = None,
+    log: Callable[[str], None] | None = lambda message: print(message, file=sys.stderr),
+    env_workers: int | None = None,
+    ray_address: str | None = None,
+    teacher_episodes: int = 0,
+    teacher_workers: int = 1,
+    teacher_epochs: int = 100,
+    teacher_noise: str = "sampled",
+    crop_kwargs: dict[str, Any] | None = None,
+) -> Path:
+    """Train ``algo`` on ``env_id`` (through the crop of ``crop_kwargs``) into ``out``.
+
+    :param out: the run folder (created).
+    :param algo: ``"ppo"`` or ``"dqn"`` on the crop, or ``"maskable-ppo"`` on a view-level id
+        (``exactmap/ExploreViews-v0``; :mod:`agents.rl.views_agent`, always on SB3's ``DummyVecEnv``).
+    :param total_steps: env steps over all envs, including the steps of a resumed run.
+    :param n_envs: envs trained on at once.
+    :param seed: seeds the model and the envs (env ``i`` with ``seed + i``; the evaluation env with
+        ``seed + 10_000``).
+    :param checkpoint_every: env steps between checkpoints.
+    :param eval_every: env steps between evaluations (``eval_episodes`` episodes each).
+    :param resume: continue from the newest checkpoint of ``out``; its ``config.json`` must agree
+        with these arguments, and ``total_steps`` must exceed the steps it has trained.
+    :param tensorboard_log: a folder for TensorBoard logs (needs ``pip install tensorboard``).
+    :param command: the command line, stored in ``config.json``.
+    :param vec: ``"native"`` (the batched env), ``"dummy"`` (SB3's ``DummyVecEnv`` of single
+        envs) or ``"ray"`` (the batch split over Ray actors, :class:`agents.rl.ray_vec_env.RayVecEnv`;
+        the evaluation env stays native, here); see :func:`agents.rl.sb3.make_training_vec_env`. All
+        give the same episodes.
+    :param env_workers: ``vec="ray"``: Ray actors, each with ``n_envs / env_workers`` envs.
+    :param ray_address: ``vec="ray"``: None starts a local Ray instance (unless this process is
+        connected); ``"auto"`` / ``"ray://host:port"`` joins a cluster.
+    :param torch_threads: torch's thread count; None: :func:`default_torch_threads` while the envs
+        step and :func:`update_torch_threads` (every CPU) while the model trains on their rollout.
+    :param progress: a progress bar; without it, plain progress lines go to ``log``.
+    :param log: where the checkpoint a resume loads and the progress lines go (None: nowhere).
+    :param teacher_episodes: ``maskable-ppo`` with ``reward="auc"``: before PPO, fit the policy to the
+        rollout teacher's decisions on this many episodes (:mod:`agents.rl.views_teacher`; saved in
+        ``teacher/``, the fitted model as the checkpoint of step 0). 0: PPO from scratch.
+    :param teacher_workers: local processes that collect the teacher's episodes.
+    :param teacher_epochs: passes of the fit over the teacher's decisions.
+    :param teacher_noise: the teacher's rollouts' readings: ``"sampled"`` (4 rollouts per slot) or
+        ``"none"`` (the true ranges, one deterministic rollout per slot; the episodes themselves
+        stay noisy).
+    :param crop_kwargs: ``ppo``/``dqn``: settings of the crop over :data:`agents.rl.sb3.CROP_KWARGS`
+        (e.g. ``{"overview": 4}``, :class:`envs.EgocentricCrop`), recorded in ``config.json``, where
+        :meth:`agents.SB3Agent.load` reads them. The view-level env has its own observation.
+    :return: the path of the final ``model.zip``.
+    """
+    if algo not in ALGORITHMS:
+        raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}, got {algo!r}")
+    if vec not in VEC_KINDS:
+        raise ValueError(f"vec must be one of {list(VEC_KINDS)}, got {vec!r}")
+    if algo in VIEW_ALGORITHMS:
+        vec = "dummy"  # a view-step runs one slot's planner in Python: there is no native batch of them
+        if crop_kwargs is not None:
+            raise ValueError(f"crop_kwargs is for the crop of ppo and dqn; {algo} sees the view-level observation")
+    crop = crop_settings(crop_kwargs)
+    if (
+        not isinstance(total_steps, int)
+        or isinstance(total_steps, bool)
+        or total_steps < (0 if teacher_episodes else 1)
+    ):
+        raise ValueError(
+            f"total_steps must be a positive integer (0 with teacher_episodes: the fit alone), got {total_steps!r}"
+        )
+    for name, value in (
+        ("checkpoint_every", checkpoint_every),
+        ("eval_every", eval_every),
+        ("eval_episodes", eval_episodes),
+        ("n_envs", n_envs),
+        ("torch_threads", 1 if torch_threads is None else torch_threads),
+    ):
+        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    if vec == "ray":
+        env_workers = ray_env_workers(n_envs, env_workers)  # refused here, before any file
+    teacher = _teacher_settings(algo, env_kwargs, teacher_episodes, teacher_workers, teacher_epochs, teacher_noise)
+    if tensorboard_log is not None:
+        try:
+            import tensorboard  # noqa: F401
+        except ImportError:
+            raise ValueError("tensorboard_log needs the tensorboard package: pip install tensorboard") from None
+    # Bad env settings fail here, before anything is written (a config.json would block the corrected command).
+    probe = gym.make(env_id, **(env_kwargs or {}))
+    if log is not None:
+        base: Any = probe.unwrapped  # an ActiveMappingEnv, or the view-level env over one
+        log(f"maps: {describe_map_source(base.config, base.folder)}")
+    probe.close()
+    run = Path(out)
+    config: dict[str, Any] = {
+        "env_id": env_id,
+        "env_kwargs": describe_settings(env_kwargs),
+        "algo": algo,
+        "hyperparams": {**DEFAULT_HYPERPARAMS[algo], **(hyperparams or {})},
+        "crop_kwargs": crop,
+        "n_envs": n_envs,
+        "seed": seed,
+        **({"teacher": teacher} if teacher else {}),
+    }
+    cfg_path = run / "config.json"
+    if resume:
+        checkpoint = _check_resume(run, config, total_steps, log)
+    elif cfg_path.is_file():
+        raise FileExistsError(f"{run} already holds a run; pass resume=True (--resume) or choose another folder")
+    else:
+        checkpoint = None
+    run.mkdir(parents=True, exist_ok=True)
+    record: dict[str, Any] = {
+        **config,
+        "total_steps": total_steps,
+        "command": command,
+        "checkpoint_every": checkpoint_every,
+        "eval_every": eval_every,
+        "eval_episodes": eval_episodes,
+        "vec": vec,
+        **({"env_workers": env_workers} if vec == "ray" else {}),
+        "torch_threads": default_torch_threads(vec) if torch_threads is None else torch_threads,
+        "torch_threads_update": update_torch_threads() if torch_threads is None else torch_threads,
+        "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
+    }
+    write_text_atomic(cfg_path, json.dumps(record, indent=2) + "\n")
+
+    torch.set_num_threads(record["torch_threads"])
+    views = algo in VIEW_ALGORITHMS  # the view-level env: DummyVecEnv of view envs, masked (agents.rl.views_agent)
+    if views:
+        venv = make_views_vec_env(env_id, n_envs, seed, env_kwargs)
+        eval_env = make_views_vec_env(env_id, 1, seed + 10_000, env_kwargs)
+    else:
+        venv = make_training_vec_env(
+            env_id, n_envs, seed, env_kwargs, crop, vec=vec, env_workers=env_workers, ray_address=ray_address
+        )
+        eval_vec = "native" if vec == "ray" else vec
+        eval_env = make_training_vec_env(env_id, 1, seed + 10_000, env_kwargs, crop, vec=eval_vec)
+    if checkpoint is None:
+        build = make_views_model if views else lambda *args, **kw: make_model(algo, *args, **kw)
+        model = build(venv, seed, tensorboard_log, **config["hyperparams"])
+        done = 0
+        if teacher:
+            _imitate(model, run, env_id, env_kwargs, seed, teacher, teacher_workers, progress, log)
+            _save_checkpoint(model, run, algo)  # step 0: a resume starts PPO from the fitted policy
+            if total_steps == 0:  # the fit alone: the fitted policy is the model
+                venv.close()
+                eval_env.close()
+                return write_atomic(run / "model.zip", model.save)
+    else:
+        path, done = checkpoint
+        if log is not None:
+            log(f"resuming {run} from {path} ({done} steps trained)")
+        with moved_modules():
+            model = ALGORITHMS[algo].load(path, env=venv, device="cpu", tensorboard_log=tensorboard_log)
+        model.set_random_seed(seed + done)
+        if algo == "dqn":
+            _load_replay_buffer(model, path.with_name(f"model_replay_buffer_{done}_steps.pkl"), log)
+    evaluations = (_MaskableEvaluations if views else _Evaluations)(
+        eval_env,
+        n_eval_episodes=eval_episodes,
+        eval_freq=max(eval_every // n_envs, 1),
+        log_path=str(run / "eval"),
+        best_model_save_path=str(run),
+        deterministic=views,  # as each agent acts: the view agent takes its most likely slot
+        verbose=0,
+    )
+    if checkpoint is not None:
+        _restore_evaluations(evaluations, run / "eval" / "evaluations.npz", done, log)
+    progress_bar = _Progress(total_steps, done, progress, log)
+    threads = TorchThreadsByPhase(record["torch_threads"], record["torch_threads_update"])
+    callbacks = _Guarded(
+        [threads, _Checkpoints(max(checkpoint_every // n_envs, 1), run, algo), evaluations, progress_bar]
+    )
+    try:
+        model.learn(total_steps - done, callback=callbacks, reset_num_timesteps=checkpoint is None)
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (agents.common.interrupt): keep what was trained, resume from here
+        progress_bar.close()
+        with deferred():
+            kept = _save_checkpoint(model, run, algo)
+        if log is not None:
+            log(f"stopped at {model.num_timesteps} of {total_steps} steps; saved {kept}")
+        raise
+    finally:
+        progress_bar.close()
+        _write_learning_curve(run)
+        venv.close()
+        eval_env.close()
+    _save_checkpoint(model, run, algo)
+    final = write_atomic(run / "model.zip", model.save)
+    if algo == "dqn":  # for fine-tuning from the final model with the experience it had
+        write_atomic(run / "replay_buffer.pkl", cast(OffPolicyAlgorithm, model).save_replay_buffer)
+    return final

@@ -1,0 +1,135 @@
+"""One seeded episode of an agent in an env, measured: what every evaluation worker runs.
+
+Per episode (the columns of ``episodes.csv``, :data:`COLUMNS`), as :func:`run_episode` measures it:
+
+- ``final_entropy_bits``: entropy of the reachable region at the end;
+- ``entropy_auc``: the area under the region-entropy curve over the step budget, as a fraction of
+  the prior entropy times the budget (after an early termination the final value is held to the
+  budget, so a fast explorer is not charged for steps it did not need); 0 is best, 1 is no progress;
+- ``coverage``: explored fraction of the reachable free cells at the end (held likewise);
+- ``t90_steps`` / ``t90_path_m``: steps and path length until coverage first reached 0.9 (empty
+  if never);
+- ``brier`` and ``log_loss_bits``: the belief against the ground truth (region mean, observed cells
+  for the log-loss);
+- ``collisions``, ``path_length_m``, ``steps``, ``terminated``, ``wall_time_s`` and
+  ``decision_ms`` (mean time of one ``act`` call).
+
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, cast
+
+import gymnasium as gym
+import numpy as np
+
+from agents.base import Agent
+from envs.unwrapped import base_env
+
+__all__ = ["COLUMNS", "EpisodeResult", "run_episode"]
+
+COLUMNS = [
+    "agent",
+    "env_id",
+    "map_name",
+    "episode",
+    "seed",
+    "steps",
+    "terminated",
+    "final_entropy_bits",
+    "entropy_auc",
+    "coverage",
+    "t90_steps",
+    "t90_path_m",
+    "path_length_m",
+    "brier",
+    "log_loss_bits",
+    "collisions",
+    "wall_time_s",
+    "decision_ms",
+]
+
+
+@dataclass
+class EpisodeResult:
+    """One episode: its row of ``episodes.csv``, its curves, and the final frame."""
+
+    row: dict[str, Any]
+    trace: dict[str, np.ndarray]
+    frame: np.ndarray | None
+
+
+def run_episode(
+    env: gym.Env,
+    agent: Agent,
+    seed: int,
+    options: dict | None = None,
+    env_id: str = "",
+    episode: int = 0,
+    render: bool = True,
+) -> EpisodeResult:
+    """Run one seeded episode of ``agent`` in ``env`` and measure it (module docstring); ``render``:
+    keep the final frame when the env renders ``rgb_array`` (5 ms of a 150 ms episode here)."""
+    base = base_env(env)
+    budget = base.config.max_steps
+    agent.reset(seed=seed)
+    t_start = time.perf_counter()
+    obs, info = env.reset(seed=seed, options=options)
+    prior_h = base.prior_region_entropy_bits
+    entropy = [info["region_entropy_bits"]]
+    coverage = [info["coverage"]]
+    path = [info["path_length_m"]]
+    xy = [obs["pose"][:2].copy()]
+    think = 0.0
+    terminated = False
+    while True:
+        t0 = time.perf_counter()
+        action = agent.act(obs, info)
+        think += time.perf_counter() - t0
+        obs, _, terminated, truncated, info = env.step(action)
+        entropy.append(info["region_entropy_bits"])
+        coverage.append(info["coverage"])
+        path.append(info["path_length_m"])
+        xy.append(obs["pose"][:2].copy())
+        if terminated or truncated:
+            break
+    wall = time.perf_counter() - t_start
+    steps = info["steps"]
+    if not terminated:
+        budget = steps  # truncated: by the env at max_steps, or earlier by an outer TimeLimit
+    held = np.concatenate([entropy, np.full(budget + 1 - len(entropy), entropy[-1])]) if steps < budget else entropy
+    auc = float(np.trapezoid(np.asarray(held, dtype=np.float64)) / (budget * prior_h)) if prior_h > 0 else 0.0
+    cov = np.asarray(coverage)
+    hit = np.flatnonzero(cov >= 0.9)
+    rgb = render and getattr(env, "render_mode", None) == "rgb_array"
+    frame = cast(np.ndarray, env.render()) if rgb else None
+    row = {
+        "agent": agent.name,
+        "env_id": env_id,
+        "map_name": info["map_name"],
+        "episode": episode,
+        "seed": seed,
+        "steps": steps,
+        "terminated": bool(terminated),
+        "final_entropy_bits": float(info["region_entropy_bits"]),
+        "entropy_auc": auc,
+        "coverage": float(info["coverage"]),
+        "t90_steps": int(hit[0]) if hit.size else None,
+        "t90_path_m": float(path[hit[0]]) if hit.size else None,
+        "path_length_m": float(info["path_length_m"]),
+        "brier": float(info["brier"]),
+        "log_loss_bits": float(info["log_loss_bits"]),
+        "collisions": int(info["collisions"]),
+        "wall_time_s": wall,
+        "decision_ms": 1e3 * think / max(steps, 1),
+    }
+    trace = {
+        "region_entropy_bits": np.asarray(entropy),
+        "coverage": cov,
+        "path_length_m": np.asarray(path),
+        "xy_m": np.asarray(xy, dtype=np.float32),
+        "prior_entropy_bits": np.asarray(prior_h, dtype=np.float64),
+    }
+    return EpisodeResult(row, trace, frame)
