@@ -1,9 +1,10 @@
-"""Where the shared example data lives: one place for every script, test and README command.
+"""Where the example data lives: one place for every script, test and documented command.
 
 ``$EXACTMAP_DATA`` names a folder laid out as ``maps/dungeon/`` (the DungeonMaps floor plans) and
-``data/carmen/{intel,aces}/`` (CARMEN laser logs). Unset, it is ``../shared`` beside the
-repository, where the project's machines keep it; a user's clone has none, and the tests that
-need it skip.
+``data/carmen/{intel,aces}/`` (CARMEN laser logs). Unset, it is ``exactmap`` in the user's data
+folder (``$XDG_DATA_HOME``, by default ``~/.local/share``), which works the same for a clone and an
+installed wheel; nothing is downloaded, and the commands and tests that need the data say where
+they looked and skip or stop when it is absent.
 """
 
 from __future__ import annotations
@@ -13,10 +14,13 @@ from pathlib import Path
 
 __all__ = ["DATA_ENV", "data_dir"]
 
-#: The environment variable that points at the shared data.
+#: The environment variable that points at the example data.
 DATA_ENV = "EXACTMAP_DATA"
 
 
 def data_dir() -> Path:
-    """``$EXACTMAP_DATA``, or ``../shared`` beside the repository."""
-    return Path(os.environ.get(DATA_ENV) or Path(__file__).resolve().parents[2] / "shared")
+    """``$EXACTMAP_DATA``, or ``$XDG_DATA_HOME/exactmap`` (``~/.local/share/exactmap``)."""
+    given = os.environ.get(DATA_ENV)
+    if given:
+        return Path(given)
+    return Path(os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share") / "exactmap"

@@ -26,8 +26,8 @@ __all__ = [
 
 NAMESPACE = "exactmap"
 
-#: The DungeonMaps floor plans (../shared/maps/dungeon): 640 x 480 pixels of 5 cm, walls grey 127,
-#: free grey 195, a yellow start marker. Resampled to 10 cm cells: 240 x 320.
+#: The DungeonMaps floor plans (``maps/dungeon`` of :func:`envs.data.data_dir`): 640 x 480 pixels of
+#: 5 cm, walls grey 127, free grey 195, a yellow start marker. Resampled to 10 cm cells: 240 x 320.
 DUNGEON_KWARGS: dict[str, Any] = {"pixel_m": 0.05, "resolution_m": 0.1, "threshold": 160.0}
 
 #: Id -> (what it is, the settings it changes).

@@ -208,7 +208,9 @@ class ExploreViewsEnv(gym.Env):
         self.driver.reset(driver_seed)
         self.invalid_actions = 0
         if self.driver.next_action(base_obs, info) is not None:  # an episode starts with no goal
-            raise AssertionError("the driver must ask for a goal at the start of an episode")
+            raise RuntimeError(
+                "the view driver chose a goal of its own at the start of an episode; it must ask for one"
+            )
         self._base_obs, self._info = base_obs, dict(info)
         self._obs = self.driver.observation(base_obs)
         return self._copy_obs(), self._view_info(info, 0, 0.0, 0.0, 0, 0.0, -1, False)

@@ -20,7 +20,7 @@ from numba import njit
 from ism._checks import check_finite_scalar, check_fraction
 from ism.grid import OccupancyGrid, cell_centre_world
 from ism.raycast import NO_STOP, ray_buffers, traverse
-from ism.scan import Pose, ScanUpdate, finish_odds, finish_weighted_logodds, prepare_scan, result, scratch_guard, touch
+from ism.scan import Pose, ScanUpdate, ScratchGuard, finish_odds, finish_weighted_logodds, prepare_scan, result, touch
 from ism.sensor import _INV_SQRT_2PI, BeamModel
 
 __all__ = ["logodds_update", "approx_update"]
@@ -216,7 +216,7 @@ def logodds_update(
     """
     odds_hit, odds_miss, alpha = logodds_params(grid.resolution_m, p_hit, p_miss, alpha_m)
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
-    with scratch_guard(grid):
+    with ScratchGuard(grid):
         nt, dh = logodds_scan(
             *inp.scan_args(),
             float(sensor.z_min_m),
@@ -264,7 +264,7 @@ def approx_update(
     """
     k_m, s_m = approx_params(grid.resolution_m, k, s, length_unit)
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
-    with scratch_guard(grid):
+    with ScratchGuard(grid):
         nt, dh = approx_scan(
             *inp.scan_args(),
             float(sensor.z_min_m),

@@ -20,23 +20,13 @@ from ism.approx import approx_params, approx_scan, logodds_params, logodds_scan
 from ism.exact import exact_scan
 from ism.grid import OccupancyGrid, _check_shape
 from ism.scan import MAX_OUTSIDE_RAY_CELLS
+from ism.scratch import SCRATCH, SCRATCH_ORDER
 from ism.sensor import BeamModel, SensorParams
 
 __all__ = ["BatchScanUpdate", "GridBatch", "method_kernel_args", "update_scan_batch"]
 
 #: Method name -> the code :func:`scan_slot` dispatches on.
 METHOD_CODES = {"exact": 0, "sequential": 1, "logodds": 2, "approx": 3}
-
-# Scratch arrays by name: dtype, value between scans, and the methods that use them.
-_SCRATCH = {
-    "ratio": (np.float64, 1.0, ("exact", "logodds")),
-    "expo": (np.int64, 0, ("exact", "logodds")),
-    "delta": (np.float64, 0.0, ("approx",)),
-    "weight": (np.float64, 0.0, ("approx",)),
-    "before": (np.float64, 0.0, ("sequential",)),
-    "mark": (np.uint8, 0, tuple(METHOD_CODES)),
-    "touched": (np.int64, 0, tuple(METHOD_CODES)),
-}
 
 
 class BatchScanUpdate(NamedTuple):
@@ -134,8 +124,8 @@ class GridBatch:
         them and ``(N, 0)`` where it does not, in :func:`scan_slot`'s order."""
         size = self.prob[0].size
         arrays = []
-        for name in ("ratio", "expo", "delta", "weight", "mark", "touched", "before"):
-            dtype, fill, users = _SCRATCH[name]
+        for name in SCRATCH_ORDER:
+            dtype, fill, users = SCRATCH[name]
             if method not in users:
                 arrays.append(np.empty((self.n, 0), dtype=dtype))
                 continue

@@ -26,13 +26,13 @@ from ism.raycast import NO_STOP, ray_buffers, traverse
 from ism.scan import (
     Pose,
     ScanUpdate,
+    ScratchGuard,
     clamp,
     finish_in_place,
     finish_odds,
     multiply_odds,
     prepare_scan,
     result,
-    scratch_guard,
     touch,
 )
 from ism.sensor import BeamModel, SensorParams, reading_density, return_likelihood, return_terms
@@ -250,7 +250,7 @@ def _exact(
     sequential: bool,
 ) -> ScanUpdate:
     inp = prepare_scan(grid, pose, angles_rad, ranges_m, sensor)
-    with scratch_guard(grid):
+    with ScratchGuard(grid):
         nt, dh = exact_scan(
             *inp.scan_args(),
             sensor.kernel_params(),

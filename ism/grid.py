@@ -28,6 +28,7 @@ from ism._checks import (
     check_probability_array,
 )
 from ism.files import write_atomic
+from ism.scratch import SCRATCH
 
 __all__ = ["OccupancyGrid", "cell_entropy_bits", "entropy_bits"]
 
@@ -281,21 +282,9 @@ class OccupancyGrid:
         if self._work is None or any(a.size != self.prob.size for a in self._work.values()):
             self._work = {}
         if name not in self._work:
-            dtype, fill = _SCRATCH[name]
+            dtype, fill, _ = SCRATCH[name]
             self._work[name] = np.full(self.prob.size, fill, dtype=dtype)
         return self._work[name]
-
-
-# Scratch arrays by name: dtype and the value every entry has between scans.
-_SCRATCH = {
-    "ratio": (np.float64, 1.0),
-    "expo": (np.int64, 0),
-    "delta": (np.float64, 0.0),
-    "weight": (np.float64, 0.0),
-    "mark": (np.uint8, 0),
-    "touched": (np.int64, 0),  # the flat indices a scan touched, in order (only its prefix is used)
-    "before": (np.float64, 0.0),  # their probabilities before the scan, for ray-by-ray methods
-}
 
 
 def _npz_path(path: str | Path) -> Path:

@@ -107,7 +107,7 @@ def prepare_scan(
     return ScanInput(prob_flat, grid.geometry(), x, y, heading, angles, ranges, grid._scratch("touched"))
 
 
-class scratch_guard:  # a class, not a @contextmanager generator: a scan pays its entry and exit
+class ScratchGuard:  # a class, not a @contextmanager generator: a scan pays its entry and exit
     """Drop the grid's scratch arrays if a kernel fails, so that no half-reset state survives."""
 
     __slots__ = ("grid",)

@@ -17,7 +17,8 @@ HEAVY = ("torch", "stable_baselines3", "sb3_contrib", "ray", "matplotlib", "rosb
 
 def loaded_after(code: str) -> list[str]:
     """The heavy modules in ``sys.modules`` after ``code`` ran in a new interpreter."""
-    probe = f"{code}\nimport json, sys\nprint(json.dumps(sorted({{m.split('.')[0] for m in sys.modules}} & {set(HEAVY)!r})))"
+    roots = "{m.split('.')[0] for m in sys.modules}"
+    probe = f"{code}\nimport json, sys\nprint(json.dumps(sorted({roots} & {set(HEAVY)!r})))"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 

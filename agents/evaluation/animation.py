@@ -20,6 +20,7 @@ from agents.common.files import write_atomic
 from agents.registry import SHIPPED_PPO, SHIPPED_VIEWS, make_agent
 from agents.rollout import run_episode
 from envs.unwrapped import base_env
+from ism._checks import check_positive_int
 
 __all__ = ["MAX_FRAMES", "MAX_WIDTH_PX", "FrameRecorder", "episode_gifs", "record_episode", "save_gif"]
 
@@ -40,9 +41,7 @@ class FrameRecorder(gym.Wrapper):
         super().__init__(env)
         if getattr(env, "render_mode", None) != "rgb_array":
             raise ValueError(f"env must be made with render_mode='rgb_array', got {env.render_mode!r}")
-        if not isinstance(every, int) or isinstance(every, bool) or every < 1:
-            raise ValueError(f"every must be a positive integer, got {every!r}")
-        self.every = every
+        self.every = check_positive_int(every, "every")
         self.frames: list[np.ndarray] = []
         self._n = 0
 

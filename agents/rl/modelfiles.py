@@ -12,8 +12,10 @@ the one this package was released with:
 - the model file is a zip archive holding SB3's ``data`` and ``policy.pth``, no member outside the
   archive (``..`` or absolute names), and at most :data:`MAX_MODEL_BYTES` uncompressed;
 - the shipped models (:data:`SHIPPED_MODEL_DIR`, the low-level PPO, and :data:`SHIPPED_VIEWS_DIR`,
-  the view agent's MaskablePPO) match the SHA-256 recorded here, :data:`SHIPPED_MODEL_SHA256` and
-  :data:`SHIPPED_VIEWS_SHA256`. A retrained shipped model updates its value in the same commit.
+  the view agent's MaskablePPO) match the SHA-256 recorded in ``models/SHA256SUMS``
+  (:data:`SHIPPED_MODEL_SHA256`, :data:`SHIPPED_VIEWS_SHA256`). :func:`ship_model` writes that file
+  when it copies a run folder in (``python -m agents.rl.modelfiles RUN_DIR NAME``); nobody edits it
+  by hand.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import json
+import shutil
 import sys
 import zipfile
 from collections.abc import Iterable, Iterator
@@ -28,28 +31,33 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from ism.files import write_text_atomic
+
 __all__ = [
     "MAX_CONFIG_BYTES",
     "MAX_MODEL_BYTES",
     "MOVED_MODULES",
+    "MODELS_DIR",
     "SHIPPED_MODEL_DIR",
     "SHIPPED_MODEL_SHA256",
     "SHIPPED_VIEWS_DIR",
     "SHIPPED_VIEWS_SHA256",
     "check_model_archive",
     "file_sha256",
+    "read_sums",
+    "ship_model",
     "moved_modules",
     "verify_model_dir",
 ]
 
+#: The folder of the shipped models and of their ``SHA256SUMS``.
+MODELS_DIR = Path(__file__).resolve().parent / "models"
 #: The model shipped with the package (what ``--agents ppo`` loads).
-SHIPPED_MODEL_DIR = Path(__file__).resolve().parent / "models" / "ppo-explore-v0"
-#: SHA-256 of the shipped ``model.zip``, recorded when it was trained.
-SHIPPED_MODEL_SHA256 = "19956f40388671865e1ce4bf4602fdd97f972435a34ffa064760735885aebea8"
+SHIPPED_MODEL_DIR = MODELS_DIR / "ppo-explore-v0"
 #: The view agent's model shipped with the package (what ``--agents ppo-views`` loads).
-SHIPPED_VIEWS_DIR = Path(__file__).resolve().parent / "models" / "ppo-views"
-#: SHA-256 of its ``model.zip``, recorded when it was trained.
-SHIPPED_VIEWS_SHA256 = "23f2d54c72224bcdd311164547a0311141ae8e32bd6dfabad622ff72206e227a"
+SHIPPED_VIEWS_DIR = MODELS_DIR / "ppo-views"
+#: What a shipped folder holds beside ``model.zip`` and ``config.json``, where the run has it.
+SHIPPED_EXTRAS = ("learning_curve.csv", "learning_curve.png", "teacher/fit.csv", "teacher/fit.json", "teacher/fit.png")
 #: ``config.json`` is a few hundred bytes; anything above this is not one.
 MAX_CONFIG_BYTES = 1 << 20
 #: The uncompressed size a model archive may claim (the shipped one is 2.2 MB).
@@ -65,6 +73,44 @@ def file_sha256(path: str | Path) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+def read_sums(models_dir: str | Path = MODELS_DIR) -> dict[str, str]:
+    """``models/SHA256SUMS`` as ``{model name: SHA-256 of its model.zip}`` (``sha256sum`` format)."""
+    path = Path(models_dir) / "SHA256SUMS"
+    sums = {}
+    for line in path.read_text().splitlines() if path.is_file() else []:
+        digest, _, name = line.partition("  ")
+        sums[Path(name).parent.name] = digest
+    return sums
+
+
+def ship_model(run_dir: str | Path, name: str, models_dir: str | Path = MODELS_DIR) -> Path:
+    """Copy a run folder's final model into the package as ``models/<name>`` and record its SHA-256
+    in ``models/SHA256SUMS``; what the run does not hold of :data:`SHIPPED_EXTRAS` is left out.
+
+    :param run_dir: a run folder of ``scripts/train.py`` (checked first, as a load would).
+    :param name: the shipped folder's name: letters, digits, ``-`` and ``_``.
+    :return: the shipped folder.
+    """
+    if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_" for c in name):
+        raise ValueError(f"name must be letters, digits, '-' and '_', got {name!r}")
+    run = Path(run_dir)
+    verify_model_dir(run, "model.zip", _KNOWN_ALGORITHMS)
+    out = Path(models_dir) / name
+    staging = Path(models_dir) / f".{name}.tmp"
+    shutil.rmtree(staging, ignore_errors=True)
+    for rel in ("model.zip", "config.json", *SHIPPED_EXTRAS):
+        if (run / rel).is_file():
+            (staging / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(run / rel, staging / rel)
+    shutil.rmtree(out, ignore_errors=True)
+    staging.rename(out)
+    sums = read_sums(models_dir)
+    sums[name] = file_sha256(out / "model.zip")
+    text = "".join(f"{digest}  {model}/model.zip\n" for model, digest in sorted(sums.items()))
+    write_text_atomic(Path(models_dir) / "SHA256SUMS", text)
+    return out
 
 
 def _read_config(path: Path, algorithms: Iterable[str]) -> dict[str, Any]:
@@ -126,22 +172,21 @@ def verify_model_dir(run_dir: str | Path, model_file: str, algorithms: Iterable[
     model = folder / model_file
     check_model_archive(model)
     recorded = {SHIPPED_MODEL_DIR: SHIPPED_MODEL_SHA256, SHIPPED_VIEWS_DIR: SHIPPED_VIEWS_SHA256}.get(folder.resolve())
+    if recorded is None and folder.resolve().parent == MODELS_DIR:
+        recorded = read_sums().get(folder.name)
     if recorded is not None and model_file == "model.zip":
         digest = file_sha256(model)
         if digest != recorded:
             raise ValueError(
                 f"the shipped model {model} has SHA-256 {digest}, not the {recorded} recorded in "
-                "agents/modelfiles.py: it was changed after release; reinstall the package"
+                "agents/rl/models/SHA256SUMS: it was changed after release; reinstall the package"
             )
     return config, model
 
 
 #: Where the classes a model file names by module lived before 0.2 (``agents.sb3.TinyCNN`` in a
 #: model's ``policy_kwargs``), and where they live now. SB3 unpickles them by module name.
-MOVED_MODULES: dict[str, str] = {
-    "agents.sb3": "agents.rl.sb3",
-    "agents.views_agent": "agents.rl.views_agent",
-}
+MOVED_MODULES: dict[str, str] = {"agents.sb3": "agents.rl.sb3", "agents.views_agent": "agents.rl.views_agent"}
 
 
 @contextmanager
@@ -159,3 +204,32 @@ def moved_modules() -> Iterator[None]:
     finally:
         for old in added:
             sys.modules.pop(old, None)
+
+
+#: SHA-256 of the shipped ``model.zip``, as ``models/SHA256SUMS`` records it.
+SHIPPED_MODEL_SHA256 = read_sums().get(SHIPPED_MODEL_DIR.name, "")
+#: SHA-256 of the shipped view model's ``model.zip``.
+SHIPPED_VIEWS_SHA256 = read_sums().get(SHIPPED_VIEWS_DIR.name, "")
+#: The algorithms a shipped run folder may name (those of :data:`agents.rl.sb3.ALGORITHMS`; kept
+#: here as names so that this module stays torch-free).
+_KNOWN_ALGORITHMS = ("ppo", "dqn", "maskable-ppo")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.rl.modelfiles RUN_DIR NAME``: ship a run folder's model (:func:`ship_model`)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description="Ship a trained run folder's model with the package.")
+    parser.add_argument("run_dir", help="a run folder of scripts/train.py")
+    parser.add_argument("name", help="the shipped folder's name (ppo-explore-v0, ppo-views)")
+    args = parser.parse_args(argv)
+    try:
+        out = ship_model(args.run_dir, args.name)
+    except (FileNotFoundError, ValueError) as err:
+        parser.error(str(err))
+    print(f"shipped {out} (SHA-256 {read_sums()[args.name]}, recorded in {MODELS_DIR / 'SHA256SUMS'})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

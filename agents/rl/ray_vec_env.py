@@ -45,6 +45,7 @@ from agents.common.raycluster import connect_ray, import_ray
 from agents.common.threads import limit_threads
 from agents.rl.crop import CROP_KWARGS
 from agents.rl.vec_env import SB3VecEnvAdapter, _copy_obs
+from ism._checks import check_positive_int
 
 __all__ = ["CONNECT_TIMEOUT_S", "SPIN_S", "RayVecEnv"]
 
@@ -270,9 +271,8 @@ class RayVecEnv(VecEnv):
         direct: bool = True,
         spin_s: float = SPIN_S,
     ) -> None:
-        for name, value in (("n_actors", n_actors), ("envs_per_actor", envs_per_actor)):
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        check_positive_int(n_actors, "n_actors")
+        check_positive_int(envs_per_actor, "envs_per_actor")
         if not isinstance(spin_s, (int, float)) or isinstance(spin_s, bool) or not 0 <= spin_s < 1:
             raise ValueError(f"spin_s must be a number of seconds in [0, 1), got {spin_s!r}")
         gym.spec(env_id)  # an unknown id fails here, not inside an actor

@@ -3,7 +3,7 @@ that runs a trained model behind the :class:`agents.Agent` interface.
 
 The models see the belief through :class:`envs.EgocentricCrop` (a uint8 crop centred on the robot,
 turned with its heading, plus the trail channel) and use ``CnnPolicy`` with :class:`TinyCNN`, which
-runs about twice as fast as NatureCNN on this machine's CPU (``../shared/docs/design.md``).
+runs about twice as fast as NatureCNN on a 2-vCPU machine's CPU (the performance page of the docs).
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from agents.rl.vec_env import SB3VecEnvAdapter
 from envs import EgocentricCrop, EgocentricCropVector, GridMap
 from envs.robot import Action, move
 from envs.unwrapped import base_env
+from ism._checks import check_positive_int
 
 __all__ = [
     "ALGORITHMS",
@@ -168,8 +169,7 @@ def make_training_vec_env(
     :param ray_address: ``vec="ray"``: None uses this process's Ray connection or starts a local
         instance; ``"auto"`` / ``"ray://host:port"`` joins a cluster.
     """
-    if not isinstance(n_envs, int) or isinstance(n_envs, bool) or n_envs < 1:
-        raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
+    check_positive_int(n_envs, "n_envs")
     if vec not in VEC_KINDS:
         raise ValueError(f"vec must be one of {list(VEC_KINDS)}, got {vec!r}")
     crop = CROP_KWARGS if crop_kwargs is None else crop_kwargs

@@ -35,6 +35,7 @@ from agents.base import Agent
 from agents.rl.modelfiles import SHIPPED_VIEWS_DIR, moved_modules, verify_model_dir
 from agents.rl.sb3 import TinyCNN
 from envs.navigation.candidates import FEATURES, VIEW_DEFAULTS, ViewDriver
+from ism._checks import check_positive_int
 
 __all__ = [
     "SHIPPED_VIEWS",
@@ -158,8 +159,7 @@ class ViewPolicy(MaskableMultiInputActorCriticPolicy):
 def make_views_vec_env(env_id: str, n_envs: int = 4, seed: int = 0, env_kwargs: dict[str, Any] | None = None) -> VecEnv:
     """``n_envs`` view envs (``gymnasium.make(env_id, **env_kwargs)`` in SB3's Monitor) in a ``DummyVecEnv``,
     env ``i`` seeded with ``seed + i`` at the first reset (``MaskablePPO`` reads their ``action_masks``)."""
-    if not isinstance(n_envs, int) or isinstance(n_envs, bool) or n_envs < 1:
-        raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
+    check_positive_int(n_envs, "n_envs")
     kwargs = dict(env_kwargs or {})
     venv = DummyVecEnv([lambda: Monitor(gym.make(env_id, **kwargs)) for _ in range(n_envs)])
     venv.seed(seed)
@@ -262,7 +262,7 @@ class ViewAgent(Agent):
 
         The forward pass runs on one torch thread: it is far too small to gain from two, and a torch
         thread that shares a core with a busy one makes it 10-100x slower here (the planner's numba
-        kernels, other processes; ``../shared/docs/design.md``).
+        kernels, other processes; the performance page of the docs).
         """
         policy = self.model.policy
         threads = torch.get_num_threads()

@@ -25,7 +25,7 @@ from numba import njit
 
 from envs.maps import GridMap
 from envs.robot import fits_mask, segment_box_dist2
-from ism._checks import check_finite_scalar, check_fraction
+from ism._checks import check_finite_scalar, check_fraction, check_positive_int
 
 __all__ = ["PlanOptions", "dijkstra", "dijkstra_reference", "extract_path", "mark_swept", "passable_cells"]
 
@@ -91,9 +91,7 @@ class PlanOptions:
         ):
             check_finite_scalar(getattr(self, name), name, positive=True)
         for name in ("stall_steps", "min_frontier_cells", "livelock_steps", "max_stalls"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+            check_positive_int(getattr(self, name), name)
 
 
 def passable_cells(

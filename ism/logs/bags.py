@@ -370,11 +370,11 @@ def _tf_tree(reader, topics: dict, tf_topic: str, tf_static_topic: str) -> _TfTr
 def bag_topics(path: str | os.PathLike) -> dict[str, str]:
     """The topics of a bag and their message types (``{"/scan": "sensor_msgs/msg/LaserScan", ...}``)."""
     path = Path(path)
-    with _reading(path) as reader:
+    with _BagReading(path) as reader:
         return {name: info.msgtype for name, info in sorted(reader.topics.items())}
 
 
-class _reading:
+class _BagReading:
     """Open a bag for reading. Any failure of the file itself (rosbags raises many kinds of error for
     a damaged or truncated file, some of them ValueErrors) becomes a :class:`BagError` naming it;
     this module's own BagErrors pass through."""
@@ -457,7 +457,7 @@ def read_bag(
     if fixed_frame is not None and base_frame is None:
         raise BagError("fixed_frame goes with base_frame (poses from /tf); an Odometry topic names its own frame")
     path = Path(path)
-    with _reading(path) as reader:
+    with _BagReading(path) as reader:
         topics = reader.topics
         scans = _Scans(scan_topic, [], [], [])
         for number, msg in _messages(reader, topics, scan_topic, "scan_topic", (SCAN_TYPE,)):

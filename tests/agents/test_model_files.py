@@ -33,7 +33,7 @@ def test_a_changed_shipped_model_is_refused(copy_of_shipped, monkeypatch):
     verify_model_dir(copy_of_shipped, "model.zip", ALGORITHMS)  # the same bytes pass
     with zipfile.ZipFile(copy_of_shipped / "model.zip", "a") as archive:
         archive.writestr("extra.txt", "tampered")
-    with pytest.raises(ValueError, match="SHA-256 .* recorded in agents/modelfiles.py"):
+    with pytest.raises(ValueError, match="SHA-256 .* recorded in agents/rl/models/SHA256SUMS"):
         SB3Agent.load(copy_of_shipped, gym.make("exactmap/Explore-v0"))
 
 
@@ -87,3 +87,35 @@ def test_an_oversized_config_is_refused_unread(copy_of_shipped, monkeypatch):
     monkeypatch.setattr(mf, "MAX_CONFIG_BYTES", 100)
     with pytest.raises(ValueError, match="more than a config.json can be"):
         verify_model_dir(copy_of_shipped, "model.zip", ALGORITHMS)
+
+
+def test_shipping_a_run_folder_records_its_hash_and_nothing_else_is_needed(copy_of_shipped, tmp_path):
+    models = tmp_path / "models"
+    models.mkdir()
+    (copy_of_shipped / "checkpoints").mkdir()
+    (copy_of_shipped / "checkpoints" / "model_1_steps.zip").write_bytes(b"not shipped")
+    out = mf.ship_model(copy_of_shipped, "my-model", models_dir=models)
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["config.json", "learning_curve.csv", "learning_curve.png", "model.zip"]
+    )
+    digest = file_sha256(copy_of_shipped / "model.zip")
+    assert (models / "SHA256SUMS").read_text() == f"{digest}  my-model/model.zip\n"
+    assert mf.read_sums(models) == {"my-model": digest}
+    mf.ship_model(copy_of_shipped, "second", models_dir=models)  # a second model keeps the first's line
+    assert set(mf.read_sums(models)) == {"my-model", "second"}
+
+
+def test_the_package_sums_file_is_what_sha256sum_checks():
+    sums = mf.read_sums()
+    assert sums == {"ppo-explore-v0": SHIPPED_MODEL_SHA256, "ppo-views": mf.SHIPPED_VIEWS_SHA256}
+    for name, digest in sums.items():
+        assert file_sha256(mf.MODELS_DIR / name / "model.zip") == digest
+
+
+@pytest.mark.parametrize("name", ["", "../escape", "a b", 3])
+def test_a_bad_shipped_name_is_refused_before_anything_is_written(copy_of_shipped, tmp_path, name):
+    models = tmp_path / "models"
+    models.mkdir()
+    with pytest.raises(ValueError, match="name must be"):
+        mf.ship_model(copy_of_shipped, name, models_dir=models)
+    assert list(models.iterdir()) == []
