@@ -123,7 +123,7 @@ class GridBatch:
         """The per-grid scratch arrays of every method, ``(N, rows * cols)`` where ``method`` uses
         them and ``(N, 0)`` where it does not, in :func:`scan_slot`'s order."""
         size = self.prob[0].size
-        arrays = []
+        arrays: list[np.ndarray] = []
         for name in SCRATCH_ORDER:
             dtype, fill, users = SCRATCH[name]
             if method not in users:

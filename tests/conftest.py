@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, settings
 
 from envs.data import DATA_ENV
@@ -21,3 +22,14 @@ settings.load_profile("exactmap")
 _SHARED = Path(__file__).resolve().parents[2] / "shared"
 if not os.environ.get(DATA_ENV) and _SHARED.is_dir():
     os.environ[DATA_ENV] = str(_SHARED)
+
+#: The fixtures that hand a test the example data (each skips its test when the data is absent).
+DATA_FIXTURES = {"dungeon_dir", "regression_dir"}
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark ``data`` every test that reads the example data through a data fixture, so that
+    ``-m "not data"`` selects what a user's clone runs."""
+    for item in items:
+        if DATA_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.data)

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 ray = pytest.importorskip("ray")
+pytestmark = pytest.mark.ray
 
 from agents.common.raycluster import ray_session  # noqa: E402
 from agents.evaluation.runner import EpisodesFailed, evaluate, read_episodes  # noqa: E402

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("ray")
+pytestmark = pytest.mark.ray
 
 from ray.cluster_utils import Cluster  # noqa: E402
 

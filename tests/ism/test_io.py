@@ -88,6 +88,7 @@ def test_a_log_without_scans_or_a_missing_file_is_an_error(tmp_path):
         read_carmen(tmp_path / "e.log", no_return_m=-1.0)
 
 
+@pytest.mark.data
 def test_the_shared_logs_read_as_their_source_describes():
     if not SHARED.is_dir():
         pytest.skip(f"the CARMEN logs {SHARED} are absent (set EXACTMAP_DATA to the shared data folder)")
