@@ -63,7 +63,7 @@ VIEW_REWARDS = ("entropy", "auc")
 
 
 class _NeedGoal(Exception):
-    """Raised inside :meth:`PlanningAgent.act` when it asks for a new goal: the policy must choose."""
+    """Raised inside :meth:`envs.navigation.driver.Navigator.act` when it asks for a goal: the policy must choose."""
 
 
 def _log_bits(x: np.ndarray) -> np.ndarray:
@@ -113,8 +113,8 @@ class ViewDriver(InfoGainNavigator):
     :param crop_size: side of the egocentric crop, >= 36.
     :param overview_size: side of the whole-map overview, >= 8.
     :param options: planning settings (:class:`envs.navigation.gridplan.PlanOptions`).
-    :param infogain_kwargs: further :class:`agents.InfoGainAgent` settings (``cost_per_m`` of the
-        utility feature, ``keep_fraction``, ``method``, ``n_headings``).
+    :param infogain_kwargs: further :class:`envs.navigation.infogain.InfoGainNavigator` settings
+        (``cost_per_m`` of the utility feature, ``keep_fraction``, ``method``, ``n_headings``).
     """
 
     def __init__(
@@ -194,7 +194,7 @@ class ViewDriver(InfoGainNavigator):
     def next_action(self, obs: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> Any | None:
         """The next low-level action of the current view-step, or None when a slot must be chosen.
 
-        Runs :meth:`envs.navigation.driver.PlanningAgent.act` exactly once on ``obs`` (bump, belief,
+        Runs :meth:`envs.navigation.driver.Navigator.act` exactly once on ``obs`` (bump, belief,
         livelock guard, goal checks, path following). At the sub-step limit the goal is dropped
         first (not blacklisted: it may still be worth going to). When a slot must be chosen,
         :attr:`current` holds the candidates of this observation's belief.
@@ -238,7 +238,7 @@ class ViewDriver(InfoGainNavigator):
         return self._go(goal)
 
     def _go(self, goal: Goal | None) -> Any:
-        """The end of :meth:`envs.navigation.driver.PlanningAgent.act` once a goal is chosen (or none is)."""
+        """The end of :meth:`envs.navigation.driver.Navigator.act` once a goal is chosen (or none is)."""
         self.goal = goal
         self._maneuver = None
         if goal is None:

@@ -16,7 +16,7 @@ rules. Progress is any of:
 ``livelock_steps`` steps without progress while the agent has a goal are a *stall* (an agent
 that is done turns in place on purpose). The agent then blacklists its goal,
 forgets the obstacles it inferred from bumps (they are the agent's guesses, not the sensor's) and
-replans: :meth:`envs.navigation.driver.PlanningAgent._recover`. After ``max_stalls`` stalls with no
+replans: :meth:`envs.navigation.driver.Navigator._recover`. After ``max_stalls`` stalls with no
 entropy or pose progress between them the agent gives up: it is ``done`` and turns in place until
 entropy or pose progress resumes (a narrow sensor may see something new while turning). Entropy
 and new cells are finite (the entropy is bounded below, the cells are countable), so the agent
