@@ -150,9 +150,12 @@ def test_a_ray_vec_env_whose_links_cannot_be_reached_steps_through_ray_calls(mon
 
 
 def test_bad_ray_vec_env_settings_are_refused():
-    for kwargs, message in (({"n_actors": 0}, "n_actors must be"), ({"envs_per_actor": 1.5}, "envs_per_actor must be"),
-                            ({"spin_s": -0.1}, r"spin_s must be a number of seconds in \[0, 1\)")):  # fmt: skip
-        with pytest.raises(ValueError, match=message):
+    for kwargs, error, message in (
+        ({"n_actors": 0}, ValueError, "n_actors must be"),
+        ({"envs_per_actor": 1.5}, TypeError, "envs_per_actor must be a positive integer, got 1.5 of type float"),
+        ({"spin_s": -0.1}, ValueError, r"spin_s must be a number of seconds in \[0, 1\)"),
+    ):
+        with pytest.raises(error, match=message):
             RayVecEnv("exactmap/Explore-v0", **{"n_actors": 1, "envs_per_actor": 1, **kwargs})
     with pytest.raises(ValueError, match="env_workers must be a positive integer that divides n_envs=4"):
         make_training_vec_env("exactmap/Explore-v0", 4, vec="ray", env_workers=3)

@@ -150,4 +150,7 @@ def test_the_shared_data_location_comes_from_its_environment_variable(monkeypatc
     monkeypatch.setenv(DATA_ENV, str(tmp_path))
     assert data_dir() == tmp_path
     monkeypatch.delenv(DATA_ENV)
-    assert data_dir() == Path(__file__).resolve().parents[3] / "shared"
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+    assert data_dir() == tmp_path / "xdg" / "exactmap"  # the user's data folder: a clone and a wheel alike
+    monkeypatch.delenv("XDG_DATA_HOME")
+    assert data_dir() == Path.home() / ".local" / "share" / "exactmap"
