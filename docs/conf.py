@@ -39,5 +39,5 @@ autodoc_preserve_defaults = True
 
 html_theme = "furo"
 html_title = "exactmap"
-html_static_path: list[str] = []
-pygments_style = "sphinx"
+html_static_path = ["_static"]
+html_css_files = ["exactmap.css"]  # wider pages for the wide examples and tables

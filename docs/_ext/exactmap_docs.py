@@ -47,7 +47,9 @@ README_SECTIONS = {
 
 
 def rst_to_myst(text: str) -> str:
-    """The inline reST of a docstring (``literals``, :role:`targets`, README citations) as MyST."""
+    """The inline reST of a docstring (``literals``, :role:`targets`, README citations) as MyST,
+    as a sentence (its first letter capitalised)."""
+    text = text[:1].upper() + text[1:]
     text = re.sub(r"``(.+?)``", r"`\1`", text)
     text = re.sub(r":(\w+):`([^`]+)`", r"{py:\1}`\2`", text)
 
@@ -180,12 +182,12 @@ def view_ids_table(link: str | None = None) -> str:
     """The table of the decision-level ids of :data:`envs.registration.VIEW_VARIANTS`."""
     from envs.registration import NAMESPACE, VIEW_VARIANTS
 
-    lines = ["| id | what it is | entry point | settings |", "|---|---|---|---|"]
-    for name, (what, entry, kwargs) in VIEW_VARIANTS.items():
+    lines = ["| id | what it is |", "|---|---|"]
+    for name, (what, _entry, _kwargs) in VIEW_VARIANTS.items():
         cell = f"`{NAMESPACE}/{name}`"
         if link is not None:
             cell = f"[{cell}]({link}{name}.md)"
-        lines.append(f"| {cell} | {what} | `{entry}` | {changed_settings(kwargs)} |")
+        lines.append(f"| {cell} | {what} |")
     return "\n".join(lines) + "\n"
 
 
@@ -315,7 +317,7 @@ def id_pages_toctree() -> str:
     from envs.registration import VARIANTS, VIEW_VARIANTS
 
     names = [*VARIANTS, *VIEW_VARIANTS]
-    return "\n".join(["```{toctree}", ":maxdepth: 1", "", *(f"{GENERATED}/envs/{n}" for n in names), "```", ""])
+    return "\n".join(["```{toctree}", ":maxdepth: 1", ":hidden:", "", *(f"{GENERATED}/envs/{n}" for n in names), "```", ""])
 
 
 def pages() -> dict[str, str]:

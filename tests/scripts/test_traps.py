@@ -125,8 +125,9 @@ def test_every_option_of_every_script_shows_its_default(script, defaults, load_s
 
 
 def readme_commands() -> list[str]:
-    """Every ``python scripts/...`` command of the README, in bash blocks or inline."""
-    text = README.read_text()
+    """Every ``python scripts/...`` command of the README and of the site's pages (``docs/*.md``,
+    where the README's commands moved), in bash blocks or inline."""
+    text = "\n".join(page.read_text() for page in [README, *sorted((README.parent / "docs").glob("*.md"))])
     blocks = re.findall(r"```bash\n(.*?)```", text, re.S)
     lines = [ln for b in blocks for ln in b.replace("\\\n", " ").splitlines() if "python scripts/" in ln]
     inline = re.findall(r"`(python scripts/[^`]+)`", text)
