@@ -272,7 +272,8 @@ def view_settings_markdown() -> str:
     for name, parameter in inspect.signature(ExploreViewsEnv.__init__).parameters.items():
         if name in ("self", "render_mode") or parameter.kind is parameter.VAR_KEYWORD:
             continue
-        meaning = rst_to_myst(params.get(name, "")).replace("module docstring", "see {doc}`/view-agent`")
+        section = "{ref}`the reward <view-reward>`" if name == "reward" else "{ref}`the settings <view-settings>`"
+        meaning = rst_to_myst(params.get(name, "")).replace("module docstring", f"see {section}")
         lines.append(f"| `{name}` | {format_value(parameter.default)} | {meaning} |")
     if "settings" in params:
         lines.append(f"| every other keyword | | {rst_to_myst(params['settings'])} |")
