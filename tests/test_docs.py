@@ -104,7 +104,13 @@ def test_settings_changed_by_an_id_are_its_registered_ones():
 def test_docstring_tidying_escapes_kwargs_outside_literals_and_ends_field_lists():
     lines = ["f(rng, **kwargs) -> map, ``{**kw}``", ":param a: one", "    more", "Other parameters as b."]
     exactmap_docs.tidy_docstring(None, "function", "f", None, None, lines)
-    assert lines == ["f(rng, \\*\\*kwargs) -> map, ``{**kw}``", ":param a: one", "    more", "", "Other parameters as b."]
+    assert lines == [
+        "f(rng, \\*\\*kwargs) -> map, ``{**kw}``",
+        ":param a: one",
+        "    more",
+        "",
+        "Other parameters as b.",
+    ]
 
 
 def test_api_pages_cover_every_module():

@@ -96,7 +96,9 @@ def test_readme_headline_table_is_the_measured_rows():
     rows = {**views, **explore}  # the planners' rows are equal in both folders
     table = [cells(line) for line in section("Planners against learned agents").splitlines() if " ± " in line]
     assert {row[0] for row in table} >= {"frontier", "infogain", "ppo", "ppo-views"}
-    header = cells(next(ln for ln in section("Planners against learned agents").splitlines() if ln.startswith("| agent")))
+    header = cells(
+        next(ln for ln in section("Planners against learned agents").splitlines() if ln.startswith("| agent"))
+    )
     source_header = cells(
         next(ln for ln in (RESULTS / "explore-v0" / "summary.md").read_text().splitlines() if ln.startswith("| agent"))
     )
