@@ -66,7 +66,7 @@ def test_generated_settings_page_lists_every_envconfig_field():
 def test_generated_view_settings_list_every_argument():
     import inspect
 
-    from agents.views import ExploreViewsEnv
+    from envs.views import ExploreViewsEnv
 
     page = exactmap_docs.view_settings_markdown()
     for name, parameter in inspect.signature(ExploreViewsEnv.__init__).parameters.items():

@@ -9,7 +9,7 @@ One YAML file per algorithm; each top-level key is an env id, its value the sett
       n_steps: 64                  # every other key: an argument of the algorithm's constructor
       learning_rate: !!float 3e-4
 
-The files the package ships are in ``agents/hyperparams/`` (:func:`packaged_file`). What the Zoo
+The files the package ships are in ``agents/rl/hyperparams/`` (:func:`packaged_file`). What the Zoo
 writes as Python code is refused rather than evaluated: ``policy_kwargs`` must be a mapping (not
 the Zoo's ``"dict(...)"`` string), and schedules (``lin_3e-4``) are not read. The Zoo keys this
 project does not implement (``normalize``, ``frame_stack``, ``env_wrapper``, ``callback``, ...) are
@@ -43,7 +43,7 @@ class ZooEntry(NamedTuple):
 
 
 def packaged_file(algo: str) -> Path:
-    """``agents/hyperparams/<algo>.yml``."""
+    """``agents/rl/hyperparams/<algo>.yml``."""
     return PACKAGED_DIR / f"{algo}.yml"
 
 

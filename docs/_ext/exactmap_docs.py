@@ -263,7 +263,7 @@ def id_page(name: str) -> str:
 
 def view_settings_markdown() -> str:
     """The view-level env's own settings, from ``ExploreViewsEnv``'s signature and docstring."""
-    from agents.views import ExploreViewsEnv
+    from envs.views import ExploreViewsEnv
 
     params, _ = param_docs(ExploreViewsEnv.__doc__)
     lines = ["| setting | default | meaning |", "|---|---|---|"]

@@ -1,6 +1,6 @@
 import gymnasium as gym
 import envs  # registers the exactmap/ ids
-from agents.infogain import InfoGainAgent
+from agents.planning.infogain import InfoGainAgent
 
 env = gym.make("exactmap/Explore-v0")
 agent = InfoGainAgent(env)                     # next-best view, banded exact gain

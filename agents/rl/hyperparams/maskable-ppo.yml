@@ -1,7 +1,7 @@
 # MaskablePPO (sb3-contrib) on the view-level envs, in the RL Zoo's format (agents/zoo.py).
-# Read by: python scripts/train.py --algo maskable-ppo --hyperparams agents/hyperparams/maskable-ppo.yml
+# Read by: python scripts/train.py --algo maskable-ppo --hyperparams agents/rl/hyperparams/maskable-ppo.yml
 # The first entry is the previous shipped model's run, PPO from scratch; the shipped model
-# (agents/models/ppo-views) is fitted to the rollout teacher instead (--teacher-episodes; see the README).
+# (agents/rl/models/ppo-views) is fitted to the rollout teacher instead (--teacher-episodes; see the README).
 exactmap/ExploreViews-v0:
   n_timesteps: 10000
   n_envs: 4

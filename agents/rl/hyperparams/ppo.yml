@@ -1,5 +1,5 @@
 # PPO on the low-level envs through the egocentric crop (agents.sb3), in the RL Zoo's format (agents/zoo.py).
-# The values are agents.sb3.DEFAULT_HYPERPARAMS["ppo"], those of the shipped model (agents/models/ppo-explore-v0).
+# The values are agents.sb3.DEFAULT_HYPERPARAMS["ppo"], those of the shipped model (agents/rl/models/ppo-explore-v0).
 exactmap/Explore-v0:
   n_timesteps: 300000
   n_envs: 8
