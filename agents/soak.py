@@ -31,10 +31,10 @@ import gymnasium as gym
 import numpy as np
 
 from agents.evaluation import make_agent
+from envs.core.state import EpisodeState
+from envs.core.step import INFO_COLUMNS
 from envs.env import ActiveMappingEnv
 from envs.invariants import EpisodeLedger, batch_violations, info_violations, running_sum_violations, slot_violations
-from envs.sim import INFO_COLUMNS
-from envs.state import EpisodeState
 from envs.vector import ActiveMappingVectorEnv
 from ism._checks import check_positive_int
 

@@ -10,11 +10,11 @@ import gymnasium as gym
 import numpy as np
 
 from envs.config import EnvConfig
-from envs.episodes import EpisodeSource, decode_actions, observation_arrays, render_frame, slot_info
+from envs.core.episodes import EpisodeSource, decode_actions, observation_arrays, render_frame, slot_info
+from envs.core.state import EpisodeState
+from envs.core.step import SCAN_ONLY, STEP, Workspace, make_spec, run_step
 from envs.maps import GridMap, ReachableRegion
 from envs.render import HumanViewer
-from envs.sim import SCAN_ONLY, STEP, Workspace, make_spec, run_step
-from envs.state import EpisodeState
 from ism import BeamModel, OccupancyGrid
 from ism.batch import method_kernel_args
 from ism.sampling import pcg64_state, set_pcg64_state
@@ -81,7 +81,7 @@ class ActiveMappingEnv(gym.Env):
         self._mode = np.zeros(1, dtype=np.int64)
         # The three discrete moves, decoded once by the vector env's decoder.
         self._moves = decode_actions(cfg, np.arange(3), 3) if not cfg.continuous else (np.zeros(0),) * 2
-        #: The episode state, a batch of one slot (:class:`envs.state.EpisodeState`); built by reset.
+        #: The episode state, a batch of one slot (:class:`envs.core.state.EpisodeState`); built by reset.
         self.state: EpisodeState | None = None
         #: The belief, an :class:`ism.OccupancyGrid` whose ``prob`` is a view of the state's.
         self.grid: OccupancyGrid | None = None
@@ -171,7 +171,7 @@ class ActiveMappingEnv(gym.Env):
         return self._obs(), float(w.reward[0]), bool(w.terminated[0]), bool(w.truncated[0]), self._info()
 
     def _advance(self, mode: int, distance_m: np.ndarray, turn_rad: np.ndarray) -> None:
-        """One call of the step kernel on this env's slot (:func:`envs.sim.run_step`)."""
+        """One call of the step kernel on this env's slot (:func:`envs.core.step.run_step`)."""
         self._take_rng()
         self._mode[0] = mode
         run_step(self._st, self._spec, self._work, self._mode, distance_m, turn_rad, False, self.config.ism)
@@ -220,7 +220,7 @@ class ActiveMappingEnv(gym.Env):
 
     # ------------------------------------------------------------- internals
     def _decode(self, action: Any) -> tuple[np.ndarray, np.ndarray]:
-        """``(distance_m, turn_rad)`` of one action, as arrays of one (:func:`envs.episodes.decode_actions`)."""
+        """``(distance_m, turn_rad)`` of one action, as arrays of one (:func:`envs.core.episodes.decode_actions`)."""
         if not self.config.continuous:
             if (
                 isinstance(action, (bool, np.bool_))
@@ -250,7 +250,7 @@ class ActiveMappingEnv(gym.Env):
         return {"map": obs["map"][0], "pose": obs["pose"][0]}
 
     def _info(self) -> dict[str, Any]:
-        """The info of the last kernel call (:func:`envs.episodes.slot_info`)."""
+        """The info of the last kernel call (:func:`envs.core.episodes.slot_info`)."""
         return slot_info(self._st, self._work, 0)
 
     # ------------------------------------------------- the episode state, by name

@@ -2,7 +2,7 @@
 
 The soak (``scripts/soak.py``, :mod:`agents.soak`) runs them for a million steps and the stateful
 fuzz tests after every accepted call; both report the strings these functions return (an empty
-list is a pass). They read an :class:`envs.state.EpisodeState` slot, so the single env and every
+list is a pass). They read an :class:`envs.core.state.EpisodeState` slot, so the single env and every
 slot of the vector env are checked alike.
 
 - the belief: finite and within ``[p_min, p_max]``; the observation is its float32 copy;
@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
+from envs.core.state import METRIC_FIELDS, EpisodeState
+from envs.core.step import INFO_COLUMNS
 from envs.robot import capsule_hits, geometry_of
-from envs.sim import INFO_COLUMNS
-from envs.state import METRIC_FIELDS, EpisodeState
 
 __all__ = [
     "EpisodeLedger",

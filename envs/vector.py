@@ -2,7 +2,7 @@
 
 ``gymnasium.make_vec("exactmap/Explore-v0", num_envs=32)`` returns an
 :class:`ActiveMappingVectorEnv`: every slot is an :class:`envs.ActiveMappingEnv` of the same
-settings, and the slots step together through :func:`envs.sim.step_slots_parallel` over numba's
+settings, and the slots step together through :func:`envs.core.step.step_slots_parallel` over numba's
 threads. A slot reset with seed ``s`` takes, bit for bit, the episode that a single env reset
 with ``s`` takes under the same actions, across autoresets.
 """
@@ -18,9 +18,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from envs.config import EnvConfig
-from envs.episodes import EpisodeSource, decode_actions, info_arrays, observation_arrays, render_frame
-from envs.sim import SCAN_ONLY, SKIP, STEP, Workspace, make_spec, run_step
-from envs.state import EpisodeState
+from envs.core.episodes import EpisodeSource, decode_actions, info_arrays, observation_arrays, render_frame
+from envs.core.state import EpisodeState
+from envs.core.step import SCAN_ONLY, SKIP, STEP, Workspace, make_spec, run_step
 from ism._checks import check_positive_int
 from ism.batch import method_kernel_args
 from ism.sampling import pcg64_state, set_pcg64_state

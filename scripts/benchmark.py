@@ -44,8 +44,8 @@ from agents.infogain import InfoGainAgent
 from agents.interrupt import interruptible
 from agents.sb3 import DEFAULT_HYPERPARAMS, make_model, make_training_vec_env
 from agents.training import TorchThreadsByPhase, default_torch_threads, update_torch_threads
+from envs.core.step import STEP, StepParams, step_slots, step_slots_parallel
 from envs.robot import move_kernel
-from envs.sim import STEP, StepParams, step_slots, step_slots_parallel
 from envs.vector import ActiveMappingVectorEnv
 from ism.batch import scan_slot
 from ism.files import write_text_atomic

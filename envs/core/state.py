@@ -1,6 +1,6 @@
 """The episode state of N envs: every array a step reads or writes, in one explicit structure.
 
-:func:`envs.sim.step_slots` advances it; :meth:`EpisodeState.load_episode` starts a new episode in
+:func:`envs.core.step.step_slots` advances it; :meth:`EpisodeState.load_episode` starts a new episode in
 one slot (what ``reset`` does). The single env is a state of one slot, the vector env a state of
 N, so both step through the same kernel. Per-cell arrays are flat, ``(N, rows * cols)``, indexed
 like ``grid.prob.ravel()``.
@@ -130,7 +130,7 @@ class EpisodeState:
         """Start a new episode in slot ``i``: its map, start pose and region, a blank belief at
         ``prior``, zero counters and the region's metrics in full (coverage below
         ``free_threshold``). The first scan is the caller's (a step of mode
-        :data:`envs.sim.SCAN_ONLY`)."""
+        :data:`envs.core.step.SCAN_ONLY`)."""
         self.grids.fill(i, prior)
         flat = self.grids.prob[i].reshape(-1)
         self.truth[i] = grid_map.occupied.reshape(-1)

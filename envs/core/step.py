@@ -1,4 +1,4 @@
-"""One env step as numba kernels over the slots of an :class:`envs.state.EpisodeState`.
+"""One env step as numba kernels over the slots of an :class:`envs.core.state.EpisodeState`.
 
 A step of a slot: drive the disk robot (:func:`envs.robot.move_kernel`), cast the true first
 hits (:func:`ism.raycast.cast_scan`), draw the readings from the slot's own random stream
@@ -16,9 +16,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from envs.core.state import EpisodeState
 from envs.metrics import cell_terms
 from envs.robot import MAX_CHORD_RAD, move_kernel
-from envs.state import EpisodeState
 from ism.batch import scan_slot
 from ism.raycast import cast_scan
 from ism.sampling import sample_into
@@ -115,7 +115,7 @@ def _update_metrics(
     metrics: np.ndarray,
     free_threshold: float,
 ) -> None:
-    """The running region sums (:data:`envs.state.METRIC_FIELDS`) moved by the touched cells only:
+    """The running region sums (:data:`envs.core.state.METRIC_FIELDS`) moved by the touched cells only:
     each cell's old contribution (``seen[c]``: probability, entropy, log-loss) out, its new one in.
 
     An observed cell that the scan left as it was (about half of them in an Explore-v0 episode,

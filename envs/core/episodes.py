@@ -14,13 +14,13 @@ import numpy as np
 from gymnasium import spaces
 
 from envs.config import EnvConfig
+from envs.core.state import EpisodeState
+from envs.core.step import INFO_COLUMNS, Workspace, info_table
 from envs.generators import GENERATORS
 from envs.loaders import MapFolder
 from envs.maps import GridMap, ReachableRegion, check_start, draw_start, reachable_region
 from envs.render import classify_rays, render_rgb
 from envs.robot import Action, disk_fits
-from envs.sim import INFO_COLUMNS, Workspace, info_table
-from envs.state import EpisodeState
 from ism import cast_ranges
 
 __all__ = [
@@ -170,7 +170,7 @@ def observation_arrays(state: EpisodeState, shape: tuple[int, int]) -> dict[str,
 
 
 def _info_table(state: EpisodeState, work: Workspace) -> np.ndarray:
-    """Every slot's :data:`envs.sim.INFO_COLUMNS` after a step kernel call (in ``work.info``)."""
+    """Every slot's :data:`envs.core.step.INFO_COLUMNS` after a step kernel call (in ``work.info``)."""
     info_table(
         state.metrics,
         state.free_cells,
