@@ -24,7 +24,22 @@ from ism.raycast import cast_scan
 from ism.sampling import sample_into
 from ism.sensor import BeamModel, SensorParams, _normalize_readings
 
-__all__ = ["INFO_COLUMNS", "SCAN_ONLY", "SKIP", "STEP", "SimSpec", "StepParams", "Workspace", "info_table", "run_step"]
+__all__ = [
+    "INFO_COLUMNS",
+    "SCAN_ONLY",
+    "SKIP",
+    "STEP",
+    "BeliefArrays",
+    "ScratchArrays",
+    "SimSpec",
+    "SlotArrays",
+    "StepOutputs",
+    "StepParams",
+    "Workspace",
+    "info_table",
+    "make_spec",
+    "run_step",
+]
 
 #: What a slot does in a call: nothing, move then scan, or scan where it stands (a reset).
 SKIP, STEP, SCAN_ONLY = 0, 1, 2
@@ -59,6 +74,73 @@ class StepParams(NamedTuple):
     sim_z_max_m: float
     map_z_max_m: float
     map_no_return: float
+
+
+class SlotArrays(NamedTuple):
+    """The arrays of an :class:`envs.core.state.EpisodeState` that a step reads or writes, under
+    the state's own field names (:meth:`Workspace.kernel_args` fills them by name)."""
+
+    truth: np.ndarray
+    region: np.ndarray
+    free: np.ndarray
+    free_cells: np.ndarray
+    observed: np.ndarray
+    seen: np.ndarray
+    obs_map: np.ndarray
+    pose: np.ndarray
+    steps: np.ndarray
+    collisions: np.ndarray
+    path_length_m: np.ndarray
+    entropy_bits: np.ndarray
+    prior_region_entropy_bits: np.ndarray
+    metrics: np.ndarray
+    rng: np.ndarray
+    readings_m: np.ndarray
+
+
+#: The scratch arrays of :meth:`ism.GridBatch.scratch`, in the order it returns them (that of
+#: :func:`ism.batch.scan_slot`'s arguments).
+_GRID_SCRATCH = ("ratio", "expo", "delta", "weight", "mark", "touched", "before")
+
+
+class BeliefArrays(NamedTuple):
+    """The beliefs of an :class:`ism.GridBatch` as :func:`ism.batch.scan_slot` takes them: the
+    probabilities, flat ``(N, cells)``; the clamps and the prior beyond the grid, ``(N,)``; the
+    update method's scratch, ``(N, cells)`` (``(N, 0)`` where the method needs none)."""
+
+    prob: np.ndarray
+    p_min: np.ndarray
+    p_max: np.ndarray
+    outside_prior: np.ndarray
+    ratio: np.ndarray
+    expo: np.ndarray
+    delta: np.ndarray
+    weight: np.ndarray
+    mark: np.ndarray
+    touched: np.ndarray
+    before: np.ndarray
+
+
+class ScratchArrays(NamedTuple):
+    """A step's own scratch, ``(N, rays)``: the true first hits, the readings as the mapping
+    sensor takes them, and the two uniforms per ray the sampler draws."""
+
+    first_hit: np.ndarray
+    ranges: np.ndarray
+    u_pick: np.ndarray
+    u: np.ndarray
+
+
+class StepOutputs(NamedTuple):
+    """What a step leaves per slot, ``(N,)``: reward, terminated, truncated, collided, the bits
+    of entropy removed, and the number of cells the scan touched."""
+
+    reward: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    collided: np.ndarray
+    removed: np.ndarray
+    counts: np.ndarray
 
 
 class SimSpec(NamedTuple):
@@ -152,41 +234,35 @@ def advance_slot(
     mode: np.ndarray,
     distance_m: np.ndarray,
     turn_rad: np.ndarray,
-    setup: tuple,
+    params: tuple,
+    geometry: tuple,
+    code: int,
+    mparams: np.ndarray,
+    angles: np.ndarray,
+    sim_sensor: tuple,
+    map_sensor: tuple,
     state: tuple,
-    grids: tuple,
-    work: tuple,
+    beliefs: tuple,
+    scratch: tuple,
     out: tuple,
 ) -> None:
     """Slot ``i``'s step: motion (mode :data:`STEP`), truth cast, sampled readings, belief update,
-    metrics, reward and episode end. ``setup`` is what every slot shares: ``(StepParams, geometry,
-    method code, method params, ray angles, simulation SensorParams, mapping SensorParams)``."""
-    p, geometry, code, mparams, angles, sim_sensor, map_sensor = setup
-    (
-        truth,
-        region,
-        free,
-        free_cells,
-        observed,
-        seen,
-        obs_map,
-        pose,
-        steps,
-        collisions,
-        path_length,
-        entropy_bits,
-        prior_region_h,
-        metrics,
-        rng,
-        readings,
-    ) = state
-    prob, p_min, p_max, outside, ratio, expo, delta, weight, mark, touched, before = grids
-    first_hit, ranges, u_pick, u = work
-    reward, terminated, truncated, collided, removed, counts = out
+    metrics, reward and episode end.
+
+    The arguments are :func:`step_slots`'; the plain tuples are named here by the classes that
+    :meth:`Workspace.kernel_args` and :func:`make_spec` filled them with, so every array is read
+    by its name and no order has to match by hand.
+    """
+    p = StepParams(*params)
+    s = SlotArrays(*state)
+    g = BeliefArrays(*beliefs)
+    w = ScratchArrays(*scratch)
+    o = StepOutputs(*out)
+    pose = s.pose
     hit = False
     if mode[i] == STEP:
         x, y, th, hit = move_kernel(
-            truth[i],
+            s.truth[i],
             geometry,
             pose[i, 0],
             pose[i, 1],
@@ -197,116 +273,181 @@ def advance_slot(
             p.max_chord_rad,
         )
         if hit:
-            collisions[i] += 1
+            s.collisions[i] += 1
         else:
             pose[i, 0], pose[i, 1], pose[i, 2] = x, y, th
-            path_length[i] += abs(distance_m[i])
-        steps[i] += 1
-    collided[i] = hit
-    cast_scan(truth[i], geometry, pose[i, 0], pose[i, 1], pose[i, 2], angles, p.sim_z_max_m, first_hit[i])
-    s = sim_sensor
+            s.path_length_m[i] += abs(distance_m[i])
+        s.steps[i] += 1
+    o.collided[i] = hit
+    cast_scan(s.truth[i], geometry, pose[i, 0], pose[i, 1], pose[i, 2], angles, p.sim_z_max_m, w.first_hit[i])
+    q = SensorParams(*sim_sensor)
     sample_into(
-        first_hit[i],
-        s.z_min_m,
-        s.z_max_m,
-        s.w_hit,
-        s.sigma_a_m,
-        s.sigma_b_per_m,
-        s.sigma_linear,
-        s.w_max,
-        s.q_max,
-        s.w_short,
-        s.lambda_short_per_m,
-        rng[i],
-        u_pick[i],
-        u[i],
-        readings[i],
+        w.first_hit[i],
+        q.z_min_m,
+        q.z_max_m,
+        q.w_hit,
+        q.sigma_a_m,
+        q.sigma_b_per_m,
+        q.sigma_linear,
+        q.w_max,
+        q.q_max,
+        q.w_short,
+        q.lambda_short_per_m,
+        s.rng[i],
+        w.u_pick[i],
+        w.u[i],
+        s.readings_m[i],
     )
-    _normalize_readings(readings[i], p.map_z_max_m, p.map_no_return, ranges[i])
+    _normalize_readings(s.readings_m[i], p.map_z_max_m, p.map_no_return, w.ranges[i])
     nt, dh = scan_slot(
         code,
         mparams,
-        prob[i],
+        g.prob[i],
         geometry,
         pose[i, 0],
         pose[i, 1],
         pose[i, 2],
         angles,
-        ranges[i],
-        map_sensor,
-        p_min[i],
-        p_max[i],
-        outside[i],
-        ratio[i],
-        expo[i],
-        delta[i],
-        weight[i],
-        mark[i],
-        touched[i],
-        before[i],
+        w.ranges[i],
+        SensorParams(*map_sensor),
+        g.p_min[i],
+        g.p_max[i],
+        g.outside_prior[i],
+        g.ratio[i],
+        g.expo[i],
+        g.delta[i],
+        g.weight[i],
+        g.mark[i],
+        g.touched[i],
+        g.before[i],
     )
-    counts[i] = nt
-    entropy_bits[i] += dh
-    removed[i] = -dh
-    m = metrics[i]
+    o.counts[i] = nt
+    s.entropy_bits[i] += dh
+    o.removed[i] = -dh
+    m = s.metrics[i]
     _update_metrics(
-        nt, touched[i], prob[i], seen[i], obs_map[i], truth[i], region[i], free[i], observed[i], m, p.free_threshold
+        nt,
+        g.touched[i],
+        g.prob[i],
+        s.seen[i],
+        s.obs_map[i],
+        s.truth[i],
+        s.region[i],
+        s.free[i],
+        s.observed[i],
+        m,
+        p.free_threshold,
     )
     if mode[i] == STEP:
-        reward[i] = p.reward_scale * removed[i] - (p.collision_penalty if hit else 0.0)
-        coverage = m[4] / max(free_cells[i], 1)
-        done = coverage >= p.coverage_goal or m[0] <= p.entropy_goal_fraction * prior_region_h[i]
-        terminated[i] = done
-        truncated[i] = steps[i] >= p.max_steps and not done
+        o.reward[i] = p.reward_scale * o.removed[i] - (p.collision_penalty if hit else 0.0)
+        coverage = m[4] / max(s.free_cells[i], 1)
+        done = coverage >= p.coverage_goal or m[0] <= p.entropy_goal_fraction * s.prior_region_entropy_bits[i]
+        o.terminated[i] = done
+        o.truncated[i] = s.steps[i] >= p.max_steps and not done
     else:
-        reward[i] = 0.0
-        terminated[i] = truncated[i] = False
+        o.reward[i] = 0.0
+        o.terminated[i] = o.truncated[i] = False
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def step_slots(
-    mode, distance_m, turn_rad, p, geometry, code, mparams, angles, sim_sensor, map_sensor, state, grids, work, out
+    mode,
+    distance_m,
+    turn_rad,
+    params,
+    geometry,
+    code,
+    mparams,
+    angles,
+    sim_sensor,
+    map_sensor,
+    state,
+    beliefs,
+    scratch,
+    out,
 ):
     """Every slot's step, one after another (no thread pool: the single env).
 
-    ``p``, ``sim_sensor`` and ``map_sensor`` come as plain tuples (:class:`SimSpec`) and are
-    named here: numba types a plain tuple argument four times faster than a NamedTuple.
+    :param mode: int64 ``(N,)`` of :data:`SKIP`, :data:`STEP`, :data:`SCAN_ONLY`.
+    :param distance_m: ``(N,)`` arc lengths of the moves; ``turn_rad`` their heading changes.
+    :param params: :class:`StepParams`, as the plain tuple of :attr:`SimSpec.params`.
+    :param geometry: ``(rows, cols, origin_x, origin_y, resolution_m)`` (:meth:`ism.GridBatch.geometry`).
+    :param code: the update method's code, ``mparams`` its parameters (:func:`ism.batch.method_kernel_args`).
+    :param angles: the rays' angles to the heading, radians.
+    :param sim_sensor: :class:`ism.sensor.SensorParams` of the simulation sensor, a plain tuple;
+        ``map_sensor`` likewise of the mapping sensor.
+    :param state: :class:`SlotArrays`, ``beliefs`` :class:`BeliefArrays`, ``scratch``
+        :class:`ScratchArrays`, ``out`` :class:`StepOutputs`, each a plain tuple
+        (:meth:`Workspace.kernel_args`): numba types a plain tuple argument several times faster
+        than a NamedTuple, so the names are put back inside (:func:`advance_slot`).
     """
-    setup = (StepParams(*p), geometry, code, mparams, angles, SensorParams(*sim_sensor), SensorParams(*map_sensor))
     for i in range(mode.size):
         if mode[i] != SKIP:
-            advance_slot(i, mode, distance_m, turn_rad, setup, state, grids, work, out)
-
-
-@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
-def step_slots_parallel(
-    mode, distance_m, turn_rad, p, geometry, code, mparams, angles, sim_sensor, map_sensor, state, grids, work, out
-):
-    """Every slot's step, the slots spread over numba's threads (the vector env); as :func:`step_slots`.
-
-    The setup tuple is made inside the loop: numba cannot hand a tuple holding NamedTuples to the
-    threads of a parallel loop (it is a few register moves per slot, no allocation).
-    """
-    for i in prange(mode.size):
-        if mode[i] != SKIP:
-            setup = (
-                StepParams(*p),
+            advance_slot(
+                i,
+                mode,
+                distance_m,
+                turn_rad,
+                params,
                 geometry,
                 code,
                 mparams,
                 angles,
-                SensorParams(*sim_sensor),
-                SensorParams(*map_sensor),
+                sim_sensor,
+                map_sensor,
+                state,
+                beliefs,
+                scratch,
+                out,
             )
-            advance_slot(i, mode, distance_m, turn_rad, setup, state, grids, work, out)
+
+
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+def step_slots_parallel(
+    mode,
+    distance_m,
+    turn_rad,
+    params,
+    geometry,
+    code,
+    mparams,
+    angles,
+    sim_sensor,
+    map_sensor,
+    state,
+    beliefs,
+    scratch,
+    out,
+):
+    """Every slot's step, the slots spread over numba's threads (the vector env); as :func:`step_slots`."""
+    for i in prange(mode.size):
+        if mode[i] != SKIP:
+            advance_slot(
+                i,
+                mode,
+                distance_m,
+                turn_rad,
+                params,
+                geometry,
+                code,
+                mparams,
+                angles,
+                sim_sensor,
+                map_sensor,
+                state,
+                beliefs,
+                scratch,
+                out,
+            )
 
 
 class Workspace:
-    """The per-call scratch and outputs of :func:`run_step` for N slots of ``n_rays`` rays, and the
+    """The per-call scratch (:class:`ScratchArrays`) and outputs (:class:`StepOutputs`) of
+    :func:`run_step` for N slots of ``n_rays`` rays, under those classes' field names, and the
     kernel's argument tuples (made once per state, as its arrays are fixed objects)."""
 
     def __init__(self, n: int, n_rays: int) -> None:
-        self._args: tuple | None = None
+        self._args: tuple[tuple, tuple, tuple, tuple] | None = None
         self._args_of: tuple = ()
         self.first_hit = np.empty((n, n_rays))
         self.ranges = np.empty((n, n_rays))
@@ -320,33 +461,26 @@ class Workspace:
         self.counts = np.zeros(n, dtype=np.int64)
         self.info = np.zeros((n, len(INFO_COLUMNS)))
 
-    def kernel_args(self, state: EpisodeState, method: str) -> tuple:
-        """``(state arrays, grid arrays, scratch, outputs)`` as the step kernels take them."""
+    def kernel_args(self, state: EpisodeState, method: str) -> tuple[tuple, tuple, tuple, tuple]:
+        """``(state, beliefs, scratch, outputs)`` as the step kernels take them: a
+        :class:`SlotArrays`, :class:`BeliefArrays`, :class:`ScratchArrays` and
+        :class:`StepOutputs`, each filled by name and handed over as a plain tuple."""
         of = self._args_of
         if self._args is None or of[0] is not state or of[1] is not state.grids or of[2] != method:
             g = state.grids
-            arrays = (
-                state.truth,
-                state.region,
-                state.free,
-                state.free_cells,
-                state.observed,
-                state.seen,
-                state.obs_map,
-                state.pose,
-                state.steps,
-                state.collisions,
-                state.path_length_m,
-                state.entropy_bits,
-                state.prior_region_entropy_bits,
-                state.metrics,
-                state.rng,
-                state.readings_m,
+            arrays = SlotArrays(**{name: getattr(state, name) for name in SlotArrays._fields})
+            scratch_of_method = dict(zip(_GRID_SCRATCH, g.scratch(method), strict=True))
+            beliefs = BeliefArrays(
+                prob=g.prob.reshape(g.n, -1),
+                p_min=g.p_min,
+                p_max=g.p_max,
+                outside_prior=g.outside_prior,
+                **scratch_of_method,
             )
-            grids = (g.prob.reshape(g.n, -1), g.p_min, g.p_max, g.outside_prior, *g.scratch(method))
-            scratch = (self.first_hit, self.ranges, self.u_pick, self.u)
-            out = (self.reward, self.terminated, self.truncated, self.collided, self.removed, self.counts)
-            self._args, self._args_of = (arrays, grids, scratch, out), (state, state.grids, method)
+            scratch = ScratchArrays(**{name: getattr(self, name) for name in ScratchArrays._fields})
+            out = StepOutputs(**{name: getattr(self, name) for name in StepOutputs._fields})
+            self._args = (tuple(arrays), tuple(beliefs), tuple(scratch), tuple(out))
+            self._args_of = (state, state.grids, method)
         return self._args
 
     def forget(self) -> None:
