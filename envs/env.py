@@ -1,31 +1,26 @@
-"""The active-mapping environment: a disk robot with a range sensor, mapping with the exact ISM."""
+"""The active-mapping environment: a disk robot with a range sensor, mapping with the exact ISM.
+
+:class:`ActiveMappingEnv` is a gymnasium shell over a :class:`envs.core.Simulator` of one slot.
+"""
 
 from __future__ import annotations
 
-import copy
-from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from envs.config import EnvConfig
-from envs.core.episodes import EpisodeSource, decode_actions, observation_arrays, render_frame, slot_info
+from envs.core.episodes import decode_actions
+from envs.core.simulator import ShellAttributes, Simulator, SlotView, run_step
 from envs.core.state import EpisodeState
-from envs.core.step import SCAN_ONLY, STEP, Workspace, make_spec, run_step
-from envs.maps import GridMap, ReachableRegion
 from envs.render import HumanViewer
-from ism import BeamModel, OccupancyGrid
-from ism.batch import method_kernel_args
-from ism.sampling import pcg64_state, set_pcg64_state
+from ism import BeamModel
 
 __all__ = ["ActiveMappingEnv"]
 
-#: gymnasium's own ``np_random`` property, which ours wraps.
-_ENV_NP_RANDOM: property = gym.Env.__dict__["np_random"]
 
-
-class ActiveMappingEnv(gym.Env):
+class ActiveMappingEnv(SlotView, ShellAttributes, gym.Env):
     """Explore an unknown map; the observation is the exact-ISM belief, the reward the entropy removed.
 
     Each step moves the robot (a blocked move leaves it in place and counts a collision), takes one
@@ -57,6 +52,16 @@ class ActiveMappingEnv(gym.Env):
     **Reset options**: ``{"map": GridMap}`` (same shape as the observation), ``{"map_index": i}``
     (with ``map_dir``), ``{"start_pose": (x_m, y_m, heading_rad)}``.
 
+    **Attributes**: the episode's ``pose``, ``map``, ``region``, ``observed``, ``steps``,
+    ``collisions``, ``path_length_m``, ``entropy_bits``, ``prior_region_entropy_bits``,
+    ``readings_m``, ``grid`` (the belief), ``trail`` and ``info`` are those of slot 0 of the env's
+    simulator, ``sim`` (:class:`envs.core.SlotView`); ``config``, ``episodes``, ``folder``,
+    ``map_shape``, ``origin_m``, ``resolution_m`` and ``angles_rad`` its settings.
+
+    **Random state**: gymnasium's own ``np_random``, ``np_random_seed`` and seeding apply; the
+    Generator they hold is the simulator's slot 0's, from which the readings are drawn, so draws
+    made from it between steps are part of that stream. Only PCG64 Generators are taken.
+
     :param render_mode: None, ``"rgb_array"`` or ``"human"``.
     :param config: an :class:`envs.EnvConfig` or a dict of its fields; keyword arguments override it.
     """
@@ -67,91 +72,44 @@ class ActiveMappingEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
-        self.config = cfg = EnvConfig.from_kwargs(config, **settings)
-        self.episodes = EpisodeSource(cfg)
-        self.folder = self.episodes.folder
-        self.map_shape = self.episodes.map_shape
-        self.origin_m = self.episodes.origin_m
-        self.resolution_m = self.episodes.resolution_m
-        self.observation_space, self.action_space = self.episodes.spaces()
-        self.angles_rad = cfg.sim.angles()
-        code, mparams = method_kernel_args(cfg.ism, self.resolution_m, **cfg.ism_options)
-        self._spec = make_spec(cfg, code, mparams)
-        self._work = Workspace(1, self.angles_rad.size)
-        self._mode = np.zeros(1, dtype=np.int64)
+        # The robot's path for the rendered frames is kept only when there are frames to draw.
+        sim = Simulator(EnvConfig.from_kwargs(config, **settings), 1, trails=render_mode is not None)
+        SlotView.__init__(self, sim, 0)
+        self.observation_space, self.action_space = sim.episodes.spaces()
         # The three discrete moves, decoded once by the vector env's decoder.
+        cfg = sim.config
         self._moves = decode_actions(cfg, np.arange(3), 3) if not cfg.continuous else (np.zeros(0),) * 2
-        #: The episode state, a batch of one slot (:class:`envs.core.state.EpisodeState`); built by reset.
-        self.state: EpisodeState | None = None
-        #: The belief, an :class:`ism.OccupancyGrid` whose ``prob`` is a view of the state's.
-        self.grid: OccupancyGrid | None = None
-        self._rng_lent = True
         self._viewer: HumanViewer | None = None
-        # The robot's path for the rendered frames, kept only when there are frames to draw.
-        self._trail: list[tuple[float, float]] = []
 
     # ------------------------------------------------------------ random state
-    # The readings are drawn inside the step kernel from the PCG64 state in ``state.rng``; the
-    # Generator ``np_random`` shares that stream. It is brought up to date whenever it is handed
-    # out, and read back before the next step, so draws made from it are seen by the env.
+    # gymnasium keeps np_random in ``_np_random`` and its seed in ``_np_random_seed``; here both are
+    # slot 0's of the simulator, so gym.Env's own np_random, np_random_seed and seeding hold them.
     @property
-    def np_random(self) -> np.random.Generator:
-        """The env's random generator (gymnasium's), in step with the stream the readings use."""
-        gen = _ENV_NP_RANDOM.__get__(self)
-        if self.state is not None and not self._rng_lent:
-            set_pcg64_state(gen, self.state.rng[0])
-        self._rng_lent = True
-        return gen
+    def _np_random(self) -> np.random.Generator | None:
+        return self.sim.generator(0)
 
-    @np_random.setter
-    def np_random(self, value: np.random.Generator) -> None:
-        pcg64_state(value)  # refuses anything but a PCG64 Generator, naming it
-        _ENV_NP_RANDOM.__set__(self, value)
-        self._rng_lent = True
+    @_np_random.setter
+    def _np_random(self, value: np.random.Generator | None) -> None:
+        self.sim.set_generator(0, value, self.sim.seeds[0])  # gym.Env then sets the seed
 
-    def _take_rng(self) -> None:
-        """Read the Generator's state back into the episode state if it was handed out."""
-        if self._rng_lent:
-            self._st.rng[0] = pcg64_state(_ENV_NP_RANDOM.__get__(self))
-            self._rng_lent = False
+    @property
+    def _np_random_seed(self) -> int | None:
+        return self.sim.seeds[0]
+
+    @_np_random_seed.setter
+    def _np_random_seed(self, value: int | None) -> None:
+        self.sim.seeds[0] = value
 
     # ----------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         """Draw a map and a start (from ``np_random``), clear the belief, take the first scan.
 
-        A rejected reset (bad options, a start inside an obstacle) leaves the env as it was,
-        random state included.
+        ``seed`` reseeds ``np_random`` as ``gym.Env.reset`` does, once the options are checked.
+        A rejected reset (bad options or seed, a start inside an obstacle) leaves the env as it
+        was, random state included.
         """
-        options = self.episodes.check_options(options)
-        if self._np_random is not None:
-            self.np_random  # noqa: B018  (brings the Generator up to date with the stream)
-        saved = (self._np_random, self._np_random_seed)
-        if saved[0] is not None:
-            saved = (copy.deepcopy(saved[0]), saved[1])
-        super().reset(seed=seed)
-        try:
-            grid_map, start, region = self.episodes.draw(_ENV_NP_RANDOM.__get__(self), options)
-        except Exception:
-            self._np_random, self._np_random_seed = saved
-            raise
-        cfg = self.config
-        if self.state is None:
-            self.state = EpisodeState.empty(
-                1,
-                self.map_shape,
-                self.resolution_m,
-                self.origin_m,
-                self.angles_rad.size,
-                cfg.prior,
-                cfg.p_min,
-                cfg.p_max,
-            )
-            self.grid = self.state.grids.grid(0)
-        self.state.load_episode(0, grid_map, start, region, cfg.prior, cfg.free_threshold)
-        self._rng_lent = True  # the draws above advanced the Generator
-        self._advance(SCAN_ONLY, np.zeros(1), np.zeros(1))
-        if self.render_mode is not None:
-            self._trail = [(float(self.state.pose[0, 0]), float(self.state.pose[0, 1]))]
+        options = self.sim.episodes.check_options(options)
+        self.sim.reset_slots([0], [seed], options)
         info = self._info()
         if self.render_mode == "human":
             self.render()
@@ -162,19 +120,11 @@ class ActiveMappingEnv(gym.Env):
         if self.state is None:
             raise RuntimeError("call reset() before step()")
         distance, turn = self._decode(action)
-        self._advance(STEP, distance, turn)
-        if self.render_mode is not None:
-            self._trail.append((float(self.state.pose[0, 0]), float(self.state.pose[0, 1])))
-        w = self._work
+        run_step(self.sim, distance, turn)
+        w = self.sim.work
         if self.render_mode == "human":
             self.render()
         return self._obs(), float(w.reward[0]), bool(w.terminated[0]), bool(w.truncated[0]), self._info()
-
-    def _advance(self, mode: int, distance_m: np.ndarray, turn_rad: np.ndarray) -> None:
-        """One call of the step kernel on this env's slot (:func:`envs.core.step.run_step`)."""
-        self._take_rng()
-        self._mode[0] = mode
-        run_step(self._st, self._spec, self._work, self._mode, distance_m, turn_rad, False, self.config.ism)
 
     def render(self) -> np.ndarray | None:
         """``"rgb_array"``: an RGB frame (belief, robot, last rays, truth beside); ``"human"``: a window."""
@@ -183,7 +133,7 @@ class ActiveMappingEnv(gym.Env):
             return None
         if self.state is None:
             raise RuntimeError("call reset() before render()")
-        frame = render_frame(self.state, 0, self.config, np.asarray(self._trail))
+        frame = self.sim.frame(0)
         if self.render_mode == "rgb_array":
             return frame
         if self._viewer is None:
@@ -207,16 +157,13 @@ class ActiveMappingEnv(gym.Env):
         :param sensor: a beam model with the same rays (count and field of view) and ``z_max_m`` as
             the current simulation sensor, so the truth cast and the observation are unchanged.
         """
-        if not isinstance(sensor, BeamModel):
-            raise TypeError(f"sensor must be an ism.BeamModel, got {type(sensor).__name__}")
-        sim = self.config.sim
-        if (sensor.n_rays, sensor.fov_rad, sensor.z_max_m) != (sim.n_rays, sim.fov_rad, sim.z_max_m):
-            raise ValueError(
-                "sensor must cast the simulation sensor's rays to its range: n_rays, fov_rad, z_max_m = "
-                f"{(sim.n_rays, sim.fov_rad, sim.z_max_m)}, got {(sensor.n_rays, sensor.fov_rad, sensor.z_max_m)}"
-            )
-        self.config = replace(self.config, sim_sensor=sensor)
-        self._spec = make_spec(self.config, self._spec.method_code, self._spec.method_params)
+        self.sim.simulate_with(sensor)
+
+    @property
+    def state(self) -> EpisodeState | None:
+        """The episode state, a batch of one slot (:class:`envs.core.state.EpisodeState`); None
+        before the first reset."""
+        return self.sim.state if self.sim.started[0] else None
 
     # ------------------------------------------------------------- internals
     def _decode(self, action: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -246,78 +193,18 @@ class ActiveMappingEnv(gym.Env):
         return float(distance[0]), float(turn[0])
 
     def _obs(self) -> dict[str, np.ndarray]:
-        obs = observation_arrays(self._st, self.map_shape)
-        return {"map": obs["map"][0], "pose": obs["pose"][0]}
+        return self.sim.observation(0)
 
     def _info(self) -> dict[str, Any]:
-        """The info of the last kernel call (:func:`envs.core.episodes.slot_info`)."""
-        return slot_info(self._st, self._work, 0)
-
-    # ------------------------------------------------- the episode state, by name
-    @property
-    def _st(self) -> EpisodeState:
-        if self.state is None:
-            raise RuntimeError("call reset() first: the env has no episode yet")
-        return self.state
+        """The info of the last kernel call (:meth:`envs.core.Simulator.info`)."""
+        return self.sim.info(0)
 
     @property
-    def pose(self) -> tuple[float, float, float]:
-        """The robot's ``(x_m, y_m, heading_rad)``."""
-        x, y, th = self._st.pose[0]
-        return float(x), float(y), float(th)
-
-    @property
-    def map(self) -> GridMap:
-        """The episode's ground truth."""
-        return self._st.maps[0]
-
-    @property
-    def region(self) -> ReachableRegion:
-        """What the robot can reach from its start (:class:`envs.maps.ReachableRegion`)."""
-        return self._st.regions[0]
-
-    @property
-    def observed(self) -> np.ndarray:
-        """Bool ``(rows, cols)``: cells some scan of the episode has updated (a view)."""
-        return self._st.observed[0].reshape(self.map_shape)
-
-    @property
-    def steps(self) -> int:
-        """Steps taken in this episode."""
-        return int(self._st.steps[0])
-
-    @property
-    def collisions(self) -> int:
-        """Blocked moves in this episode."""
-        return int(self._st.collisions[0])
-
-    @property
-    def path_length_m(self) -> float:
-        """Distance driven in this episode."""
-        return float(self._st.path_length_m[0])
-
-    @property
-    def entropy_bits(self) -> float:
-        """The whole map's entropy."""
-        return float(self._st.entropy_bits[0])
-
-    @property
-    def prior_region_entropy_bits(self) -> float:
-        """The region's entropy before the first scan."""
-        return float(self._st.prior_region_entropy_bits[0])
-
-    @property
-    def readings_m(self) -> np.ndarray:
-        """The last scan's readings as sampled (a max reading is ``z_max``)."""
-        return self._st.readings_m[0]
+    def _trail(self) -> list[tuple[float, float]]:
+        """:attr:`trail` by its former name, which tests/envs/test_render.py reads (empty before a reset)."""
+        return self.trail if self.state is not None else []
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_viewer"] = None  # a window does not travel
-        state["grid"] = None  # a view of the episode state: made again from it
         return state
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        if self.state is not None:
-            self.grid = self.state.grids.grid(0)

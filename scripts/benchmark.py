@@ -228,7 +228,7 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
     for _ in range(30):  # a few steps into the episodes, so the maps are partly known
         venv.step(venv.action_space.sample())
     u = cast(ActiveMappingVectorEnv, venv.unwrapped)  # the batched env exactmap/ ids make
-    st, spec, work = u.state, u._spec, u._work
+    st, spec, work = u.state, u.sim.spec, u.sim.work
     named = StepParams(*spec.params)
     g = st.grids
     geometry = g.geometry()

@@ -38,7 +38,7 @@ __all__ = [
     "Workspace",
     "info_table",
     "make_spec",
-    "run_step",
+    "run_kernel",
 ]
 
 #: What a slot does in a call: nothing, move then scan, or scan where it stands (a reset).
@@ -443,7 +443,7 @@ def step_slots_parallel(
 
 class Workspace:
     """The per-call scratch (:class:`ScratchArrays`) and outputs (:class:`StepOutputs`) of
-    :func:`run_step` for N slots of ``n_rays`` rays, under those classes' field names, and the
+    :func:`run_kernel` for N slots of ``n_rays`` rays, under those classes' field names, and the
     kernel's argument tuples (made once per state, as its arrays are fixed objects)."""
 
     def __init__(self, n: int, n_rays: int) -> None:
@@ -493,7 +493,7 @@ class Workspace:
         return state
 
 
-def run_step(
+def run_kernel(
     state: EpisodeState,
     spec: SimSpec,
     work: Workspace,

@@ -253,7 +253,7 @@ class VectorEnvMachine(RuleBasedStateMachine):
             self.ledgers[i].start(float(info["entropy_bits"][i]))
 
     def _snap(self):
-        return snapshot(self.venv.state, self.venv._slot_rngs)
+        return snapshot(self.venv.state, self.venv.sim.generators)
 
     def _actions(self, data):
         space = self.venv.single_action_space
