@@ -2,8 +2,8 @@
 
 The soak (``scripts/soak.py``, :mod:`agents.soak`) runs them for a million steps and the stateful
 fuzz tests after every accepted call; both report the strings these functions return (an empty
-list is a pass). They read an :class:`envs.core.state.EpisodeState` slot, so the single env and every
-slot of the vector env are checked alike.
+list is a pass). They read a slot of an :class:`envs.core.state.EpisodeState`, so the single env
+and every slot of the vector env are checked alike.
 
 - the belief: finite and within ``[p_min, p_max]``; the observation is its float32 copy;
 - the robot: its disk overlaps no obstacle cell and stays in the grid;

@@ -1,8 +1,9 @@
-"""What the single env and the vector env share around the step kernel: the episodes they draw,
-their spaces, the decoding of actions, and the observation and info of a state's slots.
+"""What the simulator needs around the step kernel: the episodes it draws, the envs' spaces, the
+decoding of actions, and the observation, info and frame of a state's slots.
 
-Both envs call these functions, so an env of one slot and a slot of the batch draw the same
-episode from the same seed, read the same action the same way and report the same numbers.
+:class:`envs.core.Simulator` and both env shells call these functions, so an env of one slot and
+a slot of the batch draw the same episode from the same seed, read the same action the same way
+and report the same numbers.
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
 """The episode state of N envs: every array a step reads or writes, in one explicit structure.
 
-:func:`envs.core.step.step_slots` advances it; :meth:`EpisodeState.load_episode` starts a new episode in
-one slot (what ``reset`` does). The single env is a state of one slot, the vector env a state of
-N, so both step through the same kernel. Per-cell arrays are flat, ``(N, rows * cols)``, indexed
-like ``grid.prob.ravel()``.
+:func:`envs.core.step.step_slots` advances it; :meth:`EpisodeState.load_episode` starts a new
+episode in one slot (what ``reset`` does). :class:`envs.core.Simulator` holds one: the single env's
+of one slot, the vector env's of N, so both step through the same kernel. Per-cell arrays are
+flat, ``(N, rows * cols)``, indexed like ``grid.prob.ravel()``.
 """
 
 from __future__ import annotations

@@ -4,8 +4,15 @@ A step of a slot: drive the disk robot (:func:`envs.robot.move_kernel`), cast th
 hits (:func:`ism.raycast.cast_scan`), draw the readings from the slot's own random stream
 (:func:`ism.sampling.sample_into`), update the belief (:func:`ism.batch.scan_slot`), and update
 the region metrics from the cells the scan touched. :func:`step_slots` runs the slots one after
-another (the single env), :func:`step_slots_parallel` over numba's threads (the vector env); both
-call the same :func:`advance_slot`, so a slot of the batch and a single env take the same steps.
+another (a simulator of one slot: the single env), :func:`step_slots_parallel` over numba's
+threads (the vector env); both call the same :func:`advance_slot`, so a slot of the batch and a
+single env take the same steps.
+
+The kernels take the state, the beliefs, the scratch and the outputs as four plain tuples filled
+by name (:class:`SlotArrays`, :class:`BeliefArrays`, :class:`ScratchArrays`,
+:class:`StepOutputs`, by :meth:`Workspace.kernel_args`) and name them again inside, and the step's
+scalars likewise (:class:`StepParams`, :func:`make_spec`), so no field order is kept by hand.
+:func:`run_kernel` makes the call; :func:`envs.core.run_step` is the simulator's step around it.
 """
 
 from __future__ import annotations
