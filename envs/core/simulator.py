@@ -186,9 +186,8 @@ class Simulator:
         """
         slots = [int(i) for i in slots]
         drawn = []
-        kept: list[
-            tuple[np.random.Generator, int, Mapping[str, Any], bool]
-        ] = []  # the streams that go on, as they were
+        # The streams that go on, as they were: put back if a draw fails.
+        kept: list[tuple[np.random.Generator, int, Mapping[str, Any], bool]] = []
         try:
             for i in slots:
                 gen = self.generators[i]
