@@ -185,6 +185,10 @@ class Simulator:
         :param options: the reset options, already checked (:meth:`EpisodeSource.check_options`).
         """
         slots = [int(i) for i in slots]
+        if not slots or not all(0 <= i < self.n for i in slots) or len(set(slots)) != len(slots):
+            raise ValueError(f"slots must be distinct slots in [0, {self.n - 1}], at least one, got {slots}")
+        if len(seeds) != self.n:
+            raise ValueError(f"seeds must hold one seed (or None) per slot, {self.n}, got {len(seeds)}")
         drawn = []
         # The streams that go on, as they were: put back if a draw fails.
         kept: list[tuple[np.random.Generator, int, Mapping[str, Any], bool]] = []
@@ -278,14 +282,26 @@ def run_step(sim: Simulator, distance_m: np.ndarray, turn_rad: np.ndarray, mode:
     :param mode: int64 ``(n,)`` of :data:`envs.core.step.SKIP`, ``STEP``, ``SCAN_ONLY``; every
         slot ``STEP`` when None.
     """
-    sim._take_generators()
+    # The kernel indexes these by slot without bounds checks: a short or mistyped array would be
+    # read past its end, so they are checked here, at the boundary (a few attribute reads).
+    _check_per_slot(distance_m, "distance_m", np.float64, sim.n)
+    _check_per_slot(turn_rad, "turn_rad", np.float64, sim.n)
     if mode is None:
         mode = sim._all_step
+    else:
+        _check_per_slot(mode, "mode", np.int64, sim.n)
+    sim._take_generators()
     run_kernel(sim.state, sim.spec, sim.work, mode, distance_m, turn_rad, sim.parallel, sim.config.ism)
     if sim.trails is not None:
         pose = sim.state.pose
         for i in np.flatnonzero(mode == STEP):
             sim.trails[i].append((float(pose[i, 0]), float(pose[i, 1])))
+
+
+def _check_per_slot(value: object, name: str, dtype: type, n: int) -> None:
+    if not isinstance(value, np.ndarray) or value.dtype != dtype or value.shape != (n,):
+        got = f"dtype {value.dtype} and shape {value.shape}" if isinstance(value, np.ndarray) else type(value).__name__
+        raise TypeError(f"{name} must be a {np.dtype(dtype)} array of shape ({n},), one per slot, got {got}")
 
 
 class SlotView:

@@ -95,6 +95,23 @@ def test_the_simulator_checks_its_arguments_naming_them():
         Simulator(EnvConfig(), 0)
     with pytest.raises(TypeError, match="n must be a positive integer"):
         Simulator(EnvConfig(), 1.0)  # type: ignore[arg-type]
+    sim = Simulator(EnvConfig(), 2)
+    for slots, seeds, match in (([], [None, None], "slots"), ([2], [None, None], "slots"), ([0, 0], [1, 2], "slots")):
+        with pytest.raises(ValueError, match=match):
+            sim.reset_slots(slots, seeds, {})
+    with pytest.raises(ValueError, match="seeds must hold one seed"):
+        sim.reset_slots([0], [1], {})
+    sim.reset_slots([0, 1], [1, 2], {})
+    before = sim.state.copy()
+    for distance, turn, mode, match in (
+        (np.zeros(1), np.zeros(2), None, "distance_m"),
+        (np.zeros(2), np.zeros(2, dtype=np.float32), None, "turn_rad"),
+        (np.zeros(2), np.zeros(2), np.ones(2), "mode"),
+        ([0.0, 0.0], np.zeros(2), None, "distance_m"),
+    ):
+        with pytest.raises(TypeError, match=f"{match} must be a"):
+            run_step(sim, distance, turn, mode)  # type: ignore[arg-type]
+    assert np.array_equal(sim.state.pose, before.pose) and np.array_equal(sim.state.steps, before.steps)
 
 
 def test_a_simulator_steps_alone_as_the_vector_env_steps_it():
