@@ -105,7 +105,8 @@ class Simulator:
         # start numba's thread pool, whose idle worker then spins on a core whenever torch computes
         # (an evaluation env in a learner that shares its cores with Ray actors).
         self.parallel = n > 1
-        self._lent = np.zeros(n, dtype=np.bool_)  # the Generator, not state.rng, holds the stream
+        # The slots whose Generator, not state.rng, holds the stream (a set: tested every step).
+        self._lent: set[int] = set()
         self._all_step = np.full(n, STEP, dtype=np.int64)
         self._zeros = np.zeros(n)
         self._beliefs = self._belief_views()
@@ -143,9 +144,9 @@ class Simulator:
         """Slot ``i``'s generator, brought up to date with the stream its readings are drawn from
         (None before it has one). Draws made from it before the next step are part of the stream."""
         gen = self.generators[i]
-        if gen is not None and not self._lent[i]:
+        if gen is not None and i not in self._lent:
             set_pcg64_state(gen, self.state.rng[i])
-            self._lent[i] = True
+            self._lent.add(i)
         return gen
 
     def set_generator(self, i: int, generator: np.random.Generator | None, seed: int | None = -1) -> None:
@@ -160,14 +161,16 @@ class Simulator:
         if generator is not None:
             pcg64_state(generator)  # refuses anything but a PCG64 Generator, naming it
         self.generators[i], self.seeds[i] = generator, seed
-        self._lent[i] = generator is not None
+        if generator is not None:
+            self._lent.add(i)
+        else:
+            self._lent.discard(i)
 
     def _take_generators(self) -> None:
         """Read the handed-out generators back into ``state.rng`` (before a kernel call)."""
-        if self._lent.any():
-            for i in np.flatnonzero(self._lent):
-                self.state.rng[i] = pcg64_state(self.generators[i])  # type: ignore[arg-type]  # lent ones exist
-            self._lent[:] = False
+        for i in self._lent:
+            self.state.rng[i] = pcg64_state(self.generators[i])  # type: ignore[arg-type]  # lent ones exist
+        self._lent.clear()
 
     # -------------------------------------------------------------- episodes
     def reset_slots(self, slots: Sequence[int] | np.ndarray, seeds: Sequence[Any], options: dict) -> None:
@@ -196,7 +199,7 @@ class Simulator:
             for i in slots:
                 gen = self.generators[i]
                 if seeds[i] is None and gen is not None:
-                    kept.append((gen, i, gen.bit_generator.state, bool(self._lent[i])))
+                    kept.append((gen, i, gen.bit_generator.state, i in self._lent))
                     self.generator(i)  # up to date with the stream
                     seed = self.seeds[i]
                 else:
@@ -205,13 +208,14 @@ class Simulator:
         except BaseException:
             for gen, i, bit_state, lent in kept:
                 gen.bit_generator.state = bit_state
-                self._lent[i] = lent
+                if not lent:
+                    self._lent.discard(i)
             raise
         cfg = self.config
         for i, (gen, seed, (grid_map, start, region)) in zip(slots, drawn):
             self.state.load_episode(i, grid_map, start, region, cfg.prior, cfg.free_threshold)
             self.generators[i], self.seeds[i] = gen, seed
-            self._lent[i] = True  # the draws advanced the Generator: the scan below reads it back
+            self._lent.add(i)  # the draws advanced the Generator: the scan below reads it back
             if self.trails is not None:
                 self.trails[i] = [(float(start[0]), float(start[1]))]
         self.started[slots] = True
