@@ -44,7 +44,7 @@ from agents.planning.infogain import InfoGainAgent
 from agents.rl.sb3 import DEFAULT_HYPERPARAMS, make_model, make_training_vec_env
 from agents.rl.training import TorchThreadsByPhase, default_torch_threads, update_torch_threads
 from envs.robot import move_kernel
-from envs.sim import STEP, StepParams, step_slots, step_slots_parallel
+from envs.core.step import STEP, StepParams, step_slots, step_slots_parallel
 from envs.unwrapped import base_env
 from envs.vector import ActiveMappingVectorEnv
 from ism.batch import scan_slot
@@ -228,7 +228,7 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
     for _ in range(30):  # a few steps into the episodes, so the maps are partly known
         venv.step(venv.action_space.sample())
     u = cast(ActiveMappingVectorEnv, venv.unwrapped)  # the batched env exactmap/ ids make
-    st, spec, work = u.state, u._spec, u._work
+    st, spec, work = u.state, u.sim.spec, u.sim.work
     named = StepParams(*spec.params)
     g = st.grids
     geometry = g.geometry()
