@@ -39,13 +39,14 @@ import envs  # noqa: F401  (registers the ids)
 from agents.common.files import write_atomic, write_csv_atomic, write_text_atomic
 from agents.common.interrupt import deferred
 from agents.common.records import comparable, describe_settings
+from agents.evaluation.config import BACKENDS, EvalConfig
 from agents.parallel.spec import EvalSpec, WorkerState
-from agents.registry import AGENTS, MODEL_KEYS, PPO_AGENTS, SHIPPED_PPO, SHIPPED_VIEWS, VIEWS_AGENTS, model_fingerprint
+from agents.registry import MODEL_KEYS, PPO_AGENTS, SHIPPED_PPO, SHIPPED_VIEWS, VIEWS_AGENTS, model_fingerprint
 from agents.rollout import COLUMNS, EpisodeResult
 from envs.mapfiles import describe_map_source
 from envs.unwrapped import base_env
 
-__all__ = ["BACKENDS", "EpisodeFailure", "EpisodesFailed", "evaluate", "read_episodes", "write_episodes"]
+__all__ = ["BACKENDS", "EvalConfig", "EpisodeFailure", "EpisodesFailed", "evaluate", "read_episodes", "write_episodes"]
 
 
 def write_episodes(path: Path, rows: Iterable[dict[str, Any]]) -> None:
@@ -137,10 +138,6 @@ def read_episodes(path: str | Path) -> list[dict[str, Any]]:
         ) from None
 
 
-#: Where :func:`evaluate` runs the episodes (``backend``).
-BACKENDS = ("local", "ray")
-
-
 @dataclass
 class EpisodeFailure:
     """An episode that failed on its own input (a bad map file, an agent that breaks there) or whose
@@ -181,6 +178,17 @@ def _check_settings(run: Path, settings: dict[str, Any]) -> None:
             settings[key] = saved[key]  # keep the record of the model behind earlier rows
 
 
+def _config_record(cfg: EvalConfig) -> dict[str, Any]:
+    """The config's fields for ``run.json``: settings that JSON cannot hold (a ``GridMap``) by their
+    description (:func:`agents.common.records.describe_settings`), which does not read back into a map."""
+    record = cfg.to_dict()
+    try:
+        json.dumps(record["env_kwargs"])
+    except TypeError:
+        record["env_kwargs"] = describe_settings(cfg.env_kwargs)
+    return record
+
+
 def _models(agents: list[str], ppo_model: str | Path, views_model: str | Path) -> dict[str, str | None]:
     """The model folders of an :class:`agents.parallel.spec.EvalSpec` (None: the shipped one) and the
     fingerprints of those an agent of the run uses (None for the others)."""
@@ -202,15 +210,6 @@ def _model_settings(models: dict[str, str | None]) -> dict[str, str]:
     return {key: fingerprint for key, fingerprint in recorded.items() if fingerprint is not None}
 
 
-def _check_backend(backend: str, workers: int | None, ray_address: str | None) -> None:
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
-    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
-        raise ValueError(f"workers must be a positive integer or None, got {workers!r}")
-    if ray_address is not None and backend != "ray":
-        raise ValueError(f"ray_address applies to backend='ray' only, got backend={backend!r}")
-
-
 def _outcomes(state: Any, todo: list[tuple[str, int]], backend: str, workers: int | None, ray_address: str | None,
               log: Callable[[str], None] | None) -> Iterator[Any]:  # fmt: skip
     """The finished episodes of ``todo``, in the order they finish, from the chosen backend."""
@@ -226,68 +225,50 @@ def _outcomes(state: Any, todo: list[tuple[str, int]], backend: str, workers: in
 
 
 def evaluate(
-    out: str | Path,
-    env_id: str = "exactmap/Explore-v0",
-    agents: list[str] | None = None,
-    episodes: int = 20,
-    seed: int = 0,
-    map_dir: str | None = None,
-    env_kwargs: dict[str, Any] | None = None,
-    ppo_model: str | Path = SHIPPED_PPO,
-    views_model: str | Path = SHIPPED_VIEWS,
+    config: EvalConfig | str | Path,
+    /,
+    *,
     progress: bool = True,
-    command: str | None = None,
-    map_path: str | None = None,
     log: Callable[[str], None] | None = lambda message: print(message, file=sys.stderr),
-    workers: int | None = None,
-    backend: str = "local",
-    ray_address: str | None = None,
+    **settings: Any,
 ) -> list[dict[str, Any]]:
-    """Run every agent on the same ``episodes`` seeded episodes; write the results into ``out``.
+    """Run every agent on the same seeded episodes of ``config`` (:class:`agents.evaluation.config.EvalConfig`);
+    write the results into its folder.
+
+    ``evaluate(EvalConfig(out="results/x", episodes=5))`` and the keyword form
+    ``evaluate("results/x", episodes=5)`` are the same call: a path and keywords are read into an
+    :class:`~agents.evaluation.config.EvalConfig` (a misspelt keyword is refused with the closest
+    field), and keywords given beside a config replace its fields. ``run.json`` records the
+    config's fields under ``"config"``, so :meth:`~agents.evaluation.config.EvalConfig.from_run`
+    reads a results folder back.
 
     The results do not depend on the backend or the number of workers: the same rows (apart from
     ``wall_time_s`` and ``decision_ms``), traces and frames. Rows are written as episodes finish,
     in any order, and ``episodes.csv`` is sorted (agents in the given order, then episodes) at the end.
 
-    :param out: the results folder; a rerun with the same settings continues it.
-    :param env_id: a registered id.
-    :param agents: names from :data:`AGENTS` (default: random, frontier, infogain, ppo).
-    :param episodes: episodes per agent.
-    :param seed: episode ``i`` uses seed ``seed + i``.
-    :param map_dir: a folder of map images or of ROS map files (sets the env's ``map_dir``;
-        episode ``i`` takes map ``i % len(folder)``).
-    :param env_kwargs: more settings for ``gymnasium.make``; any of them may hold a map (a
-        ``GridMap`` ``map_source``, ``map_path``, ``map_dir``), recorded by its hash (:mod:`agents.common.records`).
-    :param ppo_model: a run folder of ``scripts/train.py`` for the ``ppo`` agents.
-    :param views_model: a run folder of ``scripts/train.py --algo maskable-ppo`` for ``ppo-views``.
-    :param map_path: one map file, a ROS ``map_server`` YAML or an image (sets the env's
-        ``map_path``; an image needs ``env_kwargs={"map_kwargs": {"pixel_m": ...}}``).
+    :param config: the evaluation's settings, or its results folder (with the settings as keywords).
+    :param progress: a progress bar.
     :param log: where to say which maps are read and how, and which workers died (None: nowhere).
-    :param workers: ``backend="local"``: worker processes (None or 1: every episode in this
-        process); ``"ray"``: the CPUs of the local Ray instance it starts, or on a cluster the
-        tasks at once (None: every CPU).
-    :param backend: ``"local"`` (this machine's processes) or ``"ray"`` (one Ray task per episode,
-        :mod:`agents.parallel.ray_tasks`; needs ``pip install -e ".[ray]"``).
-    :param ray_address: ``backend="ray"``: None starts a local Ray instance; ``"auto"`` or
-        ``"ray://host:port"`` joins a running cluster.
     :return: every row of ``episodes.csv`` (old and new), as read back from it.
     :raises EpisodesFailed: after the run, when some episodes failed (the others are written).
     """
+    if settings.get("agents", ()) is None:
+        settings.pop("agents")  # None: the default comparison, as before the config
+    if isinstance(config, EvalConfig):
+        cfg = config.replace(**settings) if settings else config
+    else:
+        cfg = EvalConfig.from_dict({"out": config, **settings})
+    return _evaluate(cfg, progress, log)
 
-    agents = list(agents or ["random", "frontier", "infogain", "ppo"])
-    bad = [a for a in agents if a not in AGENTS]
-    if bad or not agents or len(set(agents)) != len(agents):
-        raise ValueError(f"agents must be distinct names from {sorted(AGENTS)}, got {agents}")
-    if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
-        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-    _check_backend(backend, workers, ray_address)
-    kwargs = dict(env_kwargs or {})
-    for key, value in (("map_dir", map_dir), ("map_path", map_path)):
-        if value is not None:
-            kwargs[key] = str(value)
-    run = Path(out)
+
+def _evaluate(cfg: EvalConfig, progress: bool, log: Callable[[str], None] | None) -> list[dict[str, Any]]:
+    """:func:`evaluate` of a checked config."""
+    agents, episodes, seed, env_id = list(cfg.agents), cfg.episodes, cfg.seed, cfg.env_id
+    backend, workers, ray_address = cfg.backend, cfg.workers, cfg.ray_address
+    kwargs = cfg.env_settings()
+    run = cfg.out
     settings: dict[str, Any] = {"env_id": env_id, "env_kwargs": describe_settings(kwargs), "seed": seed}
-    models = _models(agents, ppo_model, views_model)
+    models = _models(agents, cfg.ppo_model, cfg.views_model)
     spec = EvalSpec(
         env_id,
         kwargs,
@@ -303,7 +284,8 @@ def evaluate(
     maps = describe_map_source(base_env(state.env).config, state.folder)
     if log is not None:
         log(f"maps: {maps}")
-    record = {"settings": settings, "agents": agents, "episodes": episodes, "command": command, "maps": maps}
+    record = {"settings": settings, "agents": agents, "episodes": episodes, "command": cfg.command, "maps": maps,
+              "config": _config_record(cfg)}  # fmt: skip
     try:  # every agent now, so that one that cannot act in this env fails before any file is written
         for name in agents:
             state.agent(name)

@@ -27,6 +27,7 @@ from torch import nn
 
 import envs  # noqa: F401  (registers the ids)
 from agents.base import Agent
+from agents.rl.config import ALGORITHM_NAMES, VEC_KINDS  # VEC_KINDS: how make_training_vec_env batches the envs
 from agents.rl.crop import CROP_KEYS, CROP_KWARGS, crop_settings
 from agents.rl.modelfiles import moved_modules, verify_model_dir
 from agents.rl.vec_env import SB3VecEnvAdapter
@@ -51,7 +52,8 @@ __all__ = [
 
 #: The algorithms a run folder may name. ``maskable-ppo`` (sb3-contrib) trains the view-level env
 #: (:mod:`envs.views`), built by :mod:`agents.rl.views_agent`, not by :func:`make_model`.
-ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "dqn": DQN, "maskable-ppo": MaskablePPO}
+#: The names are :data:`agents.rl.config.ALGORITHM_NAMES` (light, for the scripts' parsers).
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = dict(zip(ALGORITHM_NAMES, (PPO, DQN, MaskablePPO)))
 
 #: The SB3 policy each algorithm is trained with (what a hyperparameter file's ``policy`` must say).
 POLICIES: dict[str, str] = {"ppo": "CnnPolicy", "dqn": "CnnPolicy", "maskable-ppo": "ViewPolicy"}
@@ -123,10 +125,6 @@ def make_env(
     """``gymnasium.make(env_id, **env_kwargs)`` wrapped in :class:`envs.EgocentricCrop` and SB3's Monitor."""
     env = gym.make(env_id, **(env_kwargs or {}))
     return Monitor(EgocentricCrop(env, **(CROP_KWARGS if crop_kwargs is None else crop_kwargs)))
-
-
-#: How :func:`make_training_vec_env` batches the envs.
-VEC_KINDS = ("native", "dummy", "ray")
 
 
 def ray_env_workers(n_envs: int, env_workers: int | None) -> int:

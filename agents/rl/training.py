@@ -45,33 +45,28 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalC
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from tqdm import tqdm
 
+from agents.common.configs import check_count
 from agents.common.files import write_atomic, write_csv_atomic, write_text_atomic
 from agents.common.interrupt import deferred, interruption_point
 from agents.common.records import comparable, describe_settings
+from agents.rl.config import TrainConfig, check_noise
 from agents.rl.curves import read_learning_curve
 from agents.rl.modelfiles import check_model_archive, moved_modules
 from agents.rl.sb3 import (
     ALGORITHMS,
     DEFAULT_HYPERPARAMS,
-    VEC_KINDS,
     crop_settings,
     make_model,
     make_training_vec_env,
     ray_env_workers,
 )
 from agents.rl.views_agent import VIEW_ALGORITHMS, make_views_model, make_views_vec_env
-from agents.rl.views_teacher import (
-    TEACHER_DEFAULTS,
-    check_count,
-    check_noise,
-    collect_teacher_episodes,
-    fit_to_teacher,
-    teacher_seeds,
-)
+from agents.rl.views_teacher import TEACHER_DEFAULTS, collect_teacher_episodes, fit_to_teacher, teacher_seeds
 from envs.mapfiles import describe_map_source
 
 __all__ = [
     "TorchThreadsByPhase",
+    "TrainConfig",
     "default_torch_threads",
     "latest_checkpoint",
     "read_learning_curve",
@@ -402,101 +397,63 @@ def _load_replay_buffer(model: Any, path: Path, log: Callable[[str], None] | Non
             log(f"replay buffer {path} unusable ({type(err).__name__}: {err}): resuming with an empty buffer")
 
 
-def train(
-    out: str | Path,
-    env_id: str = "exactmap/Explore-v0",
-    algo: str = "ppo",
-    total_steps: int = 300_000,
-    n_envs: int = 8,
-    seed: int = 0,
-    env_kwargs: dict[str, Any] | None = None,
-    hyperparams: dict[str, Any] | None = None,
-    checkpoint_every: int = 50_000,
-    eval_every: int = 20_000,
-    eval_episodes: int = 8,
-    resume: bool = False,
-    tensorboard_log: str | None = None,
-    progress: bool = True,
-    command: str | None = None,
-    vec: str = "native",
-    torch_threads: int | None = None,
-    log: Callable[[str], None] | None = lambda message: print(message, file=sys.stderr),
-    env_workers: int | None = None,
-    ray_address: str | None = None,
-    teacher_episodes: int = 0,
-    teacher_workers: int = 1,
-    teacher_epochs: int = 100,
-    teacher_noise: str = "sampled",
-    crop_kwargs: dict[str, Any] | None = None,
-) -> Path:
-    """Train ``algo`` on ``env_id`` (through the crop of ``crop_kwargs``) into ``out``.
+def _config_record(cfg: TrainConfig) -> dict[str, Any]:
+    """The config's fields for ``config.json``: settings that JSON cannot hold (a ``GridMap``) by their
+    description (:func:`agents.common.records.describe_settings`), which does not read back into a map."""
+    record = cfg.to_dict()
+    try:
+        json.dumps(record["env_kwargs"])
+    except TypeError:
+        record["env_kwargs"] = describe_settings(cfg.env_kwargs)
+    return record
 
-    :param out: the run folder (created).
-    :param algo: ``"ppo"`` or ``"dqn"`` on the crop, or ``"maskable-ppo"`` on a view-level id
-        (``exactmap/ExploreViews-v0``; :mod:`agents.rl.views_agent`, always on SB3's ``DummyVecEnv``).
-    :param total_steps: env steps over all envs, including the steps of a resumed run.
-    :param n_envs: envs trained on at once.
-    :param seed: seeds the model and the envs (env ``i`` with ``seed + i``; the evaluation env with
-        ``seed + 10_000``).
-    :param checkpoint_every: env steps between checkpoints.
-    :param eval_every: env steps between evaluations (``eval_episodes`` episodes each).
-    :param resume: continue from the newest checkpoint of ``out``; its ``config.json`` must agree
-        with these arguments, and ``total_steps`` must exceed the steps it has trained.
-    :param tensorboard_log: a folder for TensorBoard logs (needs ``pip install tensorboard``).
-    :param command: the command line, stored in ``config.json``.
-    :param vec: ``"native"`` (the batched env), ``"dummy"`` (SB3's ``DummyVecEnv`` of single
-        envs) or ``"ray"`` (the batch split over Ray actors, :class:`agents.rl.ray_vec_env.RayVecEnv`;
-        the evaluation env stays native, here); see :func:`agents.rl.sb3.make_training_vec_env`. All
-        give the same episodes.
-    :param env_workers: ``vec="ray"``: Ray actors, each with ``n_envs / env_workers`` envs.
-    :param ray_address: ``vec="ray"``: None starts a local Ray instance (unless this process is
-        connected); ``"auto"`` / ``"ray://host:port"`` joins a cluster.
-    :param torch_threads: torch's thread count; None: :func:`default_torch_threads` while the envs
-        step and :func:`update_torch_threads` (every CPU) while the model trains on their rollout.
+
+def train(
+    config: TrainConfig | str | Path,
+    /,
+    *,
+    progress: bool = True,
+    log: Callable[[str], None] | None = lambda message: print(message, file=sys.stderr),
+    **settings: Any,
+) -> Path:
+    """Train the run ``config`` describes (:class:`agents.rl.config.TrainConfig`) into its folder.
+
+    ``train(TrainConfig(out="runs/ppo", total_steps=100_000))`` and the keyword form
+    ``train("runs/ppo", total_steps=100_000)`` are the same call: a path and keywords are read into a
+    :class:`~agents.rl.config.TrainConfig` (a misspelt keyword is refused with the closest field), and
+    keywords given beside a config replace its fields. The config's fields are the settings of the
+    run (documented on :class:`~agents.rl.config.TrainConfig`); ``config.json`` records them under
+    ``"config"``, so :meth:`~agents.rl.config.TrainConfig.from_run` reads a run folder back.
+
+    :param config: the run's settings, or its folder (with the settings as keywords).
     :param progress: a progress bar; without it, plain progress lines go to ``log``.
     :param log: where the checkpoint a resume loads and the progress lines go (None: nowhere).
-    :param teacher_episodes: ``maskable-ppo`` with ``reward="auc"``: before PPO, fit the policy to the
-        rollout teacher's decisions on this many episodes (:mod:`agents.rl.views_teacher`; saved in
-        ``teacher/``, the fitted model as the checkpoint of step 0). 0: PPO from scratch.
-    :param teacher_workers: local processes that collect the teacher's episodes.
-    :param teacher_epochs: passes of the fit over the teacher's decisions.
-    :param teacher_noise: the teacher's rollouts' readings: ``"sampled"`` (4 rollouts per slot) or
-        ``"none"`` (the true ranges, one deterministic rollout per slot; the episodes themselves
-        stay noisy).
-    :param crop_kwargs: ``ppo``/``dqn``: settings of the crop over :data:`agents.rl.sb3.CROP_KWARGS`
-        (e.g. ``{"overview": 4}``, :class:`envs.EgocentricCrop`), recorded in ``config.json``, where
-        :meth:`agents.SB3Agent.load` reads them. The view-level env has its own observation.
     :return: the path of the final ``model.zip``.
     """
-    if algo not in ALGORITHMS:
-        raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}, got {algo!r}")
-    if vec not in VEC_KINDS:
-        raise ValueError(f"vec must be one of {list(VEC_KINDS)}, got {vec!r}")
+    if isinstance(config, TrainConfig):
+        cfg = config.replace(**settings) if settings else config
+    else:
+        cfg = TrainConfig.from_dict({"out": config, **settings})
+    return _train(cfg, progress, log)
+
+
+def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) -> Path:
+    """:func:`train` of a checked config."""
+    env_id, algo, total_steps, n_envs, seed = cfg.env_id, cfg.algo, cfg.total_steps, cfg.n_envs, cfg.seed
+    env_kwargs, hyperparams, vec, env_workers = cfg.env_kwargs, cfg.hyperparams, cfg.vec, cfg.env_workers
+    tensorboard_log, torch_threads, crop_kwargs = cfg.tensorboard_log, cfg.torch_threads, cfg.crop_kwargs
+    teacher_episodes, teacher_workers = cfg.teacher_episodes, cfg.teacher_workers
+    checkpoint_every, eval_every, eval_episodes = cfg.checkpoint_every, cfg.eval_every, cfg.eval_episodes
     if algo in VIEW_ALGORITHMS:
         vec = "dummy"  # a view-step runs one slot's planner in Python: there is no native batch of them
         if crop_kwargs is not None:
             raise ValueError(f"crop_kwargs is for the crop of ppo and dqn; {algo} sees the view-level observation")
     crop = crop_settings(crop_kwargs)
-    if (
-        not isinstance(total_steps, int)
-        or isinstance(total_steps, bool)
-        or total_steps < (0 if teacher_episodes else 1)
-    ):
-        raise ValueError(
-            f"total_steps must be a positive integer (0 with teacher_episodes: the fit alone), got {total_steps!r}"
-        )
-    for name, value in (
-        ("checkpoint_every", checkpoint_every),
-        ("eval_every", eval_every),
-        ("eval_episodes", eval_episodes),
-        ("n_envs", n_envs),
-        ("torch_threads", 1 if torch_threads is None else torch_threads),
-    ):
-        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-            raise ValueError(f"{name} must be a positive integer, got {value!r}")
     if vec == "ray":
         env_workers = ray_env_workers(n_envs, env_workers)  # refused here, before any file
-    teacher = _teacher_settings(algo, env_kwargs, teacher_episodes, teacher_workers, teacher_epochs, teacher_noise)
+    teacher = _teacher_settings(
+        algo, env_kwargs, teacher_episodes, teacher_workers, cfg.teacher_epochs, cfg.teacher_noise
+    )
     if tensorboard_log is not None:
         try:
             import tensorboard  # noqa: F401
@@ -508,7 +465,7 @@ def train(
         base: Any = probe.unwrapped  # an ActiveMappingEnv, or the view-level env over one
         log(f"maps: {describe_map_source(base.config, base.folder)}")
     probe.close()
-    run = Path(out)
+    run = cfg.out
     config: dict[str, Any] = {
         "env_id": env_id,
         "env_kwargs": describe_settings(env_kwargs),
@@ -520,7 +477,7 @@ def train(
         **({"teacher": teacher} if teacher else {}),
     }
     cfg_path = run / "config.json"
-    if resume:
+    if cfg.resume:
         checkpoint = _check_resume(run, config, total_steps, log)
     elif cfg_path.is_file():
         raise FileExistsError(f"{run} already holds a run; pass resume=True (--resume) or choose another folder")
@@ -530,7 +487,7 @@ def train(
     record: dict[str, Any] = {
         **config,
         "total_steps": total_steps,
-        "command": command,
+        "command": cfg.command,
         "checkpoint_every": checkpoint_every,
         "eval_every": eval_every,
         "eval_episodes": eval_episodes,
@@ -539,6 +496,7 @@ def train(
         "torch_threads": default_torch_threads(vec) if torch_threads is None else torch_threads,
         "torch_threads_update": update_torch_threads() if torch_threads is None else torch_threads,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
+        "config": _config_record(cfg),  # the settings as given, read back by TrainConfig.from_run
     }
     write_text_atomic(cfg_path, json.dumps(record, indent=2) + "\n")
 
@@ -549,7 +507,7 @@ def train(
         eval_env = make_views_vec_env(env_id, 1, seed + 10_000, env_kwargs)
     else:
         venv = make_training_vec_env(
-            env_id, n_envs, seed, env_kwargs, crop, vec=vec, env_workers=env_workers, ray_address=ray_address
+            env_id, n_envs, seed, env_kwargs, crop, vec=vec, env_workers=env_workers, ray_address=cfg.ray_address
         )
         eval_vec = "native" if vec == "ray" else vec
         eval_env = make_training_vec_env(env_id, 1, seed + 10_000, env_kwargs, crop, vec=eval_vec)

@@ -49,8 +49,10 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 import envs  # noqa: F401  (registers the ids)
+from agents.common.configs import check_count
 from agents.common.files import write_atomic
 from agents.common.interrupt import deferred
+from agents.rl.config import NOISE_KINDS, check_noise
 from envs.navigation.candidates import FEATURES
 
 __all__ = [
@@ -96,26 +98,6 @@ def _greedy_return(env: gym.Env, horizon: int) -> float:
             return total
     view: Any = env.unwrapped  # an envs.views.ExploreViewsEnv
     return total + view.tail_return()
-
-
-#: What the teacher's rollouts read (:func:`rollout_values`).
-NOISE_KINDS = ("sampled", "none")
-
-
-def check_noise(noise: Any, rollouts: int = 1, name: str = "noise") -> str:
-    """``noise`` if it is one of :data:`NOISE_KINDS` and fits ``rollouts``, else a ValueError naming ``name``."""
-    if noise not in NOISE_KINDS:
-        raise ValueError(f"{name} must be one of {list(NOISE_KINDS)}, got {noise!r}")
-    if noise == "none" and rollouts != 1:
-        raise ValueError(f"noise 'none' makes every rollout the same: rollouts must be 1, got {rollouts}")
-    return str(noise)
-
-
-def check_count(value: Any, name: str, least: int) -> int:
-    """``value`` as an int of at least ``least``, or a ValueError naming ``name`` (bools refused)."""
-    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < least:
-        raise ValueError(f"{name} must be an integer of at least {least}, got {value!r}")
-    return int(value)
 
 
 def rollout_values(

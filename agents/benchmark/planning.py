@@ -1,0 +1,80 @@
+"""The planning figures: time per decision of the frontier and information-gain agents, and
+candidate views evaluated per second (exact and banded information gain)."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import envs  # noqa: F401  (registers the exactmap/ ids)
+from agents.planning.frontier import FrontierAgent
+from agents.planning.infogain import InfoGainAgent
+from envs.unwrapped import base_env
+from ism.gain import scan_gains
+
+__all__ = ["time_planning"]
+
+
+def time_planning(quick: bool) -> dict:
+    """Planning on the default id: time per decision of the frontier and information-gain agents
+    (100 candidates), the time of a whole ``act`` call, and candidate views evaluated per second."""
+    env = gym.make("exactmap/Explore-v0")
+    out: dict = {}
+    episodes = 1 if quick else 4
+    for name, make in (("frontier", FrontierAgent), ("infogain", lambda e: InfoGainAgent(e, n_candidates=100))):
+        agent = make(env)
+        decisions, acts = [], []
+        for episode in range(episodes + 1):  # the first episode compiles and warms up
+            agent.reset(seed=episode)
+            obs, info = env.reset(seed=episode)
+            step_times = []
+            while True:
+                t0 = time.perf_counter()
+                action = agent.act(obs, info)
+                step_times.append(time.perf_counter() - t0)
+                obs, _, terminated, truncated, info = env.step(action)
+                if terminated or truncated:
+                    break
+            if episode:
+                decisions += agent.decision_times_s
+                acts += step_times
+        out[name] = {
+            "decision_ms_median": 1e3 * float(np.median(decisions)),
+            "decision_ms_p90": 1e3 * float(np.percentile(decisions, 90)),
+            "act_ms_mean": 1e3 * float(np.mean(acts)),
+            "decisions": len(decisions),
+        }
+        print(f"  {name:<10} {out[name]['decision_ms_median']:>8.2f} ms per decision (median)", file=sys.stderr)
+    # Candidate views per second, on a map half explored by the frontier agent.
+    agent = FrontierAgent(env)
+    agent.reset(seed=0)
+    obs, info = env.reset(seed=0)
+    for _ in range(60):
+        obs, *_, info = env.step(agent.act(obs, info))
+    u = base_env(env)
+    grid = u.grid
+    assert grid is not None  # set by the reset above
+    free = np.argwhere(grid.prob < u.config.free_threshold)
+    rng = np.random.default_rng(0)
+    cells = free[rng.choice(len(free), 100, replace=False)]
+    x, y = grid.cell_to_world(cells[:, 0], cells[:, 1])
+    poses = np.stack([x, y, rng.uniform(-math.pi, math.pi, 100)], axis=1)
+    passes = 2 if quick else 5
+    for method in ("exact", "banded"):
+        scan_gains(grid, poses[:1], u.angles_rad, u.config.sensor, method)
+        best = math.inf
+        for _ in range(passes):
+            t0 = time.perf_counter()
+            scan_gains(grid, poses, u.angles_rad, u.config.sensor, method)
+            best = min(best, time.perf_counter() - t0)
+        out[f"candidates_per_s_{method}"] = len(poses) / best
+        print(f"  gain {method:<7} {len(poses) / best:>8.0f} candidate views/s", file=sys.stderr)
+    gains, bounds = scan_gains(grid, poses, u.angles_rad, u.config.sensor, "banded")
+    exact, _ = scan_gains(grid, poses, u.angles_rad, u.config.sensor, "exact")
+    out["banded_max_rel_error"] = float(np.max(np.abs(gains - exact) / exact))
+    out["banded_max_rel_bound"] = float(np.max(bounds / exact))
+    return out

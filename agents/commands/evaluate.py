@@ -1,0 +1,196 @@
+"""Compare exploration policies on the same seeded episodes: the main job of exactmap.
+
+    python scripts/evaluate.py [--env exactmap/Explore-v0] [--agents random,frontier,infogain,ppo]
+                               [--episodes 20] [--seed 0] [--out results/default]
+                               [--map FILE | --map-dir DIR] [--pixel-m M] [--env-kwargs JSON]
+                               [--ppo-model RUN_DIR] [--views-model RUN_DIR]
+
+With no arguments it runs the default comparison (four agents, 20 episodes of Explore-v0, about
+two minutes here) into ``results/default``. It writes ``episodes.csv`` (one row per agent and
+episode), ``summary.csv`` and ``summary.md`` (mean and 95 % confidence interval per agent and
+metric), ``entropy.png``, ``coverage.png``, ``final_maps.png`` and the curves of every episode
+(``traces/``). Results are written as each episode finishes; rerunning an interrupted command
+continues where it stopped. Agents: see ``agents.registry.AGENTS``.
+
+Your own maps: ``--map room.yaml`` (a ROS map_server file), ``--map plan.png --pixel-m 0.05`` (an
+image and its scale), ``--map-dir DIR`` (a folder of images or of ROS YAML files); the run says
+which loader read them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from collections.abc import Callable
+from typing import NoReturn
+
+from agents.cli.arguments import (
+    ArgumentParser,
+    HelpFormatter,
+    add_map_arguments,
+    input_folder,
+    json_object,
+    map_settings,
+    output_folder,
+    positive_int,
+    say,
+)
+from agents.common.interrupt import interruptible
+from agents.evaluation.config import BACKENDS, EvalConfig
+from agents.registry import AGENTS
+
+__all__ = ["agent_list", "build_parser", "main", "run"]
+
+
+def agent_list(text: str) -> list[str]:
+    names = [a.strip() for a in text.split(",") if a.strip()]
+    bad = [a for a in names if a not in AGENTS]
+    if not names or bad or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"--agents takes distinct names from {sorted(AGENTS)}, got {text!r}")
+    return names
+
+
+def build_parser() -> ArgumentParser:
+    """The parser of ``scripts/evaluate.py``; its defaults are :class:`EvalConfig`'s."""
+    default = EvalConfig.default
+    parser = ArgumentParser(description=(__doc__ or "").split("\n\n")[0], formatter_class=HelpFormatter)
+    parser.add_argument("--env", default=default("env_id"), help="a registered env id")
+    parser.add_argument(
+        "--agents",
+        type=agent_list,
+        default=",".join(default("agents")),
+        help=f"comma-separated names from {', '.join(AGENTS)}",
+    )
+    parser.add_argument("--episodes", type=positive_int, default=default("episodes"), help="episodes per agent")
+    parser.add_argument("--seed", type=int, default=default("seed"), help="episode i uses seed SEED + i")
+    parser.add_argument("--out", type=output_folder, default=default("out"), help="the results folder")
+    parser.add_argument("--env-kwargs", type=json_object, default=None, help="JSON settings for gymnasium.make")
+    parser.add_argument(
+        "--ppo-model",
+        type=input_folder,
+        default=default("ppo_model"),
+        help="a run folder of scripts/train.py, for the ppo agents",
+    )
+    parser.add_argument(
+        "--views-model",
+        type=input_folder,
+        default=default("views_model"),
+        help="a run folder of scripts/train.py --algo maskable-ppo, for ppo-views",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--gif",
+        action="store_true",
+        help="also write episode0_<agent>.gif: episode 0 of every agent replayed as an animation (belief, truth, path)",
+    )
+    parallel = parser.add_argument_group("parallel and distributed runs (README: Parallel and distributed evaluation)")
+    parallel.add_argument(
+        "--workers",
+        type=positive_int,
+        default=default("workers"),
+        help="local backend: worker processes (default: 1, every episode in this process); ray: the CPUs of the "
+        "local Ray instance, or on a cluster the episodes at once (default: every CPU)",
+    )
+    parallel.add_argument(
+        "--backend",
+        default=default("backend"),
+        choices=list(BACKENDS),
+        help="local: this machine's processes; ray: one Ray task per episode (pip install -e '.[ray]')",
+    )
+    parallel.add_argument(
+        "--ray-address",
+        default=default("ray_address"),
+        help="with --backend ray: 'auto' or ray://HOST:PORT joins a running cluster (default: start a local "
+        "Ray instance)",
+    )
+    add_map_arguments(parser)
+    return parser
+
+
+def run(
+    config: EvalConfig,
+    gif: bool = False,
+    progress: bool = True,
+    log: Callable[[str], None] | None = say,
+    on_refusal: Callable[[str], NoReturn] | None = None,
+) -> int:
+    """Evaluate ``config``, write its report (and with ``gif`` the animations of episode 0), print the summary.
+
+    :param on_refusal: called with the message of settings the evaluation refuses (``ValueError``,
+        ``TypeError``, ``FileNotFoundError``, a Gymnasium error); None: they are raised.
+    :return: 0, or 1 when some episodes failed (the others are reported, the failures listed on stderr).
+    """
+    # Deferred for start-up time: the harness loads the envs' kernels, the report matplotlib.
+    import gymnasium as gym
+
+    from agents.evaluation.animation import episode_gifs
+    from agents.evaluation.report import write_report
+    from agents.evaluation.runner import EpisodesFailed, evaluate
+    from envs.unwrapped import base_env
+
+    failed = None
+    try:
+        rows = evaluate(config, progress=progress, log=log)
+    except EpisodesFailed as err:  # the others are written: report them, then list the failures and fail
+        rows, failed = err.rows, err
+    except (ValueError, TypeError, FileNotFoundError, gym.error.Error) as err:
+        if on_refusal is None:
+            raise
+        on_refusal(str(err))
+    kwargs = config.env_settings()
+    agents, episodes = list(config.agents), config.episodes
+    budget = base_env(gym.make(config.env_id, **kwargs)).config.max_steps
+    wanted = sorted(
+        (r for r in rows if r["agent"] in agents and r["episode"] < episodes),
+        key=lambda r: (agents.index(r["agent"]), r["episode"]),
+    )
+    title = f"{config.env_id}, {episodes} episodes, seed {config.seed}"
+    paths = write_report(config.out, wanted, budget, title=title)
+    print(paths["summary_md"].read_text())
+    print(f"results in {config.out}/: " + ", ".join(p.name for p in paths.values()) + ", episodes.csv")
+    if gif:
+        gifs = episode_gifs(
+            config.out, config.env_id, agents, kwargs, config.seed, config.ppo_model, config.views_model
+        )
+        print("animations: " + ", ".join(p.name for p in gifs))
+    if failed is not None:
+        say(str(failed))
+        return 1
+    return 0
+
+
+@interruptible("evaluate.py", "the finished episodes are kept")
+def main(argv: list[str] | None = None) -> int:
+    """``scripts/evaluate.py``: parse ``argv`` into an :class:`EvalConfig` and :func:`run` it."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.ray_address is not None and args.backend != "ray":
+        parser.error("--ray-address needs --backend ray")
+    try:
+        kwargs = map_settings(args, args.env, args.env_kwargs)
+    except ValueError as err:
+        parser.error(str(err))
+    command = "python scripts/evaluate.py " + shlex.join(sys.argv[1:] if argv is None else argv)
+    try:
+        config = EvalConfig(
+            out=args.out,
+            env_id=args.env,
+            agents=tuple(args.agents),
+            episodes=args.episodes,
+            seed=args.seed,
+            env_kwargs=kwargs,
+            ppo_model=args.ppo_model,
+            views_model=args.views_model,
+            command=command,
+            workers=args.workers,
+            backend=args.backend,
+            ray_address=args.ray_address,
+        )
+    except (ValueError, TypeError) as err:
+        parser.error(str(err))
+    return run(config, gif=args.gif, progress=not args.no_progress, on_refusal=parser.error)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

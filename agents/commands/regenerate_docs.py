@@ -1,0 +1,138 @@
+"""Regenerate the figures and tables under docs/ that the README shows (a separate step on purpose).
+
+    python scripts/regenerate_docs.py [--only paper,logs,default,explore-v0,dungeon,views] [--workers N] [--dry-run]
+
+The README's own commands write into ``results/``; this script is the one place that writes into
+``docs/``. Each job runs the README's command into ``results/`` (so an interrupted job resumes:
+evaluations keep their finished episodes), then copies what the README shows into ``docs/``
+(the reports and pictures, not the per-step traces). The logs and the DungeonMaps are read from
+``$EXACTMAP_DATA`` (default ``../shared``). The evaluations take minutes to an hour here.
+"""
+
+from __future__ import annotations
+
+import shlex
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from agents.cli.arguments import ArgumentParser, HelpFormatter, positive_int, say
+from agents.common.interrupt import interruptible
+
+__all__ = ["ROOT", "build_parser", "copy_into_docs", "jobs", "main", "run"]
+
+#: The repository's root (a checkout: the jobs run its scripts/ and write its docs/).
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
+    """Job -> its commands (the script and its arguments) and the files each copies into docs/
+    (``{source in results/: target in docs/}``, a folder's report files when the source is a folder)."""
+    intel = str(data / "data/carmen/intel/intel.gfs.log")
+    aces = str(data / "data/carmen/aces/aces-corrected.log.gz")
+    four = "exact,sequential,logodds,approx"
+    logs = []
+    for name, log in (("intel", intel), ("aces", aces)):
+        stem = Path(log).name.split(".")[0]
+        logs += [
+            (["map_log.py", log, "--ism", four, "--heldout-every", "10", "--out", "results/logs",
+              "--json", f"results/logs/{name}.json"], {f"results/logs/{name}.json": f"docs/logs/{name}.json"}),
+            (["map_log.py", log, "--ism", "exact,logodds", "--out", "results/logs-pictures"],
+             {f"results/logs-pictures/{stem}_side_by_side.png": f"docs/logs/{name}.png"}),
+        ]  # fmt: skip
+    everyone = "random,frontier,explore-lite,infogain,infogain-exact,ppo,ppo-unguarded"
+    return {
+        "paper": [(["reproduce_paper.py", "--out", "results/paper"], {"results/paper": "docs/paper"})],
+        "logs": logs,
+        "default": [(["evaluate.py", "--out", "results/default"], {"results/default": "docs/results/default"})],
+        "explore-v0": [
+            (["evaluate.py", "--agents", everyone, "--episodes", "50", "--out", "results/explore-v0"],
+             {"results/explore-v0": "docs/results/explore-v0"}),
+        ],
+        "dungeon": [
+            (["evaluate.py", "--env", "exactmap/ExploreFolder-v0", "--map-dir", str(data / "maps/dungeon"), "--agents",
+              "random,frontier,explore-lite,infogain,ppo,ppo-unguarded", "--episodes", "50",
+              "--out", "results/dungeon"],
+             {"results/dungeon": "docs/results/dungeon"}),
+        ],
+        "views": [  # the learned view agent against the planners, and an animation of every agent
+            (["evaluate.py", "--agents", "frontier,infogain,ppo-views", "--episodes", "50", "--out",
+              "results/views-explore-v0"], {"results/views-explore-v0": "docs/results/views-explore-v0"}),
+            (["evaluate.py", "--env", "exactmap/ExploreFolder-v0", "--map-dir", str(data / "maps/dungeon"), "--agents",
+              "frontier,infogain,ppo-views", "--episodes", "50", "--gif", "--out", "results/views-dungeon"],
+             {"results/views-dungeon": "docs/results/views-dungeon"}),
+        ],
+    }  # fmt: skip
+
+
+def copy_into_docs(source: Path, target: Path) -> None:
+    """A file, or a folder's files without its ``traces/`` (the per-step curves stay in results/)."""
+    if source.is_file():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(source, target)
+        return
+    target.mkdir(parents=True, exist_ok=True)
+    for f in source.iterdir():
+        if f.is_file():
+            shutil.copy2(f, target / f.name)
+
+
+def build_parser() -> ArgumentParser:
+    """The parser of ``scripts/regenerate_docs.py``."""
+    parser = ArgumentParser(description=(__doc__ or "").split("\n\n")[0], formatter_class=HelpFormatter)
+    parser.add_argument(
+        "--only", default=None, help="comma-separated jobs (paper, logs, default, explore-v0, dungeon, views)"
+    )
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=1,
+        help="passed to every evaluate.py job: its episodes run in N local processes (the results do not depend on it)",
+    )
+    parser.add_argument("--dry-run", action="store_true", help="print the commands and copies, run nothing")
+    return parser
+
+
+def run(chosen: list[str] | None, workers: int = 1, dry_run: bool = False) -> None:
+    """Run the jobs ``chosen`` (None: all) and copy what the README shows into docs/.
+
+    :raises ValueError: for a name that is no job.
+    """
+    # Deferred for start-up time: the data folder's default comes with the envs package.
+    from envs.data import data_dir
+
+    table = jobs(data_dir())
+    chosen = list(table) if chosen is None else chosen
+    bad = [j for j in chosen if j not in table]
+    if bad or not chosen:
+        raise ValueError(f"--only takes names from {list(table)}, got {','.join(chosen)!r}")
+    for job in chosen:
+        for command, copies in table[job]:
+            if command[0] == "evaluate.py" and workers > 1:
+                command = [*command, "--workers", str(workers)]
+            line = shlex.join(["python", f"scripts/{command[0]}", *command[1:]])
+            say(f"[{job}] {line}")
+            if not dry_run:
+                subprocess.run([sys.executable, str(ROOT / "scripts" / command[0]), *command[1:]], cwd=ROOT, check=True)
+            for source, target in copies.items():
+                say(f"[{job}] copy {source} -> {target}")
+                if not dry_run:
+                    copy_into_docs(ROOT / source, ROOT / target)
+
+
+@interruptible("regenerate_docs.py", "the scripts it runs keep what they finished")
+def main(argv: list[str] | None = None) -> int:
+    """``scripts/regenerate_docs.py``: parse ``argv`` and :func:`run` the jobs."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    chosen = None if args.only is None else [j.strip() for j in args.only.split(",") if j.strip()]
+    try:
+        run(chosen, args.workers, args.dry_run)
+    except ValueError as err:
+        parser.error(str(err))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
