@@ -4,9 +4,9 @@ interrupted run resumes."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import multiprocessing as mp
+import os
 import signal
 import subprocess
 import sys
@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from agents.commands.evaluate import main as evaluate_main
 from agents.evaluation.runner import EpisodesFailed, evaluate, read_episodes
 from tests.agents.parallel_cases import (
     CASE,
@@ -71,10 +72,7 @@ def test_the_script_lists_the_failures_and_exits_non_zero(tmp_path, capsys):
     out = tmp_path / "out"
     argv = ["--agents", "random", "--episodes", "3", "--map-dir", str(folder), "--pixel-m", "0.05", "--no-progress",
             "--env-kwargs", '{"max_steps": 8}', "--workers", "2", "--out", str(out)]  # fmt: skip
-    spec = importlib.util.spec_from_file_location("script_evaluate", ROOT / "scripts" / "evaluate.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    assert script.main(argv) == 1
+    assert evaluate_main(argv) == 1
     err = capsys.readouterr().err
     assert "1 episode(s) failed" in err and "random episode 0: map broken.png" in err
     assert (out / "summary.csv").is_file()  # the report of the episodes that ran
@@ -85,7 +83,8 @@ def test_an_interrupted_parallel_run_resumes_to_the_same_results(serial, tmp_pat
     command = [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--agents", ",".join(CASE["agents"]),
                "--episodes", str(CASE["episodes"]), "--seed", str(CASE["seed"]), "--env-kwargs",
                json.dumps(CASE["env_kwargs"]), "--no-progress", "--workers", "2", "--out", str(out)]  # fmt: skip
-    run = subprocess.Popen(command, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout's packages, whatever is installed
+    run = subprocess.Popen(command, cwd=ROOT, stderr=subprocess.PIPE, text=True, env=env)
     for _ in range(60_000):  # until the first rows are in
         if (out / "episodes.csv").is_file() or run.poll() is not None:
             break

@@ -4,7 +4,6 @@ batch in a short PPO run, and scripts/train.py --backend ray with a resume."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import time
@@ -15,6 +14,7 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
+import agents.commands.train as train_command  # noqa: E402
 from agents.common.raycluster import ray_session  # noqa: E402
 from agents.evaluation.runner import EpisodesFailed, evaluate, read_episodes  # noqa: E402
 from agents.rl.ray_vec_env import RayVecEnv  # noqa: E402
@@ -158,9 +158,7 @@ def test_bad_ray_vec_env_settings_are_refused():
 
 
 def test_the_train_script_trains_on_ray_actors_and_resumes(tmp_path):
-    spec = importlib.util.spec_from_file_location("script_train", ROOT / "scripts" / "train.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = train_command  # scripts/train.py's library module
     out = tmp_path / "run"
     argv = ["--backend", "ray", "--env-workers", "1", "--envs-per-worker", "2", "--env-kwargs", '{"max_steps": 25}',
             "--eval-every", "256", "--eval-episodes", "1", "--checkpoint-every", "256", "--no-progress",

@@ -3,12 +3,10 @@ and the RL Zoo-format hyperparameter files of scripts/train.py --hyperparams."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import shutil
 import textwrap
 import zipfile
-from pathlib import Path
 
 import gymnasium as gym
 import pytest
@@ -17,6 +15,7 @@ import yaml
 from sb3_contrib import MaskablePPO
 
 import envs  # noqa: F401
+from agents.commands.train import main
 from agents.registry import make_agent
 from agents.rl.sb3 import ALGORITHMS, DEFAULT_HYPERPARAMS, POLICIES
 from agents.rl.training import latest_checkpoint, train
@@ -25,15 +24,10 @@ from agents.rl.zoo import PACKAGED_DIR, load_zoo_hyperparams
 from agents.rollout import run_episode
 from envs.navigation.candidates import FEATURES
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "train.py"
-
 
 def train_main(argv: list[str]) -> int:
-    """scripts/train.py's main(), in this process (as tests/scripts load it)."""
-    spec = importlib.util.spec_from_file_location("script_train_views", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.main(argv)
+    """scripts/train.py's main() (:func:`agents.commands.train.main`), in this process."""
+    return main(argv)
 
 
 TINY = {"map_kwargs": {"shape": (32, 32)}, "max_steps": 60}

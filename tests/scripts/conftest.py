@@ -1,22 +1,18 @@
-"""Load a script of scripts/ as a module, so that tests call its main() in-process."""
+"""The library module of a script of scripts/ (``agents.commands.<name>``), so that tests call its
+``main()`` in-process; the scripts themselves run end to end in a few tests (tests/scripts/test_help.py,
+tests/scripts/test_interrupt.py)."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
+import importlib
 from types import ModuleType
 
 import pytest
 
-SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
-
 
 @pytest.fixture
-def load_script():
+def command_of():
     def load(name: str) -> ModuleType:
-        spec = importlib.util.spec_from_file_location(f"script_{name}", SCRIPTS / f"{name}.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module
+        return importlib.import_module(f"agents.commands.{name}")
 
     return load

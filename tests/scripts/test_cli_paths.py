@@ -92,8 +92,8 @@ def test_every_script_is_covered():
 
 
 @pytest.mark.parametrize("script", sorted(CASES))
-def test_a_path_of_the_wrong_kind_is_one_line_and_status_2(script, paths, load_script, capsys, tmp_path):
-    main = load_script(script).main
+def test_a_path_of_the_wrong_kind_is_one_line_and_status_2(script, paths, command_of, capsys, tmp_path):
+    main = command_of(script).main
     for name, template, kinds in CASES[script]:
         for kind in kinds:
             if paths[kind] is None:
@@ -109,23 +109,23 @@ def test_a_path_of_the_wrong_kind_is_one_line_and_status_2(script, paths, load_s
     assert not (tmp_path / "missing").exists() and sorted(p.name for p in (tmp_path / "a_folder").iterdir()) == []
 
 
-def test_other_refusals_are_one_line_too(load_script, capsys):
+def test_other_refusals_are_one_line_too(command_of, capsys):
     for script, args, named in [
         ("regenerate_docs", ["--only", "nothing"], "--only"),
         ("evaluate", ["--episodes", "0"], "--episodes"),
         ("train", ["--algo", "sarsa"], "--algo"),
     ]:
         with pytest.raises(SystemExit) as stop:
-            load_script(script).main(args)
+            command_of(script).main(args)
         lines = capsys.readouterr().err.strip().splitlines()
         assert stop.value.code == 2 and len(lines) == 1 and named in lines[0] and lines[0].endswith("(see --help)")
 
 
-def test_missing_output_folders_are_made_with_their_parents(load_script, tmp_path, capsys):
+def test_missing_output_folders_are_made_with_their_parents(command_of, tmp_path, capsys):
     out = tmp_path / "new" / "deeper"
     log = tmp_path / "one.log"
     from tests.ism.test_io import flaser
 
     log.write_text(flaser([1.0, 2.0, 3.0]) * 3)
-    code = load_script("map_log").main([str(log), "--out", str(out), "--json", str(tmp_path / "new2" / "r.json")])
+    code = command_of("map_log").main([str(log), "--out", str(out), "--json", str(tmp_path / "new2" / "r.json")])
     assert code == 0 and (out / "one_exact.npz").is_file() and (tmp_path / "new2" / "r.json").is_file()

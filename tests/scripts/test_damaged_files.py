@@ -15,8 +15,8 @@ EVALS = ["--eval-every", "256", "--eval-episodes", "1"]
 EVAL = ["--agents", "random", "--episodes", "3", "--env-kwargs", '{"max_steps": 30}', "--no-progress"]
 
 
-def test_a_checkpoint_cut_short_is_reported_set_aside_and_the_one_before_used(load_script, tmp_path, capsys):
-    train = load_script("train")
+def test_a_checkpoint_cut_short_is_reported_set_aside_and_the_one_before_used(command_of, tmp_path, capsys):
+    train = command_of("train")
     out = tmp_path / "run"
     assert train.main(["--steps", "512", "--out", str(out), *TRAIN, *NO_EVAL]) == 0
     newest = out / "checkpoints" / "model_512_steps.zip"
@@ -39,8 +39,8 @@ def test_a_checkpoint_cut_short_is_reported_set_aside_and_the_one_before_used(lo
     assert latest_checkpoint(out)[1] == 512 and checkpoint_problem(out / "checkpoints" / "model_512_steps.zip") is None
 
 
-def test_damaged_evaluations_are_set_aside_and_the_curve_restarts(load_script, tmp_path, capsys):
-    train = load_script("train")
+def test_damaged_evaluations_are_set_aside_and_the_curve_restarts(command_of, tmp_path, capsys):
+    train = command_of("train")
     out = tmp_path / "run"
     assert train.main(["--steps", "256", "--out", str(out), *TRAIN, *EVALS]) == 0
     npz = out / "eval" / "evaluations.npz"
@@ -102,9 +102,9 @@ def duplicate_row(text: str) -> str:
     ],
 )
 def test_a_damaged_episodes_csv_is_refused_with_its_line_and_left_as_it_was(
-    damage, line, what, load_script, tmp_path, capsys
+    damage, line, what, command_of, tmp_path, capsys
 ):
-    evaluate = load_script("evaluate")
+    evaluate = command_of("evaluate")
     out = tmp_path / "eval"
     assert evaluate.main([*EVAL, "--out", str(out)]) == 0
     path = out / "episodes.csv"
@@ -122,8 +122,8 @@ def test_a_damaged_episodes_csv_is_refused_with_its_line_and_left_as_it_was(
         read_episodes(path)
 
 
-def test_a_deleted_row_runs_its_episode_again_and_the_others_are_kept(load_script, tmp_path):
-    evaluate = load_script("evaluate")
+def test_a_deleted_row_runs_its_episode_again_and_the_others_are_kept(command_of, tmp_path):
+    evaluate = command_of("evaluate")
     out = tmp_path / "eval"
     assert evaluate.main([*EVAL, "--out", str(out)]) == 0
     path = out / "episodes.csv"

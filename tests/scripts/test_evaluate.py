@@ -9,6 +9,8 @@ import shutil
 import pytest
 
 import agents.rollout as rollout
+from agents.evaluation.config import EvalConfig
+from agents.evaluation.runner import evaluate as evaluate_rows
 from agents.evaluation.runner import read_episodes
 from agents.registry import SHIPPED_PPO, SHIPPED_VIEWS
 from agents.rollout import COLUMNS
@@ -33,8 +35,8 @@ def run(evaluate, out, *extra, agents="random,frontier", episodes=2):
     return evaluate.main([*args, "--env-kwargs", '{"max_steps": 60}', "--no-progress", *extra])
 
 
-def test_evaluate_writes_every_file_with_the_documented_columns(load_script, tmp_path, capsys):
-    evaluate = load_script("evaluate")
+def test_evaluate_writes_every_file_with_the_documented_columns(command_of, tmp_path, capsys):
+    evaluate = command_of("evaluate")
     out = tmp_path / "eval"
     assert run(evaluate, out) == 0
     for name in (
@@ -74,10 +76,15 @@ def test_evaluate_writes_every_file_with_the_documented_columns(load_script, tmp
     # Same episodes for every agent: the same seeds give the same maps.
     names = {(r["seed"], r["map_name"]) for r in rows}
     assert len(names) == 2
+    # run.json holds the config the command line became, and the folder reads back into it.
+    config = EvalConfig.from_run(out)
+    assert (config.agents, config.episodes, config.env_kwargs) == (("random", "frontier"), 2, {"max_steps": 60})
+    assert config.out == out and "evaluate.py" in config.command
+    assert evaluate_rows(config, progress=False, log=None) == read_episodes(out / "episodes.csv")  # nothing to redo
 
 
-def test_a_rerun_after_an_interruption_keeps_finished_episodes(load_script, tmp_path, monkeypatch):
-    evaluate = load_script("evaluate")
+def test_a_rerun_after_an_interruption_keeps_finished_episodes(command_of, tmp_path, monkeypatch):
+    evaluate = command_of("evaluate")
     out = tmp_path / "eval"
     real = rollout.run_episode
     calls = []
@@ -116,8 +123,8 @@ def test_a_rerun_after_an_interruption_keeps_finished_episodes(load_script, tmp_
     assert json.loads((out / "run.json").read_text())["settings"]["seed"] == 0
 
 
-def test_views_model_runs_another_view_model_and_a_folder_keeps_to_one(load_script, tmp_path):
-    evaluate = load_script("evaluate")
+def test_views_model_runs_another_view_model_and_a_folder_keeps_to_one(command_of, tmp_path):
+    evaluate = command_of("evaluate")
     copy, other = tmp_path / "copy", tmp_path / "other"
     shutil.copytree(SHIPPED_VIEWS, copy)  # the same model, elsewhere
     shutil.copytree(SHIPPED_VIEWS, other)
@@ -138,8 +145,8 @@ def test_views_model_runs_another_view_model_and_a_folder_keeps_to_one(load_scri
     assert run(evaluate, copy_out, agents="random,ppo-views", episodes=1) == 0  # the same model, shipped
 
 
-def test_bad_arguments_are_refused(load_script, tmp_path):
-    evaluate = load_script("evaluate")
+def test_bad_arguments_are_refused(command_of, tmp_path):
+    evaluate = command_of("evaluate")
     with pytest.raises(SystemExit):
         run(evaluate, tmp_path / "typo", "--env", "exactmap/Explor-v0")
     assert not (tmp_path / "typo").exists()  # nothing recorded, so the corrected command can use the folder

@@ -8,7 +8,7 @@ write) shows they reached the point; the reruns run in-process.
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 import os
 import shlex
 import signal
@@ -90,11 +90,8 @@ EVAL = ["--agents", "random,frontier", "--episodes", "4", "--env-kwargs", '{"max
 
 
 def script_module(name: str):
-    """A script of scripts/ as a module (the ``load_script`` fixture, for module-scoped fixtures)."""
-    spec = importlib.util.spec_from_file_location(f"script_{name}_reference", ROOT / "scripts" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    """The library module of a script (the ``command_of`` fixture, for module-scoped fixtures)."""
+    return importlib.import_module(f"agents.commands.{name}")
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +107,7 @@ def uninterrupted(tmp_path_factory) -> list[dict]:
     [(signal.SIGINT, "after the first episode"), (signal.SIGTERM, "before any episode")],
     ids=["SIGINT-after-first-episode", "SIGTERM-before-any-episode"],
 )
-def test_an_interrupted_evaluation_resumes_to_the_same_episodes(signum, point, uninterrupted, load_script, tmp_path):
+def test_an_interrupted_evaluation_resumes_to_the_same_episodes(signum, point, uninterrupted, command_of, tmp_path):
     out = tmp_path / "eval"
     child = Child("evaluate", [*EVAL, "--out", str(out)], tmp_path)
     if point == "before any episode":
@@ -130,7 +127,7 @@ def test_an_interrupted_evaluation_resumes_to_the_same_episodes(signum, point, u
     if point == "after the first episode":
         assert len(kept) >= 1
 
-    assert load_script("evaluate").main(rerun_args(last, "evaluate")) == 0
+    assert command_of("evaluate").main(rerun_args(last, "evaluate")) == 0
     rows = read_episodes(out / "episodes.csv")
     assert without_timing(rows) == without_timing(uninterrupted)
     for row in kept:  # what was finished before the stop is kept as it was, not run again
@@ -154,7 +151,7 @@ NO_EVAL = ["--eval-every", "100000"]  # the subprocess runs: their stops fall ou
 EVALS = ["--eval-every", "256", "--eval-episodes", "1"]
 
 
-def test_a_training_stopped_by_sigint_keeps_a_checkpoint_and_resumes_from_it(load_script, tmp_path, capsys):
+def test_a_training_stopped_by_sigint_keeps_a_checkpoint_and_resumes_from_it(command_of, tmp_path, capsys):
     out = tmp_path / "run"
     child = Child("train", [*TRAIN, *NO_EVAL, "--out", str(out)], tmp_path)
     child.wait_for(lambda: (out / "checkpoints" / "model_128_steps.zip").is_file())
@@ -167,12 +164,12 @@ def test_a_training_stopped_by_sigint_keeps_a_checkpoint_and_resumes_from_it(loa
     assert f"saved {stopped[0]}" in child.err.read_text()  # the checkpoint of the moment it stopped
     args = rerun_args(last, "train")
     args[args.index("--steps") + 1] = str(stopped[1] + 256)  # a short resumed session is enough here
-    assert load_script("train").main(args) == 0
+    assert command_of("train").main(args) == 0
     assert f"from {stopped[0]} ({stopped[1]} steps trained)" in capsys.readouterr().err
     assert latest_checkpoint(out)[1] >= stopped[1] + 256 and (out / "model.zip").is_file()
 
 
-def test_a_training_stopped_by_sigterm_at_its_start_resumes_with_the_command_it_prints(load_script, tmp_path):
+def test_a_training_stopped_by_sigterm_at_its_start_resumes_with_the_command_it_prints(command_of, tmp_path):
     out = tmp_path / "run"
     child = Child("train", [*TRAIN, *NO_EVAL, "--out", str(out)], tmp_path)
     child.wait_for(lambda: "maps:" in child.err.read_text())
@@ -181,13 +178,13 @@ def test_a_training_stopped_by_sigterm_at_its_start_resumes_with_the_command_it_
     assert temporaries(tmp_path) == []
     args = rerun_args(last, "train")
     args[args.index("--steps") + 1] = "256"
-    assert load_script("train").main(args) == 0
+    assert command_of("train").main(args) == 0
     assert latest_checkpoint(out)[1] >= 256  # PPO ends on a whole rollout: beyond 256 if resumed inside one
 
 
-def test_a_signal_during_an_evaluation_stops_it_and_one_during_a_save_waits_for_it(load_script, tmp_path, monkeypatch):
+def test_a_signal_during_an_evaluation_stops_it_and_one_during_a_save_waits_for_it(command_of, tmp_path, monkeypatch):
     """In-process: the signal is sent from inside SB3's callbacks, where files are saved."""
-    train = load_script("train")
+    train = command_of("train")
     out = tmp_path / "run"
     sent = []
     evaluation_step = training._Evaluations._log_success_callback
@@ -261,7 +258,7 @@ def long_log(tmp_path_factory) -> tuple[Path, Path]:
 
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
-def test_an_interrupted_log_mapping_reruns_to_the_same_maps(signum, long_log, load_script, tmp_path):
+def test_an_interrupted_log_mapping_reruns_to_the_same_maps(signum, long_log, command_of, tmp_path):
     log, reference = long_log
     out = tmp_path / "maps"
     child = Child("map_log", [str(log), *MAP_LOG, "--out", str(out)], tmp_path)
@@ -272,6 +269,6 @@ def test_an_interrupted_log_mapping_reruns_to_the_same_maps(signum, long_log, lo
     status, last = child.stop(signum)
     assert status == STATUS[signum] and "made again from the start" in last, child.text()
     assert temporaries(tmp_path) == [] and not (out / "sim_side_by_side.png").exists()
-    assert load_script("map_log").main(rerun_args(last, "map_log")) == 0
+    assert command_of("map_log").main(rerun_args(last, "map_log")) == 0
     for method in ("exact", "logodds"):
         assert OccupancyGrid.load(out / f"sim_{method}.npz") == OccupancyGrid.load(reference / f"sim_{method}.npz")

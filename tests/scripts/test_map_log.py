@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from agents.maplog import save_side_by_side
 from tests.ism.test_io import flaser
 from tests.ism.test_logmap import simulated_log
 
@@ -15,7 +16,7 @@ from tests.ism.test_logmap import simulated_log
 REQUIRED_KEYS = {"heldout_loglik_per_ray", "entropy_bits", "n_scans_mapped", "n_scans_heldout", "seconds"}
 
 
-def test_map_log_writes_maps_and_json(tmp_path, capsys, load_script):
+def test_map_log_writes_maps_and_json(tmp_path, capsys, command_of):
     log, _, _ = simulated_log(24)
     lines = ["# a simulated log\n"]
     for pose, ranges in zip(log.poses, log.ranges_m):
@@ -23,7 +24,7 @@ def test_map_log_writes_maps_and_json(tmp_path, capsys, load_script):
     path = tmp_path / "sim.log"
     path.write_text("".join(lines))
     out = tmp_path / "out"
-    code = load_script("map_log").main(
+    code = command_of("map_log").main(
         [
             str(path),
             "--ism",
@@ -50,20 +51,19 @@ def test_map_log_writes_maps_and_json(tmp_path, capsys, load_script):
     assert "held-out log-likelihood" in capsys.readouterr().out
 
 
-def test_map_log_rejects_unknown_methods(tmp_path, capsys, load_script):
+def test_map_log_rejects_unknown_methods(tmp_path, capsys, command_of):
     path = tmp_path / "one.log"
     path.write_text(flaser([1.0, 2.0, 3.0]))
     with pytest.raises(SystemExit):
-        load_script("map_log").main([str(path), "--ism", "exact,magic"])
+        command_of("map_log").main([str(path), "--ism", "exact,magic"])
     assert "--ism takes a comma-separated list" in capsys.readouterr().err
 
 
-def test_the_picture_of_a_narrow_map_keeps_its_whole_colour_key(load_script, tmp_path):
-    map_log = load_script("map_log")
+def test_the_picture_of_a_narrow_map_keeps_its_whole_colour_key(tmp_path):
     out = tmp_path / "maps.png"
     prob = np.full((20, 12), 0.5)
     prob[:, :4] = 0.01
-    map_log.save_side_by_side({"exact": prob}, 0.5, out)
+    save_side_by_side({"exact": prob}, 0.5, out)
     picture = np.asarray(Image.open(out).convert("RGB"))
     assert picture.shape[1] > 2 * prob.shape[1]  # widened for the key, not the map's own width
     band = picture[-26:]  # the key's band, under the map

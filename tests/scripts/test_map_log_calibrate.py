@@ -21,10 +21,10 @@ def write_log(tmp_path, n_scans: int = 40):
     return path
 
 
-def test_calibrate_reports_both_models_and_the_fit(tmp_path, capsys, load_script):
+def test_calibrate_reports_both_models_and_the_fit(tmp_path, capsys, command_of):
     path, out = write_log(tmp_path), tmp_path / "out"
     args = [str(path), "--ism", "exact,logodds", "--heldout-every", "5", "--max-range-m", "8", "--calibrate"]
-    code = load_script("map_log").main([*args, "--out", str(out), "--json", str(out / "r.json")])
+    code = command_of("map_log").main([*args, "--out", str(out), "--json", str(out / "r.json")])
     assert code == 0
     data = json.loads((out / "r.json").read_text())
     assert data["no_return_m"] == 81.83 and data["no_return_found"] is True
@@ -44,14 +44,14 @@ def test_calibrate_reports_both_models_and_the_fit(tmp_path, capsys, load_script
     assert "sigma(d) =" in printed and "exact (calibrated)" in printed and "code 81.83 m, found" in printed
 
 
-def test_no_return_is_auto_or_a_positive_number(tmp_path, capsys, load_script):
+def test_no_return_is_auto_or_a_positive_number(tmp_path, capsys, command_of):
     path = write_log(tmp_path, 8)
     for bad in ("-3", "zero", "inf"):
         with pytest.raises(SystemExit):
-            load_script("map_log").main([str(path), "--no-return", bad, "--out", str(tmp_path / "o")])
+            command_of("map_log").main([str(path), "--no-return", bad, "--out", str(tmp_path / "o")])
         assert "--no-return takes 'auto' or a positive number" in capsys.readouterr().err
     out = tmp_path / "given"
-    code = load_script("map_log").main(
+    code = command_of("map_log").main(
         [str(path), "--no-return-m", "50", "--ism", "exact", "--out", str(out), "--json", str(out / "r.json")]
     )
     assert code == 0 and json.loads((out / "r.json").read_text())["no_return_m"] == 50.0

@@ -49,11 +49,11 @@ FORMATS = {
 
 
 @pytest.mark.parametrize("fmt", list(FORMATS))
-def test_each_map_format_through_evaluate(fmt, maps, load_script, tmp_path, capsys):
+def test_each_map_format_through_evaluate(fmt, maps, command_of, tmp_path, capsys):
     flags, loader = FORMATS[fmt]
     out = tmp_path / "eval"
     args = [*flags(maps), "--agents", "random", "--episodes", "2", "--out", str(out), *QUIET]
-    assert load_script("evaluate").main(args) == 0
+    assert command_of("evaluate").main(args) == 0
     assert loader in capsys.readouterr().err  # the run says which loader read the maps
     record = json.loads((out / "run.json").read_text())
     key = "map_path" if fmt in ("ros", "image") else "map_dir"
@@ -65,11 +65,11 @@ def test_each_map_format_through_evaluate(fmt, maps, load_script, tmp_path, caps
 
 
 @pytest.mark.parametrize("fmt", list(FORMATS))
-def test_each_map_format_through_train(fmt, maps, load_script, tmp_path, capsys):
+def test_each_map_format_through_train(fmt, maps, command_of, tmp_path, capsys):
     flags, loader = FORMATS[fmt]
     out = tmp_path / "run"
     tiny = ["--steps", "16", "--n-envs", "2", "--eval-every", "100000", "--checkpoint-every", "100000"]
-    assert load_script("train").main([*flags(maps), *tiny, "--out", str(out), *QUIET]) == 0
+    assert command_of("train").main([*flags(maps), *tiny, "--out", str(out), *QUIET]) == 0
     assert loader in capsys.readouterr().err
     config = json.loads((out / "config.json").read_text())
     key = "map_path" if fmt in ("ros", "image") else "map_dir"
@@ -96,8 +96,8 @@ def test_a_ros_folder_of_mixed_resolutions_is_refused_naming_the_files(tmp_path)
         envs.MapFolder(tmp_path)
 
 
-def test_contradicting_map_flags_are_refused_with_the_fix(maps, load_script, tmp_path, capsys):
-    evaluate = load_script("evaluate")
+def test_contradicting_map_flags_are_refused_with_the_fix(maps, command_of, tmp_path, capsys):
+    evaluate = command_of("evaluate")
     cases = [
         (["--map", str(maps["image"])], "--pixel-m"),  # an image without its scale
         (["--map", str(maps["ros"]), "--pixel-m", "0.05"], "own scale"),

@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 
 
-def test_quick_run_writes_report_and_summary(tmp_path, capsys, load_script):
-    assert load_script("reproduce_paper").main(["--quick", "--out", str(tmp_path)]) == 0
+def test_quick_run_writes_report_and_summary(tmp_path, capsys, command_of):
+    assert command_of("reproduce_paper").main(["--quick", "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["speedup_1d"] > 10 and summary["max_abs_diff_1d"] < 1e-12
     assert set(summary["models"]) == {"exact", "sequential", "approx", "logodds"}

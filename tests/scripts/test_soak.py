@@ -21,10 +21,10 @@ def keep_numba_threads():
     numba.set_num_threads(threads)
 
 
-def test_a_short_soak_on_two_ids_is_clean_and_writes_its_report(tmp_path, capsys, load_script, keep_numba_threads):
+def test_a_short_soak_on_two_ids_is_clean_and_writes_its_report(tmp_path, capsys, command_of, keep_numba_threads):
     path = tmp_path / "soak.json"
     ids = ["exactmap/Explore-v0", "exactmap/ExploreContinuous-v0"]
-    code = load_script("soak").main(
+    code = command_of("soak").main(
         ["--ids", ",".join(ids), "--steps", "1000", "--num-envs", "8", "--threads", "1", "--json", str(path)]
         + ["--no-progress"]
     )
@@ -44,7 +44,7 @@ def test_a_short_soak_on_two_ids_is_clean_and_writes_its_report(tmp_path, capsys
     assert "| `exactmap/Explore-v0` | random | 1000 |" in out and "0 violations" in out
 
 
-def test_the_soak_reports_a_broken_step(tmp_path, capsys, load_script, monkeypatch):
+def test_the_soak_reports_a_broken_step(tmp_path, capsys, command_of, monkeypatch):
     # A step kernel that lets one cell of the belief go NaN: the soak must say so and exit 1.
     real = envs.sim.run_step
 
@@ -54,7 +54,7 @@ def test_the_soak_reports_a_broken_step(tmp_path, capsys, load_script, monkeypat
 
     monkeypatch.setattr("envs.env.run_step", broken)
     path = tmp_path / "soak.json"
-    code = load_script("soak").main(
+    code = command_of("soak").main(
         ["--ids", "exactmap/Explore-v0", "--steps", "50", "--modes", "random", "--json", str(path), "--no-progress"]
     )
     out = capsys.readouterr().out
@@ -64,8 +64,8 @@ def test_the_soak_reports_a_broken_step(tmp_path, capsys, load_script, monkeypat
     assert "non-finite" in entry["first_violations"][0] and "non-finite" in out
 
 
-def test_the_soak_refuses_bad_arguments(load_script, capsys, tmp_path):
-    soak = load_script("soak")
+def test_the_soak_refuses_bad_arguments(command_of, capsys, tmp_path):
+    soak = command_of("soak")
     for argv in (["--ids", "exactmap/Nope-v0"], ["--modes", "fast"], ["--steps", "0"], ["--steps-for", "x=3"]):
         try:
             soak.main(argv)

@@ -11,13 +11,14 @@ import pytest
 
 import envs  # noqa: F401
 from agents import SB3Agent
+from agents.rl.config import TrainConfig
 from agents.rl.training import default_torch_threads, latest_checkpoint, read_learning_curve
 
 TINY = ["--n-envs", "2", "--eval-every", "128", "--eval-episodes", "1", "--checkpoint-every", "128", "--no-progress"]
 
 
-def test_train_saves_resumes_and_the_model_acts(load_script, tmp_path, monkeypatch):
-    train = load_script("train")
+def test_train_saves_resumes_and_the_model_acts(command_of, tmp_path, monkeypatch):
+    train = command_of("train")
     out = tmp_path / "run"
     env_kwargs = json.dumps({"max_steps": 40})
     args = ["--steps", "256", "--out", str(out), "--env-kwargs", env_kwargs, *TINY]
@@ -30,6 +31,10 @@ def test_train_saves_resumes_and_the_model_acts(load_script, tmp_path, monkeypat
     assert threads == (default_torch_threads("native"), os.cpu_count())
     assert latest_checkpoint(out)[1] == 256
     assert read_learning_curve(out)["timesteps"].tolist() == [128.0, 256.0]
+    # config.json holds the config the command line became, and the folder reads back into it.
+    recorded = TrainConfig.from_run(out)
+    assert recorded == TrainConfig(out=out, total_steps=256, n_envs=2, env_kwargs={"max_steps": 40}, eval_every=128,
+                                   eval_episodes=1, checkpoint_every=128, command=config["command"])  # fmt: skip
 
     # Pretend the run stopped after its first checkpoint, then resume it to a larger budget.
     (out / "checkpoints" / "model_256_steps.zip").unlink()
@@ -46,8 +51,8 @@ def test_train_saves_resumes_and_the_model_acts(load_script, tmp_path, monkeypat
     assert agent.act(obs, info) in (0, 1, 2)
 
 
-def test_train_refuses_to_overwrite_or_to_resume_other_settings(load_script, tmp_path):
-    train = load_script("train")
+def test_train_refuses_to_overwrite_or_to_resume_other_settings(command_of, tmp_path):
+    train = command_of("train")
     out = tmp_path / "run"
     args = ["--steps", "128", "--out", str(out), "--env-kwargs", '{"max_steps": 20}', *TINY]
     assert train.main(args) == 0
@@ -60,8 +65,8 @@ def test_train_refuses_to_overwrite_or_to_resume_other_settings(load_script, tmp
     assert np.isfinite(read_learning_curve(out)["mean_return"]).all()
 
 
-def test_dqn_resumes_with_its_replay_buffer(load_script, tmp_path):
-    train = load_script("train")
+def test_dqn_resumes_with_its_replay_buffer(command_of, tmp_path):
+    train = command_of("train")
     out = tmp_path / "dqn"
     args = ["--algo", "dqn", "--out", str(out), "--env-kwargs", '{"max_steps": 30}', *TINY]
     assert train.main(["--steps", "256", *args]) == 0
@@ -77,8 +82,8 @@ def test_dqn_resumes_with_its_replay_buffer(load_script, tmp_path):
     assert agent.model.num_timesteps == 384
 
 
-def test_crop_kwargs_reach_the_model_its_config_and_the_agent(load_script, tmp_path, capsys):
-    train = load_script("train")
+def test_crop_kwargs_reach_the_model_its_config_and_the_agent(command_of, tmp_path, capsys):
+    train = command_of("train")
     out = tmp_path / "run"
     crop = ["--crop-kwargs", '{"overview": 3}']
     args = ["--steps", "128", "--out", str(out), "--env-kwargs", '{"max_steps": 20}', *crop, *TINY]
@@ -107,8 +112,8 @@ def test_crop_kwargs_reach_the_model_its_config_and_the_agent(load_script, tmp_p
         ('{"size": 12}', "size must be >= 36"),
     ],
 )
-def test_bad_crop_kwargs_are_refused_by_name_before_any_file(load_script, tmp_path, capsys, crop, message):
-    train = load_script("train")
+def test_bad_crop_kwargs_are_refused_by_name_before_any_file(command_of, tmp_path, capsys, crop, message):
+    train = command_of("train")
     out = tmp_path / "run"
     with pytest.raises(SystemExit):
         train.main(["--steps", "128", "--out", str(out), "--crop-kwargs", crop, *TINY])
@@ -116,8 +121,8 @@ def test_bad_crop_kwargs_are_refused_by_name_before_any_file(load_script, tmp_pa
     assert not out.exists()
 
 
-def test_the_view_algorithm_refuses_crop_kwargs(load_script, tmp_path, capsys):
-    train = load_script("train")
+def test_the_view_algorithm_refuses_crop_kwargs(command_of, tmp_path, capsys):
+    train = command_of("train")
     args = ["--env", "exactmap/ExploreViews-v0", "--algo", "maskable-ppo", "--steps", "16"]
     with pytest.raises(SystemExit):
         train.main([*args, "--out", str(tmp_path / "run"), "--crop-kwargs", '{"overview": 4}', *TINY])

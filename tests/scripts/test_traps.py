@@ -16,8 +16,8 @@ README = Path(__file__).resolve().parents[2] / "README.md"
 TINY = ["--n-envs", "2", "--eval-every", "100000", "--checkpoint-every", "100000", "--env-kwargs", '{"max_steps": 20}']
 
 
-def test_a_session_shorter_than_a_rollout_leaves_a_checkpoint_and_resume_says_which(load_script, tmp_path, capsys):
-    train = load_script("train")
+def test_a_session_shorter_than_a_rollout_leaves_a_checkpoint_and_resume_says_which(command_of, tmp_path, capsys):
+    train = command_of("train")
     out = tmp_path / "run"
     # 100 steps, far below the checkpoint interval and one rollout (128 x 2): still a checkpoint.
     assert train.main(["--steps", "100", "--out", str(out), "--no-progress", *TINY]) == 0
@@ -31,8 +31,8 @@ def test_a_session_shorter_than_a_rollout_leaves_a_checkpoint_and_resume_says_wh
     assert latest_checkpoint(out)[1] == 512
 
 
-def test_resume_to_a_total_already_trained_is_refused_and_changes_nothing(load_script, tmp_path, capsys):
-    train = load_script("train")
+def test_resume_to_a_total_already_trained_is_refused_and_changes_nothing(command_of, tmp_path, capsys):
+    train = command_of("train")
     out = tmp_path / "run"
     assert train.main(["--steps", "256", "--out", str(out), "--no-progress", *TINY]) == 0
     config = (out / "config.json").read_bytes()
@@ -44,8 +44,8 @@ def test_resume_to_a_total_already_trained_is_refused_and_changes_nothing(load_s
     assert json.loads(config)["total_steps"] == 256
 
 
-def test_bad_env_settings_in_train_leave_no_run_behind(load_script, tmp_path, capsys):
-    train = load_script("train")
+def test_bad_env_settings_in_train_leave_no_run_behind(command_of, tmp_path, capsys):
+    train = command_of("train")
     out = tmp_path / "run"
     with pytest.raises(SystemExit):
         train.main(
@@ -55,8 +55,8 @@ def test_bad_env_settings_in_train_leave_no_run_behind(load_script, tmp_path, ca
     assert not out.exists()  # so the corrected command is not refused as "already holds a run"
 
 
-def test_a_refused_evaluation_leaves_the_folder_as_it_was(load_script, tmp_path, capsys):
-    evaluate_script = load_script("evaluate")
+def test_a_refused_evaluation_leaves_the_folder_as_it_was(command_of, tmp_path, capsys):
+    evaluate_script = command_of("evaluate")
     out = tmp_path / "eval"
     # The shipped PPO model acts in Discrete(3), this env in a Box: refused when the agent is built.
     with pytest.raises(SystemExit):
@@ -110,9 +110,9 @@ def test_run_json_is_written_with_the_first_episode(tmp_path, monkeypatch):
         ("regenerate_docs", ["(default: False)"]),
     ],
 )
-def test_every_option_of_every_script_shows_its_default(script, defaults, load_script, capsys):
+def test_every_option_of_every_script_shows_its_default(script, defaults, command_of, capsys):
     with pytest.raises(SystemExit):
-        load_script(script).main(["--help"])
+        command_of(script).main(["--help"])
     text = capsys.readouterr().out
     flat = " ".join(text.split())  # argparse wraps long entries
     for default in defaults:
