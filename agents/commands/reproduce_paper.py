@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.cli.arguments import ArgumentParser, HelpFormatter, output_folder
-from agents.common.configs import RunConfig
+from agents.common.configs import RunConfig, as_path
 from agents.common.interrupt import interruptible
 
 __all__ = ["PaperConfig", "build_parser", "main", "report", "run"]
@@ -236,6 +236,13 @@ class PaperConfig(RunConfig):
     seed: int = 0
 
     WHAT = "reproduction setting(s)"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "out", as_path(self.out, "out"))
+        if not isinstance(self.quick, bool):
+            raise ValueError(f"quick must be True or False, got {self.quick!r}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
+            raise ValueError(f"seed must be an integer, got {self.seed!r}")
 
 
 def build_parser() -> ArgumentParser:

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.cli.arguments import ArgumentParser, HelpFormatter, input_folder, output_file, positive_int
-from agents.common.configs import RunConfig
+from agents.common.configs import RunConfig, as_path, check_choice, check_positive
 from agents.common.interrupt import interruptible
 from agents.registry import AGENTS
 
@@ -72,6 +72,10 @@ def steps_for(text: str) -> tuple[str, int]:
     return env_id, positive_int(n)
 
 
+#: The agents a planner run may use.
+PLANNER_AGENTS = sorted(set(AGENTS) - {"random", "ppo"})
+
+
 @dataclass(frozen=True)
 class SoakConfig(RunConfig):
     """The settings of a soak (every default defined here once; ``scripts/soak.py`` shows them).
@@ -105,9 +109,27 @@ class SoakConfig(RunConfig):
 
     WHAT = "soak setting(s)"
 
-
-#: The agents a planner run may use.
-PLANNER_AGENTS = sorted(set(AGENTS) - {"random", "ppo"})
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__  # frozen: the normalised values are set once, here
+        for name in ("ids", "modes"):
+            value = getattr(self, name)
+            if value is not None:
+                if not isinstance(value, (list, tuple)) or not value:
+                    raise ValueError(f"{name} must be a non-empty list of names or None, got {value!r}")
+                set_(self, name, tuple(value))
+        for name in ("map_dir", "json_path"):
+            if getattr(self, name) is not None:
+                set_(self, name, as_path(getattr(self, name), name))
+        for name in ("steps", "num_envs"):
+            check_positive(getattr(self, name), name)
+        for name in ("planner_steps", "threads"):
+            check_positive(getattr(self, name), name, optional=True)
+        if not isinstance(self.steps_for, dict):
+            raise TypeError(f"steps_for must be a dict of env id -> steps, got {type(self.steps_for).__name__}")
+        set_(self, "steps_for", dict(self.steps_for))
+        for env_id, steps in self.steps_for.items():
+            check_positive(steps, f"steps_for[{env_id!r}]")
+        check_choice(self.agent, "agent", PLANNER_AGENTS)
 
 
 def build_parser() -> ArgumentParser:
