@@ -41,7 +41,7 @@ def parallel_capacity(n: int, processes: int) -> float:
         procs = [ctx.Process(target=_spin, args=(n, start, out)) for _ in range(k)]
         for p in procs:
             p.start()
-        time.sleep(1.0)  # every process is up and waiting (spawn imports this script)
+        time.sleep(1.0)  # every process is up and waiting (spawn imports this module)
         start.set()
         times = [out.get() for _ in procs]
         for p in procs:

@@ -97,7 +97,7 @@ def run(quick: bool, parallel: bool = True) -> dict:
     settings = {kind: [default] if quick else sorted({default, (1, 1), (2, 2)}) for kind, default in defaults.items()}
 
     def ppo_fps(vec_kind: str, rollout: int, upd: int, frozen: bool = False) -> float:
-        if quick:  # the smoke test: in this process (a script loaded by path cannot be spawned)
+        if quick:  # the smoke test: in this process (a fresh one per figure takes seconds to start)
             return time_ppo(vec_kind, rollout, ppo_steps, 32, frozen, upd)
         return time_ppo_fresh(vec_kind, rollout, ppo_steps, None, upd, frozen)
 
