@@ -89,9 +89,12 @@ def transfer_sizes() -> dict:
     """Bytes that travel (pickled, as Ray and the local pipes send them): an evaluation's spec, one
     episode's task and outcome (no frame: only episode 0 sends one), and one step of an actor of
     RayVecEnv with 4 envs (its actions down, its observations, rewards, dones and infos up)."""
+    import gymnasium as gym
+
     from agents.parallel.spec import EvalSpec, WorkerState
     from agents.rl.crop import CROP_KWARGS
-    from agents.rl.ray_vec_env import _EnvActor
+    from agents.rl.vec_env import SB3VecEnvAdapter
+    from envs import EgocentricCropVector
 
     spec = EvalSpec(EVAL_RUN["env_id"], {}, ("frontier",), 0, None, None, {}, 1)
     state = WorkerState(spec, check_files=False)
@@ -99,11 +102,16 @@ def transfer_sizes() -> dict:
     assert outcome.result is not None, outcome.error
     frame = state.run("frontier", 0).frame
     state.close()
-    actor = _EnvActor(EVAL_RUN["env_id"], 4, {}, CROP_KWARGS)
-    actor.reset([0, 1, 2, 3], [{}] * 4)
+    # What an actor of RayVecEnv steps (agents.rl.ray_vec_env): a cropped native batch behind the SB3
+    # adapter, seeded 0-3; it sends up the step's observations, rewards, dones, infos and reset infos.
+    venv = SB3VecEnvAdapter(EgocentricCropVector(gym.make_vec(EVAL_RUN["env_id"], num_envs=4), **CROP_KWARGS))
+    venv.seed(0)
+    venv.set_options([{}] * 4)
+    venv.reset()
     actions = np.zeros(4, dtype=np.int64)
-    step = actor.step(actions)
-    actor.venv.close()
+    obs, rewards, dones, infos = venv.step(actions)
+    step = (obs, rewards, dones, infos, venv.reset_infos)
+    venv.close()
     return {
         "spec_bytes": len(pickle.dumps(spec)),
         "task_bytes": len(pickle.dumps(("frontier", 1))),
