@@ -182,6 +182,7 @@ def _config_record(cfg: EvalConfig) -> dict[str, Any]:
     """The config's fields for ``run.json``: settings that JSON cannot hold (a ``GridMap``) by their
     description (:func:`agents.common.records.describe_settings`), which does not read back into a map."""
     record = cfg.to_dict()
+    del record["out"]  # the folder the record lies in: from_run reads it from there (a moved folder still reads)
     try:
         json.dumps(record["env_kwargs"])
     except TypeError:

@@ -4,6 +4,7 @@ and the comparison of two results folders (every file byte for byte, apart from 
 from __future__ import annotations
 
 import filecmp
+import json
 import os
 import signal
 import threading
@@ -74,6 +75,13 @@ def assert_same_results(a: Path, b: Path) -> None:
     assert not [f for f in files if ".tmp" in f.name]
     for f in files:
         if f.name in ("episodes.csv", "summary.md"):  # summary.md: summary.csv's numbers, timings among them
+            continue
+        if f.name == "run.json":  # its config records how the run ran: the workers and the backend
+            how = ("workers", "backend", "ray_address")
+            records = [json.loads((d / f).read_text()) for d in (a, b)]
+            for record in records:
+                record["config"] = {k: v for k, v in record["config"].items() if k not in how}
+            assert records[0] == records[1]
             continue
         if f.name == "summary.csv":
             untimed = [[x for x in (d / f).read_text().splitlines() if "decision_ms" not in x] for d in (a, b)]
