@@ -1,9 +1,10 @@
 """Compare exploration policies on the same seeded episodes: the main job of exactmap.
 
-    python scripts/evaluate.py [--env exactmap/Explore-v0] [--agents random,frontier,infogain,ppo]
-                               [--episodes 20] [--seed 0] [--out results/default]
+    python scripts/evaluate.py [--env ID] [--agents A,B,...] [--episodes N] [--seed S] [--out DIR]
                                [--map FILE | --map-dir DIR] [--pixel-m M] [--env-kwargs JSON]
                                [--ppo-model RUN_DIR] [--views-model RUN_DIR]
+
+Every default is :class:`agents.evaluation.config.EvalConfig`'s (``--help`` shows them).
 
 With no arguments it runs the default comparison (four agents, 20 episodes of Explore-v0, about
 two minutes here) into ``results/default``. It writes ``episodes.csv`` (one row per agent and

@@ -1,13 +1,15 @@
 """Train a Stable-Baselines3 baseline on an exactmap env.
 
-    python scripts/train.py [--env exactmap/Explore-v0] [--algo ppo|dqn|maskable-ppo] [--steps 300000]
-                            [--hyperparams YAML] [--n-envs 8] [--seed 0] [--out runs/ppo] [--resume]
-                            [--checkpoint-every 50000] [--eval-every 20000] [--eval-episodes 8]
+    python scripts/train.py [--env ID] [--algo ppo|dqn|maskable-ppo] [--steps N]
+                            [--hyperparams YAML] [--n-envs N] [--seed S] [--out DIR] [--resume]
+                            [--checkpoint-every N] [--eval-every N] [--eval-episodes N]
                             [--map FILE | --map-dir DIR] [--pixel-m M] [--env-kwargs JSON] [--crop-kwargs JSON]
                             [--tensorboard DIR] [--vec native|dummy] [--torch-threads N]
                             [--backend local|ray] [--env-workers A] [--envs-per-worker B] [--ray-address ADDR]
                             [--teacher-episodes N] [--teacher-workers W] [--teacher-epochs E]
                             [--teacher-noise {sampled,none}]
+
+Every default is :class:`agents.rl.config.TrainConfig`'s (``--help`` shows them).
 
 Writes the run folder described in :mod:`agents.rl.training` (config, checkpoints, evaluations,
 learning curve, final model) and a plot of the learning curve. ``--resume`` continues an
@@ -43,12 +45,12 @@ from agents.cli.arguments import (
     say,
 )
 from agents.common.interrupt import interruptible
-from agents.rl.config import ALGORITHM_NAMES, NOISE_KINDS, TrainConfig
+from agents.rl.config import ALGORITHM_NAMES, NOISE_KINDS, VEC_KINDS, TrainConfig
 
 __all__ = ["build_parser", "config_from_args", "main", "ray_layout", "run"]
 
 #: The ways ``--vec`` batches the envs of ``--backend local`` (``ray`` is ``--backend ray``'s).
-LOCAL_VEC_KINDS = ("native", "dummy")
+LOCAL_VEC_KINDS = tuple(kind for kind in VEC_KINDS if kind != "ray")
 
 
 def ray_layout(parser: ArgumentParser, args: Any, n_envs: int | None) -> tuple[int, int]:
@@ -125,7 +127,7 @@ def build_parser() -> ArgumentParser:
         type=json_object,
         default=default("crop_kwargs"),
         help="ppo and dqn: JSON settings of the crop the model sees, over the default "
-        '{"size": 48, "rotate": true, "trail": true}, e.g. \'{"overview": 4}\' adds coarse layers of 4 x 4 cells a '
+        "(agents.rl.crop.CROP_KWARGS), e.g. '{\"overview\": 4}' adds coarse layers of 4 x 4 cells a "
         "pixel (envs.EgocentricCrop)",
     )
     parser.add_argument(
@@ -175,8 +177,9 @@ def build_parser() -> ArgumentParser:
         "--teacher-noise",
         choices=list(NOISE_KINDS),
         default=default("teacher_noise"),
-        help="the teacher's rollouts' readings: sampled from the sensor (4 rollouts per slot) or none, "
-        "the true ranges (1 rollout per slot, 4x cheaper); the episodes themselves stay noisy",
+        help="the teacher's rollouts' readings: sampled from the sensor (the teacher's rollouts per slot, "
+        "agents.rl.views_teacher.TEACHER_DEFAULTS) or none, the true ranges (1 rollout per slot); the episodes "
+        "themselves stay noisy",
     )
     cluster = parser.add_argument_group("env workers on Ray (README: Parallel and distributed evaluation)")
     cluster.add_argument(
