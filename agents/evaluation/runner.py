@@ -13,7 +13,9 @@ rows still pending, a process killed outright loses at most that second's rows, 
 rerun repeats); a rerun of the same command skips what is there. The episodes may run in this
 process, in local worker processes or as Ray tasks (:func:`evaluate`'s ``workers`` and ``backend``;
 :mod:`agents.parallel.spec`), with the same results.
-``run.json`` (the settings, :mod:`agents.common.records`) is written with the first finished episode, so
+``run.json`` (the settings, :mod:`agents.common.records`, and under ``"config"`` the
+:class:`~agents.evaluation.config.EvalConfig`, read back by :meth:`~agents.evaluation.config.EvalConfig.from_run`)
+is written with the first finished episode, so
 a run refused before it (bad settings, a model that does not fit the env) leaves the folder as it was.
 """
 

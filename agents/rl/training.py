@@ -2,7 +2,9 @@
 
 A run folder holds:
 
-- ``config.json``: env id and settings, algorithm, hyperparameters, crop, seed, total steps;
+- ``config.json``: env id and settings, algorithm, hyperparameters, crop, seed, total steps, and
+  under ``"config"`` the :class:`~agents.rl.config.TrainConfig` of the session (read back by
+  :meth:`~agents.rl.config.TrainConfig.from_run`);
 - ``checkpoints/model_<steps>_steps.zip``: periodic checkpoints and one at the end of every session,
   even one shorter than a rollout or stopped by Ctrl-C or SIGTERM (``resume=True`` continues from
   the newest complete one; DQN's replay buffer is saved beside it, before the model). A PPO
