@@ -132,3 +132,16 @@ def test_a_train_command_line_becomes_its_config(tmp_path):
     config = train_command.config_from_args(parser, args, "python scripts/train.py ...")
     assert config == TrainConfig(out=tmp_path / "r", n_envs=2, env_kwargs={"max_steps": 9}, command=config.command)
     assert config.total_steps == TrainConfig.default("total_steps")  # no --steps: the config's default
+
+
+def test_train_takes_a_config_and_its_folder_reads_back_into_it(tmp_path):
+    config = TrainConfig(out=tmp_path / "run", total_steps=128, n_envs=2, env_kwargs={"max_steps": 20},
+                         checkpoint_every=128, eval_every=128, eval_episodes=1)  # fmt: skip
+    assert train(config, progress=False, log=None) == tmp_path / "run" / "model.zip"
+    assert TrainConfig.from_run(tmp_path / "run") == config
+    record = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert "out" not in record["config"]  # the folder is where the record lies (a moved folder still reads)
+    with pytest.raises(FileExistsError):
+        train(config, progress=False, log=None)  # the folder holds a run: resume=True continues it
+    # PPO trains whole rollouts (128 steps x 2 envs): the first session reached 256 steps.
+    assert train(config.replace(total_steps=512, resume=True), progress=False, log=None).is_file()
