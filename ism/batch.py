@@ -4,7 +4,7 @@
 scratch; :func:`update_scan_batch` updates every grid with its own scan, the grids in parallel
 over numba's threads. Each grid goes through the same kernel as :func:`ism.update_scan`, so a
 batch update equals N single updates bit for bit. :func:`scan_slot` is that per-grid step; the
-env simulation (:mod:`envs.sim`) calls it inside its own batched step.
+env simulation (:mod:`envs.core.step`) calls it inside its own batched step.
 """
 
 from __future__ import annotations
