@@ -31,8 +31,6 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from ism.files import write_text_atomic
-
 __all__ = [
     "MAX_CONFIG_BYTES",
     "MAX_MODEL_BYTES",
@@ -93,6 +91,9 @@ def ship_model(run_dir: str | Path, name: str, models_dir: str | Path = MODELS_D
     :param name: the shipped folder's name: letters, digits, ``-`` and ``_``.
     :return: the shipped folder.
     """
+    # Deferred for start-up time: the registry, and so every script's --help, reads this module.
+    from ism.files import write_text_atomic
+
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_" for c in name):
         raise ValueError(f"name must be letters, digits, '-' and '_', got {name!r}")
     run = Path(run_dir)
