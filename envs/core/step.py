@@ -29,6 +29,7 @@ from envs.robot import MAX_CHORD_RAD, move_kernel
 from ism.batch import scan_slot
 from ism.raycast import cast_scan
 from ism.sampling import sample_into
+from ism.scratch import SCRATCH_ORDER
 from ism.sensor import BeamModel, SensorParams, _normalize_readings
 
 __all__ = [
@@ -105,15 +106,11 @@ class SlotArrays(NamedTuple):
     readings_m: np.ndarray
 
 
-#: The scratch arrays of :meth:`ism.GridBatch.scratch`, in the order it returns them (that of
-#: :func:`ism.batch.scan_slot`'s arguments).
-_GRID_SCRATCH = ("ratio", "expo", "delta", "weight", "mark", "touched", "before")
-
-
 class BeliefArrays(NamedTuple):
     """The beliefs of an :class:`ism.GridBatch` as :func:`ism.batch.scan_slot` takes them: the
     probabilities, flat ``(N, cells)``; the clamps and the prior beyond the grid, ``(N,)``; the
-    update method's scratch, ``(N, cells)`` (``(N, 0)`` where the method needs none)."""
+    update method's scratch, ``(N, cells)`` (``(N, 0)`` where the method needs none), named as
+    :data:`ism.scratch.SCRATCH_ORDER` names what :meth:`ism.GridBatch.scratch` returns."""
 
     prob: np.ndarray
     p_min: np.ndarray
@@ -476,7 +473,7 @@ class Workspace:
         if self._args is None or of[0] is not state or of[1] is not state.grids or of[2] != method:
             g = state.grids
             arrays = SlotArrays(**{name: getattr(state, name) for name in SlotArrays._fields})
-            scratch_of_method = dict(zip(_GRID_SCRATCH, g.scratch(method), strict=True))
+            scratch_of_method = dict(zip(SCRATCH_ORDER, g.scratch(method), strict=True))
             beliefs = BeliefArrays(
                 prob=g.prob.reshape(g.n, -1),
                 p_min=g.p_min,

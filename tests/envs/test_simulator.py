@@ -29,6 +29,7 @@ from envs.core import (
 )
 from ism import OccupancyGrid
 from ism.batch import scan_slot
+from ism.scratch import SCRATCH_ORDER
 
 N = 3
 
@@ -146,6 +147,7 @@ def test_the_kernel_arguments_are_filled_by_name():
     # The scratch keeps the names of scan_slot's arguments, in its order (GridBatch.scratch's).
     params = list(inspect.signature(scan_slot.py_func).parameters)
     assert params[-len(BeliefArrays._fields) + 3 :] == list(BeliefArrays._fields[3:])
+    assert BeliefArrays._fields[4:] == SCRATCH_ORDER
     assert set(SlotArrays._fields) <= {f for f in EpisodeState.__dataclass_fields__}
 
 
