@@ -1,7 +1,7 @@
 """The old path of the episode state, now :mod:`envs.core.state`.
 
-An alias, kept while the README still cites ``envs.state.EpisodeState``; new code imports
-:mod:`envs.core`. Delete this module once the README follows.
+An alias, kept while docs/vector-env.md still cites ``envs.state.EpisodeState``; new code imports
+:mod:`envs.core`. Delete this module once that page follows.
 """
 
 from envs.core.state import METRIC_FIELDS, EpisodeState
