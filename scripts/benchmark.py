@@ -43,8 +43,8 @@ from agents.planning.frontier import FrontierAgent
 from agents.planning.infogain import InfoGainAgent
 from agents.rl.sb3 import DEFAULT_HYPERPARAMS, make_model, make_training_vec_env
 from agents.rl.training import TorchThreadsByPhase, default_torch_threads, update_torch_threads
-from envs.robot import move_kernel
 from envs.core.step import STEP, StepParams, step_slots, step_slots_parallel
+from envs.robot import move_kernel
 from envs.unwrapped import base_env
 from envs.vector import ActiveMappingVectorEnv
 from ism.batch import scan_slot
