@@ -30,6 +30,7 @@ def test_there_are_examples():
     assert len(EXAMPLES) >= 7
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("example", EXAMPLES, ids=[path.stem for path in EXAMPLES])
 def test_example_prints_its_expected_output(example, tmp_path):
     # Run as a user would (python docs/examples/NAME.py), on this checkout's packages.

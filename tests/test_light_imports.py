@@ -33,6 +33,7 @@ def test_the_public_planner_names_load_no_heavy_module():
     assert loaded_after(code) == []
 
 
+@pytest.mark.slow
 def test_a_learned_agent_name_loads_torch_when_asked_for():
     assert "torch" in loaded_after("import agents\nagents.SB3Agent")
 

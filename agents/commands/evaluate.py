@@ -1,5 +1,7 @@
 """Compare exploration policies on the same seeded episodes: the main job of exactmap.
 
+Usage::
+
     python scripts/evaluate.py [--env ID] [--agents A,B,...] [--episodes N] [--seed S] [--out DIR]
                                [--map FILE | --map-dir DIR] [--pixel-m M] [--env-kwargs JSON]
                                [--ppo-model RUN_DIR] [--views-model RUN_DIR]

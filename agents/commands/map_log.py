@@ -1,5 +1,7 @@
 """Build occupancy maps from a CARMEN laser log or a ROS bag with one or more scan-update methods.
 
+Usage::
+
     python scripts/map_log.py LOG [--ism exact,logodds] [--resolution-m 0.05] [--out DIR]
                               [--heldout-every K] [--json PATH] [--no-return auto] [--calibrate]
     python scripts/map_log.py BAG --scan-topic /scan --odom-topic /odom [...]

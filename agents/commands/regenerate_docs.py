@@ -1,5 +1,7 @@
 """Regenerate the figures and tables under docs/ that the README shows (a separate step on purpose).
 
+Usage::
+
     python scripts/regenerate_docs.py [--only paper,logs,default,explore-v0,dungeon,views] [--workers N] [--dry-run]
 
 The README's own commands write into ``results/``; this script is the one place that writes into

@@ -1,5 +1,7 @@
 """Reproduce the experiments of Kaufman et al. (ACC 2016) and write a report beside the paper's figures.
 
+Usage::
+
     python scripts/reproduce_paper.py [--out DIR] [--quick] [--seed S]
 
 Writes ``DIR/report.md``, ``DIR/summary.json`` and the figures ``entropy.png`` (the paper's

@@ -1,5 +1,7 @@
 """Soak every registered env: long runs that check the env's invariants at every step.
 
+Usage::
+
     python scripts/soak.py [--ids exactmap/Explore-v0,...] [--steps 100000] [--steps-for ID=N ...]
                            [--planner-steps N] [--modes random,planner,vector] [--num-envs 16] [--threads N]
                            [--agent frontier] [--seed 0] [--map-dir DIR] [--json soak.json]

@@ -1,5 +1,7 @@
 """Train a Stable-Baselines3 baseline on an exactmap env.
 
+Usage::
+
     python scripts/train.py [--env ID] [--algo ppo|dqn|maskable-ppo] [--steps N]
                             [--hyperparams YAML] [--n-envs N] [--seed S] [--out DIR] [--resume]
                             [--checkpoint-every N] [--eval-every N] [--eval-episodes N]

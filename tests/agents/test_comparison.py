@@ -38,6 +38,7 @@ def random_rows() -> list[dict]:
     [FrontierAgent, lambda env: InfoGainAgent(env, n_candidates=25), lambda env: make_agent("ppo-views", env)],
     ids=["frontier", "infogain", "ppo-views"],
 )
+@pytest.mark.slow
 def test_planners_and_the_view_agent_beat_random(random_rows, build):
     rows = results(build)
     coverage = [a["coverage"] - b["coverage"] for a, b in zip(rows, random_rows)]

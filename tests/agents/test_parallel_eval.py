@@ -33,6 +33,7 @@ def serial(serial_case) -> Path:
     return serial_case
 
 
+@pytest.mark.slow
 def test_two_workers_give_the_serial_results(serial, tmp_path):
     run_case(tmp_path / "w2", workers=2)
     assert_same_results(serial, tmp_path / "w2")
@@ -41,6 +42,7 @@ def test_two_workers_give_the_serial_results(serial, tmp_path):
     assert [(r["agent"], r["episode"]) for r in rows] == expected
 
 
+@pytest.mark.slow
 def test_a_killed_worker_costs_a_retry_of_its_episode_only(serial, tmp_path):
     messages: list[str] = []
     # A worker holds a task from the moment it exists (agents.parallel.processes), so this kill lands mid-task.
@@ -78,6 +80,7 @@ def test_the_script_lists_the_failures_and_exits_non_zero(tmp_path, capsys):
     assert (out / "summary.csv").is_file()  # the report of the episodes that ran
 
 
+@pytest.mark.slow
 def test_an_interrupted_parallel_run_resumes_to_the_same_results(serial, tmp_path):
     out = tmp_path / "stopped"
     command = [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--agents", ",".join(CASE["agents"]),

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 ray = pytest.importorskip("ray")
-pytestmark = pytest.mark.ray
+pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
 import agents.commands.train as train_command  # noqa: E402
 from agents.common.raycluster import ray_session  # noqa: E402

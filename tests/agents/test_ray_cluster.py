@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("ray")
-pytestmark = pytest.mark.ray
+pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
 from ray.cluster_utils import Cluster  # noqa: E402
 

@@ -226,6 +226,7 @@ PLANNERS = {
     planner=st.sampled_from(sorted(PLANNERS)),
     seed=st.integers(0, 10**6),
 )
+@pytest.mark.slow
 def test_planner_episodes_end_terminated_or_done_never_spinning(source, sensor, continuous, planner, seed):
     kwargs = {"map_source": source, "map_kwargs": {"shape": (32, 32)}, "continuous": continuous, "max_steps": 250}
     if sensor == "kinect":

@@ -193,6 +193,7 @@ def fresh_model():
     return make_views_model(venv, seed=0, **FAST)
 
 
+@pytest.mark.slow
 def test_the_fit_learns_a_choice_it_is_shown(leftmost_decisions):
     model = fresh_model()
     start = fit_to_teacher(model, leftmost_decisions, epochs=1, tau=0.05, holdout=0)
@@ -232,6 +233,7 @@ def test_gain_over_greedy_counts_an_untried_slot_as_the_worst_tried():
     assert gain_over_greedy(values, np.array([0, 0])) == 0.0
 
 
+@pytest.mark.slow
 def test_train_fits_to_the_teacher_before_ppo_and_resumes_after_it(tmp_path):
     run = tmp_path / "run"
     common = short_run(TINY, teacher_episodes=2, teacher_epochs=2)
@@ -274,6 +276,7 @@ def test_train_refuses_teacher_settings_it_cannot_use(tmp_path, kwargs, message)
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.slow
 def test_train_py_fits_to_the_teacher_alone_with_zero_steps_and_plots_the_fit(tmp_path, capsys):
     from tests.agents.test_views_training import train_main
 
@@ -315,6 +318,7 @@ def test_a_damaged_saved_episode_is_set_aside_and_run_again(tmp_path, damage):
         np.testing.assert_array_equal(first[key], again[key])
 
 
+@pytest.mark.slow
 def test_workers_collect_the_same_episodes(tmp_path):
     seeds = [100_000, 100_001]
     settings = dict(top=2, horizon=1, rollouts=1, decisions=2, progress=False)

@@ -233,14 +233,23 @@ def test_a_full_start_pose_keeps_its_heading_and_a_place_gets_a_drawn_one():
 
 
 def test_two_human_viewers_can_live_side_by_side(monkeypatch):
+    import matplotlib.pyplot as plt
+
     monkeypatch.setenv("MPLBACKEND", "Agg")
     a, b = ActiveMappingEnv(render_mode="human"), ActiveMappingEnv(render_mode="human")
     a.reset(seed=0)
     b.reset(seed=1)
     a.step(0)
     b.step(0)
+    fig_a, fig_b = a._viewer.fig, b._viewer.fig
+    assert fig_a is not fig_b and plt.fignum_exists(fig_a.number) and plt.fignum_exists(fig_b.number)
+    # Each window shows its own env's belief: the two episodes have different maps.
+    shown_a, shown_b = a._viewer.image.get_array(), b._viewer.image.get_array()
+    assert shown_a.shape == shown_b.shape and not np.array_equal(shown_a, shown_b)
     a.close()
+    assert not plt.fignum_exists(fig_a.number) and plt.fignum_exists(fig_b.number)  # closing one keeps the other
     b.close()
+    assert not plt.fignum_exists(fig_b.number)
 
 
 def test_simulate_with_a_noiseless_sensor_reads_the_true_ranges_and_keeps_the_mapping_sensor():

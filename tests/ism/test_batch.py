@@ -45,6 +45,7 @@ SENSORS = {
 CASES = [("exact", 0.1), ("sequential", 0.1)] + [(m, 0.0) for m in ("exact", "sequential", "logodds", "approx")]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("method", "outside_prior"), CASES)
 @pytest.mark.parametrize("sensor_name", sorted(SENSORS))
 def test_a_batch_update_equals_single_updates_bit_for_bit(method, outside_prior, sensor_name):

@@ -15,6 +15,8 @@ from agents.benchmark.steps import ENV_IDS
 from agents.rl.training import default_torch_threads, update_torch_threads
 from ism import METHODS
 
+pytestmark = pytest.mark.slow  # each test runs the benchmark or waits on its quick run
+
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPTS = sorted(p.stem for p in (ROOT / "scripts").glob("*.py"))
 

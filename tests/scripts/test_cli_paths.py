@@ -82,9 +82,13 @@ CASES = {
 
 def test_an_unwritable_folder_exists(tmp_path):
     found = _unwritable_folder(tmp_path)
-    (tmp_path / "locked").chmod(0o755)
-    if found is None:
-        pytest.skip("no folder here refuses writes to this user: the unwritable cases were not tried")
+    try:
+        if found is None:
+            pytest.skip("no folder here refuses writes to this user: the unwritable cases were not tried")
+        # What the path cases call unwritable refuses a new folder, and is the locked one or sysfs.
+        assert found in (tmp_path / "locked", Path("/sys")) and not _writable(found)
+    finally:
+        (tmp_path / "locked").chmod(0o755)
 
 
 def test_every_script_is_covered():

@@ -123,6 +123,7 @@ def test_a_rerun_after_an_interruption_keeps_finished_episodes(command_of, tmp_p
     assert json.loads((out / "run.json").read_text())["settings"]["seed"] == 0
 
 
+@pytest.mark.slow
 def test_views_model_runs_another_view_model_and_a_folder_keeps_to_one(command_of, tmp_path):
     evaluate = command_of("evaluate")
     copy, other = tmp_path / "copy", tmp_path / "other"

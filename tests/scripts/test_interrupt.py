@@ -107,6 +107,7 @@ def uninterrupted(tmp_path_factory) -> list[dict]:
     [(signal.SIGINT, "after the first episode"), (signal.SIGTERM, "before any episode")],
     ids=["SIGINT-after-first-episode", "SIGTERM-before-any-episode"],
 )
+@pytest.mark.slow
 def test_an_interrupted_evaluation_resumes_to_the_same_episodes(signum, point, uninterrupted, command_of, tmp_path):
     out = tmp_path / "eval"
     child = Child("evaluate", [*EVAL, "--out", str(out)], tmp_path)
@@ -151,6 +152,7 @@ NO_EVAL = ["--eval-every", "100000"]  # the subprocess runs: their stops fall ou
 EVALS = ["--eval-every", "256", "--eval-episodes", "1"]
 
 
+@pytest.mark.slow
 def test_a_training_stopped_by_sigint_keeps_a_checkpoint_and_resumes_from_it(command_of, tmp_path, capsys):
     out = tmp_path / "run"
     child = Child("train", [*TRAIN, *NO_EVAL, "--out", str(out)], tmp_path)
@@ -169,6 +171,7 @@ def test_a_training_stopped_by_sigint_keeps_a_checkpoint_and_resumes_from_it(com
     assert latest_checkpoint(out)[1] >= stopped[1] + 256 and (out / "model.zip").is_file()
 
 
+@pytest.mark.slow
 def test_a_training_stopped_by_sigterm_at_its_start_resumes_with_the_command_it_prints(command_of, tmp_path):
     out = tmp_path / "run"
     child = Child("train", [*TRAIN, *NO_EVAL, "--out", str(out)], tmp_path)

@@ -65,6 +65,7 @@ def test_train_refuses_to_overwrite_or_to_resume_other_settings(command_of, tmp_
     assert np.isfinite(read_learning_curve(out)["mean_return"]).all()
 
 
+@pytest.mark.slow
 def test_dqn_resumes_with_its_replay_buffer(command_of, tmp_path):
     train = command_of("train")
     out = tmp_path / "dqn"
