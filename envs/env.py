@@ -187,11 +187,6 @@ class ActiveMappingEnv(SlotView, ShellAttributes, gym.Env):
             raise ValueError(f"action must be two finite numbers in [-1, 1] (linear, angular), got {action!r}")
         return decode_actions(self.config, a[None], 1)
 
-    def _motion(self, action: Any) -> tuple[float, float]:
-        """``(distance_m, turn_rad)`` of one action."""
-        distance, turn = self._decode(action)
-        return float(distance[0]), float(turn[0])
-
     def _obs(self) -> dict[str, np.ndarray]:
         return self.sim.observation(0)
 

@@ -19,20 +19,11 @@ from pathlib import Path
 from typing import Any
 
 from agents.cli.arguments import ArgumentParser, HelpFormatter, output_folder
+from agents.common import figures
 from agents.common.configs import RunConfig, as_path
 from agents.common.interrupt import interruptible
 
 __all__ = ["PaperConfig", "build_parser", "main", "report", "run"]
-
-
-def _pyplot() -> Any:
-    """matplotlib's pyplot on the Agg backend; deferred for start-up time (matplotlib loads in about 0.5 s)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 #: The paper's single-scan entropy changes (bits).
@@ -65,16 +56,11 @@ QUICK_NOTE = (
 
 
 def save_figure(fig: Any, path: Path) -> None:
-    from agents.common.files import write_atomic
-
-    plt = _pyplot()
-    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, bbox_inches="tight"))
-    plt.close(fig)
+    figures.save_figure(fig, path, dpi=110, bbox_inches="tight")
 
 
 def plot_entropy(run, out: Path) -> None:
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    fig, ax = figures.subplots(figsize=(6.4, 3.8))
     for m in run.entropy_bits:
         ax.plot(run.times_s, run.entropy_bits[m], label=LABELS[m], color=COLOURS[m])
     half = len(run.times_s) // 2
@@ -88,8 +74,7 @@ def plot_entropy(run, out: Path) -> None:
 
 
 def plot_error(run, out: Path) -> None:
-    plt = _pyplot()
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))
+    fig, (a, b) = figures.subplots(1, 2, figsize=(10, 3.6))
     for m in run.brier:
         a.plot(run.times_s, run.brier[m], label=LABELS[m], color=COLOURS[m])
         b.plot(run.times_s, run.log_loss_bits[m], label=LABELS[m], color=COLOURS[m])
@@ -108,9 +93,8 @@ def plot_maps(run, out: Path, prior: float) -> None:
     from envs.generators import paper_map
     from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb
 
-    plt = _pyplot()
     truth = paper_map()
-    fig, axes = plt.subplots(1, len(run.grids) + 1, figsize=(2.8 * (len(run.grids) + 1), 3.6))
+    fig, axes = figures.subplots(1, len(run.grids) + 1, figsize=(2.8 * (len(run.grids) + 1), 3.6))
     extent = truth.extent_m
     axes[0].imshow(truth.occupied, origin="lower", cmap="gray_r", extent=extent)
     axes[0].plot(run.poses[:, 0], run.poses[:, 1], color="tab:green", lw=1)
@@ -135,8 +119,7 @@ def plot_maps(run, out: Path, prior: float) -> None:
 def plot_speedup(table: list[dict], out: Path) -> None:
     from ism.paper1d import PAPER_1D
 
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.0, 3.6))
+    fig, ax = figures.subplots(figsize=(6.0, 3.6))
     n = [r["cells"] for r in table]
     ax.semilogy(n, [r["ratio"] for r in table], "o-", label="measured (numba, both compiled)")
     ax.semilogy(n, [r["theory"] for r in table], "k--", label="theory n 2^n / (n+1)")

@@ -28,6 +28,7 @@ from matplotlib.figure import Figure
 from PIL import Image, ImageDraw, ImageFont
 from scipy import stats
 
+from agents.common.figures import save_figure, subplots
 from agents.common.files import write_atomic, write_csv_atomic, write_text_atomic
 from agents.rl.curves import read_learning_curve
 
@@ -158,15 +159,8 @@ def paired_table(rows: list[dict[str, Any]], metric: str = "entropy_auc") -> str
     return "\n".join(lines) + "\n"
 
 
-def _subplots(figsize: tuple[float, float]) -> tuple[Figure, Any]:
-    """A figure and its axes, apart from pyplot: a report draws into files whatever backend the
-    user's session has (``render_mode="human"`` keeps its interactive one), and nothing stays open."""
-    fig = Figure(figsize=figsize)
-    return fig, fig.subplots()
-
-
 def _save_figure(fig: Figure, path: Path) -> None:
-    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110))
+    save_figure(fig, path, dpi=110)
 
 
 def _traces(out: Path, rows: list[dict[str, Any]], agent: str) -> list[dict[str, np.ndarray]]:
@@ -234,8 +228,8 @@ def plot_curves(out: Path, rows: list[dict[str, Any]], agents: list[str], budget
     steps, grid = curves["steps"], curves["path_m"]
     longest, longest_path = steps.size, float(grid[-1])
     colors = mpl.rcParams["axes.prop_cycle"].by_key()["color"]
-    fig_h, ax_h = _subplots((6.4, 4.4))
-    fig_c, ax_c = _subplots((6.4, 4.4))
+    fig_h, ax_h = subplots(figsize=(6.4, 4.4))
+    fig_c, ax_c = subplots(figsize=(6.4, 4.4))
     top = 1.0
     drawn: dict[str, np.ndarray] = {}
     for j, (agent, c) in enumerate(curves["agents"].items()):
@@ -320,7 +314,7 @@ def plot_teacher_fit(run_dir: str | Path) -> Path | None:
     train, held = (np.array([float(r[key] or "nan") for r in rows]) for key in ("train_gain", "holdout_gain"))
     fit_path = path.with_name("fit.json")
     fit = json.loads(fit_path.read_text()) if fit_path.is_file() else {}
-    fig, ax = _subplots((6.4, 4.0))
+    fig, ax = subplots(figsize=(6.4, 4.0))
     ax.axhline(0.0, color="0.3", lw=1, label="the greedy choice (slot 0)")
     if fit.get("teacher_gain") is not None:
         ax.axhline(fit["teacher_gain"], color="C2", ls="--", lw=1, label="the teacher, held-out decisions")
@@ -360,7 +354,7 @@ def plot_learning_curve(run_dir: str | Path) -> Path | None:
     n_eval = config.get("eval_episodes")
     episodes = f"{n_eval} evaluation episodes" if n_eval else "the evaluation episodes"
     t, mean, std = curve["timesteps"], curve["mean_return"], curve["std_return"]
-    fig, ax = _subplots((6.4, 4.0))
+    fig, ax = subplots(figsize=(6.4, 4.0))
     ax.fill_between(t, mean - std, mean + std, alpha=0.25, lw=0, label="± 1 standard deviation over them")
     ax.plot(t, mean, marker="o", ms=3, label=f"mean return of {episodes}")
     handles, labels = ax.get_legend_handles_labels()

@@ -9,6 +9,7 @@ import pytest
 from scipy import ndimage
 
 from envs import ActiveMappingEnv, GridMap, rooms_map
+from envs.core.episodes import decode_actions
 from envs.robot import disk_fits
 from ism import lidar
 
@@ -190,9 +191,14 @@ def test_bad_actions_are_rejected_and_leave_the_state_alone():
 
 def test_continuous_actions_follow_the_documented_velocities():
     env = ActiveMappingEnv(continuous=True, v_min_mps=-0.2, v_max_mps=0.4, omega_max_radps=1.0, dt_s=0.5)
-    assert env._motion(np.array([-1.0, 0.0])) == pytest.approx((-0.1, 0.0))
-    assert env._motion(np.array([1.0, 1.0])) == pytest.approx((0.2, 0.5))
-    assert env._motion(np.array([0.0, -0.5])) == pytest.approx((0.05, -0.25))
+
+    def motion(action):
+        distance, turn = decode_actions(env.config, np.array([action]), 1)
+        return float(distance[0]), float(turn[0])
+
+    assert motion([-1.0, 0.0]) == pytest.approx((-0.1, 0.0))
+    assert motion([1.0, 1.0]) == pytest.approx((0.2, 0.5))
+    assert motion([0.0, -0.5]) == pytest.approx((0.05, -0.25))
 
 
 def test_reset_options_are_checked_and_a_rejected_reset_changes_nothing():
