@@ -28,21 +28,22 @@ __all__ = [
 C = TypeVar("C", bound="RunConfig")
 
 
-def check_count(value: Any, name: str, least: int) -> int:
-    """``value`` as an int of at least ``least``, or a ValueError naming ``name`` (bools refused;
-    numpy integers taken)."""
+def check_count(value: Any, name: str, least: int, what: str | None = None) -> int:
+    """``value`` as an int of at least ``least``, or a ValueError naming ``name`` and what is
+    allowed (bools refused; numpy integers taken).
+
+    The configs' one count check. The library's is :func:`ism._checks.check_positive_int`; this one
+    stays apart because a script's parser reads these classes, and importing ``ism`` loads numba.
+    """
     if not isinstance(value, numbers.Integral) or isinstance(value, bool) or value < least:
-        raise ValueError(f"{name} must be an integer of at least {least}, got {value!r}")
+        raise ValueError(f"{name} must be {what or f'an integer of at least {least}'}, got {value!r}")
     return int(value)
 
 
 def check_positive(value: Any, name: str, optional: bool = False) -> None:
     """Refuse ``value`` unless it is an int >= 1 (or None, when ``optional``), naming ``name``."""
-    if optional and value is None:
-        return
-    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-        what = "a positive integer or None" if optional else "a positive integer"
-        raise ValueError(f"{name} must be {what}, got {value!r}")
+    if not (optional and value is None):
+        check_count(value, name, 1, "a positive integer or None" if optional else "a positive integer")
 
 
 def check_choice(value: Any, name: str, allowed: tuple[str, ...] | list[str]) -> None:

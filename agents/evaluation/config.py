@@ -82,8 +82,7 @@ class EvalConfig(RunConfig):
         if not names or any(a not in AGENTS for a in names) or len(set(names)) != len(names):
             raise ValueError(f"agents must be distinct names from {sorted(AGENTS)}, got {agents}")
         set_(self, "agents", tuple(names))
-        if not isinstance(self.episodes, int) or isinstance(self.episodes, bool) or self.episodes < 1:
-            raise ValueError(f"episodes must be a positive integer, got {self.episodes!r}")
+        check_positive(self.episodes, "episodes")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
         check_optional_mapping(self.env_kwargs, "env_kwargs")
