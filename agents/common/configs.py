@@ -104,6 +104,26 @@ class RunConfig:
         check_keys(data, cls.field_names(), cls.WHAT)
         return cls(**data)
 
+    @classmethod
+    def _from_record(cls: type[C], run_dir: str | Path, file_name: str, maker: str) -> C:
+        """The config recorded under ``"config"`` in ``run_dir/file_name``, ``out`` set to ``run_dir``.
+
+        :param maker: what writes that file (``"evaluate()"``), for the messages.
+        :raises FileNotFoundError: without the file.
+        :raises ValueError: for a file that is not JSON or holds no config record (a run of a release
+            before 0.2).
+        """
+        path = Path(run_dir) / file_name
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} not found: a folder written by {maker} holds one")
+        try:
+            record = json.loads(path.read_text(encoding="utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise ValueError(f"{path} is not valid JSON: {err}") from None
+        if not isinstance(record, dict) or not isinstance(record.get("config"), dict):
+            raise ValueError(f"{path} holds no 'config' record (written by {maker} since 0.2)")
+        return cls.from_dict({**record["config"], "out": Path(run_dir)})
+
     def replace(self: C, **changes: Any) -> C:
         """A copy with ``changes`` (checked as :meth:`from_dict` checks them)."""
         return type(self).from_dict({**self.to_fields(), **changes})

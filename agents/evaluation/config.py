@@ -7,7 +7,6 @@ this module loads no envs, numba or torch. A results folder's ``run.json`` holds
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -116,13 +115,4 @@ class EvalConfig(RunConfig):
         :raises FileNotFoundError: without ``run.json``.
         :raises ValueError: for a ``run.json`` without a config record (a run of a release before it).
         """
-        path = Path(run_dir) / "run.json"
-        if not path.is_file():
-            raise FileNotFoundError(f"{path} not found: a results folder of scripts/evaluate.py holds one")
-        try:
-            record = json.loads(path.read_text(encoding="utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as err:
-            raise ValueError(f"{path} is not valid JSON: {err}") from None
-        if not isinstance(record, dict) or not isinstance(record.get("config"), dict):
-            raise ValueError(f"{path} holds no 'config' record (written by evaluate() since 0.2)")
-        return cls.from_dict({**record["config"], "out": Path(run_dir)})
+        return cls._from_record(run_dir, "run.json", "evaluate()")

@@ -8,7 +8,6 @@ module loads no torch, SB3, numba or envs. A run folder's ``config.json`` holds 
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -148,13 +147,4 @@ class TrainConfig(RunConfig):
         :raises FileNotFoundError: without ``config.json``.
         :raises ValueError: for a ``config.json`` without a config record (a run of a release before it).
         """
-        path = Path(run_dir) / "config.json"
-        if not path.is_file():
-            raise FileNotFoundError(f"{path} not found: a run folder of scripts/train.py holds one")
-        try:
-            record = json.loads(path.read_text(encoding="utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as err:
-            raise ValueError(f"{path} is not valid JSON: {err}") from None
-        if not isinstance(record, dict) or not isinstance(record.get("config"), dict):
-            raise ValueError(f"{path} holds no 'config' record (written by train() since 0.2)")
-        return cls.from_dict({**record["config"], "out": Path(run_dir)})
+        return cls._from_record(run_dir, "config.json", "train()")
