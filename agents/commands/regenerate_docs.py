@@ -8,7 +8,7 @@ The README's own commands write into ``results/``; this script is the one place 
 ``docs/``. Each job runs the README's command into ``results/`` (so an interrupted job resumes:
 evaluations keep their finished episodes), then copies what the README shows into ``docs/``
 (the reports and pictures, not the per-step traces). The logs and the DungeonMaps are read from
-``$EXACTMAP_DATA`` (default ``../shared``). The evaluations take minutes to an hour here.
+``$EXACTMAP_DATA`` (:func:`envs.data.data_dir`). The evaluations take minutes to an hour here.
 """
 
 from __future__ import annotations

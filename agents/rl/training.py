@@ -166,7 +166,7 @@ def default_torch_threads(vec: str) -> int:
     """Torch threads that leave the cores of the batch's numba threads alone.
 
     A small convolution takes 100x longer when one of torch's OpenMP threads shares a core with
-    another busy thread (its barrier waits for the descheduled thread; ``../shared/docs/design.md``).
+    another busy thread (its barrier waits for the descheduled thread; the performance page of the docs).
     The native batch (``vec="native"``) steps on ``numba.get_num_threads()`` threads: the main
     thread, which torch shares, and the pool's workers, which spin for a while after each step.
     Torch gets the main thread's core and the cores beyond the workers', at least one (one on two
