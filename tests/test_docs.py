@@ -124,8 +124,7 @@ def test_api_pages_cover_every_module():
         modules = importlib.import_module(package).__path__
         for info in pkgutil.walk_packages(modules, prefix=f"{package}."):
             if not info.name.rsplit(".", 1)[1].startswith("_"):
-                assert info.name in documented, info.name
-        # The comment at the top lists the modules, for the integrator of the new layout.
+                assert info.name in documented, f"{info.name}: run python docs/_ext/api_pages.py"
         assert page.startswith("% API reference")
 
 
