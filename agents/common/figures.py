@@ -20,6 +20,6 @@ def subplots(*args: Any, **kwargs: Any) -> tuple[Any, Any]:
 
 def save_figure(fig: Any, path: Path, **savefig: Any) -> None:
     """Write ``fig`` to ``path`` atomically (``savefig``'s keywords, e.g. ``dpi``, passed on)."""
-    from agents.common.files import write_atomic
+    from agents.common.files import write_atomic  # deferred for start-up time: it loads ism (numba)
 
     write_atomic(path, lambda tmp: fig.savefig(tmp, **savefig))

@@ -42,6 +42,7 @@ from agents.common.files import write_atomic, write_csv_atomic, write_text_atomi
 from agents.common.interrupt import deferred
 from agents.common.records import comparable, describe_settings
 from agents.evaluation.config import BACKENDS, EvalConfig
+from agents.parallel.processes import run_in_processes
 from agents.parallel.spec import EvalSpec, WorkerState
 from agents.registry import MODEL_KEYS, PPO_AGENTS, SHIPPED_PPO, SHIPPED_VIEWS, VIEWS_AGENTS, model_fingerprint
 from agents.rollout import COLUMNS, EpisodeResult
@@ -222,8 +223,6 @@ def _outcomes(state: Any, todo: list[tuple[str, int]], backend: str, workers: in
         return run_on_ray(state.spec, todo, workers, ray_address, log)
     if workers is None or workers == 1 or len(todo) <= 1:
         return (state.outcome(name, i, where="this process") for name, i in todo)
-    from agents.parallel.processes import run_in_processes
-
     return run_in_processes(state.spec, todo, workers, log)
 
 
