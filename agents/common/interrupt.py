@@ -111,12 +111,20 @@ def stop_signals() -> Iterator[None]:
         _pending.clear()
 
 
+def _program(script: str, argv: list[str] | None) -> list[str]:
+    """How the interrupted command was started: an installed entry point (``exactmap-train``) by its
+    name, anything else as ``python scripts/<script>``."""
+    started_as = os.path.basename(sys.argv[0]) if argv is None and sys.argv else ""
+    return [started_as] if started_as.startswith("exactmap-") else ["python", f"scripts/{script}"]
+
+
 def interruptible(
     script: str, note: str, add: tuple[str, ...] = ()
 ) -> Callable[[Callable[..., int]], Callable[..., int]]:
     """Wrap a script's ``main(argv=None) -> int`` so that SIGINT and SIGTERM stop it cleanly.
 
-    :param script: the script's file name in ``scripts/``, for the command that continues the run.
+    :param script: the script's file name in ``scripts/``, for the command that continues the run
+        (an entry point, ``exactmap-train``, is named as it was started).
     :param note: what a rerun keeps or redoes (``"the finished episodes are kept"``).
     :param add: flags the rerun needs and the interrupted command may lack (``("--resume",)``).
     :return: the wrapper: ``main``'s own status, or 130 / 143 after one line on stderr, e.g.
@@ -131,7 +139,7 @@ def interruptible(
                     return main(argv)
             except Interrupted as stop:
                 given = sys.argv[1:] if argv is None else list(argv)
-                command = shlex.join(["python", f"scripts/{script}", *given, *(a for a in add if a not in given)])
+                command = shlex.join([*_program(script, argv), *given, *(a for a in add if a not in given)])
                 print(f"interrupted by {stop.signal_name}; to continue, rerun: {command} ({note})", file=sys.stderr)
                 return stop.exit_status
 

@@ -50,3 +50,22 @@ def test_other_unraisable_exceptions_go_to_the_previous_hook(monkeypatch):
         Broken()
         gc.collect()
     assert [type(e) for e in dropped] == [RuntimeError]
+
+
+@pytest.mark.parametrize(
+    ("argv0", "rerun"),
+    [
+        ("/venv/bin/exactmap-train", "exactmap-train --steps 10 --resume"),
+        ("scripts/train.py", "python scripts/train.py --steps 10 --resume"),
+    ],
+)
+def test_the_rerun_hint_names_the_command_as_it_was_started(monkeypatch, capsys, argv0, rerun):
+    from agents.common.interrupt import interruptible
+
+    @interruptible("train.py", "the checkpoints are kept", add=("--resume",))
+    def main(argv=None):
+        raise Interrupted(signal.SIGTERM)
+
+    monkeypatch.setattr(sys, "argv", [argv0, "--steps", "10"])
+    assert main() == 143
+    assert f"to continue, rerun: {rerun} (the checkpoints are kept)" in capsys.readouterr().err
