@@ -35,7 +35,7 @@ from pathlib import Path
 
 from agents.cli.arguments import ArgumentParser, HelpFormatter, input_file, input_folder, output_file, output_folder
 from agents.common.interrupt import interruptible
-from agents.maplog import MapLogConfig, map_log_files  # light: the mapping's imports are deferred
+from agents.maplog.config import MapLogConfig
 
 __all__ = ["build_parser", "log_path", "main", "no_return_arg", "parse_methods"]
 
@@ -127,6 +127,8 @@ def main(argv: list[str] | None = None) -> int:
     """``scripts/map_log.py``: parse ``argv`` into a :class:`MapLogConfig` and map the log."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    from agents.maplog.mapping import map_log_files  # deferred for start-up time: it loads numba and the envs
+
     try:
         config = MapLogConfig(
             log=args.log,

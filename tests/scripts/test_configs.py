@@ -18,7 +18,7 @@ from agents.commands.reproduce_paper import PaperConfig
 from agents.commands.soak import SoakConfig
 from agents.evaluation.config import EvalConfig
 from agents.evaluation.runner import evaluate
-from agents.maplog import MapLogConfig
+from agents.maplog.config import MapLogConfig
 from agents.registry import AGENTS
 from agents.rl.config import ALGORITHM_NAMES, TrainConfig
 from agents.rl.training import train

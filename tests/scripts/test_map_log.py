@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from agents.maplog import save_side_by_side
+from agents.maplog.mapping import save_side_by_side
 from tests.ism.test_io import flaser
 from tests.ism.test_logmap import simulated_log
 

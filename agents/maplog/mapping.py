@@ -1,5 +1,5 @@
 """Occupancy maps of a CARMEN laser log or a ROS bag with one or more scan-update methods
-(what ``scripts/map_log.py`` runs): :class:`MapLogConfig` and :func:`map_log_files`.
+(what ``scripts/map_log.py`` runs): :func:`map_log_files` with a :class:`agents.maplog.config.MapLogConfig`.
 
 For each method it writes ``<out>/<log>_<method>.npz`` (an ``ism.OccupancyGrid``) and a PNG (8-bit
 grey, white free, black occupied), with several methods also ``<out>/<log>_side_by_side.png`` (the
@@ -8,88 +8,37 @@ took. With ``heldout_every=K`` every K-th scan is kept out of the maps, and each
 the mean log-likelihood per ray of those readings; with ``calibrate`` the beam model and the prior
 are also fitted to the mapping scans, for each method on its own maps
 (:func:`ism.logs.calibrate.calibrate_log`), and each method maps the log again with its fitted model.
-
-The config is light (a script's parser reads its defaults); the mapping's imports are deferred into
-the functions that use them, for start-up time.
 """
 
 from __future__ import annotations
 
 import json
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from agents.common.configs import RunConfig, as_path
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+from tqdm import tqdm
 
-__all__ = ["MapLogConfig", "map_and_score", "map_log_files", "save_png", "save_side_by_side"]
+from agents.common.files import write_atomic, write_text_atomic
+from agents.maplog.config import MapLogConfig
+from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb
+from ism import METHODS
+from ism.logs.calibrate import (
+    apply_no_return,
+    calibrate_log,
+    calibration_record,
+    describe_calibration,
+    find_no_return_code,
+)
+from ism.logs.logmap import grid_for_log, heldout_log_likelihood, map_log, read_log, sensor_for_log, split_scans
 
-
-@dataclass(frozen=True)
-class MapLogConfig(RunConfig):
-    """The settings of a log mapping (every default defined here once; ``scripts/map_log.py`` shows them).
-
-    :param log: a CARMEN log (plain or .gz) with FLASER lines, or a ROS bag (a ROS 1 ``.bag`` file,
-        a ROS 2 bag folder or its ``.db3``/``.mcap`` file).
-    :param methods: the scan-update methods (names of :data:`ism.METHODS`).
-    :param resolution_m: the cell side in metres.
-    :param out: the output folder.
-    :param heldout_every: keep every K-th scan out of the maps (None: map every scan).
-    :param json_path: also write the figures to this JSON file.
-    :param no_return: a CARMEN log's no-return code in metres, or ``"auto"``: the commonest top reading.
-    :param max_range_m: the beam model's ``z_max``; None: a bag's ``range_max``, else 30.
-    :param prior: prior occupancy of every cell.
-    :param calibrate: also fit the beam model and the prior to the mapping scans, and map with both models.
-    :param scan_topic: a bag's ``sensor_msgs/LaserScan`` topic; None: ``/scan``.
-    :param odom_topic: a bag's poses from this ``nav_msgs/Odometry`` topic.
-    :param base_frame: or: the poses of this frame from ``/tf``.
-    :param laser_frame: the laser's frame; None: the scans' ``frame_id``.
-    :param fixed_frame: with ``base_frame``, the poses' frame; None: the root of its tf tree.
-    """
-
-    log: Path
-    methods: tuple[str, ...] = ("exact", "logodds")
-    resolution_m: float = 0.05
-    out: Path = Path("results/logs")
-    heldout_every: int | None = None
-    json_path: Path | None = None
-    no_return: str | float = "auto"
-    max_range_m: float | None = None
-    prior: float = 0.1
-    calibrate: bool = False
-    scan_topic: str | None = None
-    odom_topic: str | None = None
-    base_frame: str | None = None
-    laser_frame: str | None = None
-    fixed_frame: str | None = None
-
-    WHAT = "map-log setting(s)"
-
-    def __post_init__(self) -> None:
-        set_ = object.__setattr__  # frozen: the normalised values are set once, here
-        set_(self, "log", as_path(self.log, "log"))
-        set_(self, "out", as_path(self.out, "out"))
-        if self.json_path is not None:
-            set_(self, "json_path", as_path(self.json_path, "json_path"))
-        methods = list(self.methods) if isinstance(self.methods, (list, tuple)) else []
-        if not methods or not all(isinstance(m, str) for m in methods):
-            raise ValueError(f"methods must be a non-empty list of method names, got {self.methods!r}")
-        set_(self, "methods", tuple(methods))
-        if self.no_return != "auto" and not (
-            isinstance(self.no_return, (int, float)) and 0.0 < self.no_return < float("inf")
-        ):
-            raise ValueError(f"no_return must be 'auto' or a positive number of metres, got {self.no_return!r}")
+__all__ = ["map_and_score", "map_log_files", "save_png", "save_side_by_side"]
 
 
 def save_png(prob: Any, path: Path) -> None:
     """The map as 8-bit grey (white free, black occupied), top row = largest y; written atomically."""
-    # Deferred for start-up time (as every import of the mapping below).
-    import numpy as np
-    from PIL import Image
-
-    from agents.common.files import write_atomic
-
     img = np.round(255.0 * (1.0 - prob[::-1])).astype(np.uint8)
     write_atomic(path, lambda tmp: Image.fromarray(img, mode="L").save(tmp, format="PNG"))
 
@@ -97,11 +46,6 @@ def save_png(prob: Any, path: Path) -> None:
 def save_side_by_side(probs: dict[str, Any], prior: float, path: Path, scale: float = 0.5) -> None:
     """The maps next to each other in the env's colours (a cell at the prior, never seen, is slate,
     apart from free white), each labelled with its method, scaled by ``scale``, with a colour key."""
-    from PIL import Image, ImageDraw, ImageFont
-
-    from agents.common.files import write_atomic
-    from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb
-
     font = ImageFont.load_default(size=16)
     tiles = []
     for method, prob in probs.items():
@@ -131,10 +75,6 @@ def save_side_by_side(probs: dict[str, Any], prior: float, path: Path, scale: fl
 def map_and_score(log: Any, method: str, blank: Any, sensor: Any, prior: float, mapped: Any, held: Any,
                   label: str) -> tuple[Any, dict[str, Any]]:  # fmt: skip
     """One method's map of the mapping scans at ``prior`` with ``sensor``, and its figures."""
-    from tqdm import tqdm
-
-    from ism.logs.logmap import heldout_log_likelihood, map_log
-
     grid = blank.copy()
     grid.prob[:] = prior
     with tqdm(total=mapped.size, desc=label, unit="scan", file=sys.stderr, leave=False) as bar:
@@ -162,20 +102,6 @@ def map_log_files(config: MapLogConfig) -> dict[str, Any]:
     :raises ValueError: for a log that cannot be read or mapped with these settings, or (``"--calibrate: ..."``)
         a calibration that fails; nothing is written before the log is read.
     """
-    import numpy as np
-    from tqdm import tqdm
-
-    from agents.common.files import write_text_atomic
-    from ism import METHODS
-    from ism.logs.calibrate import (
-        apply_no_return,
-        calibrate_log,
-        calibration_record,
-        describe_calibration,
-        find_no_return_code,
-    )
-    from ism.logs.logmap import grid_for_log, heldout_log_likelihood, read_log, sensor_for_log, split_scans
-
     bad = [m for m in config.methods if m not in METHODS]
     if bad:
         raise ValueError(f"methods must be names from {sorted(METHODS)}, got {list(config.methods)}")
