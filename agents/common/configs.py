@@ -124,6 +124,23 @@ class RunConfig:
             raise ValueError(f"{path} holds no 'config' record (written by {maker} since 0.2)")
         return cls.from_dict({**record["config"], "out": Path(run_dir)})
 
+    def record(self) -> dict[str, Any]:
+        """The fields for a run folder's record (``run.json``, ``config.json``) without ``out``, the
+        folder the record lies in (:meth:`_from_record` reads it from there, so a moved folder still
+        reads). Env settings that JSON cannot hold (a ``GridMap``) are recorded by their description
+        (:func:`agents.common.records.describe_settings`), which does not read back into a map."""
+        record = self.to_dict()
+        record.pop("out", None)
+        env_kwargs = getattr(self, "env_kwargs", None)
+        try:
+            json.dumps(record.get("env_kwargs"))
+        except TypeError:
+            # Deferred for start-up time: the records read maps, so they load numpy and the envs.
+            from agents.common.records import describe_settings
+
+            record["env_kwargs"] = describe_settings(env_kwargs)
+        return record
+
     def replace(self: C, **changes: Any) -> C:
         """A copy with ``changes`` (checked as :meth:`from_dict` checks them)."""
         return type(self).from_dict({**self.to_fields(), **changes})

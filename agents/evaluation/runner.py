@@ -181,18 +181,6 @@ def _check_settings(run: Path, settings: dict[str, Any]) -> None:
             settings[key] = saved[key]  # keep the record of the model behind earlier rows
 
 
-def _config_record(cfg: EvalConfig) -> dict[str, Any]:
-    """The config's fields for ``run.json``: settings that JSON cannot hold (a ``GridMap``) by their
-    description (:func:`agents.common.records.describe_settings`), which does not read back into a map."""
-    record = cfg.to_dict()
-    del record["out"]  # the folder the record lies in: from_run reads it from there (a moved folder still reads)
-    try:
-        json.dumps(record["env_kwargs"])
-    except TypeError:
-        record["env_kwargs"] = describe_settings(cfg.env_kwargs)
-    return record
-
-
 def _models(agents: list[str], ppo_model: str | Path, views_model: str | Path) -> dict[str, str | None]:
     """The model folders of an :class:`agents.parallel.spec.EvalSpec` (None: the shipped one) and the
     fingerprints of those an agent of the run uses (None for the others)."""
@@ -287,7 +275,7 @@ def _evaluate(cfg: EvalConfig, progress: bool, log: Callable[[str], None] | None
     if log is not None:
         log(f"maps: {maps}")
     record = {"settings": settings, "agents": agents, "episodes": episodes, "command": cfg.command, "maps": maps,
-              "config": _config_record(cfg)}  # fmt: skip
+              "config": cfg.record()}  # fmt: skip
     try:  # every agent now, so that one that cannot act in this env fails before any file is written
         for name in agents:
             state.agent(name)

@@ -399,18 +399,6 @@ def _load_replay_buffer(model: Any, path: Path, log: Callable[[str], None] | Non
             log(f"replay buffer {path} unusable ({type(err).__name__}: {err}): resuming with an empty buffer")
 
 
-def _config_record(cfg: TrainConfig) -> dict[str, Any]:
-    """The config's fields for ``config.json``: settings that JSON cannot hold (a ``GridMap``) by their
-    description (:func:`agents.common.records.describe_settings`), which does not read back into a map."""
-    record = cfg.to_dict()
-    del record["out"]  # the folder the record lies in: from_run reads it from there (a moved folder still reads)
-    try:
-        json.dumps(record["env_kwargs"])
-    except TypeError:
-        record["env_kwargs"] = describe_settings(cfg.env_kwargs)
-    return record
-
-
 def train(
     config: TrainConfig | str | Path,
     /,
@@ -499,7 +487,7 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
         "torch_threads": default_torch_threads(vec) if torch_threads is None else torch_threads,
         "torch_threads_update": update_torch_threads() if torch_threads is None else torch_threads,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
-        "config": _config_record(cfg),  # the settings as given, read back by TrainConfig.from_run
+        "config": cfg.record(),  # the settings as given, read back by TrainConfig.from_run
     }
     write_text_atomic(cfg_path, json.dumps(record, indent=2) + "\n")
 
