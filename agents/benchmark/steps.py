@@ -1,5 +1,6 @@
 """The env figures: steps per second of the single envs and of the native vector env, and where the
-time of a batched step goes (:func:`profile_batch`, each stage of the step kernel timed on its own)."""
+time of a batched step goes (:func:`profile_batch`, each stage of the step kernel timed on its own,
+the readings' sampling among them)."""
 
 from __future__ import annotations
 

@@ -2,11 +2,11 @@
 
 A step of a slot: drive the disk robot (:func:`envs.robot.move_kernel`), cast the true first
 hits (:func:`ism.raycast.cast_scan`), draw the readings from the slot's own random stream
-(:func:`ism.sampling.sample_into`), update the belief (:func:`ism.batch.scan_slot`), and update
-the region metrics from the cells the scan touched. :func:`step_slots` runs the slots one after
-another (a simulator of one slot: the single env), :func:`step_slots_parallel` over numba's
-threads (the vector env); both call the same :func:`advance_slot`, so a slot of the batch and a
-single env take the same steps.
+(:func:`ism.sampling.sample_into`: two uniforms per ray, inverted exactly), update the belief
+(:func:`ism.batch.scan_slot`), and update the region metrics from the cells the scan touched.
+:func:`step_slots` runs the slots one after another (a simulator of one slot: the single env),
+:func:`step_slots_parallel` over numba's threads (the vector env); both call the same
+:func:`advance_slot`, so a slot of the batch and a single env take the same steps.
 
 The kernels take the state, the beliefs, the scratch and the outputs as four plain tuples filled
 by name (:class:`SlotArrays`, :class:`BeliefArrays`, :class:`ScratchArrays`,

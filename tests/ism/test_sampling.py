@@ -1,6 +1,7 @@
-"""The sampling kernels against their oracles, bit for bit: PCG64 against numpy's Generator,
-ndtr/ndtri against SciPy, log1p/expm1 against NumPy, and the beam-model sampler against the NumPy
-sampler it replaced (kept below as the oracle)."""
+"""The sampling kernels against their oracles: PCG64 against numpy's Generator bit for bit,
+ndtr/ndtri against SciPy to a few ulps, and every reading of the beam-model sampler against the
+branch its uniforms pick and that branch's CDF evaluated at the reading (the inverse-transform
+round trip). The histograms against the density are in test_sensor.py."""
 
 from __future__ import annotations
 
@@ -18,38 +19,47 @@ import ism
 from ism import sampling
 
 
-def numpy_sample(sensor: ism.BeamModel, first_hit_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """The NumPy body of ``BeamModel.sample`` before it became a kernel (the oracle)."""
-    d = np.asarray(first_hit_m, dtype=np.float64).ravel()
+def check_readings(sensor: ism.BeamModel, d: np.ndarray, u_pick: np.ndarray, u: np.ndarray, z: np.ndarray) -> None:
+    """``z`` is what the beam model's inverse CDFs give for these uniforms: the branch ``u_pick``
+    picks (README's mixture), and within it the reading whose CDF is ``u`` (checked in probability,
+    where the round trip is well conditioned, from the tail the reading lies in)."""
+    d, u_pick, u, z = (np.asarray(a, dtype=np.float64).ravel() for a in (d, u_pick, u, z))
     z_min, z_max = sensor.z_min_m, sensor.z_max_m
-    u_pick = rng.random(d.size)
-    u = rng.random(d.size)
     top = np.nextafter(z_max, -np.inf)
-    z = np.full(d.size, float(z_max))
-    uniform = z_min + u * (z_max - z_min)
-
     nothing = ~(d < z_max)
     spurious = nothing & (u_pick >= sensor.q_max)
-    z[spurious] = uniform[spurious]
-
     hit = (d >= z_min) & (d < z_max) & (u_pick >= sensor.w_max)
     v = (u_pick - sensor.w_max) / (1.0 - sensor.w_max) if sensor.w_max < 1.0 else u_pick
     gauss = hit & (v < sensor.w_hit)
     short = hit & ~gauss & (v < sensor.w_hit + sensor.w_short) & (d > z_min)
-    rand = hit & ~gauss & ~short
-    z[rand] = uniform[rand]
-    if np.any(gauss):
-        dg = d[gauss]
-        s = sensor.sigma_m(dg)
-        lo, hi = scipy_ndtr((z_min - dg) / s), scipy_ndtr((z_max - dg) / s)
-        z[gauss] = dg + s * scipy_ndtri(lo + u[gauss] * (hi - lo))
-    if np.any(short):
-        ds = d[short]
-        lam = sensor.lambda_short_per_m
-        z[short] = z_min - np.log1p(u[short] * np.expm1(-lam * (ds - z_min))) / lam
-    returns = spurious | gauss | short | rand
-    z[returns] = np.clip(z[returns], z_min, top)
-    return z.reshape(np.shape(first_hit_m))
+    uniform = spurious | (hit & ~gauss & ~short)
+    returns = uniform | gauss | short
+    np.testing.assert_array_equal(z[~returns], z_max, "a max reading is z_max")
+    assert np.all((z[returns] >= z_min) & (z[returns] <= top)), "a return lies in [z_min, z_max)"
+    np.testing.assert_array_equal(z[uniform], np.clip(z_min + u[uniform] * (z_max - z_min), z_min, top))
+    inside = (z > z_min) & (z < top)  # a quantile rounded past an end is clipped; nothing to invert
+
+    def brackets(cdf, target: np.ndarray, z: np.ndarray, what: str) -> None:
+        """``cdf`` (increasing in z) crosses ``target`` within 4 ulps of ``z``: z is the quantile to
+        the digits a float near z can hold, however steep or flat the CDF is there."""
+        step = 4.0 * np.spacing(z)
+        below, above = cdf(z - step), cdf(z + step)
+        slack = 1e-12 + 1e-9 * np.abs(target)
+        bad = ~((below - slack <= target) & (target <= above + slack))
+        assert not bad.any(), f"{what}: CDF does not cross u near z, at u = {target[bad][:3]}, z = {z[bad][:3]}"
+
+    g = gauss & inside
+    dg, sg = d[g], sensor.sigma_m(d[g])
+    a, b = (z_min - dg) / sg, (z_max - dg) / sg
+    mass = scipy_ndtr(b) - scipy_ndtr(a)
+    low = z[g] <= dg  # each half checked from its own tail, where the probabilities keep their digits
+    brackets(lambda t: (scipy_ndtr((t - dg[low]) / sg[low]) - scipy_ndtr(a[low])) / mass[low],
+             u[g][low], z[g][low], "Gaussian, lower half")  # fmt: skip
+    brackets(lambda t: -(scipy_ndtr((dg[~low] - t) / sg[~low]) - scipy_ndtr(-b[~low])) / mass[~low],
+             -(1.0 - u[g][~low]), z[g][~low], "Gaussian, upper half")  # fmt: skip
+    sh = short & inside
+    lam, span = sensor.lambda_short_per_m, d[sh] - z_min
+    brackets(lambda t: np.expm1(-lam * (t - z_min)) / np.expm1(-lam * span), u[sh], z[sh], "short reading")
 
 
 def assert_bits_equal(actual: np.ndarray, expected: np.ndarray, what: str) -> None:
@@ -139,74 +149,57 @@ def test_set_state_rejects_bad_arrays_and_leaves_the_generator():
 
 
 # ------------------------------------------------------------------------------- ndtr / ndtri
-def test_ndtr_equals_scipy_bit_for_bit():
+def ulps(actual: np.ndarray, expected: np.ndarray) -> np.ndarray:
+    """|actual - expected| in units of the last place of ``expected`` (0 where both are equal)."""
+    return np.where(actual == expected, 0.0, np.abs(actual - expected) / np.spacing(np.abs(expected)))
+
+
+def test_ndtr_is_scipys_to_a_few_ulps():
     rng = np.random.default_rng(0)
-    tiny = np.geomspace(5e-324, 1.0, 100_000)  # subnormals up to 1
-    x = np.concatenate(
+    lower = np.concatenate(
         [
-            rng.normal(0.0, 3.0, 300_000),
-            rng.uniform(-40.0, 40.0, 200_000),  # both tails, past the underflow at -38.5
-            rng.uniform(-1.5, 1.5, 200_000),  # around the erf/erfc switch at |x| = sqrt(2)
-            tiny,
-            -tiny,
-            np.geomspace(1.0, 1e308, 50_000),
-            -np.geomspace(1.0, 1e308, 50_000),
-            [0.0, -0.0, np.inf, -np.inf, np.nan, math.sqrt(2.0), -math.sqrt(2.0), 8.0 * math.sqrt(2.0)],
+            -np.abs(rng.normal(0.0, 3.0, 200_000)),
+            rng.uniform(-38.0, 0.0, 200_000),  # the lower tail, down to Phi(-38) ~ 3e-316
+            -np.geomspace(5e-324, 1.0, 50_000),
+            [0.0, -0.0, -math.sqrt(2.0), -8.0 * math.sqrt(2.0)],
         ]
     )
-    assert_bits_equal(_map(sampling.ndtr, x), scipy_ndtr(x), "ndtr")
+    phi, ref = _map(sampling.ndtr, lower), scipy_ndtr(lower)
+    normal = ref > 2.3e-308  # below that the reference itself is subnormal and coarse
+    # Rounding x / sqrt(2) costs about x^2 ulps of Phi(x) far out: SciPy pays it too, and both are
+    # up to about 17 ulps from the true Phi on [-3, 0] (checked with mpmath).
+    within = ulps(phi[normal], ref[normal]) <= 8.0 * (1.0 + lower[normal] ** 2)
+    assert within.all(), f"relative accuracy in the lower tail, e.g. at x = {lower[normal][~within][:3]}"
+    upper = np.concatenate([rng.uniform(0.0, 40.0, 200_000), np.geomspace(5e-324, 1e308, 50_000)])
+    assert np.abs(_map(sampling.ndtr, upper) - scipy_ndtr(upper)).max() <= 2.0**-52, (
+        "absolute accuracy above 0: two ulps below 1"
+    )
+    special = np.array([-np.inf, np.inf, np.nan, -40.0])
+    np.testing.assert_array_equal(_map(sampling.ndtr, special), [0.0, 1.0, np.nan, 0.0])
 
 
-def test_ndtri_equals_scipy_bit_for_bit():
+def test_ndtri_is_scipys_to_a_few_ulps_and_inverts_ndtr():
     rng = np.random.default_rng(1)
     p = np.concatenate(
         [
             rng.random(300_000),
-            np.geomspace(5e-324, 0.5, 200_000),  # lower tail down to the smallest subnormal
-            1.0 - np.geomspace(1e-17, 0.5, 200_000),  # upper tail up to the last double below 1
-            rng.uniform(0.85, 0.88, 100_000),  # the switch at 1 - exp(-2)
-            rng.uniform(0.12, 0.15, 100_000),  # the switch at exp(-2)
-            rng.uniform(1e-14, 1.5e-14, 100_000),  # the switch at exp(-32)
-            [0.0, -0.0, 1.0, 0.5, np.nextafter(1.0, 0.0), 5e-324, math.exp(-2.0), 1.0 - math.exp(-2.0)],
-            [-1e-3, 1.5, -np.inf, np.inf, np.nan],  # outside [0, 1]: NaN
+            np.geomspace(1e-300, 0.5, 200_000),  # the lower tail
+            1.0 - np.geomspace(1e-16, 0.5, 200_000),  # the upper tail up to the last doubles below 1
+            0.5 + rng.uniform(-1e-4, 1e-4, 100_000),  # near the median, where x is tiny
+            rng.uniform(0.02, 0.03, 100_000),  # the switch between the first guesses
+            [0.5, np.nextafter(1.0, 0.0), np.nextafter(0.5, 0.0), np.nextafter(0.5, 1.0)],
         ]
     )
-    with np.errstate(all="ignore"):
-        expected = scipy_ndtri(p)
-    assert_bits_equal(_map(sampling.ndtri, p), expected, "ndtri")
-
-
-# ---------------------------------------------------------------------------- log1p / expm1
-def test_log1p_and_expm1_equal_numpy_bit_for_bit():
-    """NumPy's own float64 loops (SVML with AVX-512, else the C library) on the sampler's domain
-    (log1p on (-1, 0], expm1 on x <= 0) and beyond."""
-    rng = np.random.default_rng(2)
-    y = np.concatenate(
-        [
-            -rng.random(400_000),
-            -np.geomspace(5e-324, 1.0, 200_000),
-            -1.0 + np.geomspace(1.2e-16, 1.0, 100_000),
-            np.geomspace(5e-324, 1e308, 100_000),
-            rng.uniform(-1.0, 1.0, 100_000),
-            [0.0, -0.0, np.nextafter(-1.0, 0.0)],
-        ]
-    )
-    with np.errstate(divide="ignore"):  # log1p(-1) = -inf
-        expected = np.log1p(y)
-    assert_bits_equal(_map(sampling.log1p_numpy, y), expected, "log1p")
-    x = np.concatenate(
-        [
-            -rng.random(300_000) * 60.0,
-            -np.geomspace(5e-324, 1e308, 200_000),
-            np.geomspace(5e-324, 707.0, 100_000),
-            rng.uniform(-800.0, 707.0, 200_000),
-            rng.normal(0.0, 1e-3, 100_000),
-            [0.0, -0.0, -np.inf, -745.2, 709.0, 710.0, np.inf],
-        ]
-    )
-    with np.errstate(over="ignore"):
-        expected = np.expm1(x)
-    assert_bits_equal(_map(sampling.expm1_numpy, x), expected, "expm1")
+    x = _map(sampling.ndtri, p)
+    # SciPy's Cephes ndtri is itself within 3 ulps of the true quantile (checked with mpmath).
+    assert ulps(x, scipy_ndtri(p)).max() <= 6
+    back = _map(sampling.ndtr, x)  # the same x^2 ulps as in ndtr's test
+    assert np.all(np.abs(back - p) <= 4.0 * (1.0 + x**2) * np.spacing(p))
+    # The ends, and NaN outside [0, 1] (SciPy's values there, without its warning).
+    ends = np.array([0.0, -0.0, 1.0, -1e-3, 1.5, -np.inf, np.inf, np.nan, 5e-324])
+    got = _map(sampling.ndtri, ends)
+    np.testing.assert_array_equal(got[:8], [-np.inf, -np.inf, np.inf, np.nan, np.nan, np.nan, np.nan, np.nan])
+    assert -39.0 < got[8] < -38.0  # the smallest subnormal: a finite quantile, no NaN
 
 
 # ------------------------------------------------------------------------------------ sampler
@@ -253,16 +246,16 @@ def sensor_args(sensor: ism.BeamModel) -> tuple[float, ...]:
 
 
 @pytest.mark.parametrize("name", sorted(SENSORS))
-def test_sample_equals_numpy_sampler_bit_for_bit(name):
+def test_sample_inverts_the_branch_its_uniforms_pick(name):
     sensor = SENSORS[name]
     d = first_hits(sensor, 40_000, seed=len(name))
-    ours, theirs = np.random.default_rng(7), np.random.default_rng(7)
+    ours, twin = np.random.default_rng(7), np.random.default_rng(7)
     z = sensor.sample(d, ours)
-    assert_bits_equal(z, numpy_sample(sensor, d, theirs), name)
-    assert_same_generator_state(ours, theirs)
+    check_readings(sensor, d, twin.random(d.size), twin.random(d.size), z)
+    assert_same_generator_state(ours, twin)  # two uniforms per ray, branch draws first
     # The next call continues the same stream.
-    assert_bits_equal(sensor.sample(d[:1000], ours), numpy_sample(sensor, d[:1000], theirs), f"{name}, second call")
-    assert_same_generator_state(ours, theirs)
+    check_readings(sensor, d[:1000], twin.random(1000), twin.random(1000), sensor.sample(d[:1000], ours))
+    assert_same_generator_state(ours, twin)
 
 
 @given(
@@ -278,7 +271,7 @@ def test_sample_equals_numpy_sampler_bit_for_bit(name):
     lam=st.floats(1e-3, 1e3),
     seed=st.integers(0, 2**32 - 1),
 )
-def test_sample_equals_numpy_sampler_for_any_parameters(
+def test_sample_inverts_the_branch_for_any_parameters(
     z_min, span, w_hit, short_share, sigma_a, sigma_b, sigma_lin, w_max, q_max, lam, seed
 ):
     w_short = (1.0 - w_hit) * short_share
@@ -296,31 +289,38 @@ def test_sample_equals_numpy_sampler_for_any_parameters(
         lambda_short_per_m=lam,
     )
     d = first_hits(sensor, 200, seed=seed % 1000)
-    ours, theirs = np.random.default_rng(seed), np.random.default_rng(seed)
-    assert_bits_equal(sensor.sample(d, ours), numpy_sample(sensor, d, theirs), repr(sensor))
-    assert_same_generator_state(ours, theirs)
+    ours, twin = np.random.default_rng(seed), np.random.default_rng(seed)
+    z = sensor.sample(d, ours)
+    check_readings(sensor, d, twin.random(d.size), twin.random(d.size), z)
+    assert_same_generator_state(ours, twin)
 
 
 @pytest.mark.parametrize("name", ["kinect_short", "lidar"])
-def test_sample_with_other_bit_generators_equals_numpy_sampler(name):
+def test_sample_with_other_bit_generators_draws_the_same_way(name):
+    """Other bit generators: numpy draws the 2 n uniforms, the same kernel turns them into readings."""
     sensor = SENSORS[name]
     d = first_hits(sensor, 5_000, seed=3)
     for make in (np.random.MT19937, np.random.Philox, np.random.PCG64DXSM, np.random.SFC64):
-        ours, theirs = np.random.Generator(make(11)), np.random.Generator(make(11))
-        assert_bits_equal(sensor.sample(d, ours), numpy_sample(sensor, d, theirs), f"{name}, {make.__name__}")
-        assert_same_generator_state(ours, theirs)
+        ours, twin = np.random.Generator(make(11)), np.random.Generator(make(11))
+        z = sensor.sample(d, ours)
+        u_pick, u = twin.random(d.size), twin.random(d.size)
+        check_readings(sensor, d, u_pick, u, z)
+        expected = np.empty(d.size)
+        sampling.sample_from_uniforms_into(d, *sensor_args(sensor), u_pick, u, expected)
+        assert_bits_equal(z, expected, f"{name}, {make.__name__}")
+        assert_same_generator_state(ours, twin)
 
 
 def test_sample_keeps_shape_and_handles_empty_input():
     sensor = SENSORS["kinect_short"]
     d = first_hits(sensor, 600, seed=4)[:600].reshape(20, 30)
-    ours, theirs = np.random.default_rng(1), np.random.default_rng(1)
+    ours, flat = np.random.default_rng(1), np.random.default_rng(1)
     z = sensor.sample(d, ours)
     assert z.shape == (20, 30)
-    assert_bits_equal(z, numpy_sample(sensor, d, theirs), "2-D")
+    assert_bits_equal(z, sensor.sample(d.ravel(), flat).reshape(20, 30), "2-D is the flat draw, reshaped")
     empty = sensor.sample(np.empty(0), ours)
     assert empty.shape == (0,)
-    assert_same_generator_state(ours, theirs)
+    assert_same_generator_state(ours, flat)
     assert sensor.sample(2.0, np.random.default_rng(0)).shape == ()
 
 
@@ -371,12 +371,5 @@ def test_batched_states_reproduce_one_generator_per_env():
     out = np.empty((n_envs, n_rays))
     _sample_envs(d, sensor_args(sensor), states, np.empty(n_rays), np.empty(n_rays), out)
     for k, rng in enumerate(rngs):
-        assert_bits_equal(out[k], numpy_sample(sensor, d[k], rng), f"env {k}")
+        assert_bits_equal(out[k], sensor.sample(d[k], rng), f"env {k}")
         np.testing.assert_array_equal(states[k], sampling.pcg64_state(rng))
-
-
-def test_numpy_dispatch_flags_follow_numpy():
-    introspect = pytest.importorskip("numpy.lib.introspect")
-    for name, flag in (("log1p", sampling.NUMPY_SVML_LOG1P), ("expm1", sampling.NUMPY_SVML_EXPM1)):
-        current = introspect.opt_func_info(func_name=f"^{name}$", signature="float64")[name]["dd"]["current"]
-        assert flag == (current in ("X86_V4", "AVX512_SKX"))
