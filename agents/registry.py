@@ -65,6 +65,12 @@ def _infogain(env: gym.Env, ppo: Path, views: Path, **kwargs: Any) -> Agent:
     return InfoGainAgent(env, **kwargs)
 
 
+def _lookahead(env: gym.Env, ppo: Path, views: Path) -> Agent:
+    from agents.planning.lookahead import LookaheadAgent
+
+    return LookaheadAgent(env)
+
+
 def _sb3_agent(env: gym.Env, model: Path, name: str, guard: bool) -> Agent:
     from agents.rl.sb3 import SB3Agent
 
@@ -90,6 +96,7 @@ AGENTS: dict[str, Callable[[gym.Env, Path, Path], Agent]] = {
     "explore-lite": _explore_lite,
     "infogain": _infogain,
     "infogain-exact": lambda env, ppo, views: _infogain(env, ppo, views, method="exact", name="infogain-exact"),
+    "lookahead": _lookahead,  # a beam search over sequences of views (agents.planning.lookahead)
     "ppo": lambda env, ppo, _: _sb3_agent(env, ppo, "ppo", guard=_discrete(env)),  # forward masked at believed walls
     "ppo-unguarded": lambda env, ppo, _: _sb3_agent(env, ppo, "ppo-unguarded", guard=False),
     "ppo-views": _view_agent,  # a view model (agents.rl.views_agent)

@@ -127,6 +127,10 @@ class InfoGainNavigator(Navigator):
 
     def view_gains(self, belief: Belief, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Best gain over the headings of each cell, and that heading."""
+        return self.gains_on(self._load(belief), cells)
+
+    def gains_on(self, grid: OccupancyGrid, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`view_gains` on any grid of the env's geometry (the lookahead planner's predicted beliefs)."""
         if len(cells) == 0:
             return np.zeros(0), np.zeros(0)
         xs, ys = self.cell_centre((cells[:, 0], cells[:, 1]))
@@ -134,7 +138,7 @@ class InfoGainNavigator(Navigator):
         poses = np.stack(
             [np.repeat(xs, self.n_headings), np.repeat(ys, self.n_headings), np.tile(headings, len(cells))], axis=1
         )
-        gains, _ = scan_gains(self._load(belief), poses, self.angles_rad, self.sensor, self.method)
+        gains, _ = scan_gains(grid, poses, self.angles_rad, self.sensor, self.method)
         gains = gains.reshape(len(cells), self.n_headings)
         best = np.argmax(gains, axis=1)
         return gains[np.arange(len(cells)), best], headings[best]
@@ -146,13 +150,18 @@ class InfoGainNavigator(Navigator):
         self.last_gains = gains
         if len(cells) == 0 or gains.max() < self.min_gain_bits:
             return None
-        utility = gains * np.exp(-self.cost_per_m * belief.dist_m[cells[:, 0], cells[:, 1]])
+        i = int(np.argmax(self.utilities(gains, belief.dist_m[cells[:, 0], cells[:, 1]])))
+        heading = None if self.full_view else float(headings[i])
+        return Goal(cell=(int(cells[i, 0]), int(cells[i, 1])), heading_rad=heading, value=float(gains[i]))
+
+    def utilities(self, gains: np.ndarray, dist_m: np.ndarray) -> np.ndarray:
+        """``gain * exp(-cost_per_m * dist)``, ``-inf`` for the views not considered (below
+        ``relative_gain`` of the best, or below ``min_gain_bits``)."""
+        utility = gains * np.exp(-self.cost_per_m * dist_m)
         # Views far below the best are not worth a trip, however close: on a large map the discount
         # would otherwise keep the robot collecting specks next to it while a room waits further off.
         utility[gains < max(self.min_gain_bits, self.relative_gain * gains.max())] = -np.inf
-        i = int(np.argmax(utility))
-        heading = None if self.full_view else float(headings[i])
-        return Goal(cell=(int(cells[i, 0]), int(cells[i, 1])), heading_rad=heading, value=float(gains[i]))
+        return utility
 
     def goal_is_useful(self, belief: Belief, goal: Goal) -> bool:
         gain, _ = self.view_gains(belief, np.array([goal.cell], dtype=np.int64))
