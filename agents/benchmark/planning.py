@@ -1,5 +1,6 @@
-"""The planning figures: time per decision of the frontier and information-gain agents, and
-candidate views evaluated per second (exact and banded information gain)."""
+"""The planning figures: time per decision of the frontier, information-gain and lookahead agents
+(``lookahead_ms_per_decision`` at its default depth and budget), and candidate views evaluated per
+second (exact and banded information gain)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 import envs  # noqa: F401  (registers the exactmap/ ids)
 from agents.planning.frontier import FrontierAgent
 from agents.planning.infogain import InfoGainAgent
+from agents.planning.lookahead import LookaheadAgent
 from envs.unwrapped import base_env
 from ism.gain import scan_gains
 
@@ -20,12 +22,18 @@ __all__ = ["time_planning"]
 
 
 def time_planning(quick: bool) -> dict:
-    """Planning on the default id: time per decision of the frontier and information-gain agents
-    (100 candidates), the time of a whole ``act`` call, and candidate views evaluated per second."""
+    """Planning on the default id: time per decision of the frontier, information-gain (100
+    candidates) and lookahead (its defaults) agents, the time of a whole ``act`` call, and candidate
+    views evaluated per second."""
     env = gym.make("exactmap/Explore-v0")
     out: dict = {}
     episodes = 1 if quick else 4
-    for name, make in (("frontier", FrontierAgent), ("infogain", lambda e: InfoGainAgent(e, n_candidates=100))):
+    makers = {
+        "frontier": FrontierAgent,
+        "infogain": lambda e: InfoGainAgent(e, n_candidates=100),
+        "lookahead": LookaheadAgent,
+    }
+    for name, make in makers.items():
         agent = make(env)
         decisions, acts = [], []
         for episode in range(episodes + 1):  # the first episode compiles and warms up
@@ -49,6 +57,8 @@ def time_planning(quick: bool) -> dict:
             "decisions": len(decisions),
         }
         print(f"  {name:<10} {out[name]['decision_ms_median']:>8.2f} ms per decision (median)", file=sys.stderr)
+    out["lookahead_ms_per_decision"] = out["lookahead"]["decision_ms_median"]
+    out["lookahead_over_infogain"] = out["lookahead"]["decision_ms_median"] / out["infogain"]["decision_ms_median"]
     # Candidate views per second, on a map half explored by the frontier agent.
     agent = FrontierAgent(env)
     agent.reset(seed=0)

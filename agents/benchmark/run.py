@@ -184,7 +184,7 @@ def table(results: dict) -> str:
         "| planner (exactmap/Explore-v0) | ms per decision (median) | 90th percentile | ms per act (mean) |",
         "|---|---:|---:|---:|",
     ]
-    for name in ("frontier", "infogain"):
+    for name in ("frontier", "infogain", "lookahead"):
         q = p[name]
         lines.append(
             f"| {name} | {q['decision_ms_median']:.1f} | {q['decision_ms_p90']:.1f} | {q['act_ms_mean']:.2f} |"

@@ -99,9 +99,11 @@ def test_the_ppo_figures_are_those_of_the_default_threads_and_the_ratios_theirs(
 def test_the_planning_figures(quick):
     data, _ = quick
     p = data["planning"]
-    for name in ("frontier", "infogain"):
+    for name in ("frontier", "infogain", "lookahead"):
         q = p[name]
         assert q["decisions"] > 0 and q["decision_ms_median"] <= q["decision_ms_p90"]
+    assert p["lookahead_ms_per_decision"] == p["lookahead"]["decision_ms_median"]
+    assert close(p["lookahead_over_infogain"], p["lookahead_ms_per_decision"] / p["infogain"]["decision_ms_median"])
     assert p["candidates_per_s_exact"] > 0 and p["candidates_per_s_banded"] > 0
     assert p["banded_max_rel_error"] <= p["banded_max_rel_bound"] + 1e-9
 
@@ -122,7 +124,7 @@ def test_the_quick_run_has_no_parallel_figures_and_prints_its_tables(quick):
     data, table = quick
     assert "parallel" not in data and data["quick"] is True
     assert "| 128x128_64rays |" in table and "Proposition 1" in table and "| exactmap/Explore-v0 |" in table
-    assert "| infogain |" in table and "Candidate views per second" in table
+    assert "| infogain |" in table and "| lookahead |" in table and "Candidate views per second" in table
     assert "| scripts/train.py --help |" in table and "planner-only evaluation worker ready" in table
 
 
