@@ -68,14 +68,14 @@ class EnvConfig:
 
     Belief map
         :param prior: prior occupancy of every cell, in ``(0, 1)``. 0.1 suits fine cells: with 0.5
-            the exact model explains most returns as spurious (README, The model).
+            the exact model explains most returns as spurious (docs: The model and its math, model.md).
         :param p_min: lower clamp of the belief.
         :param p_max: upper clamp of the belief.
         :param ism: the update method: ``"exact"`` (synergistic exact ISM), ``"sequential"``,
             ``"logodds"`` or ``"approx"``.
         :param ism_options: keyword arguments of the method (e.g. ``{"p_hit": 0.7}`` for logodds;
             :data:`ISM_OPTIONS`). Log-odds with ``p_hit >= 1 - prior`` warns: one spurious reading
-            then takes a cell from the prior to 0.5 or above (README, Choose the log-odds settings).
+            then takes a cell from the prior to 0.5 or above (docs: ism.md, Choose the log-odds settings).
 
     Sensor
         :param sensor: the beam model the map is updated with: an :class:`ism.BeamModel`, a preset
@@ -203,7 +203,7 @@ class EnvConfig:
             )
 
     def _warn_degenerate(self, prior: float) -> None:
-        """Warn about log-odds settings that fill the map with phantom obstacles (README, Choose
+        """Warn about log-odds settings that fill the map with phantom obstacles (docs: ism.md, Choose
         the log-odds settings): with ``p_hit >= 1 - prior`` a single spurious reading takes a cell
         from the prior to 0.5 or above, and far behind walls nothing clears it again."""
         if self.ism != "logodds":

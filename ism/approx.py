@@ -244,7 +244,7 @@ def approx_update(
     s: float = 0.6,
     length_unit: str = "cell",
 ) -> ScanUpdate:
-    """Update ``grid`` with one scan by the paper's approximate model (Sec. IV; README, The model).
+    """Update ``grid`` with one scan by the paper's approximate model (Sec. IV; docs: The model and its math, model.md).
 
     For a cell at range ``zh`` and a reading ``z``::
 

@@ -2,7 +2,7 @@
 
 For a ray with cells ``1..n`` at occupancy ``p_k`` and a reading ``z``, the evidence is the
 normaliser of Proposition 1: ``Z = sum_k b_k p_k f_k(z) + b_{n+1} f_{n+1}(z)`` with
-``b_k = prod_{j<k} (1 - p_j)`` (README, The model): the probability density of a return (or the
+``b_k = prod_{j<k} (1 - p_j)`` (docs: The model and its math, model.md): the probability density of a return (or the
 probability of a max reading) that the map and the beam model predict, with every cell's
 occupancy marginalised out. Maps built by different methods are compared by the mean ``log Z``
 of readings they did not see, under one and the same beam model.

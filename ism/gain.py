@@ -1,4 +1,4 @@
-"""Expected information gain of a scan before it is taken (README, The model; ism.md section 6).
+"""Expected information gain of a scan before it is taken (docs: The model and its math, model.md; ism.md section 6).
 
 A ray's outcomes partition what the sensor can report: "a return in ``[lo, hi)``" for the pieces
 of ``[z_min, z_max)`` that the ray cells (and the stretches before and after them) cut out, plus

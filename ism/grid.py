@@ -7,7 +7,7 @@ Conventions, written once here and used everywhere:
 * ``origin_m = (x0, y0)`` is the world position of the outer corner of cell ``(0, 0)``; cell
   ``(row, col)`` covers ``[x0 + col*res, x0 + (col+1)*res) x [y0 + row*res, y0 + (row+1)*res)``.
 * Probabilities live in ``[p_min, p_max]``: a cell at exactly 0 or 1 could never change again
-  (README, The model).
+  (docs: The model and its math, model.md).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ _FORMAT_VERSION = 2  # 2 added outside_prior; version 1 files load with outside_
 
 @njit(cache=True, inline="always")
 def binary_entropy_bits(p: float) -> float:
-    """``H(p) = -p log2 p - (1-p) log2 (1-p)``; 0 at p in {0, 1} (README, The model)."""
+    """``H(p) = -p log2 p - (1-p) log2 (1-p)``; 0 at p in {0, 1} (docs: The model and its math, model.md)."""
     if p <= 0.0 or p >= 1.0:
         return 0.0
     return -(p * math.log2(p) + (1.0 - p) * math.log2(1.0 - p))
@@ -163,7 +163,7 @@ class OccupancyGrid:
 
     # ------------------------------------------------------------------ entropy
     def entropy(self) -> float:
-        """Total map entropy in bits (README, The model)."""
+        """Total map entropy in bits (docs: The model and its math, model.md)."""
         return float(_entropy_sum(self.prob.ravel()))
 
     def cell_entropy(self) -> np.ndarray:

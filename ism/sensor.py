@@ -1,4 +1,4 @@
-"""Forward sensor models: the beam model (README, The model) and its presets.
+"""Forward sensor models: the beam model (docs: The model and its math, model.md) and its presets.
 
 For a return ``z`` in ``[z_min, z_max)`` and a first hit at distance ``d`` (the entry distance
 of the first occupied cell of the ray):
@@ -274,7 +274,7 @@ _FLOAT_FIELDS = (
 
 @dataclass(frozen=True)
 class BeamModel:
-    """A range sensor: the beam model (README, The model) plus its ray layout.
+    """A range sensor: the beam model (docs: The model and its math, model.md) plus its ray layout.
 
     :param z_min_m: minimum range; cells entered closer than this are not observable.
     :param z_max_m: maximum range; rays end here and readings at or beyond it are max readings.

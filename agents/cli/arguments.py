@@ -170,8 +170,8 @@ def _map_file(text: str) -> Path:
 
 
 def add_map_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--map``, ``--map-dir`` and the image options (README, Use your own map)."""
-    group = parser.add_argument_group("your own maps (README: Use your own map)")
+    """``--map``, ``--map-dir`` and the image options (docs: maps.md)."""
+    group = parser.add_argument_group("your own maps (docs: maps.md)")
     group.add_argument(
         "--map",
         type=_map_file,

@@ -87,7 +87,7 @@ def build_parser() -> ArgumentParser:
         action="store_true",
         help="also write episode0_<agent>.gif: episode 0 of every agent replayed as an animation (belief, truth, path)",
     )
-    parallel = parser.add_argument_group("parallel and distributed runs (README: Parallel and distributed evaluation)")
+    parallel = parser.add_argument_group("parallel and distributed runs (docs: parallel.md)")
     parallel.add_argument(
         "--workers",
         type=positive_int,

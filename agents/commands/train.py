@@ -20,7 +20,7 @@ set aside); a total at or below what is trained is refused. Ctrl-C or SIGTERM sa
 prints the command that resumes and exits with 130 / 143 (:mod:`agents.common.interrupt`). The model
 loads with ``agents.SB3Agent.load(out, env)`` and evaluates with
 ``scripts/evaluate.py --agents ppo --ppo-model OUT``. ``--map`` / ``--map-dir`` train on your own
-maps (README: Use your own map). ``--backend ray --env-workers A --envs-per-worker B`` steps the
+maps (docs: maps.md). ``--backend ray --env-workers A --envs-per-worker B`` steps the
 A x B envs in A Ray actors (:class:`agents.rl.ray_vec_env.RayVecEnv`), on this machine or a cluster
 (``--ray-address auto``); the rollouts are those of the local batch.
 """
@@ -153,9 +153,7 @@ def build_parser() -> ArgumentParser:
         "while the model trains on the rollout, when the envs wait)",
     )
     parser.add_argument("--no-progress", action="store_true", help="plain progress lines instead of a bar")
-    teacher = parser.add_argument_group(
-        "the rollout teacher (maskable-ppo on a view id; README: The learned view agent)"
-    )
+    teacher = parser.add_argument_group("the rollout teacher (maskable-ppo on a view id; docs: view-agent.md)")
     teacher.add_argument(
         "--teacher-episodes",
         type=nonnegative_int,
@@ -183,7 +181,7 @@ def build_parser() -> ArgumentParser:
         "agents.rl.views_teacher.TEACHER_DEFAULTS) or none, the true ranges (1 rollout per slot); the episodes "
         "themselves stay noisy",
     )
-    cluster = parser.add_argument_group("env workers on Ray (README: Parallel and distributed evaluation)")
+    cluster = parser.add_argument_group("env workers on Ray (docs: parallel.md)")
     cluster.add_argument(
         "--backend",
         default="local",

@@ -8,7 +8,7 @@ for it, and a run that asks without it installed is told how to install it.
 its connection; ``address=None`` starts a private local instance for the run (``num_cpus`` CPUs, no
 dashboard, shut down at the end), even when ``RAY_ADDRESS`` is set or a cluster runs on this
 machine (Ray's own ``ray.init()`` would join those); ``"auto"`` or ``"ray://host:port"`` joins a running cluster
-(README: Parallel and distributed evaluation). A local instance is started with two environment
+(docs: parallel.md). A local instance is started with two environment
 variables set in this process unless they are set already: ``RAY_USAGE_STATS_ENABLED=0`` (no
 usage report leaves the machine, no prompt), and ``RAY_AUTH_TOKEN``, a fresh random token when the
 user has none (neither that variable, ``RAY_AUTH_TOKEN_PATH`` nor ``~/.ray/auth_token``): Ray 2.61

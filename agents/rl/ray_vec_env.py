@@ -22,7 +22,7 @@ an actor's node within :data:`CONNECT_TIMEOUT_S` (a Ray Client driver outside th
 firewall), that actor's commands go through Ray actor calls instead: the same results, slower.
 
 What travels: the env id and settings once per actor; per step, the actions down and each env's
-observation, reward, done and info up (the measured sizes are in the README).
+observation, reward, done and info up (docs: training.md, On Ray actors).
 """
 
 from __future__ import annotations

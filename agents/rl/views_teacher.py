@@ -69,7 +69,7 @@ __all__ = [
     "teacher_seeds",
 ]
 
-#: The teacher's and the fit's settings and their defaults (README: The learned view agent).
+#: The teacher's and the fit's settings and their defaults (docs: view-agent.md).
 TEACHER_DEFAULTS: dict[str, Any] = {
     "top": 6,  # slots tried per decision, best utility first
     "horizon": 20,  # greedy decisions after the tried one before the tail is held

@@ -1,4 +1,4 @@
-"""Fitting the beam model and the prior to a laser log (README, Calibrate the model to a log).
+"""Fitting the beam model and the prior to a laser log (docs: calibration.md).
 
 The exact model believes its sensor model and its prior, so on real data both must come from the
 data. :func:`calibrate_log` fits, on the mapping scans of a log only:

@@ -1,5 +1,5 @@
 """Enumeration of eq. 5 over all ``2^n`` configurations of a ray: the test oracle for
-Proposition 1 and the slow side of the paper's timing comparison (README, The model)."""
+Proposition 1 and the slow side of the paper's timing comparison (docs: The model and its math, model.md)."""
 
 from __future__ import annotations
 
