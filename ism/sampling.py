@@ -179,8 +179,9 @@ _TAIL_DEN = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e00,
 def ndtr(x: float) -> float:
     """The standard normal CDF ``Phi(x)``, from the C library's ``erfc``.
 
-    Relative accuracy holds for ``x <= 0`` (the lower tail down to ``Phi(-38) ~ 1e-316``); above 0
-    the result is accurate to an ulp of 1, which is all a float near 1 can hold.
+    Relative accuracy holds for ``x <= 0``, to a few ulps (about ``x^2`` ulps far out, the cost of
+    rounding ``x / sqrt 2``) down to ``Phi(-38) ~ 3e-316``; above 0 the result is accurate to
+    ``2^-52`` absolute, about what a float near 1 can hold (the upper tail is ``ndtr(-x)``).
 
     :param x: any float; NaN gives NaN.
     """
