@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
@@ -15,6 +16,7 @@ import envs  # noqa: F401  (registers the exactmap/ ids)
 from agents.planning.frontier import FrontierAgent
 from agents.planning.infogain import InfoGainAgent
 from agents.planning.lookahead import LookaheadAgent
+from agents.planning.planner import PlanningAgent
 from envs.unwrapped import base_env
 from ism.gain import scan_gains
 
@@ -28,7 +30,7 @@ def time_planning(quick: bool) -> dict:
     env = gym.make("exactmap/Explore-v0")
     out: dict = {}
     episodes = 1 if quick else 4
-    makers = {
+    makers: dict[str, Callable[[gym.Env], PlanningAgent]] = {
         "frontier": FrontierAgent,
         "infogain": lambda e: InfoGainAgent(e, n_candidates=100),
         "lookahead": LookaheadAgent,
