@@ -34,6 +34,7 @@ and the best sequence so far is taken, so a decision's time is bounded whatever 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -41,9 +42,9 @@ import numpy as np
 
 from agents.planning.infogain import InfoGainAgent
 from envs.navigation.driver import Belief, Goal
-from envs.navigation.gridplan import dijkstra
+from envs.navigation.gridplan import dijkstra, extract_path
 from ism import OccupancyGrid, update_scan
-from ism._checks import check_positive_int
+from ism._checks import check_finite_scalar, check_positive_int
 from ism.raycast import cast_ranges
 
 __all__ = ["LookaheadAgent"]
@@ -58,6 +59,7 @@ class _Sequence:
     score: float
     path_m: float
     before: OccupancyGrid
+    leg: np.ndarray  # the path's cells from the view before (the robot) to the last view
 
 
 class LookaheadAgent(InfoGainAgent):
@@ -69,6 +71,8 @@ class LookaheadAgent(InfoGainAgent):
     :param branch: continuations kept per sequence (and first views expanded).
     :param beam: sequences extended per level.
     :param budget: candidate views scored per decision after the first level.
+    :param route_every_m: also predict a scan every this many metres along the path to each view
+        (the robot scans at every step on its way); None: at the views alone.
     :param name: label for tables.
     :param kwargs: the information-gain planner's settings
         (:class:`envs.navigation.infogain.InfoGainNavigator`): ``n_candidates``, ``cost_per_m``,
@@ -83,6 +87,7 @@ class LookaheadAgent(InfoGainAgent):
         branch: int = 4,
         beam: int = 4,
         budget: int = 600,
+        route_every_m: float | None = None,
         name: str = "lookahead",
         **kwargs,
     ) -> None:
@@ -91,6 +96,9 @@ class LookaheadAgent(InfoGainAgent):
         self.branch = check_positive_int(branch, "branch")
         self.beam = check_positive_int(beam, "beam")
         self.budget = check_positive_int(budget, "budget")
+        self.route_every_m = (
+            None if route_every_m is None else check_finite_scalar(route_every_m, "route_every_m", positive=True)
+        )
         self.last_sequence: list[tuple[int, int]] = []
         self.last_views_scored = 0
 
@@ -118,7 +126,8 @@ class LookaheadAgent(InfoGainAgent):
         # The observation is float32: its clamped cells round a hair past the grid's clamps.
         np.clip(root.prob, root.p_min, root.p_max, out=root.prob)
         order = [int(i) for i in np.argsort(-utility, kind="stable")[: self.branch] if np.isfinite(utility[i])]
-        level = [_Sequence([i], float(utility[i]), float(first_m[i]), root) for i in order]
+        legs = [self._leg(belief.parent, belief.dist_m, cells[i]) for i in order]
+        level = [_Sequence([i], float(utility[i]), float(first_m[i]), root, leg) for i, leg in zip(order, legs)]
         best = level[0]
         spent = 0
         for _ in range(self.depth - 1):
@@ -131,9 +140,9 @@ class LookaheadAgent(InfoGainAgent):
                     break
                 spent += rest.size
                 last = seq.views[-1]
-                after = self._predict(seq.before, cells[last], float(headings[last]))
+                after = self._predict_route(seq.before, seq.leg, cells[last], float(headings[last]))
                 gains, _ = self.gains_on(after, cells[rest])
-                dist, _ = dijkstra(belief.passable, (int(cells[last, 0]), int(cells[last, 1])))
+                dist, parent = dijkstra(belief.passable, (int(cells[last, 0]), int(cells[last, 1])))
                 leg_m = dist[cells[rest, 0], cells[rest, 1]] * self.resolution_m
                 value = seq.score + gains * np.exp(-self.cost_per_m * (seq.path_m + leg_m))
                 value[~np.isfinite(leg_m) | (gains < self.min_gain_bits)] = -np.inf
@@ -141,7 +150,8 @@ class LookaheadAgent(InfoGainAgent):
                     if not np.isfinite(value[j]):
                         break
                     k = int(rest[j])
-                    children.append(_Sequence([*seq.views, k], float(value[j]), seq.path_m + float(leg_m[j]), after))
+                    path_m, leg = seq.path_m + float(leg_m[j]), self._leg(parent, dist, cells[k])
+                    children.append(_Sequence([*seq.views, k], float(value[j]), path_m, after, leg))
             if not children:
                 break
             level = children
@@ -151,6 +161,22 @@ class LookaheadAgent(InfoGainAgent):
         self.last_views_scored = len(cells) + spent
         self.last_sequence = [(int(cells[k, 0]), int(cells[k, 1])) for k in best.views]
         return best.views[0]
+
+    def _leg(self, parent: np.ndarray, dist: np.ndarray, cell: np.ndarray) -> np.ndarray:
+        """The path's cells to ``cell`` (none when route scans are off: they are not needed)."""
+        if self.route_every_m is None:
+            return np.zeros((0, 2), dtype=np.int64)
+        return extract_path(parent, dist, (int(cell[0]), int(cell[1])))
+
+    def _predict_route(self, grid: OccupancyGrid, leg: np.ndarray, cell: np.ndarray, heading: float) -> OccupancyGrid:
+        """``grid`` after the predicted scans along ``leg`` (every ``route_every_m``, facing the way
+        the path goes; not at its start, scanned already) and then at the view itself."""
+        if self.route_every_m is not None and len(leg) > 2:
+            every = max(1, round(self.route_every_m / self.resolution_m))
+            for i in range(every, len(leg) - 1, every):
+                ahead = leg[min(i + every, len(leg) - 1)] - leg[i]
+                grid = self._predict(grid, leg[i], math.atan2(float(ahead[0]), float(ahead[1])))
+        return self._predict(grid, cell, heading)
 
     def _predict(self, grid: OccupancyGrid, cell: np.ndarray, heading: float) -> OccupancyGrid:
         """A copy of ``grid`` after the scan the known map implies from ``cell`` (module docstring)."""

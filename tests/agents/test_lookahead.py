@@ -117,10 +117,36 @@ def test_a_predicted_scan_counts_a_views_gain_once():
     assert np.all(after.prob[walls] >= root.prob[walls] - 1e-12)
 
 
+def test_route_scans_are_predicted_along_the_path_before_the_view():
+    env = two_rooms()
+    agent = LookaheadAgent(env, n_candidates=20, route_every_m=0.5)
+    agent.reset(seed=0)
+    obs, info = env.reset(seed=0)
+    belief = agent.read_belief(obs)
+    cells = agent.candidates(belief, agent.allowed_targets(belief))
+    gains, headings = agent.view_gains(belief, cells)
+    far = int(np.argmax(np.where(np.isfinite(belief.dist_m[cells[:, 0], cells[:, 1]]),
+                                 belief.dist_m[cells[:, 0], cells[:, 1]], -1.0)))  # fmt: skip
+    root = agent._grid.copy()
+    np.clip(root.prob, root.p_min, root.p_max, out=root.prob)
+    leg = agent._leg(belief.parent, belief.dist_m, cells[far])
+    assert tuple(leg[0]) == belief.cell and tuple(leg[-1]) == tuple(cells[far])
+    routed = agent._predict_route(root, leg, cells[far], float(headings[far]))
+    # By hand: a scan every 5 cells (0.5 m) of the path, facing along it, then the view's own.
+    grid = root
+    for i in range(5, len(leg) - 1, 5):
+        ahead = leg[min(i + 5, len(leg) - 1)] - leg[i]
+        grid = agent._predict(grid, leg[i], math.atan2(float(ahead[0]), float(ahead[1])))
+    grid = agent._predict(grid, cells[far], float(headings[far]))
+    np.testing.assert_array_equal(routed.prob, grid.prob)
+    alone = agent._predict(root, cells[far], float(headings[far]))
+    assert len(leg) > 10 and routed.entropy() < alone.entropy()
+
+
 def test_the_budget_bounds_the_views_scored_and_a_sequence_is_reported():
     env = two_rooms()
-    for budget in (50, 200, 10**6):
-        agent = LookaheadAgent(env, depth=3, n_candidates=30, budget=budget)
+    for budget, route in ((50, None), (200, 1.0), (10**6, 0.5)):
+        agent = LookaheadAgent(env, depth=3, n_candidates=30, budget=budget, route_every_m=route)
         agent.reset(seed=2)
         obs, info = env.reset(seed=2)
         agent.act(obs, info)
@@ -153,6 +179,8 @@ def test_an_episode_explores_the_map():
         (dict(branch=0), "branch"),
         (dict(beam=-3), "beam"),
         (dict(n_candidates=0), "n_candidates"),
+        (dict(route_every_m=-1.0), "route_every_m"),
+        (dict(route_every_m=float("nan")), "route_every_m"),
     ],
 )
 def test_bad_settings_are_refused_by_name(kwargs, name):
