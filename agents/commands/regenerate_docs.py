@@ -2,7 +2,8 @@
 
 Usage::
 
-    python scripts/regenerate_docs.py [--only paper,logs,default,explore-v0,dungeon,views] [--workers N] [--dry-run]
+    python scripts/regenerate_docs.py [--only paper,logs,default,explore-v0,dungeon,lookahead,views]
+                                      [--workers N] [--dry-run]
 
 The README's own commands write into ``results/``; this script is the one place that writes into
 ``docs/``. Each job runs the README's command into ``results/`` (so an interrupted job resumes:
@@ -58,6 +59,13 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
               "--out", "results/dungeon"],
              {"results/dungeon": "docs/results/dungeon"}),
         ],
+        "lookahead": [  # the lookahead planner against the information-gain planner, on the validation seeds
+            (["evaluate.py", "--agents", "infogain,lookahead", "--episodes", "50", "--seed", "20000", "--out",
+              "results/lookahead-explore-v0"], {"results/lookahead-explore-v0": "docs/results/lookahead-explore-v0"}),
+            (["evaluate.py", "--env", "exactmap/ExploreFolder-v0", "--map-dir", str(data / "maps/dungeon"), "--agents",
+              "infogain,lookahead", "--episodes", "50", "--seed", "20000", "--out", "results/lookahead-dungeon"],
+             {"results/lookahead-dungeon": "docs/results/lookahead-dungeon"}),
+        ],
         "views": [  # the learned view agent against the planners, and an animation of every agent
             (["evaluate.py", "--agents", "frontier,infogain,ppo-views", "--episodes", "50", "--out",
               "results/views-explore-v0"], {"results/views-explore-v0": "docs/results/views-explore-v0"}),
@@ -84,7 +92,9 @@ def build_parser() -> ArgumentParser:
     """The parser of ``scripts/regenerate_docs.py``."""
     parser = ArgumentParser(description=(__doc__ or "").split("\n\n")[0], formatter_class=HelpFormatter)
     parser.add_argument(
-        "--only", default=None, help="comma-separated jobs (paper, logs, default, explore-v0, dungeon, views)"
+        "--only",
+        default=None,
+        help="comma-separated jobs (paper, logs, default, explore-v0, dungeon, lookahead, views)",
     )
     parser.add_argument(
         "--workers",
