@@ -41,7 +41,7 @@ import gymnasium as gym
 import numpy as np
 
 from agents.planning.infogain import InfoGainAgent
-from envs.navigation.driver import Belief, Goal
+from envs.navigation.driver import Belief
 from envs.navigation.gridplan import dijkstra, extract_path
 from ism import OccupancyGrid, update_scan
 from ism._checks import check_finite_scalar, check_positive_int
@@ -99,24 +99,18 @@ class LookaheadAgent(InfoGainAgent):
         self.route_every_m = (
             None if route_every_m is None else check_finite_scalar(route_every_m, "route_every_m", positive=True)
         )
+        # The last decision that chose a goal: its best sequence's cells and the views it scored.
         self.last_sequence: list[tuple[int, int]] = []
         self.last_views_scored = 0
 
-    def choose_goal(self, belief: Belief, allowed: np.ndarray) -> Goal | None:
-        cells = self.candidates(belief, allowed)
-        gains, headings = self.view_gains(belief, cells)
-        self.last_candidates = np.column_stack([cells, headings]) if len(cells) else np.zeros((0, 3))
-        self.last_gains = gains
-        self.last_sequence, self.last_views_scored = [], len(cells)
-        if len(cells) == 0 or gains.max() < self.min_gain_bits:
-            return None
+    def pick(self, belief: Belief, cells: np.ndarray, headings: np.ndarray, gains: np.ndarray) -> int:
         first_m = belief.dist_m[cells[:, 0], cells[:, 1]]
         utility = self.utilities(gains, first_m)
-        best = int(np.argmax(utility))
         if self.depth > 1:
-            best = self._search(belief, cells, headings, utility, first_m)
-        heading = None if self.full_view else float(headings[best])
-        return Goal(cell=(int(cells[best, 0]), int(cells[best, 1])), heading_rad=heading, value=float(gains[best]))
+            return self._search(belief, cells, headings, utility, first_m)
+        best = int(np.argmax(utility))
+        self.last_sequence, self.last_views_scored = [(int(cells[best, 0]), int(cells[best, 1]))], len(cells)
+        return best
 
     def _search(
         self, belief: Belief, cells: np.ndarray, headings: np.ndarray, utility: np.ndarray, first_m: np.ndarray
@@ -171,16 +165,23 @@ class LookaheadAgent(InfoGainAgent):
     def _predict_route(self, grid: OccupancyGrid, leg: np.ndarray, cell: np.ndarray, heading: float) -> OccupancyGrid:
         """``grid`` after the predicted scans along ``leg`` (every ``route_every_m``, facing the way
         the path goes; not at its start, scanned already) and then at the view itself."""
+        out = grid.copy()  # one copy; every predicted scan of the route is fused into it
         if self.route_every_m is not None and len(leg) > 2:
             every = max(1, round(self.route_every_m / self.resolution_m))
             for i in range(every, len(leg) - 1, every):
                 ahead = leg[min(i + every, len(leg) - 1)] - leg[i]
-                grid = self._predict(grid, leg[i], math.atan2(float(ahead[0]), float(ahead[1])))
-        return self._predict(grid, cell, heading)
+                self._scan_into(out, leg[i], math.atan2(float(ahead[0]), float(ahead[1])))
+        self._scan_into(out, cell, heading)
+        return out
 
     def _predict(self, grid: OccupancyGrid, cell: np.ndarray, heading: float) -> OccupancyGrid:
         """A copy of ``grid`` after the scan the known map implies from ``cell`` (module docstring)."""
         out = grid.copy()
+        self._scan_into(out, cell, heading)
+        return out
+
+    def _scan_into(self, out: OccupancyGrid, cell: np.ndarray, heading: float) -> None:
+        """Fuse into ``out``, in place, the scan the known map implies from ``cell``."""
         x, y = self.cell_centre((int(cell[0]), int(cell[1])))
         pose = (float(x), float(y), float(heading))
         known = out.prob > self.options.occupied_threshold
@@ -188,4 +189,3 @@ class LookaheadAgent(InfoGainAgent):
         # A wall inside the blind zone gives no return: the sensor reports a max reading there.
         ranges[(ranges < self.sensor.z_min_m) | ~np.isfinite(ranges)] = self.sensor.z_max_m
         update_scan(out, pose, self.angles_rad, ranges, self.sensor, "exact")
-        return out

@@ -150,9 +150,14 @@ class InfoGainNavigator(Navigator):
         self.last_gains = gains
         if len(cells) == 0 or gains.max() < self.min_gain_bits:
             return None
-        i = int(np.argmax(self.utilities(gains, belief.dist_m[cells[:, 0], cells[:, 1]])))
+        i = self.pick(belief, cells, headings, gains)
         heading = None if self.full_view else float(headings[i])
         return Goal(cell=(int(cells[i, 0]), int(cells[i, 1])), heading_rad=heading, value=float(gains[i]))
+
+    def pick(self, belief: Belief, cells: np.ndarray, headings: np.ndarray, gains: np.ndarray) -> int:
+        """The index of the candidate to go to: the largest :meth:`utilities` (a planner that looks
+        further, :class:`agents.planning.lookahead.LookaheadAgent`, overrides this alone)."""
+        return int(np.argmax(self.utilities(gains, belief.dist_m[cells[:, 0], cells[:, 1]])))
 
     def utilities(self, gains: np.ndarray, dist_m: np.ndarray) -> np.ndarray:
         """``gain * exp(-cost_per_m * dist)``, ``-inf`` for the views not considered (below
