@@ -10,11 +10,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from envs.generators import GENERATORS
 from envs.keys import check_keys, keyword_names
-from envs.loaders import MapFolder
-from envs.mapfiles import load_map
 from envs.maps import GridMap
+from envs.sources import check_map_sources, resolve_map_settings
 from ism import METHODS, BeamModel, OccupancyGrid, hokuyo, kinect, lidar, update_scan, xtion
 from ism._checks import check_finite_scalar, check_fraction, check_positive_int
 
@@ -22,6 +20,9 @@ __all__ = ["ISM_OPTIONS", "SENSORS", "EnvConfig", "make_sensor"]
 
 #: Sensor preset name -> factory (:mod:`ism.sensor`); keyword arguments go to the factory.
 SENSORS: dict[str, Callable[..., BeamModel]] = {"lidar": lidar, "kinect": kinect, "xtion": xtion, "hokuyo": hokuyo}
+
+# The map settings that ``map_sources`` replaces.
+_MAP_FIELDS = ("map_source", "map_kwargs", "map_dir", "map_dir_kwargs", "map_path")
 
 #: Method -> the options it takes in ``ism_options`` (after the five arguments every update takes).
 ISM_OPTIONS: dict[str, list[str]] = {name: keyword_names(fn, skip=5) for name, fn in METHODS.items()}
@@ -65,6 +66,13 @@ class EnvConfig:
         :param map_path: one map file, a ROS ``map_server`` YAML or an image (:func:`envs.load_map`);
             it replaces ``map_source``, and ``map_kwargs`` are its loader's options (an image needs
             ``{"pixel_m": ...}``).
+        :param map_sources: several sources mixed (:mod:`envs.sources`): a list of dicts, each
+            with one source's map settings (``map_source`` and ``map_kwargs``, ``map_dir`` and
+            ``map_dir_kwargs``, or ``map_path`` and ``map_kwargs``) and a ``weight`` (1 by
+            default); each reset draws a source by weight, then a map from it. It replaces the
+            settings above. Every map keeps its own shape, origin and resolution (a folder's maps
+            are not padded); the observation's map is a canvas as large as the largest, the map
+            centred in it and the rest marked as known obstacle (``p_max``).
 
     Belief map
         :param prior: prior occupancy of every cell, in ``(0, 1)``. 0.1 suits fine cells: with 0.5
@@ -117,6 +125,7 @@ class EnvConfig:
     map_dir: str | None = None
     map_dir_kwargs: dict[str, Any] = field(default_factory=dict)
     map_path: str | None = None
+    map_sources: list[dict[str, Any]] | None = None
     prior: float = 0.1
     p_min: float = 1e-4
     p_max: float = 1.0 - 1e-4
@@ -143,13 +152,8 @@ class EnvConfig:
     render_cell_px: int | None = None
 
     def __post_init__(self) -> None:
-        if isinstance(self.map_source, str) and self.map_source not in GENERATORS:
-            raise ValueError(f"map_source must be one of {sorted(GENERATORS)} or a GridMap, got {self.map_source!r}")
-        if not isinstance(self.map_source, (str, GridMap)):
-            raise TypeError(f"map_source must be a generator name or a GridMap, got {type(self.map_source).__name__}")
-        for name in ("map_kwargs", "map_dir_kwargs", "ism_options"):
-            if not isinstance(getattr(self, name), dict):
-                raise TypeError(f"{name} must be a dict, got {type(getattr(self, name)).__name__}")
+        if not isinstance(self.ism_options, dict):
+            raise TypeError(f"ism_options must be a dict, got {type(self.ism_options).__name__}")
         self._check_map_settings()
         prior = check_fraction(self.prior, "prior", open_low=True, open_high=True)
         if self.ism not in METHODS:
@@ -182,25 +186,22 @@ class EnvConfig:
             check_positive_int(self.render_cell_px, "render_cell_px")
 
     def _check_map_settings(self) -> None:
-        """The map settings' keys checked, and ``map_path`` read (it becomes ``map_source``)."""
-        check_keys(self.map_dir_kwargs, keyword_names(MapFolder, skip=1), "key(s) of map_dir_kwargs")
-        if self.map_path is not None:
-            if not isinstance(self.map_path, (str, os.PathLike)):
-                raise TypeError(f"map_path must be a path to a map file, got {type(self.map_path).__name__}")
-            if self.map_dir is not None:
-                raise ValueError(f"pass map_path or map_dir, not both (got {self.map_path!r} and {self.map_dir!r})")
+        """The map settings checked (:func:`envs.sources.resolve_map_settings`); ``map_path`` is
+        read and becomes ``map_source``. ``map_sources`` replaces them all."""
+        if self.map_sources is not None:
+            defaults = {f.name: f.default for f in fields(self) if f.name in _MAP_FIELDS}
+            defaults.update({"map_kwargs": {}, "map_dir_kwargs": {}})
+            clashing = [name for name in _MAP_FIELDS if getattr(self, name) != defaults[name]]
+            if clashing:
+                raise ValueError(
+                    f"map_sources replaces the other map settings; pass them inside its entries, not {clashing}"
+                )
+            object.__setattr__(self, "map_sources", check_map_sources(self.map_sources))
+            return
+        if self.map_path is not None and isinstance(self.map_path, os.PathLike):
             object.__setattr__(self, "map_path", os.fspath(self.map_path))
-            object.__setattr__(self, "map_source", load_map(self.map_path, **self.map_kwargs))
-        elif self.map_kwargs and self.map_dir is not None:
-            raise ValueError("map_kwargs do not apply to a map folder; pass the folder's options as map_dir_kwargs")
-        elif self.map_kwargs and isinstance(self.map_source, GridMap):
-            raise ValueError("map_kwargs do not apply to a fixed GridMap map_source (they are generator arguments)")
-        elif isinstance(self.map_source, str):
-            check_keys(
-                self.map_kwargs,
-                keyword_names(GENERATORS[self.map_source], skip=1),
-                f"key(s) of map_kwargs for the {self.map_source!r} generator",
-            )
+        source = resolve_map_settings(self.map_source, self.map_kwargs, self.map_dir, self.map_dir_kwargs, self.map_path)
+        object.__setattr__(self, "map_source", source)
 
     def _warn_degenerate(self, prior: float) -> None:
         """Warn about log-odds settings that fill the map with phantom obstacles (docs: ism.md, Choose

@@ -45,9 +45,10 @@ _COUNTS = ("collisions", "steps")
 
 
 def belief_violations(state: EpisodeState, i: int) -> list[str]:
-    """Slot ``i``'s belief is finite, within its clamps, and the observation is its float32 copy."""
+    """Slot ``i``'s belief is finite, within its clamps, and the observation is its float32 copy
+    at the map's window, known obstacle (``p_max``) around it."""
     grids = state.grids
-    prob = grids.prob[i]
+    prob = state.belief(i).prob
     p_min, p_max = float(grids.p_min[i]), float(grids.p_max[i])
     out = []
     finite = np.isfinite(prob)
@@ -55,8 +56,14 @@ def belief_violations(state: EpisodeState, i: int) -> list[str]:
         out.append(f"belief has {int((~finite).sum())} non-finite cells, first at {np.argwhere(~finite)[0].tolist()}")
     elif prob.min() < p_min or prob.max() > p_max:
         out.append(f"belief leaves [p_min, p_max] = [{p_min}, {p_max}]: min {prob.min()!r}, max {prob.max()!r}")
-    if not np.array_equal(state.obs_map[i], prob.reshape(-1).astype(np.float32)):
+    obs = state.obs_map[i].reshape(state.canvas_shape)
+    window = state.obs_window(i)
+    if not np.array_equal(obs[window], prob.astype(np.float32)):
         out.append("the observation map is not the belief in float32")
+    around = np.ones(state.canvas_shape, dtype=np.bool_)
+    around[window] = False
+    if not np.all(obs[around] == np.float32(p_max)):
+        out.append("the observation's canvas around the map is not marked as known obstacle (p_max)")
     return out
 
 
@@ -103,7 +110,7 @@ def _close(a: float, b: float, rel: float) -> bool:
 def running_sum_violations(state: EpisodeState, i: int, free_threshold: float, rel: float = 1e-9) -> list[str]:
     """Slot ``i``'s running entropy and region metrics equal a full recomputation (counts exactly)."""
     out = []
-    full_h = state.grids.grid(i).entropy()
+    full_h = state.belief(i).entropy()
     if not _close(float(state.entropy_bits[i]), full_h, rel):
         out.append(f"running entropy {state.entropy_bits[i]!r} != recomputed {full_h!r}")
     full = state.full_metrics(i, free_threshold)
@@ -126,6 +133,7 @@ def batch_violations(state: EpisodeState, radius_m: float) -> list[str]:
     ok = np.isfinite(prob).all(axis=1)
     ok &= (prob.min(axis=1) >= state.grids.p_min) & (prob.max(axis=1) <= state.grids.p_max)
     ok &= (state.obs_map == prob.astype(np.float32)).all(axis=1)
+    ok &= state.shape_rc.prod(axis=1) == prob.shape[1]  # a map smaller than the canvas is checked alone
     out = []
     for i in range(state.n):
         problems = pose_violations(state, i, radius_m) if ok[i] else slot_violations(state, i, radius_m)

@@ -240,6 +240,10 @@ class MapFolder:
     :param threshold: grey level below which a pixel is an obstacle.
     :param marker_rgb: start-marker colour, or None.
     :param unknown_is_obstacle: for ROS maps, whether unknown pixels are obstacles (:func:`load_ros_map`).
+    :param pad: pad every map with obstacles to the common :attr:`shape` (one observation space for
+        the env's ``map_dir``); False gives each map as it is, with its own shape, origin and
+        resolution (the maps of ``map_sources``, :mod:`envs.sources`), and :attr:`shape` is then the
+        most rows and columns of any map.
     :raises ValueError: when the folder holds no image.
     """
 
@@ -251,8 +255,12 @@ class MapFolder:
         threshold: float = 128.0,
         marker_rgb: tuple[int, int, int] | None = DUNGEON_MARKER_RGB,
         unknown_is_obstacle: bool = True,
+        pad: bool = True,
     ) -> None:
         self.path = Path(path)
+        if not isinstance(pad, bool):
+            raise TypeError(f"pad must be a bool, got {pad!r}")
+        self.pad = pad
         if not self.path.is_dir():
             raise ValueError(f"map_dir must be a folder of map images or ROS map files, got {str(self.path)!r}")
         self.unknown_is_obstacle = bool(unknown_is_obstacle)
@@ -286,26 +294,38 @@ class MapFolder:
         self.shape = (max(r for r, _ in shapes), max(c for _, c in shapes))
         check_cells(self.shape, f"map_dir {str(self.path)!r} at {self.resolution_m} m per cell")
         self.common_origin = True  # every image map starts at (0, 0)
+        #: ``(x_min, x_max, y_min, y_max)`` that holds every map of the folder.
+        self.extent_m = (0.0, self.shape[1] * self.resolution_m, 0.0, self.shape[0] * self.resolution_m)
 
     def _init_ros(self) -> None:
         """Read every YAML map now: resolution and origin come from each file, so the folder's
         common geometry is known only from all of them (a ROS folder holds a handful of maps)."""
         maps = [load_ros_map(f, self.unknown_is_obstacle) for f in self.files]
-        if len({m.resolution_m for m in maps}) > 1:
+        if self.pad and len({m.resolution_m for m in maps}) > 1:
             listing = ", ".join(f"{f.name}: {m.resolution_m} m" for f, m in zip(self.files, maps))
             raise ValueError(
                 f"the ROS maps of map_dir {str(self.path)!r} must share one resolution (the env has one "
                 f"observation space), got {listing}"
             )
-        self.resolution_m = self.pixel_m = maps[0].resolution_m
+        self.resolution_m = self.pixel_m = min(m.resolution_m for m in maps)  # all one, unless unpadded
         self.threshold, self.marker_rgb = None, None  # the files' own thresholds apply
         self.shape = (max(m.shape[0] for m in maps), max(m.shape[1] for m in maps))
         #: True when every map has the same origin: the maps keep their world coordinates.
         self.common_origin = len({m.origin_m for m in maps}) == 1
         self._cache = {i: self._fit(m) for i, m in enumerate(maps)}
+        fitted = list(self._cache.values())
+        self.extent_m = (
+            min(m.extent_m[0] for m in fitted),
+            max(m.extent_m[1] for m in fitted),
+            min(m.extent_m[2] for m in fitted),
+            max(m.extent_m[3] for m in fitted),
+        )
 
     def _fit(self, m: GridMap) -> GridMap:
-        """``m`` on the folder's common canvas of :attr:`shape` cells, padded with obstacles."""
+        """``m`` on the folder's common canvas of :attr:`shape` cells, padded with obstacles (as it
+        is without ``pad``)."""
+        if not self.pad:
+            return m
         if self.kind == "image":
             return m.padded(self.shape)
         if self.common_origin:  # grown beyond the top and right edges: world coordinates stay as in the YAML
@@ -318,27 +338,31 @@ class MapFolder:
     def describe(self) -> str:
         """What was read and how: the loader, the scale and the common shape (scripts print it)."""
         n, (rows, cols) = len(self), self.shape
+        fitted = f"padded to {rows} x {cols} cells" if self.pad else f"each as it is, at most {rows} x {cols} cells"
         if self.kind == "ros":
-            frame = (
-                f"origin {self[0].origin_m} from the files"
-                if self.common_origin
-                else "origins differ between the files, so each map is centred in a frame with origin (0, 0)"
-            )
+            if not self.pad:
+                frame = "resolution and origin from each file"
+            elif self.common_origin:
+                frame = f"resolution {self.resolution_m} m, origin {self[0].origin_m} from the files"
+            else:
+                frame = (
+                    f"resolution {self.resolution_m} m, origins differ between the files, so each map is centred "
+                    "in a frame with origin (0, 0)"
+                )
             return (
-                f"{n} ROS map_server file(s) (YAML) in {str(self.path)!r}: resolution {self.resolution_m} m, "
-                f"{frame}; occupied/free thresholds from each file; padded to {rows} x {cols} cells"
+                f"{n} ROS map_server file(s) (YAML) in {str(self.path)!r}: {frame}; occupied/free thresholds from "
+                f"each file; {fitted}"
             )
         return (
             f"{n} map image(s) in {str(self.path)!r}: pixels of {self.pixel_m} m resampled to cells of "
-            f"{self.resolution_m} m, pixels darker than {self.threshold} are obstacles, origin (0, 0); padded "
-            f"to {rows} x {cols} cells"
+            f"{self.resolution_m} m, pixels darker than {self.threshold} are obstacles, origin (0, 0); {fitted}"
         )
 
     def __len__(self) -> int:
         return len(self.files)
 
     def __getitem__(self, index: int) -> GridMap:
-        """Map ``index`` (in natural file order), padded with obstacles to :attr:`shape`."""
+        """Map ``index`` (in natural file order), padded with obstacles to :attr:`shape` (with ``pad``)."""
         if not isinstance(index, (int, np.integer)) or not -len(self) <= index < len(self):
             raise IndexError(f"map index must be an integer in [0, {len(self)}), got {index!r}")
         index = int(index) % len(self)

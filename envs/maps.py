@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy import ndimage
@@ -17,7 +17,7 @@ from envs.robot import disk_fits, fits_mask, reachable_lattice
 from ism import OccupancyGrid
 from ism._checks import check_finite_scalar, check_pose
 
-__all__ = ["MAX_MAP_CELLS", "GridMap", "ReachableRegion", "check_cells", "reachable_region"]
+__all__ = ["MAX_MAP_CELLS", "GridMap", "MapFrame", "ReachableRegion", "check_cells", "reachable_region"]
 
 #: The most cells a map may have (4096 x 4096). An env keeps about 40 bytes per cell (belief,
 #: metrics, truth, scratch), 0.7 GB at this size, and a planner's Dijkstra a few times more; a
@@ -122,6 +122,27 @@ class GridMap:
         )
 
     __hash__ = None  # type: ignore[assignment]
+
+
+class MapFrame(NamedTuple):
+    """Where an episode's map lies: in the observation's canvas (cells) and in the world (metres).
+
+    The map's cell ``(r, c)`` is the observation's ``(top + r, left + c)``; its cell ``(0, 0)``
+    has its outer corner at ``origin_m`` and cells of ``resolution_m``. A map that fills the
+    observation has ``top = left = 0`` (every env without ``map_sources``).
+    """
+
+    top: int
+    left: int
+    rows: int
+    cols: int
+    origin_m: tuple[float, float]
+    resolution_m: float
+
+    @property
+    def window(self) -> tuple[slice, slice]:
+        """The map's cells in the observation: ``obs["map"][0][frame.window]``."""
+        return slice(self.top, self.top + self.rows), slice(self.left, self.left + self.cols)
 
 
 @dataclass(frozen=True, eq=False)

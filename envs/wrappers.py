@@ -28,6 +28,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 from gymnasium.vector.utils import batch_space
 from numba import njit, prange
 
+from envs.maps import MapFrame
 from ism._checks import check_fraction, check_positive_int
 
 __all__ = [
@@ -127,9 +128,8 @@ def egocentric_crop(
 def egocentric_crop_batch(
     beliefs: np.ndarray,
     poses: np.ndarray,
-    origin_x_m: float,
-    origin_y_m: float,
-    resolution_m: float,
+    frames: np.ndarray,
+    windows: np.ndarray,
     rotate: bool,
     outside: int,
     visited: np.ndarray,
@@ -142,16 +142,27 @@ def egocentric_crop_batch(
 
     :param beliefs: ``(N, rows, cols)`` probabilities (a vector env's ``obs["map"][:, 0]``).
     :param poses: ``(N, 4)`` poses ``(x_m, y_m, cos, sin)``.
-    :param origin_x_m: world x of the outer corner of cell ``(0, 0)``, shared by all slots.
-    :param origin_y_m: world y of the outer corner of cell ``(0, 0)``.
-    :param resolution_m: cell side in metres.
+    :param frames: float64 ``(N, 3)``, each slot's map origin ``(x_m, y_m)`` and cell side.
+    :param windows: int64 ``(N, 4)``, each slot's map in the canvas: ``(top, left, rows, cols)``
+        (``(0, 0, rows, cols)`` when the map is the whole canvas). The crop reads that map alone.
     :param rotate: turn each crop with its heading.
     :param outside: occupancy pixel value beyond the map, 0-255.
     :param visited: bool ``(N, rows, cols)``, one trail per slot; updated in place.
     :param out: uint8 ``(N, channels, size, size)``; overwritten.
     """
     for n in prange(beliefs.shape[0]):
-        egocentric_crop(beliefs[n], poses[n], origin_x_m, origin_y_m, resolution_m, rotate, outside, visited[n], out[n])
+        t, l, r, c = windows[n, 0], windows[n, 1], windows[n, 2], windows[n, 3]
+        egocentric_crop(
+            beliefs[n, t : t + r, l : l + c],
+            poses[n],
+            frames[n, 0],
+            frames[n, 1],
+            frames[n, 2],
+            rotate,
+            outside,
+            visited[n, t : t + r, l : l + c],
+            out[n],
+        )
 
 
 @njit(cache=True, nogil=True)
@@ -221,9 +232,8 @@ def egocentric_overview(
 def egocentric_overview_batch(
     beliefs: np.ndarray,
     poses: np.ndarray,
-    origin_x_m: float,
-    origin_y_m: float,
-    resolution_m: float,
+    frames: np.ndarray,
+    windows: np.ndarray,
     rotate: bool,
     outside: int,
     spacing: int,
@@ -232,8 +242,18 @@ def egocentric_overview_batch(
 ) -> None:
     """:func:`egocentric_overview` of every slot of a batch, slots in parallel (as :func:`egocentric_crop_batch`)."""
     for n in prange(beliefs.shape[0]):
+        t, l, r, c = windows[n, 0], windows[n, 1], windows[n, 2], windows[n, 3]
         egocentric_overview(
-            beliefs[n], poses[n], origin_x_m, origin_y_m, resolution_m, rotate, outside, spacing, visited[n], out[n]
+            beliefs[n, t : t + r, l : l + c],
+            poses[n],
+            frames[n, 0],
+            frames[n, 1],
+            frames[n, 2],
+            rotate,
+            outside,
+            spacing,
+            visited[n, t : t + r, l : l + c],
+            out[n],
         )
 
 
@@ -251,20 +271,22 @@ def _image_space(size: object, trail: bool, overview: object) -> tuple[int, int,
 def _crop_into(
     belief: np.ndarray,
     pose: np.ndarray,
-    origin_m: tuple[float, float],
-    resolution_m: float,
+    frame: MapFrame,
     rotate: bool,
     outside: int,
     overview: int,
     visited: np.ndarray,
     image: np.ndarray,
 ) -> None:
-    """One slot's crop, then its overview layers (with ``overview``), into ``image``."""
+    """One slot's crop, then its overview layers (with ``overview``), into ``image``: of the map
+    that ``frame`` places in the canvas ``belief``."""
     layers = image.shape[0] // 2 if overview else image.shape[0]
-    ox, oy = origin_m
-    egocentric_crop(belief, pose, ox, oy, resolution_m, rotate, outside, visited, image[:layers])
+    window = frame.window
+    own, trail = belief[window], visited[window]
+    ox, oy, res = frame.origin_m[0], frame.origin_m[1], frame.resolution_m
+    egocentric_crop(own, pose, ox, oy, res, rotate, outside, trail, image[:layers])
     if overview:
-        egocentric_overview(belief, pose, ox, oy, resolution_m, rotate, outside, overview, visited, image[layers:])
+        egocentric_overview(own, pose, ox, oy, res, rotate, outside, overview, trail, image[layers:])
 
 
 def _check_dict_space(space: gym.Space, what: str) -> None:
@@ -312,9 +334,8 @@ class EgocentricCrop(gym.ObservationWrapper):
         self._image_shape = image.shape
         self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
         self.outside = round(255.0 * check_fraction(outside, "outside"))
-        base: Any = env.unwrapped  # an ActiveMappingEnv, or any env that states its map geometry
-        self._origin_m, self._res = base.origin_m, base.resolution_m
-        self._shape = base.map_shape
+        self._base: Any = env.unwrapped  # an ActiveMappingEnv, or any env that states its map geometry
+        self._shape = tuple(cast(spaces.Box, cast(spaces.Dict, env.observation_space)["map"]).shape[1:])
         self.observation_space = (
             spaces.Dict({"image": image, "pose": cast(spaces.Dict, env.observation_space)["pose"]})
             if self.keep_pose
@@ -337,8 +358,7 @@ class EgocentricCrop(gym.ObservationWrapper):
         _crop_into(
             observation["map"][0],
             observation["pose"],
-            self._origin_m,
-            self._res,
+            frame_of(self._base),
             self.rotate,
             self.outside,
             self.overview,
@@ -350,25 +370,54 @@ class EgocentricCrop(gym.ObservationWrapper):
         return image
 
 
-def _vector_geometry(env: VectorEnv) -> tuple[tuple[float, float], float]:
-    """The map origin and resolution shared by every slot of ``env``.
+def frame_of(env: Any) -> MapFrame:
+    """Where the map of ``env``'s episode lies in its observation and in the world: its own
+    :attr:`envs.ActiveMappingEnv.frame`, or for any other env that states its map geometry
+    (``origin_m``, ``resolution_m``, ``map_shape``), a map that fills the observation."""
+    if hasattr(env, "frame"):
+        return env.frame
+    if not all(hasattr(env, name) for name in ("origin_m", "resolution_m", "map_shape")):
+        raise TypeError(f"cannot read the map geometry (origin_m, resolution_m, map_shape) of {env!r}")
+    rows, cols = env.map_shape
+    ox, oy = (float(v) for v in env.origin_m)
+    return MapFrame(0, 0, int(rows), int(cols), (ox, oy), float(env.resolution_m))
 
-    A batched env states them itself; a vector env of single envs (Sync/AsyncVectorEnv) is asked
-    slot by slot, and the slots must agree, since one crop geometry serves the whole batch.
+
+class _VectorFrames:
+    """Each slot's :class:`envs.core.MapFrame` as the batch kernels take them: ``frames`` float64
+    ``(N, 3)`` and ``windows`` int64 ``(N, 4)``, read at every call where episodes may differ.
+
+    A batched env states them in its simulator (:meth:`envs.core.Simulator.frame_arrays`); a vector
+    env of single envs (Sync/AsyncVectorEnv) is asked slot by slot (``get_attr("frame")``), once
+    when every episode has the one geometry of its settings, else at every call.
     """
-    base: Any = env.unwrapped  # a batched env, or a Sync/AsyncVectorEnv
-    if hasattr(base, "origin_m") and hasattr(base, "resolution_m"):
-        ox, oy = (float(v) for v in base.origin_m)
-        return (ox, oy), float(base.resolution_m)
-    if not hasattr(base, "get_attr"):
-        raise TypeError(f"cannot read the map geometry (origin_m, resolution_m) of {base!r}")
-    geometries = {
-        ((float(o[0]), float(o[1])), float(r))
-        for o, r in zip(base.get_attr("origin_m"), base.get_attr("resolution_m"), strict=True)
-    }
-    if len(geometries) != 1:
-        raise ValueError(f"every slot must have the same map origin and resolution, got {sorted(geometries)}")
-    return geometries.pop()
+
+    def __init__(self, env: VectorEnv) -> None:
+        self.base: Any = env.unwrapped
+        self.sim = getattr(self.base, "sim", None)
+        self._fixed: tuple[np.ndarray, np.ndarray] | None = None
+        self.mixed = True
+        if self.sim is None:
+            if not hasattr(self.base, "get_attr"):
+                raise TypeError(f"cannot read the map geometry of {self.base!r}")
+            self.mixed = any(getattr(c, "map_sources", None) is not None for c in self.base.get_attr("config"))
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(frames, windows)`` of every slot now (their episodes must have started)."""
+        if self.sim is not None:
+            return self.sim.frame_arrays()
+        if self._fixed is not None:
+            return self._fixed
+        asked = self._asked(list(self.base.get_attr("frame")))
+        if not self.mixed:
+            self._fixed = asked
+        return asked
+
+    @staticmethod
+    def _asked(frames: list[MapFrame]) -> tuple[np.ndarray, np.ndarray]:
+        f = np.array([(fr.origin_m[0], fr.origin_m[1], fr.resolution_m) for fr in frames], dtype=np.float64)
+        w = np.array([(fr.top, fr.left, fr.rows, fr.cols) for fr in frames], dtype=np.int64)
+        return f, w
 
 
 class EgocentricCropVector(VectorWrapper):
@@ -432,7 +481,7 @@ class EgocentricCropVector(VectorWrapper):
         self._image_shape = image.shape
         self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
         self.outside = round(255.0 * check_fraction(outside, "outside"))
-        self._origin_m, self._res = _vector_geometry(env)
+        self._frames = _VectorFrames(env)
         self._shape = tuple(cast(spaces.Box, single["map"]).shape[1:])
         self.single_observation_space = (
             spaces.Dict({"image": image, "pose": single["pose"]}) if self.keep_pose else image
@@ -460,6 +509,8 @@ class EgocentricCropVector(VectorWrapper):
 
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step the wrapped env and crop its observations (and, with SAME_STEP, the final ones)."""
+        # The frames of the episodes this step may end (a reset in the step moves them).
+        before = self._frames.arrays() if self.autoreset_mode == AutoresetMode.SAME_STEP else None
         obs, rewards, terminations, truncations, info = self.env.step(actions)
         ended = np.logical_or(terminations, truncations)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
@@ -468,7 +519,8 @@ class EgocentricCropVector(VectorWrapper):
             self._pending_reset = ended
         elif self.autoreset_mode == AutoresetMode.SAME_STEP:
             if "final_obs" in info:
-                info = {**info, "final_obs": self._crop_final_obs(info)}
+                assert before is not None
+                info = {**info, "final_obs": self._crop_final_obs(info, *before)}
             self._visited[ended] = False
         return self.observations(obs), rewards, terminations, truncations, info
 
@@ -476,18 +528,17 @@ class EgocentricCropVector(VectorWrapper):
         """The crops (and poses, with ``keep_pose``) of a batch of observations; updates the trails."""
         images = np.empty((self.num_envs, *self._image_shape), dtype=np.uint8)
         beliefs, poses = observations["map"][:, 0], observations["pose"]
-        ox, oy = self._origin_m
+        frames, windows = self._frames.arrays()
         layers = self._image_shape[0] // 2 if self.overview else self._image_shape[0]
         egocentric_crop_batch(
-            beliefs, poses, ox, oy, self._res, self.rotate, self.outside, self._visited, images[:, :layers]
+            beliefs, poses, frames, windows, self.rotate, self.outside, self._visited, images[:, :layers]
         )
         if self.overview:
             egocentric_overview_batch(
                 beliefs,
                 poses,
-                ox,
-                oy,
-                self._res,
+                frames,
+                windows,
                 self.rotate,
                 self.outside,
                 self.overview,
@@ -498,8 +549,9 @@ class EgocentricCropVector(VectorWrapper):
             return {"image": images, "pose": np.array(observations["pose"], copy=True)}
         return images
 
-    def _crop_final_obs(self, info: dict[str, Any]) -> np.ndarray:
-        """``info["final_obs"]`` with each present observation cropped with its slot's current (old) trail.
+    def _crop_final_obs(self, info: dict[str, Any], frames: np.ndarray, windows: np.ndarray) -> np.ndarray:
+        """``info["final_obs"]`` with each present observation cropped with its slot's current (old)
+        trail, in the frame its episode had (``frames`` and ``windows`` of :meth:`_VectorFrames.arrays`).
 
         Gymnasium's convention: an object array of one single observation per slot, ``None`` for
         slots whose episode did not end, and the mask ``info["_final_obs"]``.
@@ -513,8 +565,7 @@ class EgocentricCropVector(VectorWrapper):
             _crop_into(
                 final[i]["map"][0],
                 final[i]["pose"],
-                self._origin_m,
-                self._res,
+                MapFrame(*(int(v) for v in windows[i]), (float(frames[i, 0]), float(frames[i, 1])), float(frames[i, 2])),
                 self.rotate,
                 self.outside,
                 self.overview,

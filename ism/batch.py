@@ -104,14 +104,33 @@ class GridBatch:
         rows, cols = self.shape
         return rows, cols, self.origin_m[0], self.origin_m[1], self.resolution_m
 
-    def grid(self, i: int) -> OccupancyGrid:
+    def grid(
+        self,
+        i: int,
+        shape: tuple[int, int] | None = None,
+        origin_m: tuple[float, float] | None = None,
+        resolution_m: float | None = None,
+    ) -> OccupancyGrid:
         """Grid ``i`` as an :class:`ism.OccupancyGrid` whose ``prob`` is a view into the batch:
-        updating either updates both."""
+        updating either updates both.
+
+        With ``shape`` (at most the batch's cells), the grid is a smaller map held in the first
+        ``rows * cols`` cells of grid ``i``, row by row, with its own ``origin_m`` and
+        ``resolution_m`` (the batch's by default): how a batch holds maps of several shapes
+        (:class:`envs.core.state.EpisodeState`). The kernels take its :meth:`OccupancyGrid.geometry`.
+        """
         g = OccupancyGrid.__new__(OccupancyGrid)
-        g.resolution_m, g.origin_m = self.resolution_m, self.origin_m
+        g.resolution_m = self.resolution_m if resolution_m is None else float(resolution_m)
+        g.origin_m = self.origin_m if origin_m is None else (float(origin_m[0]), float(origin_m[1]))
         g.p_min, g.p_max = float(self.p_min[i]), float(self.p_max[i])
         g.outside_prior = float(self.outside_prior[i])
-        g.prob = self.prob[i]
+        if shape is None:
+            g.prob = self.prob[i]
+        else:
+            rows, cols = _check_shape(shape)
+            if rows * cols > self.prob[i].size:
+                raise ValueError(f"shape {shape} holds more cells than a grid of the batch, {self.shape}")
+            g.prob = self.prob[i].reshape(-1)[: rows * cols].reshape(rows, cols)
         g._work = None
         return g
 

@@ -142,7 +142,7 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
     # its own (nothing private of it is read); the stages write into this scratch, the env's own
     # step (the whole step below) into its own.
     code, mparams = method_kernel_args(cfg.ism, u.resolution_m, **cfg.ism_options)
-    spec = make_spec(cfg, code, mparams)
+    spec = make_spec(cfg, code, u.map_shape[1])
     work = Workspace(num_envs, u.angles_rad.size)
     named = StepParams(*spec.params)
     g = st.grids
@@ -201,7 +201,7 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
     def update() -> None:
         _update_only(
             spec.method_code,
-            spec.method_params,
+            mparams,
             g.prob.reshape(num_envs, -1),
             geometry,
             st.pose,
@@ -225,9 +225,7 @@ def profile_batch(num_envs: int, rounds: int) -> dict:
             forward,
             still,
             spec.params,
-            geometry,
             spec.method_code,
-            spec.method_params,
             spec.angles_rad,
             spec.sim_sensor,
             spec.map_sensor,

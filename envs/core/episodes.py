@@ -22,7 +22,9 @@ from envs.loaders import MapFolder
 from envs.maps import GridMap, ReachableRegion, check_start, draw_start, reachable_region
 from envs.render import classify_rays, render_rgb
 from envs.robot import Action, disk_fits
+from envs.sources import MapSources, window_of
 from ism import cast_ranges
+from ism.batch import method_kernel_args
 
 __all__ = [
     "RESET_OPTIONS",
@@ -39,25 +41,45 @@ RESET_OPTIONS = ("map", "map_index", "start_pose")
 
 
 class EpisodeSource:
-    """Where episodes come from: a generator, a fixed map or a folder, and the start and region.
+    """Where episodes come from: a generator, a fixed map, a folder or several of them
+    (``map_sources``, :class:`envs.sources.MapSources`), and the start and region.
 
     :param config: the env's settings.
     """
 
     def __init__(self, config: EnvConfig) -> None:
         self.config = config
+        #: The sources of ``map_sources``, or None (then every map has the one shape of the canvas).
+        self.sources = MapSources(config.map_sources) if config.map_sources is not None else None
         self.folder = MapFolder(config.map_dir, **config.map_dir_kwargs) if config.map_dir is not None else None
+        self._mparams: dict[float, np.ndarray] = {}
+        if self.sources is not None:
+            #: ``(rows, cols)`` of the observation's map: every map's, or the canvas that holds them all.
+            self.map_shape: tuple[int, int] = self.sources.canvas_shape
+            # With map_sources these describe the mix, not one map: the lowest corner of any map and
+            # the finest cells; each episode's own are its belief's (``grid.origin_m``, ``grid.resolution_m``).
+            self.origin_m: tuple[float, float] = (self.sources.extent_m[0], self.sources.extent_m[2])
+            self.resolution_m: float = min(self.sources.resolutions)
+            self.extent_m = self.sources.extent_m
+            return
         sample = self.pick_map(np.random.default_rng(0), None)
-        self.map_shape: tuple[int, int] = sample.shape
-        self.origin_m: tuple[float, float] = sample.origin_m
-        self.resolution_m: float = sample.resolution_m
+        self.map_shape = sample.shape
+        self.origin_m = sample.origin_m
+        self.resolution_m = sample.resolution_m
         self.extent_m = sample.extent_m
 
+    @property
+    def mixed(self) -> bool:
+        """Whether maps may differ in shape, origin or resolution (``map_sources``)."""
+        return self.sources is not None
+
     def pick_map(self, rng: np.random.Generator, options: dict | None) -> GridMap:
-        """The map of an episode: the option's, the folder's (drawn or by index), or the config's."""
+        """The map of an episode: the option's, the folder's (drawn or by index), the sources', or the config's."""
         cfg = self.config
         if options and options.get("map") is not None:
             return options["map"]
+        if self.sources is not None:
+            return self.sources.pick(rng)[1]
         if self.folder is not None:
             index = options.get("map_index") if options else None
             if index is None:
@@ -66,6 +88,17 @@ class EpisodeSource:
         if isinstance(cfg.map_source, GridMap):
             return cfg.map_source
         return GENERATORS[cfg.map_source](rng, **cfg.map_kwargs)
+
+    def window(self, grid_map: GridMap) -> tuple[int, int]:
+        """``(top, left)``: where ``grid_map`` lies in the observation's canvas (centred)."""
+        return window_of(grid_map.shape, self.map_shape)
+
+    def method_params(self, resolution_m: float) -> np.ndarray:
+        """The update method's parameters for a map of cells of ``resolution_m`` (:func:`ism.batch.method_kernel_args`)."""
+        if resolution_m not in self._mparams:
+            cfg = self.config
+            self._mparams[resolution_m] = method_kernel_args(cfg.ism, resolution_m, **cfg.ism_options)[1]
+        return self._mparams[resolution_m]
 
     def check_options(self, options: dict | None) -> dict:
         """``options`` checked (unknown keys, a map of another geometry, an index without a folder)."""
@@ -91,7 +124,12 @@ class EpisodeSource:
         if m is not None:
             if not isinstance(m, GridMap):
                 raise TypeError(f"options['map'] must be an envs.GridMap, got {type(m).__name__}")
-            if (m.shape, m.resolution_m, m.origin_m) != (self.map_shape, self.resolution_m, self.origin_m):
+            if self.mixed:
+                if m.shape[0] > self.map_shape[0] or m.shape[1] > self.map_shape[1]:
+                    raise ValueError(
+                        f"options['map'] must fit the canvas of map_sources, {self.map_shape} cells, got {m.shape}"
+                    )
+            elif (m.shape, m.resolution_m, m.origin_m) != (self.map_shape, self.resolution_m, self.origin_m):
                 raise ValueError(
                     f"options['map'] must have shape {self.map_shape}, resolution {self.resolution_m} m and origin "
                     f"{self.origin_m}, got {m.shape}, {m.resolution_m} m and {m.origin_m}"
@@ -220,7 +258,8 @@ def render_frame(state: EpisodeState, i: int, config: EnvConfig, trajectory: np.
     angles = sim.angles()
     is_max = sim.is_max_reading(readings)
     # The true first hits tell a return from a spurious reading; only a frame needs them, so they are cast here.
-    first_hit = cast_ranges(grid_map.occupied, state.grids.grid(i), (x, y, th), angles, sim.z_max_m)
+    belief = state.belief(i)
+    first_hit = cast_ranges(grid_map.occupied, belief, (x, y, th), angles, sim.z_max_m)
     kinds = classify_rays(readings, first_hit, is_max, sim.sigma_m(np.minimum(first_hit, sim.z_max_m)))
     r = np.where(is_max, sim.z_max_m, readings)
     a = th + angles
@@ -230,11 +269,10 @@ def render_frame(state: EpisodeState, i: int, config: EnvConfig, trajectory: np.
         f"map {grid_map.name!r}, step {int(state.steps[i])}, coverage {coverage:.2f}, "
         f"region entropy {state.metrics[i, 0]:.0f} bits"
     )
-    grids = state.grids
     return render_rgb(
-        grids.prob[i],
-        grids.origin_m,
-        grids.resolution_m,
+        belief.prob,
+        belief.origin_m,
+        belief.resolution_m,
         (float(x), float(y), float(th)),
         config.robot_radius_m,
         ends,

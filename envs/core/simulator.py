@@ -36,7 +36,7 @@ from envs.core.episodes import EpisodeSource, info_arrays, observation_arrays, r
 from envs.core.state import EpisodeState
 from envs.core.step import SCAN_ONLY, SKIP, STEP, SimSpec, Workspace, make_spec, run_kernel
 from envs.loaders import MapFolder
-from envs.maps import GridMap, ReachableRegion
+from envs.maps import GridMap, MapFrame, ReachableRegion
 from ism import BeamModel, GridBatch, OccupancyGrid
 from ism._checks import check_positive_int
 from ism.batch import method_kernel_args
@@ -60,6 +60,7 @@ SLOT_ATTRS = (
     "grid",
     "trail",
     "info",
+    "frame",
 )
 
 
@@ -79,8 +80,8 @@ class Simulator:
         self.config = config
         self.episodes = EpisodeSource(config)
         self.angles_rad = config.sim.angles()
-        code, mparams = method_kernel_args(config.ism, self.episodes.resolution_m, **config.ism_options)
-        self.spec: SimSpec = make_spec(config, code, mparams)
+        code, _ = method_kernel_args(config.ism, self.episodes.resolution_m, **config.ism_options)
+        self.spec: SimSpec = make_spec(config, code, self.episodes.map_shape[1])
         #: The episode state of every slot; a slot's arrays mean nothing until it is reset (``started``).
         self.state = EpisodeState.empty(
             n,
@@ -136,8 +137,15 @@ class Simulator:
         """Slot ``i``'s belief, an :class:`ism.OccupancyGrid` whose ``prob`` is a view of the state's."""
         return self._beliefs[i]
 
+    def frame_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every slot's :class:`envs.MapFrame` as arrays (fresh): float64 ``(n, 3)`` of the map's
+        origin and cell side, int64 ``(n, 4)`` of ``(top, left, rows, cols)`` in the canvas."""
+        st = self.state
+        top, left = np.divmod(st.window, self.map_shape[1])
+        return st.frame_m.copy(), np.stack([top, left, st.shape_rc[:, 0], st.shape_rc[:, 1]], axis=1)
+
     def _belief_views(self) -> list[OccupancyGrid]:
-        return [self.state.grids.grid(i) for i in range(self.n)]
+        return [self.state.belief(i) for i in range(self.n)]
 
     # --------------------------------------------------------- random state
     def generator(self, i: int) -> np.random.Generator | None:
@@ -212,8 +220,19 @@ class Simulator:
                     self._lent.discard(i)
             raise
         cfg = self.config
+        episodes = self.episodes
         for i, (gen, seed, (grid_map, start, region)) in zip(slots, drawn):
-            self.state.load_episode(i, grid_map, start, region, cfg.prior, cfg.free_threshold)
+            self.state.load_episode(
+                i,
+                grid_map,
+                start,
+                region,
+                cfg.prior,
+                cfg.free_threshold,
+                episodes.window(grid_map),
+                episodes.method_params(grid_map.resolution_m),
+            )
+            self._beliefs[i] = self.state.belief(i)
             self.generators[i], self.seeds[i] = gen, seed
             self._lent.add(i)  # the draws advanced the Generator: the scan below reads it back
             if self.trails is not None:
@@ -240,7 +259,7 @@ class Simulator:
             )
         self.config = replace(self.config, sim_sensor=sensor)
         self.episodes.config = self.config
-        self.spec = make_spec(self.config, self.spec.method_code, self.spec.method_params)
+        self.spec = make_spec(self.config, self.spec.method_code, self.map_shape[1])
 
     # ------------------------------------------------------- what a step gives
     def observations(self) -> dict[str, np.ndarray]:
@@ -351,8 +370,8 @@ class SlotView:
 
     @property
     def observed(self) -> np.ndarray:
-        """Bool ``(rows, cols)``: cells some scan of the episode has updated (a view)."""
-        return self._episode().observed[self._slot].reshape(self.sim.map_shape)
+        """Bool ``(rows, cols)`` of the episode's map: cells some scan of the episode has updated (a view)."""
+        return self._episode().observed_cells(self._slot)
 
     @property
     def steps(self) -> int:
@@ -389,6 +408,15 @@ class SlotView:
         """The belief, an :class:`ism.OccupancyGrid` whose ``prob`` is a view of the episode state's;
         None before the first reset."""
         return self.sim.belief(self._slot) if self.sim.started[self._slot] else None
+
+    @property
+    def frame(self) -> MapFrame:
+        """Where the episode's map lies in the observation and the world (:class:`envs.MapFrame`):
+        the whole observation, unless ``map_sources`` mixes maps of several shapes."""
+        st = self._episode()
+        top, left = st.obs_window(self._slot)
+        ox, oy, res = (float(v) for v in st.frame_m[self._slot])
+        return MapFrame(top.start, left.start, top.stop - top.start, left.stop - left.start, (ox, oy), res)
 
     @property
     def trail(self) -> list[tuple[float, float]]:

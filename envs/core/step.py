@@ -82,6 +82,7 @@ class StepParams(NamedTuple):
     sim_z_max_m: float
     map_z_max_m: float
     map_no_return: float
+    canvas_cols: int
 
 
 class SlotArrays(NamedTuple):
@@ -104,6 +105,10 @@ class SlotArrays(NamedTuple):
     metrics: np.ndarray
     rng: np.ndarray
     readings_m: np.ndarray
+    shape_rc: np.ndarray
+    frame_m: np.ndarray
+    window: np.ndarray
+    mparams: np.ndarray
 
 
 class BeliefArrays(NamedTuple):
@@ -148,20 +153,21 @@ class StepOutputs(NamedTuple):
 
 
 class SimSpec(NamedTuple):
-    """What stays fixed over a run: the step's scalars (:class:`StepParams`), the update method,
-    the two sensors (:class:`ism.sensor.SensorParams`); the three as plain tuples, in their fields'
-    order, which is how the step kernels take them."""
+    """What stays fixed over a run: the step's scalars (:class:`StepParams`), the update method's
+    code (its parameters depend on each map's resolution: ``EpisodeState.mparams``), the two
+    sensors (:class:`ism.sensor.SensorParams`); the tuples plain, in their fields' order, which
+    is how the step kernels take them."""
 
     params: tuple
     method_code: int
-    method_params: np.ndarray
     angles_rad: np.ndarray
     sim_sensor: tuple
     map_sensor: tuple
 
 
-def make_spec(config, method_code: int, method_params: np.ndarray) -> SimSpec:
-    """The :class:`SimSpec` of an :class:`envs.EnvConfig`."""
+def make_spec(config, method_code: int, canvas_cols: int) -> SimSpec:
+    """The :class:`SimSpec` of an :class:`envs.EnvConfig`, for beliefs observed in a canvas of
+    ``canvas_cols`` columns."""
     sim: BeamModel = config.sim
     sensor: BeamModel = config.sensor
     params = StepParams(
@@ -176,11 +182,11 @@ def make_spec(config, method_code: int, method_params: np.ndarray) -> SimSpec:
         sim_z_max_m=float(sim.z_max_m),
         map_z_max_m=float(sensor.z_max_m),
         map_no_return=math.nan if sensor.no_return is None else float(sensor.no_return),
+        canvas_cols=int(canvas_cols),
     )
     return SimSpec(
         tuple(params),
         method_code,
-        method_params,
         sim.angles(),
         tuple(sim.kernel_params()),
         tuple(sensor.kernel_params()),
@@ -200,13 +206,20 @@ def _update_metrics(
     observed: np.ndarray,
     metrics: np.ndarray,
     free_threshold: float,
+    cols: int,
+    canvas_cols: int,
+    window: int,
 ) -> None:
     """The running region sums (:data:`envs.core.state.METRIC_FIELDS`) moved by the touched cells only:
     each cell's old contribution (``seen[c]``: probability, entropy, log-loss) out, its new one in.
 
     An observed cell that the scan left as it was (about half of them in an Explore-v0 episode,
     mostly cells held at a clamp) is skipped: its terms are the ones ``seen`` holds, so every sum
-    would move by an exact 0.0, and skipping saves its two logs."""
+    would move by an exact 0.0, and skipping saves its two logs.
+
+    A cell ``c`` of a map of ``cols`` columns is observed at ``window + row * canvas_cols + col``
+    of the canvas (:class:`envs.core.state.EpisodeState`)."""
+    same = cols == canvas_cols
     for j in range(nt):
         c = touched[j]
         p1 = prob[c]
@@ -214,7 +227,11 @@ def _update_metrics(
         if p1 == p0 and observed[c]:
             continue
         seen[c, 0] = p1
-        obs_map[c] = np.float32(p1)
+        if same:
+            obs_map[window + c] = np.float32(p1)
+        else:
+            r = c // cols
+            obs_map[window + r * canvas_cols + (c - r * cols)] = np.float32(p1)
         if region[c]:
             t = 1.0 if truth[c] else 0.0
             h1, loss1 = cell_terms(p1, truth[c])
@@ -239,9 +256,7 @@ def advance_slot(
     distance_m: np.ndarray,
     turn_rad: np.ndarray,
     params: tuple,
-    geometry: tuple,
     code: int,
-    mparams: np.ndarray,
     angles: np.ndarray,
     sim_sensor: tuple,
     map_sensor: tuple,
@@ -263,6 +278,8 @@ def advance_slot(
     w = ScratchArrays(*scratch)
     o = StepOutputs(*out)
     pose = s.pose
+    # The slot's own map: its first rows * cols cells of every per-cell array.
+    geometry = (s.shape_rc[i, 0], s.shape_rc[i, 1], s.frame_m[i, 0], s.frame_m[i, 1], s.frame_m[i, 2])
     hit = False
     if mode[i] == STEP:
         x, y, th, hit = move_kernel(
@@ -305,7 +322,7 @@ def advance_slot(
     _normalize_readings(s.readings_m[i], p.map_z_max_m, p.map_no_return, w.ranges[i])
     nt, dh = scan_slot(
         code,
-        mparams,
+        s.mparams[i],
         g.prob[i],
         geometry,
         pose[i, 0],
@@ -341,6 +358,9 @@ def advance_slot(
         s.observed[i],
         m,
         p.free_threshold,
+        geometry[1],
+        p.canvas_cols,
+        s.window[i],
     )
     if mode[i] == STEP:
         o.reward[i] = p.reward_scale * o.removed[i] - (p.collision_penalty if hit else 0.0)
@@ -359,9 +379,7 @@ def step_slots(
     distance_m,
     turn_rad,
     params,
-    geometry,
     code,
-    mparams,
     angles,
     sim_sensor,
     map_sensor,
@@ -375,8 +393,8 @@ def step_slots(
     :param mode: int64 ``(N,)`` of :data:`SKIP`, :data:`STEP`, :data:`SCAN_ONLY`.
     :param distance_m: ``(N,)`` arc lengths of the moves; ``turn_rad`` their heading changes.
     :param params: :class:`StepParams`, as the plain tuple of :attr:`SimSpec.params`.
-    :param geometry: ``(rows, cols, origin_x, origin_y, resolution_m)`` (:meth:`ism.GridBatch.geometry`).
-    :param code: the update method's code, ``mparams`` its parameters (:func:`ism.batch.method_kernel_args`).
+    :param code: the update method's code (:func:`ism.batch.method_kernel_args`); each slot's
+        map geometry and the method's parameters are in ``state``.
     :param angles: the rays' angles to the heading, radians.
     :param sim_sensor: :class:`ism.sensor.SensorParams` of the simulation sensor, a plain tuple;
         ``map_sensor`` likewise of the mapping sensor.
@@ -393,9 +411,7 @@ def step_slots(
                 distance_m,
                 turn_rad,
                 params,
-                geometry,
                 code,
-                mparams,
                 angles,
                 sim_sensor,
                 map_sensor,
@@ -412,9 +428,7 @@ def step_slots_parallel(
     distance_m,
     turn_rad,
     params,
-    geometry,
     code,
-    mparams,
     angles,
     sim_sensor,
     map_sensor,
@@ -432,9 +446,7 @@ def step_slots_parallel(
                 distance_m,
                 turn_rad,
                 params,
-                geometry,
                 code,
-                mparams,
                 angles,
                 sim_sensor,
                 map_sensor,
@@ -523,9 +535,7 @@ def run_kernel(
             distance_m,
             turn_rad,
             spec.params,
-            state.grids.geometry(),
             spec.method_code,
-            spec.method_params,
             spec.angles_rad,
             spec.sim_sensor,
             spec.map_sensor,

@@ -122,7 +122,9 @@ def test_the_batch_kernel_gives_the_one_slot_kernel_for_every_slot():
     for i in range(n):
         egocentric_overview(beliefs[i], poses[i], *origin_m, res, False, 255, 3, visited[i], expected[i])
     out = np.empty_like(expected)
-    egocentric_overview_batch(beliefs, poses, *origin_m, res, False, 255, 3, visited, out)
+    frames = np.tile([origin_m[0], origin_m[1], res], (n, 1))
+    windows = np.tile(np.array([0, 0, *shape], dtype=np.int64), (n, 1))
+    egocentric_overview_batch(beliefs, poses, frames, windows, False, 255, 3, visited, out)
     np.testing.assert_array_equal(out, expected)
 
 

@@ -141,7 +141,9 @@ def test_the_batch_kernel_gives_the_one_slot_kernel_for_every_slot():
         for i in range(n):
             egocentric_crop(beliefs[i, 0], poses[i], *origin_m, res, True, 255, expected_visited[i], expected[i])
         out = np.empty_like(expected)
-        egocentric_crop_batch(beliefs[:, 0], poses, *origin_m, res, True, 255, visited, out)
+        frames = np.tile([origin_m[0], origin_m[1], res], (len(poses), 1))
+        windows = np.tile(np.array([0, 0, *beliefs.shape[2:]], dtype=np.int64), (len(poses), 1))
+        egocentric_crop_batch(beliefs[:, 0], poses, frames, windows, True, 255, visited, out)
         np.testing.assert_array_equal(out, expected)
         np.testing.assert_array_equal(visited, expected_visited)
 
