@@ -10,7 +10,7 @@ from envs.env import ActiveMappingEnv
 from envs.generators import GENERATORS, hall_map, maze_map, paper_map, rooms_map
 from envs.loaders import MapFolder, load_image_map, load_ros_map, save_image_map, save_ros_map
 from envs.mapfiles import load_map
-from envs.maps import GridMap, ReachableRegion, reachable_region
+from envs.maps import GridMap, MapFrame, ReachableRegion, reachable_region
 from envs.registration import VARIANTS, VIEW_VARIANTS, register_envs, register_view_envs
 from envs.robot import Action
 from envs.vector import ActiveMappingVectorEnv
@@ -27,6 +27,7 @@ __all__ = [
     "EgocentricCropVector",
     "EnvConfig",
     "GridMap",
+    "MapFrame",
     "MapFolder",
     "ReachableRegion",
     "hall_map",

@@ -37,7 +37,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from envs.maps import GridMap
+from envs.maps import GridMap, MapFrame
 from envs.navigation.body import BodyMemory
 from envs.navigation.gridplan import PlanOptions, dijkstra, extract_path, passable_cells
 from envs.navigation.livelock import ProgressMonitor, belief_entropy_bits
@@ -121,18 +121,32 @@ class Navigator(ABC):
         # The pose arrives in float32: a robot the env put exactly one radius from a wall can look a
         # few 1e-7 m inside it, and every check at the full radius would then say it is stuck.
         self.check_radius_m = self.radius_m - 1e-5
-        self.resolution_m = self.env.resolution_m
-        self.origin_m = self.env.origin_m
-        self.shape = self.env.map_shape
         sensor = cfg.sensor
         self.blind_m = sensor.z_min_m + self.radius_m if sensor.z_min_m > self.radius_m else 0.0
         self.full_view = sensor.fov_rad >= 2.0 * math.pi - 1e-9
-        max_move_m = cfg.step_m if not cfg.continuous else cfg.v_max_mps * cfg.dt_s
-        self.body = BodyMemory(self.shape, self.resolution_m, self.origin_m, self.radius_m, max_move_m)
-        self.monitor = ProgressMonitor(
-            self.shape, options.livelock_steps, options.max_stalls, options.progress_bits, options.progress_m
-        )
+        self._max_move_m = cfg.step_m if not cfg.continuous else cfg.v_max_mps * cfg.dt_s
+        rows, cols = self.env.map_shape
+        self._set_frame(MapFrame(0, 0, rows, cols, self.env.origin_m, self.env.resolution_m))
         self._reset_state()
+
+    def _set_frame(self, frame: MapFrame) -> None:
+        """Plan on a map of ``frame``'s geometry: the env's settings' until an episode states its own
+        (with ``map_sources`` each episode's map has its own shape, origin and resolution)."""
+        self.frame = frame
+        self.resolution_m, self.origin_m, self.shape = frame.resolution_m, frame.origin_m, (frame.rows, frame.cols)
+        opts = self.options
+        self.body = BodyMemory(self.shape, self.resolution_m, self.origin_m, self.radius_m, self._max_move_m)
+        self.monitor = ProgressMonitor(
+            self.shape, opts.livelock_steps, opts.max_stalls, opts.progress_bits, opts.progress_m
+        )
+
+    def follow_episode(self) -> None:
+        """Take the geometry of the env's current episode, and forget the last episode if it differs
+        (a new map of ``map_sources``). :meth:`act` calls it first."""
+        frame = self.env.frame
+        if frame != self.frame:
+            self._set_frame(frame)
+            self._reset_state()
 
     # ---------------------------------------------------------------- interface
     def reset(self, seed: int | None = None) -> None:
@@ -171,6 +185,7 @@ class Navigator(ABC):
         return self._done
 
     def act(self, obs: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> Any:
+        self.follow_episode()
         if info is not None and info.get("collided"):
             self._note_bump(obs)
         belief = self.read_belief(obs)
@@ -219,11 +234,10 @@ class Navigator(ABC):
     # ---------------------------------------------------------------- belief
     def read_belief(self, obs: dict[str, np.ndarray]) -> Belief:
         """Classify the observed belief and run Dijkstra from the robot's cell."""
-        prob = np.asarray(obs["map"], dtype=np.float64)[0]
-        if prob.shape != self.shape:
-            raise ValueError(
-                f"obs['map'] must have shape (1, {self.shape[0]}, {self.shape[1]}), got {obs['map'].shape}"
-            )
+        canvas = self.env.map_shape
+        if np.shape(obs["map"]) != (1, *canvas):
+            raise ValueError(f"obs['map'] must have shape (1, {canvas[0]}, {canvas[1]}), got {np.shape(obs['map'])}")
+        prob = np.asarray(obs["map"][0][self.frame.window], dtype=np.float64)  # the episode's own map
         x, y, c, s = (float(v) for v in obs["pose"])
         pose = (x, y, math.atan2(s, c))
         res = self.resolution_m

@@ -94,8 +94,12 @@ class InfoGainNavigator(Navigator):
         self.last_gains = np.zeros(0)
 
     def _load(self, belief: Belief) -> OccupancyGrid:
-        self._grid.prob[...] = belief.prob
-        return self._grid
+        grid = self._grid
+        if (grid.shape, grid.origin_m, grid.resolution_m) != (self.shape, self.origin_m, self.resolution_m):
+            # A new episode's map of another geometry (map_sources).
+            grid = self._grid = OccupancyGrid(self.shape, self.resolution_m, self.origin_m, prior=self.env.config.prior)
+        grid.prob[...] = belief.prob
+        return grid
 
     def candidates(self, belief: Belief, allowed: np.ndarray) -> np.ndarray:
         """Candidate cells ``(k, 2)``: one per frontier region, then seeded samples of ``allowed`` cells."""
