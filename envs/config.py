@@ -200,7 +200,9 @@ class EnvConfig:
             return
         if self.map_path is not None and isinstance(self.map_path, os.PathLike):
             object.__setattr__(self, "map_path", os.fspath(self.map_path))
-        source = resolve_map_settings(self.map_source, self.map_kwargs, self.map_dir, self.map_dir_kwargs, self.map_path)
+        source = resolve_map_settings(
+            self.map_source, self.map_kwargs, self.map_dir, self.map_dir_kwargs, self.map_path
+        )
         object.__setattr__(self, "map_source", source)
 
     def _warn_degenerate(self, prior: float) -> None:

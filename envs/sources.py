@@ -188,7 +188,8 @@ class MapSources:
             if isinstance(source, MapFolder):
                 what = source.describe()
             elif isinstance(source, GridMap):
-                what = f"the map {source.name!r}, {source.shape[0]} x {source.shape[1]} cells of {source.resolution_m} m"
+                rows, cols = source.shape
+                what = f"the map {source.name!r}, {rows} x {cols} cells of {source.resolution_m} m"
             else:
                 what = f"the {source!r} generator"
             lines.append(f"{100.0 * p:.3g} %: {what}")

@@ -151,16 +151,16 @@ def egocentric_crop_batch(
     :param out: uint8 ``(N, channels, size, size)``; overwritten.
     """
     for n in prange(beliefs.shape[0]):
-        t, l, r, c = windows[n, 0], windows[n, 1], windows[n, 2], windows[n, 3]
+        top, left, rows, cols = windows[n, 0], windows[n, 1], windows[n, 2], windows[n, 3]
         egocentric_crop(
-            beliefs[n, t : t + r, l : l + c],
+            beliefs[n, top : top + rows, left : left + cols],
             poses[n],
             frames[n, 0],
             frames[n, 1],
             frames[n, 2],
             rotate,
             outside,
-            visited[n, t : t + r, l : l + c],
+            visited[n, top : top + rows, left : left + cols],
             out[n],
         )
 
@@ -242,9 +242,9 @@ def egocentric_overview_batch(
 ) -> None:
     """:func:`egocentric_overview` of every slot of a batch, slots in parallel (as :func:`egocentric_crop_batch`)."""
     for n in prange(beliefs.shape[0]):
-        t, l, r, c = windows[n, 0], windows[n, 1], windows[n, 2], windows[n, 3]
+        top, left, rows, cols = windows[n, 0], windows[n, 1], windows[n, 2], windows[n, 3]
         egocentric_overview(
-            beliefs[n, t : t + r, l : l + c],
+            beliefs[n, top : top + rows, left : left + cols],
             poses[n],
             frames[n, 0],
             frames[n, 1],
@@ -252,7 +252,7 @@ def egocentric_overview_batch(
             rotate,
             outside,
             spacing,
-            visited[n, t : t + r, l : l + c],
+            visited[n, top : top + rows, left : left + cols],
             out[n],
         )
 
@@ -381,6 +381,12 @@ def frame_of(env: Any) -> MapFrame:
     rows, cols = env.map_shape
     ox, oy = (float(v) for v in env.origin_m)
     return MapFrame(0, 0, int(rows), int(cols), (ox, oy), float(env.resolution_m))
+
+
+def _frame_at(frames: np.ndarray, windows: np.ndarray, i: int) -> MapFrame:
+    """Slot ``i``'s :class:`envs.MapFrame` from the arrays of :meth:`_VectorFrames.arrays`."""
+    top, left, rows, cols = (int(v) for v in windows[i])
+    return MapFrame(top, left, rows, cols, (float(frames[i, 0]), float(frames[i, 1])), float(frames[i, 2]))
 
 
 class _VectorFrames:
@@ -565,7 +571,7 @@ class EgocentricCropVector(VectorWrapper):
             _crop_into(
                 final[i]["map"][0],
                 final[i]["pose"],
-                MapFrame(*(int(v) for v in windows[i]), (float(frames[i, 0]), float(frames[i, 1])), float(frames[i, 2])),
+                _frame_at(frames, windows, int(i)),
                 self.rotate,
                 self.outside,
                 self.overview,

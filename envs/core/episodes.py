@@ -94,7 +94,7 @@ class EpisodeSource:
         return window_of(grid_map.shape, self.map_shape)
 
     def method_params(self, resolution_m: float) -> np.ndarray:
-        """The update method's parameters for a map of cells of ``resolution_m`` (:func:`ism.batch.method_kernel_args`)."""
+        """The update method's parameters for cells of ``resolution_m`` (:func:`ism.batch.method_kernel_args`)."""
         if resolution_m not in self._mparams:
             cfg = self.config
             self._mparams[resolution_m] = method_kernel_args(cfg.ism, resolution_m, **cfg.ism_options)[1]

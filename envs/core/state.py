@@ -192,7 +192,8 @@ class EpisodeState:
         top, left = (int(v) for v in window)
         if not (0 <= top and top + rows <= canvas_rows and 0 <= left and left + cols <= canvas_cols):
             raise ValueError(
-                f"map {grid_map.name!r} of shape {grid_map.shape} at {window} does not fit the canvas {self.canvas_shape}"
+                f"map {grid_map.name!r} of shape {grid_map.shape} at {window} does not fit the canvas "
+                f"{self.canvas_shape}"
             )
         n = rows * cols
         self.shape_rc[i] = rows, cols

@@ -184,13 +184,7 @@ def make_spec(config, method_code: int, canvas_cols: int) -> SimSpec:
         map_no_return=math.nan if sensor.no_return is None else float(sensor.no_return),
         canvas_cols=int(canvas_cols),
     )
-    return SimSpec(
-        tuple(params),
-        method_code,
-        sim.angles(),
-        tuple(sim.kernel_params()),
-        tuple(sensor.kernel_params()),
-    )
+    return SimSpec(tuple(params), method_code, sim.angles(), tuple(sim.kernel_params()), tuple(sensor.kernel_params()))
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -374,20 +368,7 @@ def advance_slot(
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_slots(
-    mode,
-    distance_m,
-    turn_rad,
-    params,
-    code,
-    angles,
-    sim_sensor,
-    map_sensor,
-    state,
-    beliefs,
-    scratch,
-    out,
-):
+def step_slots(mode, distance_m, turn_rad, params, code, angles, sim_sensor, map_sensor, state, beliefs, scratch, out):
     """Every slot's step, one after another (no thread pool: the single env).
 
     :param mode: int64 ``(N,)`` of :data:`SKIP`, :data:`STEP`, :data:`SCAN_ONLY`.
@@ -424,18 +405,7 @@ def step_slots(
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def step_slots_parallel(
-    mode,
-    distance_m,
-    turn_rad,
-    params,
-    code,
-    angles,
-    sim_sensor,
-    map_sensor,
-    state,
-    beliefs,
-    scratch,
-    out,
+    mode, distance_m, turn_rad, params, code, angles, sim_sensor, map_sensor, state, beliefs, scratch, out
 ):
     """Every slot's step, the slots spread over numba's threads (the vector env); as :func:`step_slots`."""
     for i in prange(mode.size):
