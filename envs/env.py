@@ -49,12 +49,14 @@ class ActiveMappingEnv(SlotView, ShellAttributes, gym.Env):
     ``collisions``, ``path_length_m``, ``steps``, ``map_name``. The region is the reachable free
     cells and the obstacle cells that border them (:class:`envs.maps.ReachableRegion`).
 
-    **Reset options**: ``{"map": GridMap}`` (same shape as the observation), ``{"map_index": i}``
+    **Reset options**: ``{"map": GridMap}`` (same shape as the observation; with ``map_sources``
+    any map that fits its canvas), ``{"map_index": i}``
     (with ``map_dir``), ``{"start_pose": (x_m, y_m, heading_rad)}``.
 
     **Attributes**: the episode's ``pose``, ``map``, ``region``, ``observed``, ``steps``,
     ``collisions``, ``path_length_m``, ``entropy_bits``, ``prior_region_entropy_bits``,
-    ``readings_m``, ``grid`` (the belief), ``trail`` and ``info`` are those of slot 0 of the env's
+    ``readings_m``, ``grid`` (the belief), ``trail``, ``info`` and ``frame`` (where the map lies in
+    the observation, :class:`envs.MapFrame`) are those of slot 0 of the env's
     simulator, ``sim`` (:class:`envs.core.SlotView`); ``config``, ``episodes``, ``folder``,
     ``map_shape``, ``origin_m``, ``resolution_m`` and ``angles_rad`` its settings.
 

@@ -62,12 +62,15 @@ def load_map(path: str | os.PathLike, **options: Any) -> GridMap:
     return load_image_map(path, **options)
 
 
-def describe_map_source(config: Any, folder: MapFolder | None = None) -> str:
-    """One line on where an env's maps come from and how they were read.
+def describe_map_source(config: Any, folder: MapFolder | None = None, sources: Any = None) -> str:
+    """One line on where an env's maps come from and how they were read (a line per source of a mix).
 
     :param config: the env's :class:`envs.EnvConfig`.
     :param folder: the env's :class:`envs.MapFolder` when it has ``map_dir``.
+    :param sources: the env's :class:`envs.sources.MapSources` when it has ``map_sources``.
     """
+    if sources is not None:
+        return "a mix of map sources, drawn by weight at each reset:\n" + sources.describe()
     if folder is not None:
         return folder.describe()
     source = config.map_source

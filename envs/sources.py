@@ -154,8 +154,10 @@ class MapSources:
             shapes.append(sample.shape)
             extents.append(sample.extent_m)
             resolutions.append(sample.resolution_m)
-        #: Each source's cell side (a ROS folder's first map's, when they differ).
+        #: Each source's cell side (a ROS folder's finest, when they differ).
         self.resolutions = resolutions
+        #: Each source's map shape: a generator's, a fixed map's, or the most rows and columns of a folder's.
+        self.shapes = shapes
         #: ``(rows, cols)`` of the canvas: the most rows and the most columns of any map.
         self.canvas_shape: tuple[int, int] = (max(r for r, _ in shapes), max(c for _, c in shapes))
         check_cells(self.canvas_shape, "the canvas of map_sources")
@@ -184,14 +186,13 @@ class MapSources:
     def describe(self) -> str:
         """One line per source: what it is and its weight (scripts print it)."""
         lines = []
-        for p, source in zip(self.probabilities, self.sources):
+        for p, source, (rows, cols), res in zip(self.probabilities, self.sources, self.shapes, self.resolutions):
             if isinstance(source, MapFolder):
                 what = source.describe()
             elif isinstance(source, GridMap):
-                rows, cols = source.shape
-                what = f"the map {source.name!r}, {rows} x {cols} cells of {source.resolution_m} m"
+                what = f"the map {source.name!r}, {rows} x {cols} cells of {res} m"
             else:
-                what = f"the {source!r} generator"
+                what = f"the {source!r} generator, {rows} x {cols} cells of {res} m"
             lines.append(f"{100.0 * p:.3g} %: {what}")
         rows, cols = self.canvas_shape
         return "\n".join([*lines, f"observed in a canvas of {rows} x {cols} cells"])

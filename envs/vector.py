@@ -167,7 +167,7 @@ class ActiveMappingVectorEnv(ShellAttributes, VectorEnv):
         """One value per slot: the slot's own for what differs between slots
         (:data:`envs.core.SLOT_ATTRS`: ``pose``, ``map``, ``region``, ``observed``, ``steps``,
         ``collisions``, ``path_length_m``, ``entropy_bits``, ``prior_region_entropy_bits``,
-        ``readings_m``, ``grid``, ``trail``, ``info``; arrays and lists as copies), else the env's
+        ``readings_m``, ``grid``, ``trail``, ``info``, ``frame``; arrays and lists as copies), else the env's
         shared attribute."""
         if name in SLOT_ATTRS:
             if not self.sim.started.all():

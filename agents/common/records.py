@@ -72,6 +72,9 @@ def path_digest(path: str | os.PathLike) -> str:
 
 
 def _describe(key: str, value: Any) -> Any:
+    if key == "map_sources" and isinstance(value, (list, tuple)):
+        # Each source as the env's own map settings are recorded: folders and files by their hash too.
+        return [{k: _describe(k, v) for k, v in s.items()} if isinstance(s, dict) else _describe(key, s) for s in value]
     if key in ("map_path", "map_dir") and value is not None:
         return {"path": os.fspath(value), "sha256": path_digest(value)}
     if isinstance(value, GridMap):

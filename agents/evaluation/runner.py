@@ -271,7 +271,8 @@ def _evaluate(cfg: EvalConfig, progress: bool, log: Callable[[str], None] | None
     state = WorkerState(spec, check_files=False)  # bad settings fail here, before any file
     settings.update(_model_settings(models))  # finished episodes of another model must not be mixed in
     _check_settings(run, settings)
-    maps = describe_map_source(base_env(state.env).config, state.folder)
+    base = base_env(state.env)
+    maps = describe_map_source(base.config, state.folder, base.episodes.sources)
     if log is not None:
         log(f"maps: {maps}")
     record = {"settings": settings, "agents": agents, "episodes": episodes, "command": cfg.command, "maps": maps,

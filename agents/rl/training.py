@@ -454,7 +454,7 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
     probe = gym.make(env_id, **(env_kwargs or {}))
     if log is not None:
         base: Any = probe.unwrapped  # an ActiveMappingEnv, or the view-level env over one
-        log(f"maps: {describe_map_source(base.config, base.folder)}")
+        log(f"maps: {describe_map_source(base.config, base.folder, base.episodes.sources)}")
     probe.close()
     run = cfg.out
     config: dict[str, Any] = {
