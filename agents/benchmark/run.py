@@ -18,7 +18,7 @@ from agents.benchmark.planning import time_planning
 from agents.benchmark.ppo import ppo_key, time_ppo, time_ppo_fresh
 from agents.benchmark.scans import scan_case, time_scan
 from agents.benchmark.startup import startup_table, time_startup
-from agents.benchmark.steps import ENV_IDS, profile_batch, time_env, time_vector
+from agents.benchmark.steps import ENV_IDS, profile_batch, time_canvas, time_env, time_vector
 from agents.rl.training import default_torch_threads, update_torch_threads
 from ism.files import write_text_atomic
 from ism.paper1d import PAPER_1D, time_1d
@@ -80,6 +80,15 @@ def run(quick: bool, parallel: bool = True) -> dict:
     results["numba_threads"] = numba.get_num_threads()
     results["numba_threading_layer"] = numba.threading_layer()
     print(f"  vector env, 32 slots        {vec['env_steps_per_s']:>8.0f} env-steps/s", file=sys.stderr)
+    canvas = time_canvas(32, 20 if quick else 200, passes if quick else 3)
+    results["canvas"] = canvas
+    results["canvas_kernel_over_alone_32"] = canvas["kernel_ratio"]
+    results["canvas_step_over_alone_32"] = canvas["step_ratio"]
+    print(
+        f"  64 x 64 maps in a 240 x 320 canvas, 32 slots: kernel {canvas['kernel_ratio']:.2f}x, "
+        f"whole step {canvas['step_ratio']:.2f}x the maps alone",
+        file=sys.stderr,
+    )
     results["batch_profile"] = profile_batch(32, 3 if quick else 15)
     # The parallel step kernel alone bounds the batch (and its ratio to the single env) whatever
     # the Python side costs: a step is that call and more.
@@ -154,6 +163,12 @@ def table(results: dict) -> str:
         f"{results['vec_over_single_32']:.1f}x the single env. The step kernel alone on the "
         f"{results['numba_threads']} threads (the batch's Python side free) would give "
         f"{results['vec_bound_32']:.0f} env-steps/s ({results['vec_bound_over_single_32']:.1f}x the single env)",
+        "",
+        f"Maps of several shapes in one batch (map_sources): 32 slots of Explore-v0's 64 x 64 maps in a canvas "
+        f"of 240 x 320 cells step at {results['canvas_kernel_over_alone_32']:.2f}x the rate of the maps alone "
+        f"in the step kernel ({results['canvas']['canvas']['kernel_env_steps_per_s']:.0f} against "
+        f"{results['canvas']['alone']['kernel_env_steps_per_s']:.0f} env-steps/s) and "
+        f"{results['canvas_step_over_alone_32']:.2f}x in a whole step, which copies the canvas-sized observation",
         "",
         "| stage of a batched step (32 slots) | us per env-step |",
         "|---|---:|",

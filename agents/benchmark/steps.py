@@ -1,18 +1,20 @@
-"""The env figures: steps per second of the single envs and of the native vector env, and where the
-time of a batched step goes (:func:`profile_batch`, each stage of the step kernel timed on its own,
-the readings' sampling among them)."""
+"""The env figures: steps per second of the single envs and of the native vector env, what a canvas
+for maps of several shapes costs (:func:`time_canvas`), and where the time of a batched step goes
+(:func:`profile_batch`, each stage of the step kernel timed on its own, the readings' sampling
+among them)."""
 
 from __future__ import annotations
 
 import math
 import time
-from typing import cast
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
 from numba import njit
 
 import envs  # noqa: F401  (registers the exactmap/ ids)
+from envs.core import run_step
 from envs.core.step import STEP, StepParams, Workspace, make_spec, step_slots, step_slots_parallel
 from envs.robot import move_kernel
 from envs.vector import ActiveMappingVectorEnv
@@ -21,7 +23,7 @@ from ism.raycast import cast_scan
 from ism.sampling import sample_into
 from ism.sensor import SensorParams
 
-__all__ = ["ENV_IDS", "profile_batch", "time_env", "time_vector"]
+__all__ = ["CANVAS_SOURCES", "ENV_IDS", "profile_batch", "time_canvas", "time_env", "time_vector"]
 
 
 #: Env ids whose step rate is measured.
@@ -45,10 +47,20 @@ def time_env(env_id: str, steps: int, passes: int) -> dict:
     return {"steps_per_s": steps / best, "us_per_step": best * 1e6 / steps}
 
 
-def time_vector(env_id: str, num_envs: int, steps: int, passes: int) -> dict:
-    """Env-steps per second of ``gymnasium.make_vec(env_id, num_envs)`` under seeded random actions
-    (autoresets included), best of ``passes``."""
-    venv = gym.make_vec(env_id, num_envs=num_envs)
+#: The maps of :func:`time_canvas`: Explore-v0's, with a source of 240 x 320-cell maps (the
+#: DungeonMaps' size) of a weight so small that no slot ever draws one; it only sets the canvas.
+CANVAS_SOURCES = [
+    {"map_source": "rooms"},
+    {"map_source": "rooms", "map_kwargs": {"shape": (240, 320)}, "weight": 1e-12},
+]
+
+
+def time_vector(env_id: str, num_envs: int, steps: int, passes: int, **settings: Any) -> dict:
+    """Env-steps per second of ``gymnasium.make_vec(env_id, num_envs, **settings)`` under seeded
+    random actions (autoresets included), best of ``passes``; and of the step kernel alone
+    (``kernel_env_steps_per_s``: :func:`envs.core.run_step` moving every slot forward, no
+    observation, no resets)."""
+    venv = gym.make_vec(env_id, num_envs=num_envs, **settings)
     venv.reset(seed=0)
     venv.action_space.seed(0)
     actions = [venv.action_space.sample() for _ in range(steps)]
@@ -59,7 +71,35 @@ def time_vector(env_id: str, num_envs: int, steps: int, passes: int) -> dict:
             venv.step(a)
         if k:
             best = min(best, time.perf_counter() - t0)
-    return {"env_steps_per_s": num_envs * steps / best, "us_per_batch_step": best * 1e6 / steps}
+    sim = cast(ActiveMappingVectorEnv, venv.unwrapped).sim
+    forward, still = np.full(num_envs, 0.2), np.zeros(num_envs)
+    kernel = math.inf
+    for k in range(passes + 1):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            run_step(sim, forward, still)
+        if k:
+            kernel = min(kernel, time.perf_counter() - t0)
+    return {
+        "env_steps_per_s": num_envs * steps / best,
+        "us_per_batch_step": best * 1e6 / steps,
+        "kernel_env_steps_per_s": num_envs * steps / kernel,
+    }
+
+
+def time_canvas(num_envs: int, steps: int, passes: int) -> dict:
+    """The cost of a canvas: Explore-v0's 64 x 64 maps in slots sized for 240 x 320 cells
+    (:data:`CANVAS_SOURCES`) against the same maps alone, the two timed in turn. The step kernel's
+    work follows each slot's own map, so its ratio is about 1; a whole step also copies the
+    canvas-sized observation."""
+    alone = time_vector("exactmap/Explore-v0", num_envs, steps, passes)
+    canvas = time_vector("exactmap/Explore-v0", num_envs, steps, passes, map_sources=CANVAS_SOURCES)
+    return {
+        "alone": alone,
+        "canvas": canvas,
+        "kernel_ratio": canvas["kernel_env_steps_per_s"] / alone["kernel_env_steps_per_s"],
+        "step_ratio": canvas["env_steps_per_s"] / alone["env_steps_per_s"],
+    }
 
 
 @njit(cache=False)

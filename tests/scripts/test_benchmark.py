@@ -82,6 +82,12 @@ def test_the_env_figures_are_rates_of_their_times_and_the_ratios_theirs(quick):
     assert close(data["vec_bound_32"], 1e6 / prof["parallel_kernel_us"])
     assert close(data["vec_bound_over_single_32"], data["vec_bound_32"] / data["env_steps_per_s_raw"])
     assert data["numba_threads"] >= 1 and isinstance(data["numba_threading_layer"], str)
+    canvas = data["canvas"]
+    alone, mixed = canvas["alone"], canvas["canvas"]
+    assert close(canvas["kernel_ratio"], mixed["kernel_env_steps_per_s"] / alone["kernel_env_steps_per_s"])
+    assert close(canvas["step_ratio"], mixed["env_steps_per_s"] / alone["env_steps_per_s"])
+    assert data["canvas_kernel_over_alone_32"] == canvas["kernel_ratio"]
+    assert data["canvas_step_over_alone_32"] == canvas["step_ratio"]
 
 
 def test_the_ppo_figures_are_those_of_the_default_threads_and_the_ratios_theirs(quick):
