@@ -24,7 +24,7 @@ from gymnasium import spaces
 
 from envs.unwrapped import base_env
 
-__all__ = ["Agent", "RandomAgent", "base_env"]
+__all__ = ["Agent", "FunctionAgent", "RandomAgent", "base_env"]
 
 
 class Agent(ABC):
@@ -70,3 +70,26 @@ class RandomAgent(Agent):
         if isinstance(space, spaces.Box):
             return self.rng.uniform(space.low, space.high).astype(space.dtype)
         raise TypeError(f"RandomAgent supports Discrete and Box action spaces, got {space}")
+
+
+class FunctionAgent(Agent):
+    """A policy function as an agent: ``act(obs, info)`` calls ``policy(obs, info)``.
+
+    The simplest agent of your own (``evaluate.py --agents my_policy.py:act``): the function gets the
+    env's ``Dict`` observation and last info and returns an action. It keeps no state; a policy that
+    needs some, or its own seeded randomness, is an :class:`Agent` subclass (``self.rng`` is
+    reseeded with each episode's seed).
+
+    :param env: the env (or a wrapper of it) the agent will act in.
+    :param policy: ``policy(obs, info) -> action``.
+    """
+
+    def __init__(self, env: gym.Env, policy: Any) -> None:
+        super().__init__(env)
+        if not callable(policy):
+            raise TypeError(f"policy must be a function policy(obs, info) -> action, got {policy!r}")
+        self.policy = policy
+        self.name = getattr(policy, "__name__", "function")
+
+    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> Any:
+        return self.policy(obs, info)

@@ -3,12 +3,22 @@
 :func:`make_agent` builds an agent by its name (a key of :data:`AGENTS`). The learned agents
 import torch, SB3 and sb3-contrib when they are made, not when this module is imported, so that a
 planner-only evaluation (and every worker of one) starts without them.
+
+**Your own agent** is named by where it is (:data:`OWN_AGENT_FORM`): ``"package.module:Name"`` (an
+importable module) or ``"path/to/file.py:Name"`` (a file, read from its path). ``Name`` is an
+:class:`agents.Agent` subclass, made as ``Name(env)``, or a function ``act(obs, info) -> action``,
+wrapped in an :class:`agents.base.FunctionAgent`. The harness treats it as any other agent, in
+every worker, under the name as given.
 """
 
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Callable
+import importlib
+import importlib.util
+import re
+import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -26,9 +36,17 @@ __all__ = [
     "SHIPPED_PPO",
     "SHIPPED_VIEWS",
     "VIEWS_AGENTS",
+    "OWN_AGENT_FORM",
+    "check_agent_names",
+    "is_agent_name",
+    "load_own_agent",
     "make_agent",
     "model_fingerprint",
 ]
+
+#: How an agent of your own is named (the module docstring).
+OWN_AGENT_FORM = "package.module:Name or path/to/file.py:Name"
+_OWN = re.compile(r"^(?P<where>[^:]+):(?P<attr>[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*)$")
 
 #: The trained PPO model shipped with the package (trained on ``exactmap/Explore-v0``).
 SHIPPED_PPO = SHIPPED_MODEL_DIR
@@ -119,12 +137,86 @@ def model_fingerprint(run_dir: str | Path) -> str:
     return "sha256:" + hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
+def is_agent_name(name: object) -> bool:
+    """Whether ``name`` names an agent: a key of :data:`AGENTS` or one of your own (:data:`OWN_AGENT_FORM`).
+    Only the form is checked; :func:`load_own_agent` finds it."""
+    return isinstance(name, str) and (name in AGENTS or _OWN.match(name) is not None)
+
+
+def check_agent_names(names: Sequence[object], what: str = "agents") -> list[str]:
+    """``names`` as a list, each an agent's name and none twice, or a ValueError naming ``what``."""
+    names = list(names)
+    bad = [n for n in names if not is_agent_name(n)]
+    if not names or bad or len(set(names)) != len(names):
+        problem = f"not agents: {bad}" if bad else ("none given" if not names else "a name given twice")
+        raise ValueError(
+            f"{what} must be distinct names from {sorted(AGENTS)}, or agents of your own as {OWN_AGENT_FORM} "
+            f"({problem}), got {names}"
+        )
+    return [str(n) for n in names]
+
+
+def load_own_agent(name: str) -> Callable[[gym.Env], Agent]:
+    """The factory ``env -> Agent`` of an agent of your own (module docstring).
+
+    :raises ValueError: when the module or file cannot be loaded, or holds no ``Name``.
+    :raises TypeError: when ``Name`` is neither an :class:`agents.Agent` subclass nor a function.
+    """
+    from agents.base import Agent, FunctionAgent  # deferred: the registry itself loads no envs
+
+    match = _OWN.match(name)
+    if match is None:
+        raise ValueError(f"agent {name!r} is not of the form {OWN_AGENT_FORM}")
+    where, attr = match["where"], match["attr"]
+    try:
+        if where.endswith(".py"):
+            path = Path(where).resolve()
+            if not path.is_file():
+                raise FileNotFoundError(f"no file {str(path)!r}")
+            key = f"exactmap_own_agent_{hashlib.sha256(str(path).encode()).hexdigest()[:12]}"
+            module = sys.modules.get(key)
+            if module is None:
+                spec = importlib.util.spec_from_file_location(key, path)
+                assert spec is not None and spec.loader is not None  # a .py file has both
+                module = importlib.util.module_from_spec(spec)
+                sys.modules[key] = module
+                try:
+                    spec.loader.exec_module(module)
+                except BaseException:
+                    del sys.modules[key]
+                    raise
+        else:
+            module = importlib.import_module(where)
+        target: Any = module
+        for part in attr.split("."):
+            target = getattr(target, part)
+    except (ImportError, FileNotFoundError, AttributeError) as err:
+        raise ValueError(f"cannot load agent {name!r} ({OWN_AGENT_FORM}): {err}") from None
+    if isinstance(target, type):
+        if not issubclass(target, Agent):
+            raise TypeError(f"agent {name!r} is a class but not an agents.Agent subclass: {target!r}")
+        return target
+    if callable(target):
+        return lambda env: FunctionAgent(env, target)
+    raise TypeError(f"agent {name!r} must be an agents.Agent subclass or a function act(obs, info), got {target!r}")
+
+
 def make_agent(
     name: str, env: gym.Env, ppo_model: str | Path = SHIPPED_PPO, views_model: str | Path = SHIPPED_VIEWS
 ) -> Agent:
-    """The agent called ``name`` (a key of :data:`AGENTS`) for ``env``."""
-    if name not in AGENTS:
-        raise ValueError(f"unknown agent {name!r}; choose from {sorted(AGENTS)}")
-    agent = AGENTS[name](env, Path(ppo_model), Path(views_model))
+    """The agent called ``name`` for ``env``: a key of :data:`AGENTS`, or one of your own
+    (:data:`OWN_AGENT_FORM`, :func:`load_own_agent`), named ``name`` in tables."""
+    if name in AGENTS:
+        agent = AGENTS[name](env, Path(ppo_model), Path(views_model))
+    elif is_agent_name(name):
+        agent = load_own_agent(name)(env)
+        from agents.base import Agent
+
+        if not isinstance(agent, Agent):
+            raise TypeError(f"agent {name!r} made a {type(agent).__name__}, not an agents.Agent")
+    else:
+        raise ValueError(
+            f"unknown agent {name!r}; choose from {sorted(AGENTS)}, or give one of your own as {OWN_AGENT_FORM}"
+        )
     agent.name = name
     return agent

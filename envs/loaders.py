@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -244,6 +245,8 @@ class MapFolder:
         the env's ``map_dir``); False gives each map as it is, with its own shape, origin and
         resolution (the maps of ``map_sources``, :mod:`envs.sources`), and :attr:`shape` is then the
         most rows and columns of any map.
+    :param files: which of the folder's maps to use, as ``[start, stop)`` of their natural order
+        (``[0, 80]``: the first 80), e.g. a train or a test split; None for all.
     :raises ValueError: when the folder holds no image.
     """
 
@@ -256,6 +259,7 @@ class MapFolder:
         marker_rgb: tuple[int, int, int] | None = DUNGEON_MARKER_RGB,
         unknown_is_obstacle: bool = True,
         pad: bool = True,
+        files: Sequence[int] | None = None,
     ) -> None:
         self.path = Path(path)
         if not isinstance(pad, bool):
@@ -264,7 +268,9 @@ class MapFolder:
         if not self.path.is_dir():
             raise ValueError(f"map_dir must be a folder of map images or ROS map files, got {str(self.path)!r}")
         self.unknown_is_obstacle = bool(unknown_is_obstacle)
-        ros = sorted((p for p in self.path.iterdir() if p.suffix.lower() in ROS_SUFFIXES), key=_natural_key)
+        ros = self._select(
+            sorted((p for p in self.path.iterdir() if p.suffix.lower() in ROS_SUFFIXES), key=_natural_key), files
+        )
         #: ``"ros"`` when the folder holds ``map_server`` YAML files (each read with its own
         #: resolution, origin and thresholds; the image options do not apply), else ``"image"``.
         self.kind = "ros" if ros else "image"
@@ -273,7 +279,8 @@ class MapFolder:
             self.files = ros
             self._init_ros()
             return
-        self.files = sorted((p for p in self.path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES), key=_natural_key)
+        images = sorted((p for p in self.path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES), key=_natural_key)
+        self.files = self._select(images, files)
         if not self.files:
             raise ValueError(f"map_dir {str(self.path)!r} holds no image with a suffix in {IMAGE_SUFFIXES}")
         self.pixel_m = check_finite_scalar(pixel_m, "pixel_m", positive=True)
@@ -296,6 +303,24 @@ class MapFolder:
         self.common_origin = True  # every image map starts at (0, 0)
         #: ``(x_min, x_max, y_min, y_max)`` that holds every map of the folder.
         self.extent_m = (0.0, self.shape[1] * self.resolution_m, 0.0, self.shape[0] * self.resolution_m)
+
+    def _select(self, found: list[Path], files: Sequence[int] | None) -> list[Path]:
+        """``found[start:stop]`` for ``files = (start, stop)``, checked against what the folder holds."""
+        self.selection: tuple[int, int] | None = None
+        if files is None or not found:
+            return found
+        try:
+            start, stop = (int(v) for v in files)
+            ok = all(float(v) == int(v) for v in files) and 0 <= start < stop <= len(found)
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ValueError(
+                f"files must be [start, stop) with 0 <= start < stop <= {len(found)} (the maps of {str(self.path)!r}), "
+                f"got {files!r}"
+            )
+        self.selection = (start, stop)
+        return found[start:stop]
 
     def _init_ros(self) -> None:
         """Read every YAML map now: resolution and origin come from each file, so the folder's
@@ -339,6 +364,8 @@ class MapFolder:
         """What was read and how: the loader, the scale and the common shape (scripts print it)."""
         n, (rows, cols) = len(self), self.shape
         fitted = f"padded to {rows} x {cols} cells" if self.pad else f"each as it is, at most {rows} x {cols} cells"
+        if self.selection is not None:
+            fitted += f"; maps {self.selection[0]} to {self.selection[1] - 1} of the folder's natural order"
         if self.kind == "ros":
             if not self.pad:
                 frame = "resolution and origin from each file"

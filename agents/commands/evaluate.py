@@ -41,17 +41,16 @@ from agents.cli.arguments import (
 )
 from agents.common.interrupt import interruptible
 from agents.evaluation.config import BACKENDS, EvalConfig
-from agents.registry import AGENTS
+from agents.registry import AGENTS, OWN_AGENT_FORM, check_agent_names
 
 __all__ = ["agent_list", "build_parser", "main", "run"]
 
 
 def agent_list(text: str) -> list[str]:
-    names = [a.strip() for a in text.split(",") if a.strip()]
-    bad = [a for a in names if a not in AGENTS]
-    if not names or bad or len(set(names)) != len(names):
-        raise argparse.ArgumentTypeError(f"--agents takes distinct names from {sorted(AGENTS)}, got {text!r}")
-    return names
+    try:
+        return check_agent_names([a.strip() for a in text.split(",") if a.strip()], "--agents")
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def build_parser() -> ArgumentParser:
@@ -63,7 +62,8 @@ def build_parser() -> ArgumentParser:
         "--agents",
         type=agent_list,
         default=",".join(default("agents")),
-        help=f"comma-separated names from {', '.join(AGENTS)}",
+        help=f"comma-separated names from {', '.join(AGENTS)}, or agents of your own as {OWN_AGENT_FORM} "
+        "(an agents.Agent subclass, or a function act(obs, info) -> action)",
     )
     parser.add_argument("--episodes", type=positive_int, default=default("episodes"), help="episodes per agent")
     parser.add_argument("--seed", type=int, default=default("seed"), help="episode i uses seed SEED + i")

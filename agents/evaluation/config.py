@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.common.configs import RunConfig, as_path, check_choice, check_optional_mapping, check_positive
-from agents.registry import AGENTS, SHIPPED_PPO, SHIPPED_VIEWS
+from agents.registry import SHIPPED_PPO, SHIPPED_VIEWS, check_agent_names
 
 __all__ = ["BACKENDS", "DEFAULT_AGENTS", "EvalConfig"]
 
@@ -33,7 +33,9 @@ class EvalConfig(RunConfig):
 
     :param out: the results folder; a rerun with the same settings continues it.
     :param env_id: a registered id.
-    :param agents: distinct names from :data:`agents.registry.AGENTS` (a list is taken as a tuple).
+    :param agents: distinct names from :data:`agents.registry.AGENTS`, or agents of your own as
+        ``"package.module:Name"`` or ``"path/to/file.py:Name"`` (:mod:`agents.registry`); a list
+        is taken as a tuple.
     :param episodes: episodes per agent.
     :param seed: episode ``i`` uses seed ``seed + i``.
     :param map_dir: a folder of map images or of ROS map files (sets the env's ``map_dir``;
@@ -76,11 +78,9 @@ class EvalConfig(RunConfig):
         set_(self, "out", as_path(self.out, "out"))
         if not isinstance(self.env_id, str) or not self.env_id:
             raise ValueError(f"env_id must be a registered env id (a non-empty str), got {self.env_id!r}")
-        agents = self.agents
-        names = list(agents) if isinstance(agents, (list, tuple)) else None
-        if not names or any(a not in AGENTS for a in names) or len(set(names)) != len(names):
-            raise ValueError(f"agents must be distinct names from {sorted(AGENTS)}, got {agents}")
-        set_(self, "agents", tuple(names))
+        if not isinstance(self.agents, (list, tuple)):
+            raise ValueError(f"agents must be a list of agent names, got {self.agents!r}")
+        set_(self, "agents", tuple(check_agent_names(self.agents)))
         check_positive(self.episodes, "episodes")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
