@@ -37,6 +37,7 @@ __all__ = [
     "SHIPPED_VIEWS",
     "VIEWS_AGENTS",
     "OWN_AGENT_FORM",
+    "agent_file_name",
     "check_agent_names",
     "is_agent_name",
     "load_own_agent",
@@ -135,6 +136,17 @@ def model_fingerprint(run_dir: str | Path) -> str:
     if not path.is_file():
         raise FileNotFoundError(f"{path} not found: --ppo-model must be a run folder of scripts/train.py")
     return "sha256:" + hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+def agent_file_name(name: str) -> str:
+    """The name of ``name``'s files in a results folder (``final_map_<this>.png``, ``traces/<this>/``):
+    the name itself for a key of :data:`AGENTS`; for one of your own, its last part, with anything
+    but letters, digits, ``.``, ``-`` and ``_`` replaced, and a short hash of the whole name (two
+    files' ``Agent`` classes stay apart)."""
+    if name in AGENTS:
+        return name
+    stem = re.sub(r"[^A-Za-z0-9._-]", "_", name.replace("\\", "/").rsplit("/", 1)[-1])
+    return f"{stem}-{hashlib.sha256(name.encode()).hexdigest()[:8]}"
 
 
 def is_agent_name(name: object) -> bool:

@@ -17,7 +17,11 @@ continues where it stopped. Agents: see ``agents.registry.AGENTS``.
 
 Your own maps: ``--map room.yaml`` (a ROS map_server file), ``--map plan.png --pixel-m 0.05`` (an
 image and its scale), ``--map-dir DIR`` (a folder of images or of ROS YAML files); the run says
-which loader read them.
+which loader read them. Your own agent: ``--agents my_agent.py:MyAgent`` (:mod:`agents.registry`).
+
+A protocol: ``--protocol exactmap-v1 [--split test|validation] [--sets generated,dungeon]
+[--map-dir DIR]`` runs the protocol's map sets, each into ``OUT/<set>/``, and gathers their tables
+in ``OUT/protocol.md`` (:mod:`agents.evaluation.protocol`).
 """
 
 from __future__ import annotations
@@ -41,9 +45,10 @@ from agents.cli.arguments import (
 )
 from agents.common.interrupt import interruptible
 from agents.evaluation.config import BACKENDS, EvalConfig
+from agents.evaluation.protocol import PROTOCOLS, SPLITS
 from agents.registry import AGENTS, OWN_AGENT_FORM, check_agent_names
 
-__all__ = ["agent_list", "build_parser", "main", "run"]
+__all__ = ["agent_list", "build_parser", "main", "run", "run_protocol"]
 
 
 def agent_list(text: str) -> list[str]:
@@ -108,7 +113,68 @@ def build_parser() -> ArgumentParser:
         "Ray instance)",
     )
     add_map_arguments(parser)
+    protocol = parser.add_argument_group("a named protocol (docs: evaluation.md)")
+    protocol.add_argument(
+        "--protocol",
+        choices=sorted(PROTOCOLS),
+        default=None,
+        help="run a versioned protocol's map sets (its envs, maps, splits, seeds and budgets; --env, --episodes, "
+        "--seed, --env-kwargs and --map are its own), one results folder and table per set",
+    )
+    protocol.add_argument(
+        "--split", choices=list(SPLITS), default="test", help="with --protocol: the tables' split, or validation"
+    )
+    protocol.add_argument(
+        "--sets",
+        default=None,
+        help="with --protocol: comma-separated map sets to run (default: every set; 'folder' needs --map-dir)",
+    )
     return parser
+
+
+#: The flags a protocol fixes itself, with their parser defaults.
+_PROTOCOL_FIXES = {"env": "--env", "episodes": "--episodes", "seed": "--seed", "env_kwargs": "--env-kwargs",
+                   "map": "--map"}  # fmt: skip
+
+
+def run_protocol(args: argparse.Namespace, parser: ArgumentParser, command: str) -> int:
+    """``--protocol``: each map set evaluated by :func:`run` into ``OUT/<set>/``, then ``OUT/protocol.md``."""
+    from agents.evaluation.protocol import write_protocol_report
+    from envs.data import data_dir
+
+    fixed = [flag for key, flag in _PROTOCOL_FIXES.items() if getattr(args, key) != parser.get_default(key)]
+    if fixed:
+        parser.error(f"--protocol {args.protocol} fixes {', '.join(fixed)} itself; drop them")
+    protocol = PROTOCOLS[args.protocol]
+    sets = [s.strip() for s in args.sets.split(",") if s.strip()] if args.sets is not None else None
+    try:
+        own = map_settings(args, "exactmap/ExploreFolder-v0", None) if args.map_dir is not None else {}
+        own_folder = own.pop("map_dir", None)
+        runs = protocol.runs(args.split, sets, own_folder, data_dir(), own)
+    except ValueError as err:
+        parser.error(str(err))
+    done, status = [], 0
+    for map_set, settings in runs:
+        say(f"protocol {protocol.name}, {args.split} split, map set {map_set.name!r}: {map_set.about}")
+        try:
+            config = EvalConfig(
+                out=args.out / map_set.name,
+                agents=tuple(args.agents),
+                ppo_model=args.ppo_model,
+                views_model=args.views_model,
+                command=command,
+                workers=args.workers,
+                backend=args.backend,
+                ray_address=args.ray_address,
+                **settings,
+            )
+        except (ValueError, TypeError) as err:
+            parser.error(str(err))
+        status = max(status, run(config, gif=args.gif, progress=not args.no_progress, on_refusal=parser.error))
+        done.append((map_set, config.out))
+    path = write_protocol_report(args.out, protocol, args.split, done, list(args.agents), command)
+    print(f"protocol {protocol.name} ({args.split} split): {path}")
+    return status
 
 
 def run(
@@ -170,11 +236,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.ray_address is not None and args.backend != "ray":
         parser.error("--ray-address needs --backend ray")
+    command = "python scripts/evaluate.py " + shlex.join(sys.argv[1:] if argv is None else argv)
+    if args.protocol is not None:
+        return run_protocol(args, parser, command)
+    if args.sets is not None or args.split != parser.get_default("split"):
+        parser.error("--split and --sets apply to --protocol only")
     try:
         kwargs = map_settings(args, args.env, args.env_kwargs)
     except ValueError as err:
         parser.error(str(err))
-    command = "python scripts/evaluate.py " + shlex.join(sys.argv[1:] if argv is None else argv)
     try:
         config = EvalConfig(
             out=args.out,

@@ -17,7 +17,7 @@ from PIL import Image
 
 from agents.base import Agent
 from agents.common.files import write_atomic
-from agents.registry import SHIPPED_PPO, SHIPPED_VIEWS, make_agent
+from agents.registry import SHIPPED_PPO, SHIPPED_VIEWS, agent_file_name, make_agent
 from agents.rollout import run_episode
 from envs.unwrapped import base_env
 from ism._checks import check_positive_int
@@ -127,7 +127,7 @@ def episode_gifs(
         for name in agents:
             agent = make_agent(name, env, ppo_model or SHIPPED_PPO, views_model or SHIPPED_VIEWS)
             frames, _ = record_episode(env, agent, seed, options)
-            paths.append(save_gif(frames, folder / f"episode0_{name}.gif"))
+            paths.append(save_gif(frames, folder / f"episode0_{agent_file_name(name)}.gif"))
     finally:
         env.close()
     return paths

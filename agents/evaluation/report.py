@@ -30,6 +30,7 @@ from scipy import stats
 
 from agents.common.figures import save_figure, subplots
 from agents.common.files import write_atomic, write_csv_atomic, write_text_atomic
+from agents.registry import agent_file_name
 from agents.rl.curves import read_learning_curve
 
 __all__ = [
@@ -167,7 +168,7 @@ def _traces(out: Path, rows: list[dict[str, Any]], agent: str) -> list[dict[str,
     """The curves of the agent's episodes in ``rows`` whose trace file is there."""
     found = []
     for r in rows:
-        path = out / "traces" / agent / f"{r['episode']}.npz"
+        path = out / "traces" / agent_file_name(agent) / f"{r['episode']}.npz"
         if r["agent"] == agent and path.is_file():
             with np.load(path, allow_pickle=False) as t:
                 found.append({k: t[k] for k in t.files})
@@ -406,7 +407,8 @@ def write_report(out: str | Path, rows: list[dict[str, Any]], budget: int, title
     write_text_atomic(paths["summary_md"], heading + note + markdown_table(summary) + paired)
 
     paths.update(plot_curves(run, rows, agents, budget, title))
-    frames = [(f"{a}, episode 0", run / f"final_map_{a}.png") for a in agents if (run / f"final_map_{a}.png").is_file()]
+    maps = [(f"{a}, episode 0", run / f"final_map_{agent_file_name(a)}.png") for a in agents]
+    frames = [(title, path) for title, path in maps if path.is_file()]
     if frames:
         paths["final_maps_png"] = tile_frames(frames, run / "final_maps.png")
     return paths

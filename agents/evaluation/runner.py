@@ -44,7 +44,15 @@ from agents.common.records import comparable, describe_settings
 from agents.evaluation.config import BACKENDS, EvalConfig
 from agents.parallel.processes import run_in_processes
 from agents.parallel.spec import EvalSpec, WorkerState
-from agents.registry import MODEL_KEYS, PPO_AGENTS, SHIPPED_PPO, SHIPPED_VIEWS, VIEWS_AGENTS, model_fingerprint
+from agents.registry import (
+    MODEL_KEYS,
+    PPO_AGENTS,
+    SHIPPED_PPO,
+    SHIPPED_VIEWS,
+    VIEWS_AGENTS,
+    agent_file_name,
+    model_fingerprint,
+)
 from agents.rollout import COLUMNS, EpisodeResult
 from envs.mapfiles import describe_map_source
 from envs.unwrapped import base_env
@@ -286,7 +294,11 @@ def _evaluate(cfg: EvalConfig, progress: bool, log: Callable[[str], None] | None
 
     csv_path = run / "episodes.csv"
     rows = read_episodes(csv_path) if csv_path.is_file() else []
-    done = {(r["agent"], r["episode"]) for r in rows if (run / "traces" / r["agent"] / f"{r['episode']}.npz").is_file()}
+    done = {
+        (r["agent"], r["episode"])
+        for r in rows
+        if (run / "traces" / agent_file_name(r["agent"]) / f"{r['episode']}.npz").is_file()
+    }
     rows = [r for r in rows if (r["agent"], r["episode"]) in done]
     todo = [(a, i) for a in agents for i in range(episodes) if (a, i) not in done]
     bar = tqdm(
@@ -364,9 +376,9 @@ class _RowWriter:
 def _save_result(run: Path, result: EpisodeResult) -> None:
     """An episode's trace, and for episode 0 its final frame, into the results folder."""
     name, i = result.row["agent"], result.row["episode"]
-    trace_dir = run / "traces" / name
+    trace_dir = run / "traces" / agent_file_name(name)
     trace_dir.mkdir(parents=True, exist_ok=True)
     trace: dict[str, Any] = result.trace  # (numpy's stubs would read a key as savez's allow_pickle)
     write_atomic(trace_dir / f"{i}.npz", lambda tmp: np.savez(tmp, **trace))
     if i == 0 and result.frame is not None:
-        write_atomic(run / f"final_map_{name}.png", Image.fromarray(result.frame).save)
+        write_atomic(run / f"final_map_{agent_file_name(name)}.png", Image.fromarray(result.frame).save)
