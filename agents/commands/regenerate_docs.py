@@ -2,7 +2,7 @@
 
 Usage::
 
-    python scripts/regenerate_docs.py [--only paper,logs,default,explore-v0,dungeon,lookahead,views]
+    python scripts/regenerate_docs.py [--only paper,logs,default,explore-v0,dungeon,lookahead,protocol,views]
                                       [--workers N] [--dry-run]
 
 The README's own commands write into ``results/``; this script is the one place that writes into
@@ -66,6 +66,12 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
               "infogain,lookahead", "--episodes", "50", "--seed", "20000", "--out", "results/lookahead-dungeon"],
              {"results/lookahead-dungeon": "docs/results/lookahead-dungeon"}),
         ],
+        "protocol": [  # the protocol's test tables, every shipped agent but the lookahead planner (hours here)
+            (["evaluate.py", "--protocol", "exactmap-v1", "--agents",
+              "random,frontier,explore-lite,infogain,ppo,ppo-views", "--out", "results/protocol-v1"],
+             {f"results/protocol-v1/{name}": f"docs/results/protocol-v1/{name}"
+              for name in ("generated", "dungeon", "protocol.md", "protocol.json")}),
+        ],
         "views": [  # the learned view agent against the planners, and an animation of every agent
             (["evaluate.py", "--agents", "frontier,infogain,ppo-views", "--episodes", "50", "--out",
               "results/views-explore-v0"], {"results/views-explore-v0": "docs/results/views-explore-v0"}),
@@ -94,7 +100,7 @@ def build_parser() -> ArgumentParser:
     parser.add_argument(
         "--only",
         default=None,
-        help="comma-separated jobs (paper, logs, default, explore-v0, dungeon, lookahead, views)",
+        help="comma-separated jobs (paper, logs, default, explore-v0, dungeon, lookahead, protocol, views)",
     )
     parser.add_argument(
         "--workers",
