@@ -343,7 +343,7 @@ def believed_blocked(env: gym.Env, obs: dict[str, np.ndarray], threshold: float 
     and any step that moves into a wall still hits it.
     """
     base = base_env(env)
-    prob = obs["map"][0]
+    prob = obs["map"][0][base.frame.window]  # the episode's own map (with map_sources, inside a canvas)
     grid = base.map
     x, y, c, s = (float(v) for v in obs["pose"])
     slack = 2.0**-22 * max(1.0, abs(x), abs(y))  # 4 units in the last place of a float32 coordinate

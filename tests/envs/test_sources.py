@@ -218,6 +218,27 @@ def test_planners_act_on_each_episode_s_own_map(three_sizes):
         assert len(shapes) >= 2
 
 
+def test_the_ppo_guard_reads_the_episode_s_own_map(three_sizes):
+    from agents.rl.sb3 import believed_blocked
+
+    env = gym.make(ENV_ID, map_sources=mixed_sources(three_sizes), max_steps=40)
+    rng = np.random.default_rng(0)
+    blocked = []
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        base = env.unwrapped
+        alone = gym.make(ENV_ID, map_source=base.map)
+        alone.reset(options={"map": base.map, "start_pose": base.pose})
+        for _ in range(40):
+            own = {"map": obs["map"][:, base.frame.window[0], base.frame.window[1]], "pose": obs["pose"]}
+            assert believed_blocked(env, obs) == believed_blocked(alone, own)
+            blocked.append(believed_blocked(env, obs))
+            obs, _, te, tr, _ = env.step(int(rng.integers(3)))
+            if te or tr:
+                break
+    assert any(blocked) and not all(blocked)
+
+
 def test_the_view_env_takes_map_sources(three_sizes):
     env = gym.make("exactmap/ExploreViews-v0", map_sources=mixed_sources(three_sizes), max_steps=40)
     for seed in range(3):
