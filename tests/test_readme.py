@@ -143,3 +143,19 @@ def test_readme_links_point_at_files():
 
 def test_readme_is_a_front_page():
     assert len(README.read_text().splitlines()) <= 250
+
+
+def test_readme_protocol_table_is_the_measured_rows():
+    rows, paired = summary_rows("protocol-v1/dungeon")
+    text = section("Your agent, on a protocol you can cite")
+    table = [cells(line) for line in text.splitlines() if " ± " in line]
+    header = cells(next(ln for ln in text.splitlines() if ln.startswith("| agent")))
+    source = (RESULTS / "protocol-v1" / "dungeon" / "summary.md").read_text().splitlines()
+    source_header = cells(next(ln for ln in source if ln.startswith("| agent")))
+    assert [row[0] for row in table] == list(rows)  # every agent of the run, in its order
+    for row in table:
+        for column, value in zip(header[2:], row[2:]):
+            assert rows[row[0]][source_header.index(column)] == value, (row[0], column)
+    flat = " ".join(text.split())
+    assert paired[("lookahead", "infogain")].startswith("19/40") and "in 19 of 40" in flat
+    assert f"coverage {rows['ppo'][source_header.index('coverage')].split(' ')[0]}" in flat

@@ -66,9 +66,9 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
               "infogain,lookahead", "--episodes", "50", "--seed", "20000", "--out", "results/lookahead-dungeon"],
              {"results/lookahead-dungeon": "docs/results/lookahead-dungeon"}),
         ],
-        "protocol": [  # the protocol's test tables, every shipped agent but the lookahead planner (hours here)
+        "protocol": [  # the protocol's test tables, every shipped agent
             (["evaluate.py", "--protocol", "exactmap-v1", "--agents",
-              "random,frontier,explore-lite,infogain,ppo,ppo-views", "--out", "results/protocol-v1"],
+              "random,frontier,explore-lite,infogain,lookahead,ppo,ppo-views", "--out", "results/protocol-v1"],
              {f"results/protocol-v1/{name}": f"docs/results/protocol-v1/{name}"
               for name in ("generated", "dungeon", "protocol.md", "protocol.json")}),
         ],
