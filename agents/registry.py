@@ -140,10 +140,10 @@ def model_fingerprint(run_dir: str | Path) -> str:
 
 def agent_file_name(name: str) -> str:
     """The name of ``name``'s files in a results folder (``final_map_<this>.png``, ``traces/<this>/``):
-    the name itself for a key of :data:`AGENTS`; for one of your own, its last part, with anything
-    but letters, digits, ``.``, ``-`` and ``_`` replaced, and a short hash of the whole name (two
-    files' ``Agent`` classes stay apart)."""
-    if name in AGENTS:
+    the name itself when it holds only letters, digits, ``.``, ``-`` and ``_`` (every key of
+    :data:`AGENTS`); else, for one of your own, its last part with anything else replaced, and a
+    short hash of the whole name (two files' ``Agent`` classes stay apart)."""
+    if re.fullmatch(r"[A-Za-z0-9._-]+", name) and name not in (".", ".."):
         return name
     stem = re.sub(r"[^A-Za-z0-9._-]", "_", name.replace("\\", "/").rsplit("/", 1)[-1])
     return f"{stem}-{hashlib.sha256(name.encode()).hexdigest()[:8]}"

@@ -186,6 +186,11 @@ class ExploreViewsEnv(gym.Env):
         return self.base.folder
 
     @property
+    def episodes(self) -> Any:
+        """Where the current base env's episodes come from (:class:`envs.core.episodes.EpisodeSource`)."""
+        return self.base.episodes
+
+    @property
     def driver(self) -> ViewDriver:
         """The driver of the current episode's base env."""
         return self.drivers[self.source]
