@@ -211,3 +211,13 @@ def test_own_agents_run_in_worker_processes(own_agents, command_of, tmp_path):
     assert command_of("evaluate").main(args) == 0
     rows = read_episodes(out / "episodes.csv")
     assert sorted(r["agent"] for r in rows) == sorted([f"{own_agents}:Forward"] * 2 + ["random"] * 2)
+
+
+def test_agent_file_names_are_the_names_where_they_are_safe():
+    from agents.registry import AGENTS, agent_file_name
+
+    assert all(agent_file_name(name) == name for name in AGENTS)
+    assert agent_file_name("fast") == "fast"
+    a, b = agent_file_name("one/my.py:Agent"), agent_file_name("two/my.py:Agent")
+    assert a.startswith("my.py_Agent-") and b.startswith("my.py_Agent-") and a != b
+    assert agent_file_name("..") != ".." and "/" not in agent_file_name("pkg.mod:Name")
