@@ -126,7 +126,11 @@ def hall_map(
     size_m: tuple[float, float] = (0.3, 1.2),
 ) -> GridMap:
     """An open hall with ``n_obstacles`` random obstacles: boxes (each side drawn from ``size_m``) or
-    discs (diameter drawn from ``size_m``), half of each on average."""
+    discs (diameter drawn from ``size_m``), half of each on average.
+
+    An obstacle that would leave less than half of the hall's floor free is left out (its draws
+    still made, so the stream does not depend on it): on a small hall the default obstacles would
+    otherwise fill it. At the default shape no draw comes near that limit."""
     rows, cols = _check_shape(shape, 8)
     res = check_finite_scalar(resolution_m, "resolution_m", positive=True)
     n = int(n_obstacles)
@@ -136,14 +140,18 @@ def hall_map(
     if lo_m > hi_m:
         raise ValueError(f"size_m must be (smallest, largest), got {size_m!r}")
     occ = _walled(rows, cols)
+    floor = int(occ.size - np.count_nonzero(occ))
     yy, xx = np.mgrid[0:rows, 0:cols] + 0.5
     for _ in range(n):
         height, width = rng.uniform(lo_m, hi_m, 2) / res
         cy, cx = rng.uniform(1, rows - 1), rng.uniform(1, cols - 1)
         if rng.random() < 0.5:
-            occ |= (np.abs(yy - cy) <= height / 2) & (np.abs(xx - cx) <= width / 2)
+            shape_mask = (np.abs(yy - cy) <= height / 2) & (np.abs(xx - cx) <= width / 2)
         else:
-            occ |= (yy - cy) ** 2 + (xx - cx) ** 2 <= (height / 2) ** 2
+            shape_mask = (yy - cy) ** 2 + (xx - cx) ** 2 <= (height / 2) ** 2
+        placed = occ | shape_mask
+        if 2 * (placed.size - np.count_nonzero(placed)) >= floor:
+            occ = placed
     return GridMap(occ, res, name="hall")
 
 

@@ -166,3 +166,13 @@ def test_a_start_whose_cell_centre_is_too_close_to_a_wall_is_fine():
     assert disk_fits(m, 0.258, 1.5, 0.155) and not disk_fits(m, 0.25, 1.55, 0.155)
     r = reachable_region(m, 0.155, (0.258, 1.5))
     assert r.free.sum() > 0.8 * (~occ).sum()
+
+
+def test_a_small_hall_keeps_half_its_floor_free():
+    """The default obstacles would fill a small hall; those that would take more than half are left out."""
+    from envs.generators import hall_map
+
+    for seed in range(100):
+        m = hall_map(np.random.default_rng(seed), shape=(16, 16))
+        floor = (m.shape[0] - 2) * (m.shape[1] - 2)
+        assert 2 * (m.occupied.size - np.count_nonzero(m.occupied)) >= floor, seed
