@@ -30,7 +30,7 @@ import argparse
 import shlex
 import sys
 from collections.abc import Callable
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from agents.cli.arguments import (
     ArgumentParser,
@@ -137,6 +137,24 @@ _PROTOCOL_FIXES = {"env": "--env", "episodes": "--episodes", "seed": "--seed", "
                    "map": "--map"}  # fmt: skip
 
 
+def config_of(args: argparse.Namespace, parser: ArgumentParser, command: str, **fields: Any) -> EvalConfig:
+    """The :class:`EvalConfig` of the parsed arguments that every run takes (agents, models,
+    workers, backend) and of ``fields``; a refused value ends the command with its message."""
+    try:
+        return EvalConfig(
+            agents=tuple(args.agents),
+            ppo_model=args.ppo_model,
+            views_model=args.views_model,
+            command=command,
+            workers=args.workers,
+            backend=args.backend,
+            ray_address=args.ray_address,
+            **fields,
+        )
+    except (ValueError, TypeError) as err:
+        parser.error(str(err))
+
+
 def run_protocol(args: argparse.Namespace, parser: ArgumentParser, command: str) -> int:
     """``--protocol``: each map set evaluated by :func:`run` into ``OUT/<set>/``, then ``OUT/protocol.md``."""
     from agents.evaluation.protocol import write_protocol_report
@@ -156,20 +174,7 @@ def run_protocol(args: argparse.Namespace, parser: ArgumentParser, command: str)
     done, status = [], 0
     for map_set, settings in runs:
         say(f"protocol {protocol.name}, {args.split} split, map set {map_set.name!r}: {map_set.about}")
-        try:
-            config = EvalConfig(
-                out=args.out / map_set.name,
-                agents=tuple(args.agents),
-                ppo_model=args.ppo_model,
-                views_model=args.views_model,
-                command=command,
-                workers=args.workers,
-                backend=args.backend,
-                ray_address=args.ray_address,
-                **settings,
-            )
-        except (ValueError, TypeError) as err:
-            parser.error(str(err))
+        config = config_of(args, parser, command, out=args.out / map_set.name, **settings)
         status = max(status, run(config, gif=args.gif, progress=not args.no_progress, on_refusal=parser.error))
         done.append((map_set, config.out))
     path = write_protocol_report(args.out, protocol, args.split, done, list(args.agents), command)
@@ -245,23 +250,9 @@ def main(argv: list[str] | None = None) -> int:
         kwargs = map_settings(args, args.env, args.env_kwargs)
     except ValueError as err:
         parser.error(str(err))
-    try:
-        config = EvalConfig(
-            out=args.out,
-            env_id=args.env,
-            agents=tuple(args.agents),
-            episodes=args.episodes,
-            seed=args.seed,
-            env_kwargs=kwargs,
-            ppo_model=args.ppo_model,
-            views_model=args.views_model,
-            command=command,
-            workers=args.workers,
-            backend=args.backend,
-            ray_address=args.ray_address,
-        )
-    except (ValueError, TypeError) as err:
-        parser.error(str(err))
+    config = config_of(
+        args, parser, command, out=args.out, env_id=args.env, episodes=args.episodes, seed=args.seed, env_kwargs=kwargs
+    )
     return run(config, gif=args.gif, progress=not args.no_progress, on_refusal=parser.error)
 
 
