@@ -9,7 +9,7 @@ Usage::
                             [--tensorboard DIR] [--vec native|dummy] [--torch-threads N]
                             [--backend local|ray] [--env-workers A] [--envs-per-worker B] [--ray-address ADDR]
                             [--teacher-episodes N] [--teacher-workers W] [--teacher-epochs E]
-                            [--teacher-noise {sampled,none}]
+                            [--teacher-noise {sampled,none}] [--teacher {rollout,lookahead}]
 
 Every default is :class:`agents.rl.config.TrainConfig`'s (``--help`` shows them).
 
@@ -47,7 +47,7 @@ from agents.cli.arguments import (
     say,
 )
 from agents.common.interrupt import interruptible
-from agents.rl.config import ALGORITHM_NAMES, NOISE_KINDS, VEC_KINDS, TrainConfig
+from agents.rl.config import ALGORITHM_NAMES, NOISE_KINDS, TEACHER_KINDS, VEC_KINDS, TrainConfig
 
 __all__ = ["build_parser", "config_from_args", "main", "ray_layout", "run"]
 
@@ -153,7 +153,7 @@ def build_parser() -> ArgumentParser:
         "while the model trains on the rollout, when the envs wait)",
     )
     parser.add_argument("--no-progress", action="store_true", help="plain progress lines instead of a bar")
-    teacher = parser.add_argument_group("the rollout teacher (maskable-ppo on a view id; docs: view-agent.md)")
+    teacher = parser.add_argument_group("the teacher (maskable-ppo on a view id; docs: view-agent.md)")
     teacher.add_argument(
         "--teacher-episodes",
         type=nonnegative_int,
@@ -180,6 +180,13 @@ def build_parser() -> ArgumentParser:
         help="the teacher's rollouts' readings: sampled from the sensor (the teacher's rollouts per slot, "
         "agents.rl.views_teacher.TEACHER_DEFAULTS) or none, the true ranges (1 rollout per slot); the episodes "
         "themselves stay noisy",
+    )
+    teacher.add_argument(
+        "--teacher",
+        choices=list(TEACHER_KINDS),
+        default=default("teacher"),
+        help="who the policy imitates: rollout (one step of policy improvement over the greedy slot, by "
+        "rollouts) or lookahead (the lookahead planner's beam search over the env's slots, every decision)",
     )
     cluster = parser.add_argument_group("env workers on Ray (docs: parallel.md)")
     cluster.add_argument(
@@ -255,6 +262,7 @@ def config_from_args(parser: ArgumentParser, args: argparse.Namespace, command: 
             teacher_workers=args.teacher_workers,
             teacher_epochs=args.teacher_epochs,
             teacher_noise=args.teacher_noise,
+            teacher=args.teacher,
             crop_kwargs=args.crop_kwargs,
             **{k: v for k, v in settings.items() if v is not None},  # None: the config's default
         )

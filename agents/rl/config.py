@@ -14,7 +14,7 @@ from typing import Any
 
 from agents.common.configs import RunConfig, as_path, check_choice, check_count, check_optional_mapping, check_positive
 
-__all__ = ["ALGORITHM_NAMES", "NOISE_KINDS", "VEC_KINDS", "TrainConfig", "check_noise"]
+__all__ = ["ALGORITHM_NAMES", "NOISE_KINDS", "TEACHER_KINDS", "VEC_KINDS", "TrainConfig", "check_noise"]
 
 #: The algorithms a run folder may name (:data:`agents.rl.sb3.ALGORITHMS` maps them to SB3's classes).
 #: ``maskable-ppo`` (sb3-contrib) trains the view-level env (:mod:`envs.views`).
@@ -25,6 +25,11 @@ VEC_KINDS: tuple[str, ...] = ("native", "dummy", "ray")
 
 #: What the teacher's rollouts read (:func:`agents.rl.views_teacher.rollout_values`).
 NOISE_KINDS: tuple[str, ...] = ("sampled", "none")
+
+#: The view agent's teachers (:mod:`agents.rl.views_teacher`): ``"rollout"``, one step of policy
+#: improvement over the greedy choice by rollouts; ``"lookahead"``, the lookahead planner's beam
+#: search over the env's own slots (:class:`agents.planning.lookahead.SequenceSearch`).
+TEACHER_KINDS: tuple[str, ...] = ("rollout", "lookahead")
 
 
 def check_noise(noise: Any, rollouts: int = 1, name: str = "noise") -> str:
@@ -69,11 +74,12 @@ class TrainConfig(RunConfig):
     :param env_workers: ``vec="ray"``: Ray actors, each with ``n_envs / env_workers`` envs.
     :param ray_address: ``vec="ray"``: None starts a local Ray instance; ``"auto"`` /
         ``"ray://host:port"`` joins a cluster.
-    :param teacher_episodes: ``maskable-ppo`` with ``reward="auc"``: fit the policy to the rollout
+    :param teacher_episodes: ``maskable-ppo`` (the rollout teacher with ``reward="auc"``): fit the policy to the
         teacher on this many episodes before PPO (0: PPO from scratch).
     :param teacher_workers: local processes that collect the teacher's episodes.
     :param teacher_epochs: passes of the fit over the teacher's decisions.
     :param teacher_noise: one of :data:`NOISE_KINDS`: the teacher's rollouts' readings.
+    :param teacher: one of :data:`TEACHER_KINDS`: who the policy imitates.
     :param crop_kwargs: ``ppo``/``dqn``: settings of the crop over :data:`agents.rl.crop.CROP_KWARGS`.
     """
 
@@ -99,6 +105,7 @@ class TrainConfig(RunConfig):
     teacher_workers: int = 1
     teacher_epochs: int = 100
     teacher_noise: str = "sampled"
+    teacher: str = "rollout"
     crop_kwargs: dict[str, Any] | None = None
 
     WHAT = "train setting(s)"
@@ -139,6 +146,7 @@ class TrainConfig(RunConfig):
         check_count(self.teacher_workers, "teacher_workers", 1)
         check_count(self.teacher_epochs, "teacher_epochs", 1)
         check_noise(self.teacher_noise, name="teacher_noise")
+        check_choice(self.teacher, "teacher", TEACHER_KINDS)
 
     @classmethod
     def from_run(cls, run_dir: str | Path) -> TrainConfig:

@@ -63,8 +63,17 @@ from agents.rl.sb3 import (
     ray_env_workers,
 )
 from agents.rl.views_agent import VIEW_ALGORITHMS, make_views_model, make_views_vec_env
-from agents.rl.views_teacher import TEACHER_DEFAULTS, collect_teacher_episodes, fit_to_teacher, teacher_seeds
+from agents.rl.views_teacher import (
+    LOOKAHEAD_TEACHER_DEFAULTS,
+    TEACHER_DEFAULTS,
+    VALUE_COEF,
+    check_teacher,
+    collect_teacher_episodes,
+    fit_to_teacher,
+    teacher_seeds,
+)
 from envs.mapfiles import describe_map_source
+from envs.navigation.lookahead import SequenceSearch
 
 __all__ = [
     "TorchThreadsByPhase",
@@ -325,20 +334,30 @@ def _check_resume(
 
 
 def _teacher_settings(
-    algo: str, env_kwargs: dict[str, Any] | None, episodes: int, workers: int, epochs: int, noise: str = "sampled"
+    algo: str,
+    env_kwargs: dict[str, Any] | None,
+    episodes: int,
+    workers: int,
+    epochs: int,
+    noise: str = "sampled",
+    kind: str = "rollout",
 ) -> dict[str, Any] | None:
     """The teacher's part of ``config.json`` (None without a teacher); refuses settings it cannot use.
-    ``noise="none"`` (noise-free rollouts) runs one rollout per slot, the only distinct one."""
+    ``noise="none"`` (noise-free rollouts) runs one rollout per slot, the only distinct one. The
+    lookahead teacher (``kind="lookahead"``) takes the search's settings and makes every decision."""
     check_count(episodes, "teacher_episodes", 0)
     check_count(workers, "teacher_workers", 1)
     check_count(epochs, "teacher_epochs", 1)
     check_noise(noise, name="teacher_noise")
+    check_teacher(kind, "teacher")
     if episodes == 0:
         return None
     if algo not in VIEW_ALGORITHMS:
         raise ValueError(f"teacher_episodes needs algo 'maskable-ppo' on a view-level id, got algo {algo!r}")
+    if kind == "lookahead":
+        return {"kind": kind, "episodes": episodes, "epochs": epochs, **LOOKAHEAD_TEACHER_DEFAULTS}
     if (env_kwargs or {}).get("reward") != "auc":
-        raise ValueError("teacher_episodes needs the view env's reward='auc' (--env-kwargs '{\"reward\": \"auc\"}')")
+        raise ValueError("the rollout teacher needs the view env's reward='auc' (--env-kwargs '{\"reward\": \"auc\"}')")
     rollouts = 1 if noise == "none" else TEACHER_DEFAULTS["rollouts"]
     return {"episodes": episodes, "epochs": epochs, **TEACHER_DEFAULTS, "rollouts": rollouts, "noise": noise}
 
@@ -355,19 +374,21 @@ def _imitate(
     log: Callable[[str], None] | None,
 ) -> None:
     """Collect the teacher's episodes into ``run/teacher`` and fit ``model``'s policy to them."""
+    kind = teacher.get("kind", "rollout")
+    if kind == "lookahead":
+        search = SequenceSearch(teacher["depth"], teacher["branch"], teacher["beam"], teacher["budget"])
+        how: dict[str, Any] = {"decisions": teacher["decisions"], "kind": kind, "search": search}
+    else:
+        how = {key: teacher[key] for key in ("top", "horizon", "rollouts", "decisions", "noise")}
     data = collect_teacher_episodes(
         run / "teacher",
         env_id,
         teacher_seeds(seed, teacher["episodes"]),
         env_kwargs,
-        top=teacher["top"],
-        horizon=teacher["horizon"],
-        rollouts=teacher["rollouts"],
-        decisions=teacher["decisions"],
-        noise=teacher["noise"],
         workers=workers,
         progress=progress,
         log=log,
+        **how,
     )
     history: list[dict[str, float]] = []
     stats = fit_to_teacher(
@@ -378,6 +399,7 @@ def _imitate(
         seed=seed,
         learning_rate=teacher["learning_rate"],
         on_epoch=lambda _, s: history.append(s),
+        value_coef=0.0 if kind == "lookahead" else VALUE_COEF,
     )
     write_csv_atomic(run / "teacher" / "fit.csv", list(history[0]), history)
     record = {key: None if np.isnan(value) else value for key, value in stats.items()}  # NaN: nothing held out
@@ -443,7 +465,7 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
     if vec == "ray":
         env_workers = ray_env_workers(n_envs, env_workers)  # refused here, before any file
     teacher = _teacher_settings(
-        algo, env_kwargs, teacher_episodes, teacher_workers, cfg.teacher_epochs, cfg.teacher_noise
+        algo, env_kwargs, teacher_episodes, teacher_workers, cfg.teacher_epochs, cfg.teacher_noise, cfg.teacher
     )
     if tensorboard_log is not None:
         try:

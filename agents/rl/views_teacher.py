@@ -52,18 +52,23 @@ import envs  # noqa: F401  (registers the ids)
 from agents.common.configs import check_count
 from agents.common.files import write_atomic
 from agents.common.interrupt import deferred
-from agents.rl.config import NOISE_KINDS, check_noise
+from agents.rl.config import NOISE_KINDS, TEACHER_KINDS, check_noise
 from envs.navigation.candidates import FEATURES
+from envs.navigation.lookahead import SequenceSearch
 
 __all__ = [
     "NOISE_KINDS",
+    "LOOKAHEAD_TEACHER_DEFAULTS",
     "TEACHER_DEFAULTS",
+    "TEACHER_KINDS",
     "check_count",
     "check_noise",
+    "check_teacher",
     "collect_teacher_episode",
     "collect_teacher_episodes",
     "fit_to_teacher",
     "gain_over_greedy",
+    "lookahead_values",
     "merge_decisions",
     "rollout_values",
     "teacher_seeds",
@@ -79,6 +84,26 @@ TEACHER_DEFAULTS: dict[str, Any] = {
     "tau": 0.25,  # temperature of the soft target, in units of the return (auc_scale x AUC)
     "learning_rate": 1e-3,  # of the fit (PPO's own after it is untouched)
 }
+
+#: The lookahead teacher's settings: the search's (:class:`envs.navigation.lookahead.SequenceSearch`,
+#: the lookahead planner's defaults), the decisions it makes (every one), and the fit's temperature
+#: in its units, a fraction of the best sequence's score.
+LOOKAHEAD_TEACHER_DEFAULTS: dict[str, Any] = {
+    "depth": 2,
+    "branch": 4,
+    "beam": 4,
+    "budget": 600,
+    "decisions": 10**6,
+    "tau": 0.05,
+    "learning_rate": 1e-3,
+}
+
+
+def check_teacher(kind: Any, name: str = "kind") -> str:
+    """``kind`` if it is one of :data:`TEACHER_KINDS`, else a ValueError naming ``name``."""
+    if kind not in TEACHER_KINDS:
+        raise ValueError(f"{name} must be one of {list(TEACHER_KINDS)}, got {kind!r}")
+    return str(kind)
 
 
 def _check_auc_env(env: gym.Env) -> Any:
@@ -142,6 +167,31 @@ def rollout_values(
     return values
 
 
+def lookahead_values(env: gym.Env, search: SequenceSearch) -> tuple[np.ndarray, int]:
+    """The lookahead teacher at the view env's waiting decision: each valid slot's best sequence
+    score as a fraction of the best one's (NaN for the slots the search did not expand), and the
+    slot it chooses, the first view of its best sequence. The env is untouched.
+
+    The search runs over the env's own slots with the driver's utilities and the information-gain
+    planner's filter (views far below the best gain are not expanded), so the teacher chooses among
+    what the policy can choose; with ``depth=1`` its choice is the information-gain planner's among them.
+    """
+    view: Any = env.unwrapped  # an envs.views.ExploreViewsEnv
+    driver = view.driver
+    cands = driver.decision
+    values = np.full(driver.n_candidates, np.nan)
+    if cands.spin:
+        values[0] = 1.0
+        return values, 0
+    slots = np.flatnonzero(cands.valid)
+    belief = driver.last_belief
+    path_m = cands.path_m[slots]
+    utility = driver.utilities(cands.gains[slots], path_m)
+    found = search.run(driver, belief, cands.cells[slots], cands.headings[slots], utility, path_m)
+    values[slots] = found.first_scores / np.nanmax(found.first_scores)
+    return values, int(slots[found.first])
+
+
 def collect_teacher_episode(
     env_id: str,
     seed: int,
@@ -151,23 +201,31 @@ def collect_teacher_episode(
     rollouts: int = TEACHER_DEFAULTS["rollouts"],
     decisions: int = TEACHER_DEFAULTS["decisions"],
     noise: str = TEACHER_DEFAULTS["noise"],
+    kind: str = "rollout",
+    search: SequenceSearch | None = None,
 ) -> dict[str, np.ndarray]:
-    """One episode of a view id (``reward="auc"``) reset with ``seed``, its first ``decisions``
-    decisions the teacher's (:func:`rollout_values`, noise seeded by ``(seed, decision)``), the rest greedy.
-    The episode itself draws its readings from the env's sensor whatever the rollouts' ``noise``.
+    """One episode of a view id reset with ``seed``, its first ``decisions`` decisions the
+    teacher's, the rest greedy. The teacher ``kind`` is ``"rollout"`` (:func:`rollout_values`, noise
+    seeded by ``(seed, decision)``, on a view env of ``reward="auc"``; the episode itself draws its
+    readings from the env's sensor whatever the rollouts' ``noise``) or ``"lookahead"``
+    (:func:`lookahead_values` with ``search``, the lookahead planner's defaults when None; ``top``,
+    ``horizon``, ``rollouts`` and ``noise`` are not used).
 
     Returns arrays with one row per teacher's decision: ``obs/<key>`` (the view observation),
     ``mask`` (valid slots), ``values`` (the scores, NaN where untried), ``action`` (the teacher's
-    slot) and ``seed``. A decision with one valid slot is the greedy one and not recorded (there is
+    slot) and ``seed``. A decision with one valid slot (or, for the lookahead, one expanded) is not recorded (there is
     nothing to learn from it).
     """
     decisions = check_count(decisions, "decisions", 1)
     check_noise(noise, check_count(rollouts, "rollouts", 1))
+    check_teacher(kind)
+    search = search if search is not None else SequenceSearch()
     env = gym.make(env_id, **(env_kwargs or {}))
     try:
         obs, _ = env.reset(seed=seed)
         view: Any = env.unwrapped  # an envs.views.ExploreViewsEnv
-        _check_auc_env(env)
+        if kind == "rollout":
+            _check_auc_env(env)
         rows: dict[str, list[np.ndarray]] = {f"obs/{key}": [] for key in obs}
         rows.update(mask=[], values=[], action=[])
         done, decision = False, 0
@@ -175,8 +233,15 @@ def collect_teacher_episode(
             mask = view.action_masks()
             slot = 0
             if decision < decisions and mask.sum() > 1:
-                values = rollout_values(env, (seed, decision), top, horizon, rollouts, noise)
-                slot = int(np.nanargmax(values))
+                if kind == "rollout":
+                    values = rollout_values(env, (seed, decision), top, horizon, rollouts, noise)
+                    slot = int(np.nanargmax(values))
+                else:
+                    values, slot = lookahead_values(env, search)
+                if kind == "lookahead" and np.isfinite(values).sum() < 2:  # one slot expanded: nothing to learn
+                    obs, _, terminated, truncated, _ = env.step(slot)
+                    done, decision = terminated or truncated, decision + 1
+                    continue
                 for key, value in obs.items():
                     rows[f"obs/{key}"].append(value)
                 rows["mask"].append(mask)
@@ -250,13 +315,15 @@ def fit_to_teacher(
     holdout: int = 4,
     learning_rate: float = TEACHER_DEFAULTS["learning_rate"],
     on_epoch: Callable[[int, dict[str, float]], None] | None = None,
+    value_coef: float = VALUE_COEF,
 ) -> dict[str, float]:
     """Fit ``model.policy`` (a masked view policy) to the teacher's decisions in ``data``.
 
     The action head is fitted by cross-entropy to ``softmax(values / tau)`` over the tried slots (an
     untried valid slot has target 0), the value head by squared error to the best value (the
     teacher's estimate of the return to go), with the policy's own optimiser at ``learning_rate``
-    (set back to what it was afterwards). The decisions of
+    (set back to what it was afterwards); ``value_coef`` weighs the value head's error (0 leaves the
+    value head to PPO: the lookahead teacher's scores are not returns). The decisions of
     every ``holdout``-th episode (by seed; 0: none) are held out: after each epoch the policy's
     choices there are scored by :func:`gain_over_greedy`, and the weights of the best epoch are
     kept (with nothing held out, the last). Small data is easily learnt by heart here: the
@@ -276,6 +343,8 @@ def fit_to_teacher(
     epochs, holdout = check_count(epochs, "epochs", 1), check_count(holdout, "holdout", 0)
     if not np.isfinite(learning_rate) or learning_rate <= 0:
         raise ValueError(f"learning_rate must be a positive number, got {learning_rate!r}")
+    if not np.isfinite(value_coef) or value_coef < 0:
+        raise ValueError(f"value_coef must be a number >= 0, got {value_coef!r}")
     seeds = np.unique(data["seed"])
     held = np.isin(data["seed"], seeds[::holdout]) if holdout and len(seeds) >= 2 else np.zeros(n_all, bool)
     train, val = _subset(data, np.flatnonzero(~held)), _subset(data, np.flatnonzero(held))
@@ -302,7 +371,7 @@ def fit_to_teacher(
             log_probs = torch.where(torch.as_tensor(train["mask"][idx]), logits, torch.zeros_like(logits))
             policy_loss = -(targets[idx] * log_probs).sum(dim=1).mean()
             value_loss = F.mse_loss(policy.predict_values(obs).flatten(), best_value[idx])
-            loss = policy_loss + VALUE_COEF * value_loss
+            loss = policy_loss + value_coef * value_loss
             policy.optimizer.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), 0.5)
@@ -369,8 +438,11 @@ def collect_teacher_episodes(
     workers: int = 1,
     progress: bool = True,
     log: Callable[[str], None] | None = None,
+    kind: str = "rollout",
+    search: SequenceSearch | None = None,
 ) -> dict[str, np.ndarray]:
-    """The teacher's decisions of one episode per seed, each saved to ``folder/episode_<seed>.npz``
+    """The teacher's decisions of one episode per seed (:func:`collect_teacher_episode`, the teacher
+    ``kind`` with ``search``), each saved to ``folder/episode_<seed>.npz``
     as it finishes (atomically) and read back from there when present, so an interrupted
     collection continues where it stopped (a file there that is not a teacher episode is set
     aside as ``.damaged``, said to ``log``, and its episode run again). ``workers`` > 1 runs the
@@ -382,7 +454,8 @@ def collect_teacher_episodes(
     path = {seed: out / f"episode_{seed}.npz" for seed in seeds}
     saved = {seed: _read_episode(path[seed], log) for seed in seeds if path[seed].is_file()}
     todo = [seed for seed in seeds if saved.get(seed) is None]
-    settings = (top, horizon, rollouts, decisions, noise)
+    check_teacher(kind)
+    settings = (top, horizon, rollouts, decisions, noise, kind, search)
     bar = tqdm(total=len(seeds), initial=len(seeds) - len(todo), desc="teacher episodes", disable=not progress)
 
     def save(seed: int, episode: dict[str, Any]) -> None:  # Any: numpy's stubs read a key as allow_pickle
