@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from agents.benchmark.ppo import time_ppo_fresh
+from agents.benchmark.views import time_view_decisions
 from agents.evaluation.runner import evaluate
 
 __all__ = ["EVAL_RUN", "PARALLEL_KEYS", "parallel_capacity", "parallel_table", "run_parallel", "transfer_sizes"]
@@ -165,6 +166,20 @@ def run_parallel(quick: bool) -> dict:
                 print(
                     f"  PPO {vec_kind:<6} torch threads {threads}, {update} training  {fps:>8.0f} fps", file=sys.stderr
                 )
+    # The view env, one env against two processes, interleaved, the best of each.
+    view_decisions = 20 if quick else 300
+    for _ in range(1 if quick else 2):
+        for key, n_envs, subproc in (
+            ("view_decisions_per_s_dummy1", 1, False),
+            ("view_decisions_per_s_subproc2", 2, True),
+        ):
+            rate = time_view_decisions(n_envs, subproc, view_decisions)
+            out[key] = max(out.get(key, 0.0), rate)
+            print(
+                f"  view env, {n_envs} env(s){' in processes' if subproc else ''}  {rate:>8.1f} decisions/s",
+                file=sys.stderr,
+            )
+    out["view_subproc2_over_dummy1"] = out["view_decisions_per_s_subproc2"] / out["view_decisions_per_s_dummy1"]
     out["eval_eps_per_s_serial"] = max(serial)
     capacity.append(parallel_capacity(spins, 2))
     print(f"  parallel capacity, 2 processes   {capacity[1]:.2f}x one (at the end)", file=sys.stderr)
@@ -186,7 +201,8 @@ def run_parallel(quick: bool) -> dict:
 #: The figures of :func:`run_parallel` at the top level of the results.
 PARALLEL_KEYS = ("eval_eps_per_s_serial", "eval_eps_per_s_workers2", "eval_eps_per_s_ray2", "parallel_capacity_2",
                  "workers2_warm_of_capacity", "ray2_warm_of_capacity", "ppo_fps_ray",
-                 "ppo_ray_over_native")  # fmt: skip
+                 "ppo_ray_over_native", "view_decisions_per_s_dummy1", "view_decisions_per_s_subproc2",
+                 "view_subproc2_over_dummy1")  # fmt: skip
 
 
 def parallel_table(p: dict) -> str:
@@ -229,6 +245,10 @@ def parallel_table(p: dict) -> str:
             f"{p['ppo_fps_ray_torch1_update2']:.0f} |",
             "",
             f"PPO on RayVecEnv / on the native batch (best threads each): {p['ppo_ray_over_native']:.2f}x",
+            "View env (ExploreViews-v0, random valid slots), decisions/s: "
+            f"one env {p['view_decisions_per_s_dummy1']:.1f}, "
+            f"two in processes (--vec subproc) {p['view_decisions_per_s_subproc2']:.1f}, "
+            f"{p['view_subproc2_over_dummy1']:.2f}x",
             f"Transfer: spec {t['spec_bytes']} B once per worker; per episode a task of {t['task_bytes']} B down "
             f"and an outcome of {t['outcome_bytes']} B up ({t['steps_per_episode']} steps; episode 0 adds its "
             f"frame, {t['frame_bytes']} B); per step of a 4-env actor {t['step_actions_bytes_4envs']} B down, "

@@ -142,7 +142,8 @@ def build_parser() -> ArgumentParser:
         "--vec",
         default=default("vec"),
         choices=list(LOCAL_VEC_KINDS),
-        help="native: the batched env (one numba call per step); dummy: SB3's DummyVecEnv of single envs",
+        help="native: the batched env (one numba call per step); dummy: SB3's DummyVecEnv of single envs; "
+        "subproc (maskable-ppo on a view id): SB3's SubprocVecEnv, a process per view env",
     )
     parser.add_argument(
         "--torch-threads",

@@ -21,7 +21,8 @@ __all__ = ["ALGORITHM_NAMES", "NOISE_KINDS", "TEACHER_KINDS", "VEC_KINDS", "Trai
 ALGORITHM_NAMES: tuple[str, ...] = ("ppo", "dqn", "maskable-ppo")
 
 #: How :func:`agents.rl.sb3.make_training_vec_env` batches the envs.
-VEC_KINDS: tuple[str, ...] = ("native", "dummy", "ray")
+#: ``"subproc"`` is SB3's ``SubprocVecEnv``, one process per env.
+VEC_KINDS: tuple[str, ...] = ("native", "dummy", "ray", "subproc")
 
 #: What the teacher's rollouts read (:func:`agents.rl.views_teacher.rollout_values`).
 NOISE_KINDS: tuple[str, ...] = ("sampled", "none")
@@ -68,7 +69,10 @@ class TrainConfig(RunConfig):
     :param tensorboard_log: a folder for TensorBoard logs (needs ``pip install tensorboard``).
     :param command: the command line, stored in ``config.json``.
     :param vec: one of :data:`VEC_KINDS`: ``"native"`` (the batched env), ``"dummy"`` (SB3's
-        ``DummyVecEnv`` of single envs) or ``"ray"`` (the batch split over Ray actors).
+        ``DummyVecEnv`` of single envs), ``"ray"`` (the batch split over Ray actors) or ``"subproc"``
+        (SB3's ``SubprocVecEnv``, a process per env, one thread each); a view-level
+        algorithm runs ``"dummy"`` (whatever is given, but ``"subproc"``) or ``"subproc"`` (SB3's
+        ``SubprocVecEnv``: each view env in its own process, the view-steps in parallel).
     :param torch_threads: torch's thread count in both phases; None: the defaults of
         :func:`agents.rl.training.default_torch_threads` and :func:`~agents.rl.training.update_torch_threads`.
     :param env_workers: ``vec="ray"``: Ray actors, each with ``n_envs / env_workers`` envs.
@@ -117,6 +121,7 @@ class TrainConfig(RunConfig):
             raise ValueError(f"env_id must be a registered env id (a non-empty str), got {self.env_id!r}")
         check_choice(self.algo, "algo", sorted(ALGORITHM_NAMES))
         check_choice(self.vec, "vec", VEC_KINDS)
+
         for name in ("env_kwargs", "hyperparams", "crop_kwargs"):
             check_optional_mapping(getattr(self, name), name)
             if getattr(self, name) is not None:

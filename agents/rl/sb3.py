@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
 
 import gymnasium as gym
+import numba
 import numpy as np
 import torch
 from gymnasium import spaces
@@ -22,7 +24,7 @@ from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 from torch import nn
 
 import envs  # noqa: F401  (registers the ids)
@@ -160,7 +162,8 @@ def make_training_vec_env(
     :param vec: ``"native"``: the batched env (``gymnasium.make_vec``, one numba call per step),
         cropped by :class:`envs.EgocentricCropVector`, behind :class:`agents.SB3VecEnvAdapter` and
         SB3's ``VecMonitor``; ``"dummy"``: single envs in SB3's ``DummyVecEnv`` (the older path,
-        for comparison); ``"ray"``: the native batch split over ``env_workers`` Ray actors
+        for comparison); ``"subproc"``: single envs in SB3's ``SubprocVecEnv``, one process each
+        (one thread each); ``"ray"``: the native batch split over ``env_workers`` Ray actors
         (:class:`agents.rl.ray_vec_env.RayVecEnv`, behind ``VecMonitor``). All give the same episodes.
     :param env_workers: ``vec="ray"``: the actors (None: one per CPU, at most ``n_envs``), each with
         ``n_envs / env_workers`` envs (it must divide ``n_envs``).
@@ -179,11 +182,21 @@ def make_training_vec_env(
         venv = VecMonitor(RayVecEnv(env_id, actors, n_envs // actors, None, env_kwargs, crop_kwargs, ray_address))
     elif vec == "dummy":
         venv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, crop_kwargs) for _ in range(n_envs)])
+    elif vec == "subproc":
+        venv = SubprocVecEnv([lambda: one_thread(make_env, env_id, env_kwargs, crop_kwargs) for _ in range(n_envs)])
     else:
         batch = gym.make_vec(env_id, num_envs=n_envs, **(env_kwargs or {}))
         venv = VecMonitor(SB3VecEnvAdapter(EgocentricCropVector(batch, **crop)))
     venv.seed(seed)
     return venv
+
+
+def one_thread(make: Callable[..., gym.Env], *args: Any) -> gym.Env:
+    """``make(*args)`` in a worker process of its own (``SubprocVecEnv``), which runs one torch and
+    one numba thread: the workers share the CPUs."""
+    torch.set_num_threads(1)
+    numba.set_num_threads(1)
+    return make(*args)
 
 
 def make_model(

@@ -458,7 +458,9 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
     teacher_episodes, teacher_workers = cfg.teacher_episodes, cfg.teacher_workers
     checkpoint_every, eval_every, eval_episodes = cfg.checkpoint_every, cfg.eval_every, cfg.eval_episodes
     if algo in VIEW_ALGORITHMS:
-        vec = "dummy"  # a view-step runs one slot's planner in Python: there is no native batch of them
+        # A view-step runs one slot's planner in Python: there is no native batch of them, but
+        # processes step them in parallel.
+        vec = "subproc" if vec == "subproc" else "dummy"
         if crop_kwargs is not None:
             raise ValueError(f"crop_kwargs is for the crop of ppo and dqn; {algo} sees the view-level observation")
     crop = crop_settings(crop_kwargs)
@@ -516,8 +518,8 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
     torch.set_num_threads(record["torch_threads"])
     views = algo in VIEW_ALGORITHMS  # the view-level env: DummyVecEnv of view envs, masked (agents.rl.views_agent)
     if views:
-        venv = make_views_vec_env(env_id, n_envs, seed, env_kwargs)
-        eval_env = make_views_vec_env(env_id, 1, seed + 10_000, env_kwargs)
+        venv = make_views_vec_env(env_id, n_envs, seed, env_kwargs, subproc=vec == "subproc")
+        eval_env = make_views_vec_env(env_id, 1, seed + 10_000, env_kwargs, subproc=vec == "subproc")
     else:
         venv = make_training_vec_env(
             env_id, n_envs, seed, env_kwargs, crop, vec=vec, env_workers=env_workers, ray_address=cfg.ray_address

@@ -27,13 +27,13 @@ from sb3_contrib import MaskablePPO
 from sb3_contrib.common.maskable.policies import MaskableMultiInputActorCriticPolicy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from torch import nn
 
 import envs  # noqa: F401  (registers the ids)
 from agents.base import Agent
 from agents.rl.modelfiles import SHIPPED_VIEWS_DIR, moved_modules, verify_model_dir
-from agents.rl.sb3 import TinyCNN
+from agents.rl.sb3 import TinyCNN, one_thread
 from envs.navigation.candidates import FEATURES, VIEW_DEFAULTS, ViewDriver
 from ism._checks import check_positive_int
 
@@ -156,14 +156,26 @@ class ViewPolicy(MaskableMultiInputActorCriticPolicy):
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]  # SB3's Adam takes lr
 
 
-def make_views_vec_env(env_id: str, n_envs: int = 4, seed: int = 0, env_kwargs: dict[str, Any] | None = None) -> VecEnv:
+def make_views_vec_env(
+    env_id: str, n_envs: int = 4, seed: int = 0, env_kwargs: dict[str, Any] | None = None, subproc: bool = False
+) -> VecEnv:
     """``n_envs`` view envs (``gymnasium.make(env_id, **env_kwargs)`` in SB3's Monitor) in a ``DummyVecEnv``,
+    or with ``subproc`` a ``SubprocVecEnv`` (each env in its own process, one torch and numba
+    thread there: the view-steps run in parallel, the same episodes as the ``DummyVecEnv``'s);
     env ``i`` seeded with ``seed + i`` at the first reset (``MaskablePPO`` reads their ``action_masks``)."""
     check_positive_int(n_envs, "n_envs")
     kwargs = dict(env_kwargs or {})
-    venv = DummyVecEnv([lambda: Monitor(gym.make(env_id, **kwargs)) for _ in range(n_envs)])
+    if subproc:
+        venv: VecEnv = SubprocVecEnv([lambda: one_thread(_monitored, env_id, kwargs) for _ in range(n_envs)])
+    else:
+        venv = DummyVecEnv([lambda: _monitored(env_id, kwargs) for _ in range(n_envs)])
     venv.seed(seed)
     return venv
+
+
+
+def _monitored(env_id: str, kwargs: dict[str, Any]) -> gym.Env:
+    return Monitor(gym.make(env_id, **kwargs))
 
 
 def make_views_model(
