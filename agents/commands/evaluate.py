@@ -4,7 +4,7 @@ Usage::
 
     python scripts/evaluate.py [--env ID] [--agents A,B,...] [--episodes N] [--seed S] [--out DIR]
                                [--map FILE | --map-dir DIR] [--pixel-m M] [--env-kwargs JSON]
-                               [--ppo-model RUN_DIR] [--views-model RUN_DIR]
+                               [--ppo-model RUN_DIR] [--views-model RUN_DIR] [--compare-with DIR]
 
 Every default is :class:`agents.evaluation.config.EvalConfig`'s (``--help`` shows them).
 
@@ -22,6 +22,11 @@ which loader read them. Your own agent: ``--agents my_agent.py:MyAgent`` (:mod:`
 A protocol: ``--protocol exactmap-v1 [--split test|validation] [--sets generated,dungeon]
 [--map-dir DIR]`` runs the protocol's map sets, each into ``OUT/<set>/``, and gathers their tables
 in ``OUT/protocol.md`` (:mod:`agents.evaluation.protocol`).
+
+Against published rows: ``--compare-with DIR`` adds the other agents' rows of a results folder of
+the same settings to the tables, paired with this run's, without running them again
+(:mod:`agents.evaluation.compare`); with ``--protocol``, ``DIR/<set>`` for each set, e.g.
+``--compare-with docs/results/protocol-v1``.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ import argparse
 import shlex
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, NoReturn
 
 from agents.cli.arguments import (
@@ -87,6 +93,14 @@ def build_parser() -> ArgumentParser:
         help="a run folder of scripts/train.py --algo maskable-ppo, for ppo-views",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--compare-with",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="a results folder of the same settings (e.g. docs/results/protocol-v1, with --protocol one folder per "
+        "map set): its other agents' rows join the tables, paired with this run's, not run again",
+    )
     parser.add_argument(
         "--gif",
         action="store_true",
@@ -175,7 +189,11 @@ def run_protocol(args: argparse.Namespace, parser: ArgumentParser, command: str)
     for map_set, settings in runs:
         say(f"protocol {protocol.name}, {args.split} split, map set {map_set.name!r}: {map_set.about}")
         config = config_of(args, parser, command, out=args.out / map_set.name, **settings)
-        status = max(status, run(config, gif=args.gif, progress=not args.no_progress, on_refusal=parser.error))
+        compare = None if args.compare_with is None else args.compare_with / map_set.name
+        status = max(
+            status,
+            run(config, gif=args.gif, progress=not args.no_progress, on_refusal=parser.error, compare_with=compare),
+        )
         done.append((map_set, config.out))
     path = write_protocol_report(args.out, protocol, args.split, done, list(args.agents), command)
     print(f"protocol {protocol.name} ({args.split} split): {path}")
@@ -188,8 +206,12 @@ def run(
     progress: bool = True,
     log: Callable[[str], None] | None = say,
     on_refusal: Callable[[str], NoReturn] | None = None,
+    compare_with: Path | None = None,
 ) -> int:
     """Evaluate ``config``, write its report (and with ``gif`` the animations of episode 0), print the summary.
+
+    :param compare_with: a results folder of the same settings whose other agents' rows join the
+        report's tables (:mod:`agents.evaluation.compare`).
 
     :param on_refusal: called with the message of settings the evaluation refuses (``ValueError``,
         ``TypeError``, ``FileNotFoundError``, a Gymnasium error); None: they are raised.
@@ -220,7 +242,24 @@ def run(
         key=lambda r: (agents.index(r["agent"]), r["episode"]),
     )
     title = f"{config.env_id}, {episodes} episodes, seed {config.seed}"
-    paths = write_report(config.out, wanted, budget, title=title)
+    note = ""
+    if compare_with is not None:
+        from agents.evaluation.compare import compared_rows
+
+        try:
+            theirs = compared_rows(compare_with, config.out, agents, episodes)
+        except (ValueError, FileNotFoundError) as err:
+            if on_refusal is None:
+                raise
+            on_refusal(str(err))
+        names = list(dict.fromkeys(r["agent"] for r in theirs))
+        if names:
+            note = (
+                f"The rows of {', '.join(names)} are those of `{compare_with}` (the same settings and "
+                "episodes, not run again); the curves show the agents run here."
+            )
+        wanted = theirs + wanted
+    paths = write_report(config.out, wanted, budget, title=title, note=note)
     print(paths["summary_md"].read_text())
     print(f"results in {config.out}/: " + ", ".join(p.name for p in paths.values()) + ", episodes.csv")
     if gif:
@@ -253,7 +292,9 @@ def main(argv: list[str] | None = None) -> int:
     config = config_of(
         args, parser, command, out=args.out, env_id=args.env, episodes=args.episodes, seed=args.seed, env_kwargs=kwargs
     )
-    return run(config, gif=args.gif, progress=not args.no_progress, on_refusal=parser.error)
+    return run(
+        config, gif=args.gif, progress=not args.no_progress, on_refusal=parser.error, compare_with=args.compare_with
+    )
 
 
 if __name__ == "__main__":

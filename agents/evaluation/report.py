@@ -386,8 +386,11 @@ def plot_learning_curve(run_dir: str | Path) -> Path | None:
     return path
 
 
-def write_report(out: str | Path, rows: list[dict[str, Any]], budget: int, title: str = "") -> dict[str, Path]:
-    """Write the summary files and plots of the module docstring into ``out``; return their paths."""
+def write_report(
+    out: str | Path, rows: list[dict[str, Any]], budget: int, title: str = "", note: str = ""
+) -> dict[str, Path]:
+    """Write the summary files and plots of the module docstring into ``out``; return their paths.
+    ``note``, a paragraph, goes below the summary's opening one."""
     run = Path(out)
     agents = list(dict.fromkeys(r["agent"] for r in rows))
     summary = summarize(rows, agents)
@@ -399,7 +402,7 @@ def write_report(out: str | Path, rows: list[dict[str, Any]], budget: int, title
         "Mean ± 95 % confidence half-width over episodes (Student's t). Entropy is the reachable region's; "
         "entropy AUC is the area under its curve over the step budget as a fraction of the prior (0 best); "
         "T90 is averaged over the episodes that reached 90 % coverage.\n\n"
-    )
+    ) + (f"{note}\n\n" if note else "")
     paired = (
         "\n**Paired, entropy AUC** (the same episodes): in how many the row agent's AUC was lower than the "
         "column agent's, and the one-sided Wilcoxon signed-rank p-value.\n\n" + paired_table(rows)

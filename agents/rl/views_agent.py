@@ -173,7 +173,6 @@ def make_views_vec_env(
     return venv
 
 
-
 def _monitored(env_id: str, kwargs: dict[str, Any]) -> gym.Env:
     return Monitor(gym.make(env_id, **kwargs))
 
