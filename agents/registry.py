@@ -22,7 +22,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from agents.rl.modelfiles import SHIPPED_MODEL_DIR, SHIPPED_VIEWS_DIR
+from agents.rl.modelfiles import MODELS_DIR, SHIPPED_MODEL_DIR, SHIPPED_VIEWS_DIR
 
 if TYPE_CHECKING:
     import gymnasium as gym
@@ -31,6 +31,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "AGENTS",
+    "MIXED_MODELS",
     "MODEL_KEYS",
     "PPO_AGENTS",
     "SHIPPED_PPO",
@@ -53,6 +54,13 @@ _OWN = re.compile(r"^(?P<where>[^:]+):(?P<attr>[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-
 SHIPPED_PPO = SHIPPED_MODEL_DIR
 #: The view agent's model shipped with the package.
 SHIPPED_VIEWS = SHIPPED_VIEWS_DIR
+#: The agents of the models trained on mixed map sources (Explore-v0's generated rooms and the
+#: DungeonMaps' training plans; docs: training.md, view-agent.md): name -> shipped folder. Their
+#: model is always that one (``--ppo-model`` and ``--views-model`` are for ``ppo`` and ``ppo-views``).
+MIXED_MODELS: dict[str, Path] = {
+    "ppo-mixed": MODELS_DIR / "ppo-mixed",
+    "ppo-views-mixed": MODELS_DIR / "ppo-views-mixed",
+}
 
 
 # The factories import their agent's module when called, not at import: deferred for start-up time,
@@ -96,10 +104,10 @@ def _sb3_agent(env: gym.Env, model: Path, name: str, guard: bool) -> Agent:
     return SB3Agent.load(model, env, name=name, guard=guard)
 
 
-def _view_agent(env: gym.Env, ppo: Path, views: Path) -> Agent:
+def _view_agent(env: gym.Env, ppo: Path, views: Path, name: str = "ppo-views") -> Agent:
     from agents.rl.views_agent import ViewAgent
 
-    return ViewAgent.load(views, env)
+    return ViewAgent.load(views, env, name=name)
 
 
 def _discrete(env: gym.Env) -> bool:
@@ -119,6 +127,8 @@ AGENTS: dict[str, Callable[[gym.Env, Path, Path], Agent]] = {
     "ppo": lambda env, ppo, _: _sb3_agent(env, ppo, "ppo", guard=_discrete(env)),  # forward masked at believed walls
     "ppo-unguarded": lambda env, ppo, _: _sb3_agent(env, ppo, "ppo-unguarded", guard=False),
     "ppo-views": _view_agent,  # a view model (agents.rl.views_agent)
+    "ppo-mixed": lambda env, ppo, _: _sb3_agent(env, MIXED_MODELS["ppo-mixed"], "ppo-mixed", guard=_discrete(env)),
+    "ppo-views-mixed": lambda env, ppo, _: _view_agent(env, ppo, MIXED_MODELS["ppo-views-mixed"], "ppo-views-mixed"),
 }
 
 
@@ -126,8 +136,9 @@ AGENTS: dict[str, Callable[[gym.Env, Path, Path], Agent]] = {
 PPO_AGENTS = frozenset({"ppo", "ppo-unguarded"})
 #: The agents that run the ``--views-model`` (the shipped view model by default).
 VIEWS_AGENTS = frozenset({"ppo-views"})
-#: The keys of ``run.json``'s settings that name a model by its fingerprint.
-MODEL_KEYS = ("ppo_model", "views_model")
+#: The keys of ``run.json``'s settings that name a model by its fingerprint (``<agent>_model`` for
+#: the agents of :data:`MIXED_MODELS`, with ``-`` as ``_``).
+MODEL_KEYS = ("ppo_model", "views_model", *(f"{name.replace('-', '_')}_model" for name in MIXED_MODELS))
 
 
 def model_fingerprint(run_dir: str | Path) -> str:

@@ -45,6 +45,7 @@ from agents.evaluation.config import BACKENDS, EvalConfig
 from agents.parallel.processes import run_in_processes
 from agents.parallel.spec import EvalSpec, WorkerState
 from agents.registry import (
+    MIXED_MODELS,
     MODEL_KEYS,
     PPO_AGENTS,
     SHIPPED_PPO,
@@ -204,6 +205,15 @@ def _models(agents: list[str], ppo_model: str | Path, views_model: str | Path) -
     return out
 
 
+def _mixed_model_settings(agents: list[str]) -> dict[str, str]:
+    """The ``run.json`` settings of the mixed-source models the run's agents use, by fingerprint."""
+    return {
+        f"{name.replace('-', '_')}_model": model_fingerprint(folder)
+        for name, folder in MIXED_MODELS.items()
+        if name in agents
+    }
+
+
 def _model_settings(models: dict[str, str | None]) -> dict[str, str]:
     """The ``run.json`` settings of the models the run uses: ``ppo_model``/``views_model`` by fingerprint."""
     recorded = {"ppo_model": models["ppo_fingerprint"], "views_model": models["views_fingerprint"]}
@@ -278,6 +288,7 @@ def _evaluate(cfg: EvalConfig, progress: bool, log: Callable[[str], None] | None
     )
     state = WorkerState(spec, check_files=False)  # bad settings fail here, before any file
     settings.update(_model_settings(models))  # finished episodes of another model must not be mixed in
+    settings.update(_mixed_model_settings(agents))
     _check_settings(run, settings)
     base = base_env(state.env)
     maps = describe_map_source(base.config, state.folder, base.episodes.sources)
