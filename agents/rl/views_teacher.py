@@ -1,4 +1,5 @@
-"""A rollout teacher for the view-level policy, and imitation of it.
+"""Teachers for the view-level policy, and imitation of them: a rollout teacher, and the
+lookahead planner's search (:func:`lookahead_values`, ``kind="lookahead"``; the last paragraph).
 
 The information-gain planner's choice is greedy: the candidate with the best ``gain * exp(-c d)``.
 The teacher improves on it by one step of policy iteration. At a decision it tries each of the
@@ -28,6 +29,12 @@ decisions (where most of what it gains is gained) and the greedy choice the rest
 view observation, the mask and every tried slot's score at each of the teacher's decisions;
 :func:`fit_to_teacher` fits a :class:`agents.rl.views_agent.ViewPolicy` to the teacher's soft choice
 (``softmax(score / tau)`` over the tried slots) by cross-entropy, and its value head to the best score.
+
+The lookahead teacher (:func:`lookahead_values`) runs the lookahead planner's beam search
+(:class:`envs.navigation.lookahead.SequenceSearch`) over the env's own slots at every decision: a
+slot's score is the best sequence's that starts with it, as a fraction of the best slot's, and
+the teacher goes to the best. It needs no copies of the env and never reads the true map, so it
+costs a search per decision; the fit leaves the value head to PPO (its scores are not returns).
 """
 
 from __future__ import annotations
@@ -213,8 +220,8 @@ def collect_teacher_episode(
 
     Returns arrays with one row per teacher's decision: ``obs/<key>`` (the view observation),
     ``mask`` (valid slots), ``values`` (the scores, NaN where untried), ``action`` (the teacher's
-    slot) and ``seed``. A decision with one valid slot (or, for the lookahead, one expanded) is not recorded (there is
-    nothing to learn from it).
+    slot) and ``seed``. A decision with one valid slot (or, for the lookahead, one slot expanded) is
+    not recorded: there is nothing to learn from it.
     """
     decisions = check_count(decisions, "decisions", 1)
     check_noise(noise, check_count(rollouts, "rollouts", 1))
