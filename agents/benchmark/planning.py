@@ -1,6 +1,7 @@
 """The planning figures: time per decision of the frontier, information-gain and lookahead agents
-(``lookahead_ms_per_decision`` at its default depth and budget), and candidate views evaluated per
-second (exact and banded information gain)."""
+(``lookahead_ms_per_decision`` at its default depth and budget) and of the view agent of the
+mixed-source model (``views_mixed_over_lookahead``), and candidate views evaluated per second
+(exact and banded information gain)."""
 
 from __future__ import annotations
 
@@ -8,32 +9,43 @@ import math
 import sys
 import time
 from collections.abc import Callable
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
 
 import envs  # noqa: F401  (registers the exactmap/ ids)
+from agents.base import Agent
 from agents.planning.frontier import FrontierAgent
 from agents.planning.infogain import InfoGainAgent
 from agents.planning.lookahead import LookaheadAgent
-from agents.planning.planner import PlanningAgent
+from agents.registry import MIXED_MODELS
 from envs.unwrapped import base_env
 from ism.gain import scan_gains
 
 __all__ = ["time_planning"]
 
 
+def _view_agent(env: gym.Env) -> Agent:
+    from agents.rl.views_agent import ViewAgent  # torch, for this agent alone
+
+    return ViewAgent.load(MIXED_MODELS["ppo-views-mixed"], env, name="ppo-views-mixed")
+
+
 def time_planning(quick: bool) -> dict:
     """Planning on the default id: time per decision of the frontier, information-gain (100
-    candidates) and lookahead (its defaults) agents, the time of a whole ``act`` call, and candidate
-    views evaluated per second."""
+    candidates) and lookahead (its defaults) agents and of the view agent ``ppo-views-mixed`` (an
+    ``act`` call that makes a decision: its candidates, the view observation and the policy), the
+    time of a whole ``act`` call, and candidate views evaluated per second. The agents run one
+    after another in this process, on the same episodes."""
     env = gym.make("exactmap/Explore-v0")
     out: dict = {}
     episodes = 1 if quick else 4
-    makers: dict[str, Callable[[gym.Env], PlanningAgent]] = {
+    makers: dict[str, Callable[[gym.Env], Agent]] = {
         "frontier": FrontierAgent,
         "infogain": lambda e: InfoGainAgent(e, n_candidates=100),
         "lookahead": LookaheadAgent,
+        "ppo-views-mixed": _view_agent,
     }
     for name, make in makers.items():
         agent = make(env)
@@ -50,7 +62,7 @@ def time_planning(quick: bool) -> dict:
                 if terminated or truncated:
                     break
             if episode:
-                decisions += agent.decision_times_s
+                decisions += cast(Any, agent).decision_times_s  # the planners' and the view agent's
                 acts += step_times
         out[name] = {
             "decision_ms_median": 1e3 * float(np.median(decisions)),
@@ -61,6 +73,7 @@ def time_planning(quick: bool) -> dict:
         print(f"  {name:<10} {out[name]['decision_ms_median']:>8.2f} ms per decision (median)", file=sys.stderr)
     out["lookahead_ms_per_decision"] = out["lookahead"]["decision_ms_median"]
     out["lookahead_over_infogain"] = out["lookahead"]["decision_ms_median"] / out["infogain"]["decision_ms_median"]
+    out["views_mixed_over_lookahead"] = out["ppo-views-mixed"]["decision_ms_median"] / out["lookahead_ms_per_decision"]
     # Candidate views per second, on a map half explored by the frontier agent.
     agent = FrontierAgent(env)
     agent.reset(seed=0)

@@ -199,11 +199,14 @@ def table(results: dict) -> str:
         "| planner (exactmap/Explore-v0) | ms per decision (median) | 90th percentile | ms per act (mean) |",
         "|---|---:|---:|---:|",
     ]
-    for name in ("frontier", "infogain", "lookahead"):
+    for name in ("frontier", "infogain", "lookahead", "ppo-views-mixed"):
         q = p[name]
         lines.append(
             f"| {name} | {q['decision_ms_median']:.1f} | {q['decision_ms_p90']:.1f} | {q['act_ms_mean']:.2f} |"
         )
+    lines.append(
+        f"\nThe view agent's decision over the lookahead planner's (medians): {p['views_mixed_over_lookahead']:.3f}x"
+    )
     lines += [
         "",
         f"Candidate views per second (90 rays, 3 m): exact {p['candidates_per_s_exact']:.0f}, "

@@ -2,8 +2,9 @@
 
 Usage::
 
-    python scripts/regenerate_docs.py [--only paper,logs,default,explore-v0,dungeon,lookahead,protocol,views]
-                                      [--workers N] [--dry-run]
+    python scripts/regenerate_docs.py
+        [--only paper,logs,default,explore-v0,dungeon,lookahead,protocol,protocol-mixed,views]
+        [--workers N] [--dry-run]
 
 The README's own commands write into ``results/``; this script is the one place that writes into
 ``docs/``. Each job runs the README's command into ``results/`` (so an interrupted job resumes:
@@ -72,6 +73,12 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
              {f"results/protocol-v1/{name}": f"docs/results/protocol-v1/{name}"
               for name in ("generated", "dungeon", "protocol.md", "protocol.json")}),
         ],
+        "protocol-mixed": [  # the models trained on mixed sources, beside the protocol job's rows
+            (["evaluate.py", "--protocol", "exactmap-v1", "--agents", "ppo-mixed,ppo-views-mixed",
+              "--compare-with", "docs/results/protocol-v1", "--out", "results/protocol-v1-mixed"],
+             {f"results/protocol-v1-mixed/{name}": f"docs/results/protocol-v1-mixed/{name}"
+              for name in ("generated", "dungeon", "protocol.md", "protocol.json")}),
+        ],
         "views": [  # the learned view agent against the planners, and an animation of every agent
             (["evaluate.py", "--agents", "frontier,infogain,ppo-views", "--episodes", "50", "--out",
               "results/views-explore-v0"], {"results/views-explore-v0": "docs/results/views-explore-v0"}),
@@ -100,7 +107,10 @@ def build_parser() -> ArgumentParser:
     parser.add_argument(
         "--only",
         default=None,
-        help="comma-separated jobs (paper, logs, default, explore-v0, dungeon, lookahead, protocol, views)",
+        help=(
+            "comma-separated jobs (paper, logs, default, explore-v0, dungeon, lookahead, protocol, protocol-mixed, "
+            "views)"
+        ),
     )
     parser.add_argument(
         "--workers",

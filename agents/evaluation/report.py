@@ -301,9 +301,10 @@ def tile_frames(frames: list[tuple[str, Path]], path: Path) -> Path:
 
 
 def plot_teacher_fit(run_dir: str | Path) -> Path | None:
-    """``teacher/fit.png`` of a run fitted to the rollout teacher (:mod:`agents.rl.views_teacher`): what
-    the policy's choices gain over the greedy choice, by the teacher's scores, on the training and
-    the held-out decisions after each epoch, beside the teacher's own gain; None without a fit."""
+    """``teacher/fit.png`` of a run fitted to a teacher (:mod:`agents.rl.views_teacher`, the rollout or
+    the lookahead one, as the run's ``config.json`` says): what the policy's choices gain over the
+    greedy choice, by the teacher's scores, on the training and the held-out decisions after each
+    epoch, beside the teacher's own gain; None without a fit."""
     path = Path(run_dir) / "teacher" / "fit.csv"
     if not path.is_file():
         return None
@@ -325,10 +326,15 @@ def plot_teacher_fit(run_dir: str | Path) -> Path | None:
     if fit.get("epoch") is not None and fit.get("holdout_gain") is not None:
         ax.plot([fit["epoch"]], [fit["holdout_gain"]], "o", color="C1", label="the epoch kept")
     ax.set_xlabel("epoch of the fit")
-    ax.set_ylabel("gain over the greedy choice per decision\n(return units, the teacher's scores)")
+    config_path = Path(run_dir) / "config.json"
+    config = json.loads(config_path.read_text()) if config_path.is_file() else {}
+    teacher = config.get("teacher")
+    kind = teacher.get("kind", "rollout") if isinstance(teacher, dict) else "rollout"
+    units = "the teacher's scores, its best slot 1" if kind == "lookahead" else "return units, the teacher's scores"
+    ax.set_ylabel(f"gain over the greedy choice per decision\n({units})")
     n, held_out = fit.get("decisions"), fit.get("held_out")
     what = f"{int(n)} decisions, {int(held_out)} held out" if n is not None and held_out is not None else ""
-    fig.suptitle(f"fit to the rollout teacher: {what}", fontsize=10, y=0.985)
+    fig.suptitle(f"fit to the {kind} teacher: {what}", fontsize=10, y=0.985)
     ax.grid(alpha=0.3)
     handles, labels = ax.get_legend_handles_labels()
     ax.legend(handles, labels, fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, frameon=False)

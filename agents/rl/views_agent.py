@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Any, cast
 
@@ -236,6 +237,7 @@ class ViewAgent(Agent):
         self.model = model
         self.name = name
         self.deterministic = bool(deterministic)
+        self.decision_times_s: list[float] = []
         self.driver = ViewDriver(self.env, **driver_settings(view_settings))
         for key, space in self.driver.observation_space.spaces.items():
             theirs = (
@@ -263,6 +265,9 @@ class ViewAgent(Agent):
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
         self.driver.reset(seed)
+        # The time of each act call of the episode that made a decision (the candidates, the view
+        # observation and the policy's forward pass), as the planners' Navigator.decision_times_s.
+        self.decision_times_s = []
 
     @property
     def done(self) -> bool:
@@ -292,8 +297,10 @@ class ViewAgent(Agent):
         return int(self.rng.choice(probs.size, p=probs / probs.sum()))
 
     def act(self, obs: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> Any:
+        t0 = time.perf_counter()
         action = self.driver.next_action(obs, info)
         if action is None:
             view_obs = self.driver.observation(obs)
             action = self.driver.choose(self.choose_slot(view_obs, self.driver.decision.valid))
+            self.decision_times_s.append(time.perf_counter() - t0)
         return action

@@ -300,12 +300,12 @@ def _soft_targets(values: np.ndarray, tau: float) -> np.ndarray:
 
 
 def gain_over_greedy(values: np.ndarray, choice: np.ndarray) -> float:
-    """Mean, over decisions, of the teacher's score of ``choice`` less slot 0's (an untried slot
-    counts as the worst tried one): what a policy making those choices gains over the greedy one,
-    by the teacher's reckoning (return units per decision)."""
-    picked = values[np.arange(len(choice)), choice]
-    picked = np.where(np.isfinite(picked), picked, np.nanmin(values, axis=1))
-    return float(np.mean(picked - values[:, 0]))
+    """Mean, over decisions, of the teacher's score of ``choice`` less slot 0's (an untried slot,
+    slot 0 among them, counts as the worst tried one: the lookahead teacher need not expand the
+    greedy slot): what a policy making those choices gains over the greedy one, by the teacher's
+    reckoning (return units per decision)."""
+    scored = np.where(np.isfinite(values), values, np.nanmin(values, axis=1, keepdims=True))
+    return float(np.mean(scored[np.arange(len(choice)), choice] - scored[:, 0]))
 
 
 def _subset(data: dict[str, np.ndarray], rows: np.ndarray) -> dict[str, np.ndarray]:

@@ -132,7 +132,7 @@ def test_the_native_training_stack_equals_the_dummy_one(env_id):
                 assert a["episode"]["r"] == pytest.approx(b["episode"]["r"], rel=1e-6)
     assert ends >= 3
     with pytest.raises(ValueError, match="vec must be one of"):
-        make_training_vec_env(env_id, n_envs=1, vec="subproc")
+        make_training_vec_env(env_id, n_envs=1, vec="threads")
 
 
 @pytest.mark.parametrize("algo", ["ppo", "dqn"])

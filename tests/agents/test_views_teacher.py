@@ -231,6 +231,10 @@ def test_gain_over_greedy_counts_an_untried_slot_as_the_worst_tried():
     values = np.array([[1.0, 3.0, np.nan], [2.0, 0.5, np.nan]])
     assert gain_over_greedy(values, np.array([1, 2])) == pytest.approx((2.0 + (0.5 - 2.0)) / 2)
     assert gain_over_greedy(values, np.array([0, 0])) == 0.0
+    # The lookahead teacher may leave the greedy slot 0 unexpanded: it counts as the worst tried too.
+    lookahead = np.array([[np.nan, 1.0, 0.8], [1.0, 0.9, np.nan]])
+    assert gain_over_greedy(lookahead, np.array([1, 0])) == pytest.approx((1.0 - 0.8) / 2)
+    assert gain_over_greedy(lookahead, np.array([0, 0])) == 0.0
 
 
 @pytest.mark.slow

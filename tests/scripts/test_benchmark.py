@@ -105,10 +105,12 @@ def test_the_ppo_figures_are_those_of_the_default_threads_and_the_ratios_theirs(
 def test_the_planning_figures(quick):
     data, _ = quick
     p = data["planning"]
-    for name in ("frontier", "infogain", "lookahead"):
+    for name in ("frontier", "infogain", "lookahead", "ppo-views-mixed"):
         q = p[name]
         assert q["decisions"] > 0 and q["decision_ms_median"] <= q["decision_ms_p90"]
     assert p["lookahead_ms_per_decision"] == p["lookahead"]["decision_ms_median"]
+    views = p["ppo-views-mixed"]["decision_ms_median"]
+    assert close(p["views_mixed_over_lookahead"], views / p["lookahead_ms_per_decision"])
     assert close(p["lookahead_over_infogain"], p["lookahead_ms_per_decision"] / p["infogain"]["decision_ms_median"])
     assert p["candidates_per_s_exact"] > 0 and p["candidates_per_s_banded"] > 0
     assert p["banded_max_rel_error"] <= p["banded_max_rel_bound"] + 1e-9

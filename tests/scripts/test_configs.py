@@ -59,7 +59,7 @@ def test_a_misspelt_key_is_refused_with_the_closest_field(cls, key, closest):
     ("settings", "message"),
     [
         ({"algo": "ppoo"}, f"algo must be one of {sorted(ALGORITHM_NAMES)}, got 'ppoo'"),
-        ({"vec": "subproc"}, "vec must be one of"),
+        ({"vec": "threads"}, "vec must be one of"),
         ({"n_envs": 0}, "n_envs must be a positive integer, got 0"),
         ({"total_steps": 0}, "total_steps must be a positive integer"),
         ({"eval_every": 1.5}, "eval_every must be a positive integer"),

@@ -140,7 +140,9 @@ def test_readme_commands_write_into_results_and_read_the_shared_data_from_one_pl
     for command in commands:
         if "regenerate_docs.py" in command:
             continue  # the one documented command that writes into docs/
-        assert "docs/" not in command.split("#")[0], command  # tracked files are never overwritten
+        # Tracked files are never overwritten; --compare-with only reads the published rows it names.
+        written = re.sub(r"--compare-with\s+\S+", "", command.split("#")[0])
+        assert "docs/" not in written, command
         # $EXACTMAP_DATA says where the shared data is (../shared only as its documented default).
         assert "../shared" not in command.replace("${EXACTMAP_DATA:-../shared}", ""), command
     assert any("$EXACTMAP_DATA" in c or "${EXACTMAP_DATA" in c for c in commands)
