@@ -145,7 +145,9 @@ def model_fingerprint(run_dir: str | Path) -> str:
     """``sha256:<16 hex digits>`` of a run folder's ``model.zip``: the same model wherever it lies."""
     path = Path(run_dir) / "model.zip"
     if not path.is_file():
-        raise FileNotFoundError(f"{path} not found: --ppo-model must be a run folder of scripts/train.py")
+        raise FileNotFoundError(
+            f"{path} not found: a model folder (--ppo-model, --views-model) is a run folder of scripts/train.py"
+        )
     return "sha256:" + hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 

@@ -93,9 +93,10 @@ def test_readme_lists_every_registered_id():
 def test_readme_headline_table_is_the_measured_rows():
     explore, explore_paired = summary_rows("explore-v0")
     views, views_paired = summary_rows("views-explore-v0")
-    rows = {**views, **explore}  # the planners' rows are equal in both folders
+    mixed, mixed_paired = summary_rows("protocol-v1-mixed/generated")  # the same 50 episodes
+    rows = {**mixed, **views, **explore}  # the planners' rows are equal in every folder
     table = [cells(line) for line in section("Planners against learned agents").splitlines() if " ± " in line]
-    assert {row[0] for row in table} >= {"frontier", "infogain", "ppo", "ppo-views"}
+    assert {row[0] for row in table} >= {"frontier", "infogain", "ppo", "ppo-views", "ppo-mixed", "ppo-views-mixed"}
     header = cells(
         next(ln for ln in section("Planners against learned agents").splitlines() if ln.startswith("| agent"))
     )
@@ -109,6 +110,7 @@ def test_readme_headline_table_is_the_measured_rows():
     text = " ".join(section("Planners against learned agents").split())
     assert explore_paired[("infogain", "frontier")].startswith("47/50") and "in 47 of 50 episodes" in text
     assert views_paired[("ppo-views", "infogain")].startswith("19/50") and "19 of 50" in text
+    assert mixed_paired[("ppo-views-mixed", "infogain")].startswith("18/50") and "18 of 50" in text
 
 
 def test_readme_speed_table_is_the_performance_page():
@@ -146,11 +148,11 @@ def test_readme_is_a_front_page():
 
 
 def test_readme_protocol_table_is_the_measured_rows():
-    rows, paired = summary_rows("protocol-v1/dungeon")
+    rows, paired = summary_rows("protocol-v1-mixed/dungeon")  # the protocol's rows and the mixed-source models'
     text = section("Your agent, on a protocol you can cite")
     table = [cells(line) for line in text.splitlines() if " ± " in line]
     header = cells(next(ln for ln in text.splitlines() if ln.startswith("| agent")))
-    source = (RESULTS / "protocol-v1" / "dungeon" / "summary.md").read_text().splitlines()
+    source = (RESULTS / "protocol-v1-mixed" / "dungeon" / "summary.md").read_text().splitlines()
     source_header = cells(next(ln for ln in source if ln.startswith("| agent")))
     assert [row[0] for row in table] == list(rows)  # every agent of the run, in its order
     for row in table:
@@ -158,4 +160,7 @@ def test_readme_protocol_table_is_the_measured_rows():
             assert rows[row[0]][source_header.index(column)] == value, (row[0], column)
     flat = " ".join(text.split())
     assert paired[("lookahead", "infogain")].startswith("19/40") and "in 19 of 40" in flat
-    assert f"coverage {rows['ppo'][source_header.index('coverage')].split(' ')[0]}" in flat
+    coverage = source_header.index("coverage")
+    for agent in ("ppo", "ppo-mixed", "ppo-views-mixed"):
+        assert f"{agent}` covers {rows[agent][coverage].split(' ')[0]}" in flat, agent
+    assert paired[("ppo-views-mixed", "infogain")].startswith("5/40") and "5 of 40" in flat
