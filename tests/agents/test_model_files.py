@@ -107,7 +107,9 @@ def test_shipping_a_run_folder_records_its_hash_and_nothing_else_is_needed(copy_
 
 def test_the_package_sums_file_is_what_sha256sum_checks():
     sums = mf.read_sums()
-    assert sums == {"ppo-explore-v0": SHIPPED_MODEL_SHA256, "ppo-views": mf.SHIPPED_VIEWS_SHA256}
+    shipped = {path.parent.name for path in mf.MODELS_DIR.glob("*/model.zip")}
+    assert set(sums) == shipped >= {"ppo-explore-v0", "ppo-views", "ppo-mixed", "ppo-views-mixed"}
+    assert (sums["ppo-explore-v0"], sums["ppo-views"]) == (SHIPPED_MODEL_SHA256, mf.SHIPPED_VIEWS_SHA256)
     for name, digest in sums.items():
         assert file_sha256(mf.MODELS_DIR / name / "model.zip") == digest
 
