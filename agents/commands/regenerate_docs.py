@@ -3,7 +3,7 @@
 Usage::
 
     python scripts/regenerate_docs.py
-        [--only paper,logs,default,explore-v0,dungeon,lookahead,protocol,protocol-mixed,views]
+        [--only paper,logs,default,explore-v0,dungeon,lookahead,lookahead-sweep,protocol,protocol-mixed,views]
         [--workers N] [--dry-run]
 
 The README's own commands write into ``results/``; this script is the one place that writes into
@@ -28,6 +28,8 @@ __all__ = ["ROOT", "build_parser", "copy_into_docs", "jobs", "main", "run"]
 
 #: The repository's root (a checkout: the jobs run its scripts/ and write its docs/).
 ROOT = Path(__file__).resolve().parents[2]
+#: The lookahead settings of the sweep job (classes of docs/sweeps/lookahead.py).
+SWEEP = ("Depth2Budget150", "Depth2Beam8Budget1200", "Depth3Budget1200", "Depth4Budget1600")
 
 
 def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
@@ -66,6 +68,11 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
             (["evaluate.py", "--env", "exactmap/ExploreFolder-v0", "--map-dir", str(data / "maps/dungeon"), "--agents",
               "infogain,lookahead", "--episodes", "50", "--seed", "20000", "--out", "results/lookahead-dungeon"],
              {"results/lookahead-dungeon": "docs/results/lookahead-dungeon"}),
+        ],
+        "lookahead-sweep": [  # the lookahead planner at other depths and budgets, beside the lookahead job's rows
+            (["evaluate.py", "--agents", ",".join(f"docs/sweeps/lookahead.py:{name}" for name in SWEEP),
+              "--episodes", "50", "--seed", "20000", "--compare-with", "docs/results/lookahead-explore-v0",
+              "--out", "results/lookahead-sweep"], {"results/lookahead-sweep": "docs/results/lookahead-sweep"}),
         ],
         "protocol": [  # the protocol's test tables, every shipped agent
             (["evaluate.py", "--protocol", "exactmap-v1", "--agents",
@@ -108,8 +115,8 @@ def build_parser() -> ArgumentParser:
         "--only",
         default=None,
         help=(
-            "comma-separated jobs (paper, logs, default, explore-v0, dungeon, lookahead, protocol, protocol-mixed, "
-            "views)"
+            "comma-separated jobs (paper, logs, default, explore-v0, dungeon, lookahead, lookahead-sweep, protocol, "
+            "protocol-mixed, views)"
         ),
     )
     parser.add_argument(
