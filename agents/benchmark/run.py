@@ -23,7 +23,7 @@ from agents.rl.training import default_torch_threads, update_torch_threads
 from ism.files import write_text_atomic
 from ism.paper1d import PAPER_1D, time_1d
 
-__all__ = ["run", "run_benchmark", "table"]
+__all__ = ["env_figures", "run", "run_benchmark", "table"]
 
 
 def run(quick: bool, parallel: bool = True) -> dict:
@@ -72,29 +72,20 @@ def run(quick: bool, parallel: bool = True) -> dict:
         rate = time_env(env_id, 100 if quick else 1000, passes if quick else 3)
         results["envs"][env_id] = rate
         print(f"  {env_id:<28} {rate['steps_per_s']:>8.0f} steps/s", file=sys.stderr)
-    results["env_steps_per_s"] = results["envs"][ENV_IDS[0]]["steps_per_s"]
-    results["env_steps_per_s_raw"] = results["env_steps_per_s"]
     vec = time_vector(ENV_IDS[0], 32, 20 if quick else 200, passes if quick else 3)
     results["vec_env_steps_per_s_32"] = vec["env_steps_per_s"]
-    results["vec_over_single_32"] = vec["env_steps_per_s"] / results["env_steps_per_s_raw"]
     results["numba_threads"] = numba.get_num_threads()
     results["numba_threading_layer"] = numba.threading_layer()
     print(f"  vector env, 32 slots        {vec['env_steps_per_s']:>8.0f} env-steps/s", file=sys.stderr)
     canvas = time_canvas(32, 20 if quick else 200, passes if quick else 3)
     results["canvas"] = canvas
-    results["canvas_kernel_over_alone_32"] = canvas["kernel_ratio"]
-    results["canvas_step_over_alone_32"] = canvas["step_ratio"]
+    results["batch_profile"] = profile_batch(32, 3 if quick else 15)
+    results.update(env_figures(results))
     print(
-        f"  64 x 64 maps in a 240 x 320 canvas, 32 slots: kernel {canvas['kernel_ratio']:.2f}x, "
-        f"whole step {canvas['step_ratio']:.2f}x the maps alone",
+        f"  64 x 64 maps in a 240 x 320 canvas, 32 slots: kernel {results['canvas_kernel_over_alone_32']:.2f}x, "
+        f"whole step {results['canvas_step_over_alone_32']:.2f}x the maps alone",
         file=sys.stderr,
     )
-    results["batch_profile"] = profile_batch(32, 3 if quick else 15)
-    # The parallel step kernel alone bounds the batch (and its ratio to the single env) whatever
-    # the Python side costs: a step is that call and more.
-    kernel_us = results["batch_profile"]["parallel_kernel_us"]
-    results["vec_bound_32"] = 1e6 / kernel_us
-    results["vec_bound_over_single_32"] = results["vec_bound_32"] / results["env_steps_per_s_raw"]
     # Quick mode (the smoke test) times one short run per path, with the default threads only.
     ppo_steps = 256 if quick else 8192
     results["ppo"] = {}
@@ -130,6 +121,26 @@ def run(quick: bool, parallel: bool = True) -> dict:
         results["parallel"] = run_parallel(quick)
         results.update({k: v for k, v in results["parallel"].items() if k in PARALLEL_KEYS})
     return results
+
+
+def env_figures(results: dict) -> dict:
+    """The env part's derived figures, from its measured ones in ``results`` (``envs``,
+    ``vec_env_steps_per_s_32``, ``canvas``, ``batch_profile``): the headline single-env rate, the
+    batch's ratio to it, the bound of the parallel step kernel and the canvas's ratios."""
+    single = results["envs"][ENV_IDS[0]]["steps_per_s"]
+    alone, canvas = results["canvas"]["alone"], results["canvas"]["canvas"]
+    # The parallel step kernel alone bounds the batch (and its ratio to the single env) whatever
+    # the Python side costs: a step is that call and more.
+    bound = 1e6 / results["batch_profile"]["parallel_kernel_us"]
+    return {
+        "env_steps_per_s": single,
+        "env_steps_per_s_raw": single,
+        "vec_over_single_32": results["vec_env_steps_per_s_32"] / single,
+        "vec_bound_32": bound,
+        "vec_bound_over_single_32": bound / single,
+        "canvas_kernel_over_alone_32": canvas["kernel_env_steps_per_s"] / alone["kernel_env_steps_per_s"],
+        "canvas_step_over_alone_32": canvas["env_steps_per_s"] / alone["env_steps_per_s"],
+    }
 
 
 def table(results: dict) -> str:

@@ -90,16 +90,11 @@ def time_vector(env_id: str, num_envs: int, steps: int, passes: int, **settings:
 def time_canvas(num_envs: int, steps: int, passes: int) -> dict:
     """The cost of a canvas: Explore-v0's 64 x 64 maps in slots sized for 240 x 320 cells
     (:data:`CANVAS_SOURCES`) against the same maps alone, the two timed in turn. The step kernel's
-    work follows each slot's own map, so its ratio is about 1; a whole step also copies the
-    canvas-sized observation."""
+    work follows each slot's own map, so their ratio (:func:`agents.benchmark.run.env_figures`) is
+    about 1; a whole step also copies the canvas-sized observation."""
     alone = time_vector("exactmap/Explore-v0", num_envs, steps, passes)
     canvas = time_vector("exactmap/Explore-v0", num_envs, steps, passes, map_sources=CANVAS_SOURCES)
-    return {
-        "alone": alone,
-        "canvas": canvas,
-        "kernel_ratio": canvas["kernel_env_steps_per_s"] / alone["kernel_env_steps_per_s"],
-        "step_ratio": canvas["env_steps_per_s"] / alone["env_steps_per_s"],
-    }
+    return {"alone": alone, "canvas": canvas}
 
 
 @njit(cache=False)

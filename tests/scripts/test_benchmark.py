@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from agents.benchmark.ppo import ppo_key
+from agents.benchmark.run import env_figures
 from agents.benchmark.steps import ENV_IDS
 from agents.rl.training import default_torch_threads, update_torch_threads
 from ism import METHODS
@@ -64,13 +65,11 @@ def test_the_paper_1d_figures(quick):
     assert close(d["theory"], 10 * 2**10 / 11)
 
 
-def test_the_env_figures_are_rates_of_their_times_and_the_ratios_theirs(quick):
+def test_the_env_part_reports_every_figure(quick):
     data, _ = quick
     assert list(data["envs"]) == list(ENV_IDS)
     for env_id, rate in data["envs"].items():
-        assert close(rate["us_per_step"], 1e6 / rate["steps_per_s"]), env_id
-    assert data["env_steps_per_s"] == data["env_steps_per_s_raw"] == data["envs"][ENV_IDS[0]]["steps_per_s"]
-    assert close(data["vec_over_single_32"], data["vec_env_steps_per_s_32"] / data["env_steps_per_s_raw"])
+        assert set(rate) == {"steps_per_s", "us_per_step"} and all(v > 0 for v in rate.values()), env_id
     prof = data["batch_profile"]
     assert set(prof) == {"us_per_env_step", "serial_kernel_us", "parallel_kernel_us", "step_us"}
     assert set(prof["us_per_env_step"]) == {
@@ -78,16 +77,33 @@ def test_the_env_figures_are_rates_of_their_times_and_the_ratios_theirs(quick):
         "Python (actions, obs, info, resets)",
     }  # fmt: skip
     assert all(us >= 0 for us in prof["us_per_env_step"].values())
-    # The bound: env-steps per second of the parallel kernel alone (microseconds per env-step).
-    assert close(data["vec_bound_32"], 1e6 / prof["parallel_kernel_us"])
-    assert close(data["vec_bound_over_single_32"], data["vec_bound_32"] / data["env_steps_per_s_raw"])
+    assert set(data["canvas"]) == {"alone", "canvas"}
+    assert {k: data[k] for k in env_figures(data)} == env_figures(data)  # the derived figures are in the report
     assert data["numba_threads"] >= 1 and isinstance(data["numba_threading_layer"], str)
-    canvas = data["canvas"]
-    alone, mixed = canvas["alone"], canvas["canvas"]
-    assert close(canvas["kernel_ratio"], mixed["kernel_env_steps_per_s"] / alone["kernel_env_steps_per_s"])
-    assert close(canvas["step_ratio"], mixed["env_steps_per_s"] / alone["env_steps_per_s"])
-    assert data["canvas_kernel_over_alone_32"] == canvas["kernel_ratio"]
-    assert data["canvas_step_over_alone_32"] == canvas["step_ratio"]
+
+
+def test_the_env_figures_derive_from_the_measured_ones():
+    measured = {
+        "envs": {
+            env_id: {"steps_per_s": 2000.0 * (i + 1), "us_per_step": 500.0 / (i + 1)}
+            for i, env_id in enumerate(ENV_IDS)
+        },
+        "vec_env_steps_per_s_32": 8000.0,
+        "batch_profile": {"parallel_kernel_us": 50.0},
+        "canvas": {
+            "alone": {"env_steps_per_s": 10000.0, "kernel_env_steps_per_s": 20000.0},
+            "canvas": {"env_steps_per_s": 5000.0, "kernel_env_steps_per_s": 19000.0},
+        },
+    }
+    assert env_figures(measured) == {
+        "env_steps_per_s": 2000.0,  # the first id's
+        "env_steps_per_s_raw": 2000.0,
+        "vec_over_single_32": 4.0,
+        "vec_bound_32": 20000.0,  # a parallel kernel of 50 us per env-step
+        "vec_bound_over_single_32": 10.0,
+        "canvas_kernel_over_alone_32": 0.95,
+        "canvas_step_over_alone_32": 0.5,
+    }
 
 
 def test_the_ppo_figures_are_those_of_the_default_threads_and_the_ratios_theirs(quick):
