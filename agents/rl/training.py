@@ -313,7 +313,7 @@ def _check_resume(
         saved = json.loads(cfg_path.read_text())
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise ValueError(f"cannot resume {run}: {cfg_path} is not valid JSON ({err})") from None
-    if isinstance(saved.get("teacher"), dict):
+    if isinstance(saved.get("teacher"), dict) and saved["teacher"].get("kind", "rollout") == "rollout":
         saved["teacher"].setdefault("noise", "sampled")  # a run of a release before the setting
     differ = sorted(k for k in config if comparable(saved.get(k)) != comparable(json.loads(json.dumps(config[k]))))
     if differ:

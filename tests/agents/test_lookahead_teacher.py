@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import envs  # noqa: F401
-from agents.rl.training import train
+from agents.rl.training import latest_checkpoint, train
 from agents.rl.views_teacher import collect_teacher_episode, lookahead_values
 from envs.navigation.gridplan import dijkstra
 from envs.navigation.lookahead import SequenceSearch, scan_into
@@ -111,13 +111,18 @@ def test_an_episode_records_every_decision_it_made_with_several_slots_expanded()
         np.testing.assert_array_equal(ep[key], again[key])  # seeded: the same episode
 
 
-def test_train_fits_to_the_lookahead_teacher_without_the_auc_reward(tmp_path):
+def test_train_fits_to_the_lookahead_teacher_without_the_auc_reward_and_resumes_ppo_after_it(tmp_path):
     run = tmp_path / "run"
-    train(run, total_steps=16, **short_run(TINY, teacher_episodes=2, teacher_epochs=2, teacher="lookahead"))
+    common = short_run(TINY, teacher_episodes=2, teacher_epochs=2, teacher="lookahead")
+    train(run, total_steps=0, **common)
     teacher = json.loads((run / "config.json").read_text())["teacher"]
     assert teacher["kind"] == "lookahead" and teacher["depth"] == 2 and teacher["episodes"] == 2
+    assert "noise" not in teacher  # the rollouts' setting: the search has none
     fit = json.loads((run / "teacher" / "fit.json").read_text())
     assert fit["decisions"] >= 2
+    # PPO on from the fit: the fit-alone run (steps 0) resumes from its step-0 checkpoint.
+    train(run, total_steps=16, resume=True, **common)
+    assert latest_checkpoint(run)[1] == 16
 
 
 @pytest.mark.parametrize(("kwargs", "name"), [({"teacher": "oracle"}, "teacher"), ({"kind": "oracle"}, "kind")])
