@@ -81,6 +81,7 @@ import gymnasium as gym
 import numpy as np
 
 from envs.env import ActiveMappingEnv
+from envs.mapfiles import describe_map_source
 from envs.navigation.candidates import VIEW_DEFAULTS, VIEW_REWARDS, ViewDriver
 from envs.unwrapped import base_env
 from ism._checks import check_finite_scalar, check_positive_int
@@ -194,6 +195,11 @@ class ExploreViewsEnv(gym.Env):
     def driver(self) -> ViewDriver:
         """The driver of the current episode's base env."""
         return self.drivers[self.source]
+
+    def describe_maps(self) -> str:
+        """Where the episodes' maps come from: the base env's source, and ``mix_with``'s with its share."""
+        first, *mixed = (describe_map_source(b.config, b.folder, b.episodes.sources) for b in self.bases)
+        return "".join([first, *(f"\n  and one episode in {self.mix_every}: {line}" for line in mixed)])
 
     # ----------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:

@@ -74,6 +74,7 @@ from agents.rl.views_teacher import (
 )
 from envs.mapfiles import describe_map_source
 from envs.navigation.lookahead import SequenceSearch
+from envs.views import ExploreViewsEnv
 
 __all__ = [
     "TorchThreadsByPhase",
@@ -477,8 +478,13 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
     # Bad env settings fail here, before anything is written (a config.json would block the corrected command).
     probe = gym.make(env_id, **(env_kwargs or {}))
     if log is not None:
-        base: Any = probe.unwrapped  # an ActiveMappingEnv, or the view-level env over one
-        log(f"maps: {describe_map_source(base.config, base.folder, base.episodes.sources)}")
+        base: Any = probe.unwrapped  # an ActiveMappingEnv, or the view-level env over one or two
+        maps = (
+            base.describe_maps()
+            if isinstance(base, ExploreViewsEnv)
+            else describe_map_source(base.config, base.folder, base.episodes.sources)
+        )
+        log(f"maps: {maps}")
     probe.close()
     run = cfg.out
     config: dict[str, Any] = {

@@ -239,6 +239,11 @@ def test_two_map_sources_alternate_by_seed(dungeon_dir):
     assert env.base.map_shape == (64, 64) and env.observation_space.contains(obs)
     env.reset(seed=4)
     assert env.base.map_shape == (64, 64)
+    # Both sources are named (train.py's "maps:" line), the second with its share.
+    first, second = env.describe_maps().split("\n")
+    assert first.startswith("the 'rooms' generator")
+    assert second.startswith("  and one episode in 2: ") and str(dungeon_dir) in second
+    assert ExploreViewsEnv().describe_maps() == first
 
 
 def test_mix_every_gives_the_second_source_one_reset_in_k(dungeon_dir):
