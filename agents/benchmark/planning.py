@@ -23,13 +23,25 @@ from agents.registry import MIXED_MODELS
 from envs.unwrapped import base_env
 from ism.gain import scan_gains
 
-__all__ = ["time_planning"]
+__all__ = ["planning_figures", "time_planning"]
 
 
 def _view_agent(env: gym.Env) -> Agent:
     from agents.rl.views_agent import ViewAgent  # torch, for this agent alone
 
     return ViewAgent.load(MIXED_MODELS["ppo-views-mixed"], env, name="ppo-views-mixed")
+
+
+def planning_figures(out: dict) -> dict:
+    """The planning part's derived figures, from each agent's median ms per decision in ``out``:
+    the lookahead planner's (the issue's ``lookahead_ms_per_decision``), its ratio to the
+    information-gain planner's, and the mixed-source view agent's ratio to it."""
+    lookahead = out["lookahead"]["decision_ms_median"]
+    return {
+        "lookahead_ms_per_decision": lookahead,
+        "lookahead_over_infogain": lookahead / out["infogain"]["decision_ms_median"],
+        "views_mixed_over_lookahead": out["ppo-views-mixed"]["decision_ms_median"] / lookahead,
+    }
 
 
 def time_planning(quick: bool) -> dict:
@@ -71,9 +83,7 @@ def time_planning(quick: bool) -> dict:
             "decisions": len(decisions),
         }
         print(f"  {name:<10} {out[name]['decision_ms_median']:>8.2f} ms per decision (median)", file=sys.stderr)
-    out["lookahead_ms_per_decision"] = out["lookahead"]["decision_ms_median"]
-    out["lookahead_over_infogain"] = out["lookahead"]["decision_ms_median"] / out["infogain"]["decision_ms_median"]
-    out["views_mixed_over_lookahead"] = out["ppo-views-mixed"]["decision_ms_median"] / out["lookahead_ms_per_decision"]
+    out.update(planning_figures(out))
     # Candidate views per second, on a map half explored by the frontier agent.
     agent = FrontierAgent(env)
     agent.reset(seed=0)

@@ -48,10 +48,10 @@ def run(quick: bool, parallel: bool = True) -> dict:
         for _ in range(passes):
             for method in methods:
                 best[method] = min(best[method], time_scan(case, method, min_seconds, 2))
-        row = {"ray_cells": case["ray_cells"]}
+        row: dict = {"ray_cells": case["ray_cells"]}
         for method in methods:
             seconds = best[method]
-            row[method] = {"us_per_scan": seconds * 1e6, "ns_per_ray_cell": seconds * 1e9 / case["ray_cells"]}
+            row[method] = scan_row(seconds, case["ray_cells"])
             print(
                 f"  {key:<18} {method:<11} {seconds * 1e6:>12.1f} us/scan "
                 f"{row[method]['ns_per_ray_cell']:>10.2f} ns/ray-cell",
@@ -61,12 +61,7 @@ def run(quick: bool, parallel: bool = True) -> dict:
     repeats = 2 if quick else 5
     one_d = time_1d(PAPER_1D["cells"], min_seconds, repeats, approx=False)
     results["paper_1d"] = one_d
-    m128, m512 = results["methods"]["128x128_64rays"], results["methods"]["512x512_360rays"]
-    results["exact_ns_per_ray_cell_128"] = m128["exact"]["ns_per_ray_cell"]
-    results["exact_ns_per_ray_cell_512"] = m512["exact"]["ns_per_ray_cell"]
-    results["numpy_over_exact_128"] = m128["numpy"]["ns_per_ray_cell"] / m128["exact"]["ns_per_ray_cell"]
-    results["numpy_over_exact_512"] = m512["numpy"]["ns_per_ray_cell"] / m512["exact"]["ns_per_ray_cell"]
-    results["bruteforce_over_prop1_1d"] = one_d["ratio"]
+    results.update(scan_figures(results))
     results["envs"] = {}
     for env_id in ENV_IDS:
         rate = time_env(env_id, 100 if quick else 1000, passes if quick else 3)
@@ -110,17 +105,42 @@ def run(quick: bool, parallel: bool = True) -> dict:
                 print(f"  PPO {vec_kind:<6} torch threads {rollout}/{upd}  {fps:>8.0f} fps", file=sys.stderr)
     results["ppo_fps_vec"] = results["ppo"][ppo_key("native", *defaults["native"])]
     results["ppo_fps_dummy"] = results["ppo"][ppo_key("dummy", *defaults["dummy"])]
-    results["ppo_vec_over_dummy"] = results["ppo_fps_vec"] / results["ppo_fps_dummy"]
     # PPO alone (an env that costs nothing) bounds what any env path can reach: with a learner
     # time L per frame, vec over dummy is at most (L + dummy's env time) / L = free / dummy.
     results["ppo_fps_free_env"] = max(ppo_fps("native", update, update, frozen=True) for _ in range(1 if quick else 2))
-    results["ppo_free_over_dummy"] = results["ppo_fps_free_env"] / results["ppo_fps_dummy"]
+    results.update(ppo_figures(results))
     print(f"  PPO frozen env torch threads {update}  {results['ppo_fps_free_env']:>8.0f} fps", file=sys.stderr)
     results["planning"] = time_planning(quick)
     if parallel and not quick:  # the smoke test stays short: these start processes and Ray (--parallel-only --quick)
         results["parallel"] = run_parallel(quick)
         results.update({k: v for k, v in results["parallel"].items() if k in PARALLEL_KEYS})
     return results
+
+
+def scan_row(seconds: float, ray_cells: int) -> dict:
+    """One method's scan figures from its seconds per scan of ``ray_cells`` ray-cells."""
+    return {"us_per_scan": seconds * 1e6, "ns_per_ray_cell": seconds * 1e9 / ray_cells}
+
+
+def scan_figures(results: dict) -> dict:
+    """The scan part's derived figures, from ``methods`` (:func:`scan_row` per method and case) and
+    ``paper_1d``: the exact update's ns per ray-cell and the plain NumPy update's ratio to it."""
+    m128, m512 = results["methods"]["128x128_64rays"], results["methods"]["512x512_360rays"]
+    return {
+        "exact_ns_per_ray_cell_128": m128["exact"]["ns_per_ray_cell"],
+        "exact_ns_per_ray_cell_512": m512["exact"]["ns_per_ray_cell"],
+        "numpy_over_exact_128": m128["numpy"]["ns_per_ray_cell"] / m128["exact"]["ns_per_ray_cell"],
+        "numpy_over_exact_512": m512["numpy"]["ns_per_ray_cell"] / m512["exact"]["ns_per_ray_cell"],
+        "bruteforce_over_prop1_1d": results["paper_1d"]["ratio"],
+    }
+
+
+def ppo_figures(results: dict) -> dict:
+    """The training part's ratios, from ``ppo_fps_vec``, ``ppo_fps_dummy`` and ``ppo_fps_free_env``."""
+    return {
+        "ppo_vec_over_dummy": results["ppo_fps_vec"] / results["ppo_fps_dummy"],
+        "ppo_free_over_dummy": results["ppo_fps_free_env"] / results["ppo_fps_dummy"],
+    }
 
 
 def env_figures(results: dict) -> dict:

@@ -1,6 +1,7 @@
 """scripts/benchmark.py --quick (agents.benchmark) writes the figures the README reports, and each means
-what its key says: a ratio is the ratio of the two figures written beside it, a figure with a unit in
-its name is in that unit, the start-up figures are there. No assertion on how fast anything is."""
+what its key says: the derived figures (ratios, per-unit figures) are tested on made-up measurements
+by the functions that derive them, and the quick run is checked to hold them all. No assertion on
+how fast anything is, nor arithmetic on measured times."""
 
 from __future__ import annotations
 
@@ -10,8 +11,9 @@ from pathlib import Path
 
 import pytest
 
+from agents.benchmark.planning import planning_figures
 from agents.benchmark.ppo import ppo_key
-from agents.benchmark.run import env_figures
+from agents.benchmark.run import env_figures, ppo_figures, scan_figures, scan_row
 from agents.benchmark.steps import ENV_IDS
 from agents.rl.training import default_torch_threads, update_torch_threads
 from ism import METHODS
@@ -41,27 +43,36 @@ def close(a: float, b: float) -> bool:
     return math.isclose(a, b, rel_tol=1e-9, abs_tol=0.0)
 
 
-def test_the_scan_figures_are_per_scan_and_per_ray_cell_and_the_ratios_theirs(quick):
+def test_the_scan_figures_are_there_for_every_case_and_method(quick):
     data, _ = quick
     assert set(data["methods"]) == {"128x128_64rays", "512x512_360rays"}
     for key, row in data["methods"].items():
         assert set(row) == {"ray_cells", *METHODS, "numpy"}, key
         assert isinstance(row["ray_cells"], int) and row["ray_cells"] > 0
         for method in (*METHODS, "numpy"):
-            # us per scan and ns per ray-cell: the same time in two units.
-            assert close(row[method]["ns_per_ray_cell"], row[method]["us_per_scan"] * 1e3 / row["ray_cells"]), method
-    m128, m512 = data["methods"]["128x128_64rays"], data["methods"]["512x512_360rays"]
-    assert data["exact_ns_per_ray_cell_128"] == m128["exact"]["ns_per_ray_cell"]
-    assert data["exact_ns_per_ray_cell_512"] == m512["exact"]["ns_per_ray_cell"]
-    assert close(data["numpy_over_exact_128"], m128["numpy"]["ns_per_ray_cell"] / m128["exact"]["ns_per_ray_cell"])
-    assert close(data["numpy_over_exact_512"], m512["numpy"]["ns_per_ray_cell"] / m512["exact"]["ns_per_ray_cell"])
+            assert set(row[method]) == {"us_per_scan", "ns_per_ray_cell"}, (key, method)
+    assert {k: data[k] for k in scan_figures(data)} == scan_figures(data)  # the derived figures are in the report
+
+
+def test_the_scan_figures_derive_from_the_seconds_per_scan():
+    assert scan_row(2e-3, 4000) == {"us_per_scan": 2000.0, "ns_per_ray_cell": 500.0}
+    row = {"ray_cells": 1, "exact": {"ns_per_ray_cell": 10.0}, "numpy": {"ns_per_ray_cell": 250.0}}
+    big = {"ray_cells": 1, "exact": {"ns_per_ray_cell": 8.0}, "numpy": {"ns_per_ray_cell": 400.0}}
+    measured = {"methods": {"128x128_64rays": row, "512x512_360rays": big}, "paper_1d": {"ratio": 7.5}}
+    assert scan_figures(measured) == {
+        "exact_ns_per_ray_cell_128": 10.0,
+        "exact_ns_per_ray_cell_512": 8.0,
+        "numpy_over_exact_128": 25.0,
+        "numpy_over_exact_512": 50.0,
+        "bruteforce_over_prop1_1d": 7.5,
+    }
 
 
 def test_the_paper_1d_figures(quick):
     data, _ = quick
     d = data["paper_1d"]
     assert d["cells"] == 10 and d["max_abs_diff"] < 1e-12
-    assert close(d["ratio"], d["brute_s"] / d["prop1_s"]) and data["bruteforce_over_prop1_1d"] == d["ratio"]
+    assert {"brute_s", "prop1_s", "ratio"} <= set(d) and data["bruteforce_over_prop1_1d"] == d["ratio"]
     assert close(d["theory"], 10 * 2**10 / 11)
 
 
@@ -106,16 +117,20 @@ def test_the_env_figures_derive_from_the_measured_ones():
     }
 
 
-def test_the_ppo_figures_are_those_of_the_default_threads_and_the_ratios_theirs(quick):
+def test_the_ppo_figures_are_those_of_the_default_threads(quick):
     data, _ = quick
     update = update_torch_threads()
     native = ppo_key("native", default_torch_threads("native"), update)
     dummy = ppo_key("dummy", default_torch_threads("dummy"), update)
     assert set(data["ppo"]) == {native, dummy}  # quick: the default threads only
     assert data["ppo_fps_vec"] == data["ppo"][native] and data["ppo_fps_dummy"] == data["ppo"][dummy]
-    assert close(data["ppo_vec_over_dummy"], data["ppo_fps_vec"] / data["ppo_fps_dummy"])
-    assert close(data["ppo_free_over_dummy"], data["ppo_fps_free_env"] / data["ppo_fps_dummy"])
+    assert {k: data[k] for k in ppo_figures(data)} == ppo_figures(data)
     assert all(fps > 0 for fps in (data["ppo_fps_vec"], data["ppo_fps_dummy"], data["ppo_fps_free_env"]))
+
+
+def test_the_ppo_ratios_derive_from_the_frames_per_second():
+    measured = {"ppo_fps_vec": 900.0, "ppo_fps_dummy": 300.0, "ppo_fps_free_env": 1500.0}
+    assert ppo_figures(measured) == {"ppo_vec_over_dummy": 3.0, "ppo_free_over_dummy": 5.0}
 
 
 def test_the_planning_figures(quick):
@@ -124,12 +139,19 @@ def test_the_planning_figures(quick):
     for name in ("frontier", "infogain", "lookahead", "ppo-views-mixed"):
         q = p[name]
         assert q["decisions"] > 0 and q["decision_ms_median"] <= q["decision_ms_p90"]
-    assert p["lookahead_ms_per_decision"] == p["lookahead"]["decision_ms_median"]
-    views = p["ppo-views-mixed"]["decision_ms_median"]
-    assert close(p["views_mixed_over_lookahead"], views / p["lookahead_ms_per_decision"])
-    assert close(p["lookahead_over_infogain"], p["lookahead_ms_per_decision"] / p["infogain"]["decision_ms_median"])
+    assert {k: p[k] for k in planning_figures(p)} == planning_figures(p)
     assert p["candidates_per_s_exact"] > 0 and p["candidates_per_s_banded"] > 0
     assert p["banded_max_rel_error"] <= p["banded_max_rel_bound"] + 1e-9
+
+
+def test_the_planning_ratios_derive_from_the_medians():
+    medians = {name: {"decision_ms_median": ms} for name, ms in (("lookahead", 500.0), ("infogain", 125.0))}
+    medians["ppo-views-mixed"] = {"decision_ms_median": 25.0}
+    assert planning_figures(medians) == {
+        "lookahead_ms_per_decision": 500.0,
+        "lookahead_over_infogain": 4.0,
+        "views_mixed_over_lookahead": 0.05,
+    }
 
 
 def test_the_start_up_figures_are_seconds_of_every_script_the_worker_and_the_imports(quick):
