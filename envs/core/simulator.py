@@ -24,7 +24,7 @@ Generator are thus part of the stream the readings use.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -181,7 +181,13 @@ class Simulator:
         self._lent.clear()
 
     # -------------------------------------------------------------- episodes
-    def reset_slots(self, slots: Sequence[int] | np.ndarray, seeds: Sequence[Any], options: dict) -> None:
+    def reset_slots(
+        self,
+        slots: Sequence[int] | np.ndarray,
+        seeds: Sequence[Any],
+        options: dict,
+        extra_draws: Callable[[np.random.Generator, GridMap, tuple, ReachableRegion], None] | None = None,
+    ) -> None:
         """Start a new episode in every slot of ``slots``: draw its map and start from the slot's
         generator, load them with a blank belief, then take the first scan (one kernel call of
         mode :data:`envs.core.step.SCAN_ONLY` for these slots).
@@ -194,6 +200,9 @@ class Simulator:
             with the slot's stream (a new one from fresh entropy if it has none), an int starts a
             new one as gymnasium seeds ``np_random`` (``gymnasium.utils.seeding.np_random``).
         :param options: the reset options, already checked (:meth:`EpisodeSource.check_options`).
+        :param extra_draws: called with each slot's generator, map, start and region right after
+            its draw, with the draws (the team env's other robots' starts, :mod:`envs.multi`): what
+            it draws or refuses happens before anything is written.
         """
         slots = [int(i) for i in slots]
         if not slots or not all(0 <= i < self.n for i in slots) or len(set(slots)) != len(slots):
@@ -212,7 +221,10 @@ class Simulator:
                     seed = self.seeds[i]
                 else:
                     gen, seed = seeding.np_random(seeds[i])
-                drawn.append((gen, seed, self.episodes.draw(gen, options)))
+                episode = self.episodes.draw(gen, options)
+                if extra_draws is not None:
+                    extra_draws(gen, *episode)
+                drawn.append((gen, seed, episode))
         except BaseException:
             for gen, i, bit_state, lent in kept:
                 gen.bit_generator.state = bit_state

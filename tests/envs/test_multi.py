@@ -1,0 +1,247 @@
+"""The team env (envs.multi): PettingZoo's own API and seed tests pass in both forms, one robot is the
+single env bit for bit, the shared belief is every robot's scan fused in robot order by the exact
+update (an oracle replays them), robots never overlap and a blocked robot stays, starts are drawn
+apart and reachable or given, and bad input is refused by name with nothing changed."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
+
+import envs  # noqa: F401
+from envs import GridMap
+from envs.multi import TeamEnv, env, parallel_env
+from ism import OccupancyGrid, update_scan
+
+SMALL = {"max_steps": 60}
+
+
+def random_actions(team: TeamEnv, rng: np.random.Generator) -> dict:
+    return {agent: int(rng.integers(3)) for agent in team.agents}
+
+
+def corridor_map() -> GridMap:
+    """Explore-v0's 64 x 64 cells of 10 cm, solid but for a corridor 1 m wide and 6.2 m long."""
+    occupied = np.ones((64, 64), dtype=bool)
+    occupied[1:11, 1:63] = False
+    return GridMap(occupied, 0.1, name="corridor")
+
+
+@pytest.mark.filterwarnings("ignore:.*unknown reset option")  # parallel_api_test resets with {"options": 1}
+def test_pettingzoo_parallel_api_and_seed_tests_pass():
+    parallel_api_test(parallel_env(3, **SMALL), num_cycles=80)
+    parallel_seed_test(lambda: parallel_env(2, **SMALL), num_cycles=80)
+
+
+@pytest.mark.filterwarnings("ignore:.*unknown reset option")
+def test_pettingzoo_aec_api_test_passes_on_the_converted_env():
+    api_test(env(2, **SMALL), num_cycles=80)
+
+
+@pytest.mark.parametrize("continuous", [False, True])
+def test_one_robot_is_the_single_env_bit_for_bit(continuous):
+    team = parallel_env(1, continuous=continuous, max_steps=150)
+    single = gym.make("exactmap/Explore-v0", continuous=continuous, max_steps=150).unwrapped
+    rng = np.random.default_rng(1)
+    for seed in (3, None, 11):
+        (obs_t, info_t), (obs_s, info_s) = team.reset(seed=seed), single.reset(seed=seed)
+        for key in ("map", "pose"):
+            np.testing.assert_array_equal(obs_t["robot_0"][key], obs_s[key])
+        assert {k: info_t["robot_0"][k] for k in info_s} == info_s
+        while True:
+            action = rng.uniform(-1, 1, 2).astype(np.float32) if continuous else int(rng.integers(3))
+            obs_t, rew_t, term_t, trunc_t, info_t = team.step({"robot_0": action})
+            obs_s, rew_s, term_s, trunc_s, info_s = single.step(action)
+            for key in ("map", "pose"):
+                np.testing.assert_array_equal(obs_t["robot_0"][key], obs_s[key])
+            assert (rew_t["robot_0"], term_t["robot_0"], trunc_t["robot_0"]) == (rew_s, term_s, trunc_s)
+            assert {k: info_t["robot_0"][k] for k in info_s} == info_s
+            assert info_t["robot_0"]["overlap"] == 0.0
+            if term_s or trunc_s:
+                assert team.agents == []
+                break
+        np.testing.assert_array_equal(team.grid.prob, single.grid.prob)
+
+
+def test_the_shared_belief_is_every_scan_fused_in_robot_order():
+    team = parallel_env(3, max_steps=40)
+    team.reset(seed=5)
+    cfg = team.sim.config
+    oracle = OccupancyGrid(team.map.shape, team.map.resolution_m, team.map.origin_m, prior=cfg.prior)
+    rng = np.random.default_rng(0)
+    # Replay the reset's scans and every step's, robot by robot, through the public update.
+    team2 = parallel_env(3, max_steps=40)
+    team2.reset(seed=5)
+    poses, readings = [team2.poses.copy()], [team2.robot_readings_m.copy()]
+    while team2.agents:
+        team2.step(random_actions(team2, rng))
+        poses.append(team2.poses.copy())
+        readings.append(team2.robot_readings_m.copy())
+    for pose, reading in zip(poses, readings, strict=True):
+        for r in range(3):
+            update_scan(oracle, tuple(pose[r]), team2.sim.angles_rad, reading[r], cfg.sensor, cfg.ism)
+    np.testing.assert_allclose(team2.grid.prob, oracle.prob, rtol=0, atol=1e-12)
+    # What the robots' scans updated, together, is what the belief has observed.
+    np.testing.assert_array_equal(team2.observed_by.any(axis=0), team2.sim.state.observed[0])
+    del team
+
+
+def test_robots_never_overlap_and_the_team_sums_its_robots():
+    team = parallel_env(4, max_steps=300)
+    team.reset(seed=2)
+    radius = team.sim.config.robot_radius_m
+    rng = np.random.default_rng(4)
+    while team.agents:
+        _, rewards, _, _, infos = team.step(random_actions(team, rng))
+        gaps = np.hypot(*(team.poses[:, None, :2] - team.poses[None, :, :2]).transpose(2, 0, 1))
+        assert np.all(gaps[~np.eye(4, dtype=bool)] >= 2.0 * radius - 1e-12)
+        info = infos["robot_0"]
+        assert info["collisions"] == team.robot_collisions.sum()
+        assert math.isclose(info["path_length_m"], team.robot_path_length_m.sum(), rel_tol=1e-12)
+        removed = sum(infos[a]["robot_entropy_removed_bits"] for a in infos)
+        assert math.isclose(info["entropy_removed_bits"], removed, rel_tol=1e-12, abs_tol=1e-12)
+        for agent, reward in rewards.items():
+            penalty = team.sim.config.collision_penalty * infos[agent]["robot_collided"]
+            assert math.isclose(reward, team.sim.config.reward_scale * removed - penalty, abs_tol=1e-12)
+    assert 0.0 < info["overlap"] < 1.0
+    assert info["steps"] == 300
+
+
+def test_individual_rewards_are_each_robots_own_scan():
+    team = parallel_env(2, reward="individual", max_steps=30)
+    team.reset(seed=8)
+    rng = np.random.default_rng(2)
+    _, rewards, _, _, infos = team.step(random_actions(team, rng))
+    cfg = team.sim.config
+    for agent in team.agents:
+        own = infos[agent]
+        expected = cfg.reward_scale * own["robot_entropy_removed_bits"] - cfg.collision_penalty * own["robot_collided"]
+        assert rewards[agent] == pytest.approx(expected, abs=1e-15)
+    assert rewards["robot_0"] != rewards["robot_1"]
+
+
+def test_a_robot_blocked_by_a_teammate_stays_and_counts_a_collision():
+    team = parallel_env(2, max_steps=20)
+    corridor = corridor_map()
+    # Face to face in the corridor, half a step more than a body apart: robot 0's step forward
+    # would bring them into contact.
+    radius = team.sim.config.robot_radius_m
+    step = team.sim.config.step_m
+    gap = 2.0 * radius + 0.5 * step  # the next forward step would overlap them
+    starts = [(2.0, 0.6, 0.0), (2.0 + gap, 0.6, math.pi)]
+    team.reset(seed=0, options={"map": corridor, "start_poses": starts})
+    _, _, _, _, infos = team.step({"robot_0": 0, "robot_1": 1})  # 0 forward, 1 turns
+    assert tuple(team.poses[0]) == starts[0]  # stayed, heading too
+    assert infos["robot_0"]["robot_collided"] and infos["robot_0"]["robot_collisions"] == 1
+    assert not infos["robot_1"]["robot_collided"] and team.poses[1, 2] != math.pi
+    assert team.robot_path_length_m[0] == 0.0
+    # Once robot 1 has turned round (six turns of 30 degrees) and driven off, robot 0's step is free.
+    for turn in (1, 2, 1, 2, 1):
+        team.step({"robot_0": turn, "robot_1": 1})
+    team.step({"robot_0": 2, "robot_1": 0})
+    _, _, _, _, infos = team.step({"robot_0": 0, "robot_1": 0})
+    assert not infos["robot_0"]["robot_collided"] and team.robot_path_length_m[0] == pytest.approx(step)
+
+
+def test_drawn_starts_are_distinct_reachable_and_a_body_apart():
+    for seed in range(5):
+        team = parallel_env(4)
+        team.reset(seed=seed)
+        radius = team.sim.config.robot_radius_m
+        xy = team.poses[:, :2]
+        gaps = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))[~np.eye(4, dtype=bool)]
+        assert gaps.min() >= 4.0 * radius - 1e-9
+        reached = team.sim.state.regions[0].lattice[1::2, 1::2]
+        for x, y in xy[1:]:
+            row, col = (
+                int((y - team.map.origin_m[1]) / team.map.resolution_m),
+                int((x - team.map.origin_m[0]) / team.map.resolution_m),
+            )
+            assert reached[row, col]
+
+
+def test_given_starts_are_used_and_bad_ones_refused_with_nothing_changed():
+    team = parallel_env(2)
+    corridor = corridor_map()
+    good = [(1.0, 0.6, 0.0), (4.0, 0.6, math.pi)]
+    team.reset(seed=1, options={"map": corridor, "start_poses": good})
+    np.testing.assert_array_equal(team.poses, np.array(good))
+    before = (team.poses.copy(), team.grid.prob.copy(), team.sim.generator(0).bit_generator.state)
+    bad = {
+        "overlaps robot 0": [(1.0, 0.6, 0.0), (1.1, 0.6, 0.0)],
+        "into an obstacle": [(1.0, 0.6, 0.0), (4.0, 0.05, 0.0)],
+        "one start per robot": [(1.0, 0.6, 0.0)],
+    }
+    for message, starts in bad.items():
+        with pytest.raises(ValueError, match=message):
+            team.reset(options={"map": corridor, "start_poses": starts})
+        np.testing.assert_array_equal(team.poses, before[0])
+        np.testing.assert_array_equal(team.grid.prob, before[1])
+        assert team.sim.generator(0).bit_generator.state == before[2]
+    walled = corridor.occupied.copy()
+    walled[:, 30] = True  # a wall across: the far end cannot be reached
+    split = GridMap(walled, 0.1, name="split")
+    with pytest.raises(ValueError, match="cannot be reached from robot 0"):
+        team.reset(options={"map": split, "start_poses": good})
+
+
+def test_more_robots_than_the_map_holds_are_refused_at_reset_with_nothing_changed():
+    team = parallel_env(30)
+    with pytest.raises(ValueError, match="n_robots=30 do not fit map 'corridor'"):
+        team.reset(seed=0, options={"map": corridor_map()})
+    assert team.agents == [] and team.grid is None
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [({"n_robots": 0}, "n_robots"), ({"n_robots": 2.5}, "n_robots"), ({"reward": "greedy"}, "reward")],
+)
+def test_bad_settings_are_refused_by_name(kwargs, message):
+    with pytest.raises((ValueError, TypeError), match=message):
+        TeamEnv(**kwargs)
+
+
+def test_bad_actions_are_refused_before_any_robot_moves():
+    team = parallel_env(2, max_steps=5)
+    with pytest.raises(RuntimeError, match="reset"):
+        team.step({"robot_0": 0, "robot_1": 0})
+    team.reset(seed=0)
+    poses, steps = team.poses.copy(), team.sim.state.steps[0]
+    for actions, message in [
+        ({"robot_0": 0}, "missing \\['robot_1'\\]"),
+        ({"robot_0": 0, "robot_1": 0, "robot_2": 0}, "agent must be one of"),
+        ({"robot_0": 0, "robot_1": 3}, "actions\\['robot_1'\\] must be 0"),
+        ({"robot_0": 0, "robot_1": 1.5}, "must be an integer"),
+        ([0, 1], "must be a dict"),
+    ]:
+        with pytest.raises((ValueError, TypeError), match=message):
+            team.step(actions)
+        np.testing.assert_array_equal(team.poses, poses)
+        assert team.sim.state.steps[0] == steps
+    while team.agents:
+        team.step({a: 1 for a in team.agents})
+    with pytest.raises(RuntimeError, match="episode is over"):
+        team.step({"robot_0": 1, "robot_1": 1})
+
+
+def test_unknown_reset_options_are_named_in_a_warning():
+    team = parallel_env(2)
+    with pytest.warns(UserWarning, match="ignoring unknown reset option\\(s\\) \\['start_pose'\\]"):
+        team.reset(seed=0, options={"start_pose": (1.0, 1.0)})
+
+
+def test_seeded_runs_are_reproducible():
+    runs = []
+    for _ in range(2):
+        team = parallel_env(3, max_steps=50)
+        team.reset(seed=9)
+        rng = np.random.default_rng(3)
+        while team.agents:
+            team.step(random_actions(team, rng))
+        runs.append((team.poses.copy(), team.grid.prob.copy()))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
