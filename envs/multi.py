@@ -24,7 +24,23 @@ call is a move of length zero.
 - ``"map"``: the shared belief, float32 ``(1, rows, cols)`` (the single env's);
 - ``"pose"``: the robot's own ``(x_m, y_m, cos heading, sin heading)``, float32;
 - ``"teammates"``: float32 ``(k - 1, 4)``, the other robots' poses in the same form, in robot
-  order (robot 2 sees robots 0, 1, 3, ...).
+  order (robot 2 sees robots 0, 1, 3, ...);
+- ``"teammates_known"``: float32 ``(k - 1,)``, 1 where that pose is the teammate's pose now.
+
+**Own maps** (``comm_range_m=d``): each robot observes a map of its own instead, and the
+teammates as it last met them (zeros, and ``teammates_known`` 0, for one it has not met or does
+not meet now). A robot's map holds its own scans, fused as it takes them, and those of the
+teammates it has been within ``d`` of: at the end of every step (and of the reset) each pair
+within range hands over the scans of its own the other has not fused, in the order they were
+taken (direct contact; a robot does not relay what it heard). What is exact: every fusion is the
+exact update of one scan given the map it goes into, as in the shared map. What is not: the
+result depends on the order of fusion (each update is exact given the marginals before it, not
+given the history), and a robot's map takes a teammate's scans after its own, where the shared
+map takes them in robot order: with ``d = inf`` robot 0's map is the shared map, the others
+differ from it where their scans and earlier robots' overlap (by hundredths of probability in a
+test run), and with a short range by the scans not yet heard as well. The rewards,
+coverage and the other metrics are the shared map's in both modes, the record a base station
+that heard every scan would keep; ``own_grids`` holds each robot's map.
 
 **Reward** (``reward=``): ``"team"`` (default), every robot gets the team's reward, the entropy
 the step's scans removed together times ``reward_scale``; ``"individual"``, each robot the entropy
@@ -80,7 +96,8 @@ from envs.core.simulator import Simulator, run_step
 from envs.core.step import SCAN_ONLY
 from envs.maps import GridMap, ReachableRegion, cell_of, check_start
 from envs.robot import MAX_CHORD_RAD, disk_fits, move_kernel
-from ism._checks import check_positive_int
+from ism import OccupancyGrid, update_scan
+from ism._checks import check_finite_scalar, check_positive_int
 from ism.scratch import SCRATCH_ORDER
 
 __all__ = ["TEAM_REWARDS", "TeamEnv", "env", "parallel_env"]
@@ -114,6 +131,9 @@ class TeamEnv(ParallelEnv):
     :param n_robots: robots in the team, at least 1; more than the map holds is refused at the
         reset that draws their starts.
     :param reward: ``"team"`` or ``"individual"`` (:data:`TEAM_REWARDS`).
+    :param comm_range_m: None (default): one shared map. A range in metres (``math.inf`` allowed):
+        each robot observes its own map instead, holding its own scans and those of the teammates
+        it has been within this range of (the module's docstring).
     :param render_mode: None (frames of a team are not drawn yet).
     :param config: an :class:`envs.EnvConfig` or a dict of its fields; keyword arguments override it.
     """
@@ -124,6 +144,7 @@ class TeamEnv(ParallelEnv):
         self,
         n_robots: int = 2,
         reward: str = "team",
+        comm_range_m: float | None = None,
         render_mode: str | None = None,
         config: EnvConfig | dict | None = None,
         **settings: Any,
@@ -131,6 +152,13 @@ class TeamEnv(ParallelEnv):
         self.n_robots = k = check_positive_int(n_robots, "n_robots")
         if reward not in TEAM_REWARDS:
             raise ValueError(f"reward must be one of {list(TEAM_REWARDS)}, got {reward!r}")
+        if comm_range_m is not None:
+            if isinstance(comm_range_m, (int, float, np.integer, np.floating)) and comm_range_m == math.inf:
+                comm_range_m = math.inf
+            else:
+                comm_range_m = check_finite_scalar(comm_range_m, "comm_range_m", nonnegative=True)
+        #: None: one shared map; else each robot's own map, shared with teammates within this range.
+        self.comm_range_m = comm_range_m
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (a team's frames are not drawn yet), got {render_mode!r}")
         self.reward = reward
@@ -147,6 +175,7 @@ class TeamEnv(ParallelEnv):
                 "teammates": spaces.Box(
                     np.tile(pose.low, (k - 1, 1)), np.tile(pose.high, (k - 1, 1)), dtype=np.float32
                 ),
+                "teammates_known": spaces.Box(0.0, 1.0, (k - 1,), np.float32),
             }
         )
         cfg = sim.config
@@ -164,6 +193,16 @@ class TeamEnv(ParallelEnv):
         self.observed_by = np.zeros((k, cells), dtype=np.bool_)
         self._zero = np.zeros(1)
         self._started = False
+        #: With ``comm_range_m``: each robot's own belief (:class:`ism.OccupancyGrid`), else empty.
+        self.own_grids: list[OccupancyGrid] = []
+        #: With ``comm_range_m``: each robot's scans this episode, ``(pose, readings)`` in order.
+        self.scan_logs: list[list[tuple[tuple[float, float, float], np.ndarray]]] = [[] for _ in range(k)]
+        #: ``heard[r, q]``: how many of robot q's scans robot r has fused (its own: all).
+        self.heard = np.zeros((k, k), dtype=np.int64)
+        #: ``met[r, q]``: the team step at which r and q were last within range, -1 never.
+        self.met = np.full((k, k), -1, dtype=np.int64)
+        #: ``known_poses[r, q]``: q's pose when r last met it.
+        self.known_poses = np.zeros((k, k, 3))
 
     # ------------------------------------------------------------ spaces
     @functools.cache  # noqa: B019  # PettingZoo asks for the same object each call
@@ -210,6 +249,8 @@ class TeamEnv(ParallelEnv):
         st.pose[0] = self.poses[0]
         self._started = True
         self.agents = list(self.possible_agents)
+        if self.comm_range_m is not None:
+            self._start_own_maps()
         return self._observations(), self._infos()
 
     def step(self, actions: dict) -> tuple[dict, dict, dict, dict, dict]:
@@ -242,6 +283,8 @@ class TeamEnv(ParallelEnv):
             self._removed[r] = w.removed[0]
             self._mark(r)
         st.pose[0] = self.poses[0]
+        if self.comm_range_m is not None:
+            self._share()
         # The last call's checks saw every scan of the step and the team's step count.
         terminated, truncated = bool(w.terminated[0]), bool(w.truncated[0])
         penalty = cfg.collision_penalty * self._collided
@@ -381,9 +424,55 @@ class TeamEnv(ParallelEnv):
                 return True
         return False
 
+    def _start_own_maps(self) -> None:
+        """Each robot's own map from the prior, with its own first scan, then the first contacts."""
+        shared = self.sim.belief(0)
+        cfg = self.sim.config
+        self.own_grids = [
+            OccupancyGrid(
+                shared.shape,
+                shared.resolution_m,
+                shared.origin_m,
+                prior=cfg.prior,
+                p_min=shared.p_min,
+                p_max=shared.p_max,
+                outside_prior=shared.outside_prior,
+            )
+            for _ in range(self.n_robots)
+        ]
+        self.heard[:] = 0
+        self.met[:] = -1
+        self.known_poses[:] = 0.0
+        self._share()
+
+    def _share(self) -> None:
+        """Fuse each robot's new own scans into its map, then every pair within range exchanges
+        the scans of its own the other has not fused (direct contact: nothing is relayed)."""
+        k = self.n_robots
+        for r in range(k):
+            self._fuse(r, r)
+        gaps = np.hypot(*(self.poses[:, None, :2] - self.poses[None, :, :2]).transpose(2, 0, 1))
+        step = int(self.sim.state.steps[0])
+        for r in range(k):
+            for q in range(k):
+                if q != r and gaps[r, q] <= self.comm_range_m:
+                    self._fuse(r, q)
+                    self.met[r, q] = step
+                    self.known_poses[r, q] = self.poses[q]
+
+    def _fuse(self, r: int, q: int) -> None:
+        """Robot ``r`` fuses the scans of robot ``q`` it has not yet, in the order q took them."""
+        cfg = self.sim.config
+        log, grid = self.scan_logs[q], self.own_grids[r]
+        for pose, readings in log[self.heard[r, q] :]:
+            update_scan(grid, pose, self.sim.angles_rad, readings, cfg.sensor, cfg.ism, **cfg.ism_options)
+        self.heard[r, q] = len(log)
+
     def _mark(self, r: int) -> None:
         """Robot ``r``'s scan was just fused: keep its readings and the cells it updated (the kernel's touched list)."""
         self.robot_readings_m[r] = self.sim.state.readings_m[0]
+        if self.comm_range_m is not None:
+            self.scan_logs[r].append((tuple(float(v) for v in self.poses[r]), self.robot_readings_m[r].copy()))
         touched = dict(zip(SCRATCH_ORDER, self.sim.grids.scratch(self.sim.config.ism), strict=True))["touched"]
         self.observed_by[r, touched[0, : int(self.sim.work.counts[0])]] = True
 
@@ -423,11 +512,29 @@ class TeamEnv(ParallelEnv):
         pose[:, 0], pose[:, 1] = self.poses[:, 0], self.poses[:, 1]
         pose[:, 2], pose[:, 3] = np.cos(self.poses[:, 2]), np.sin(self.poses[:, 2])
         out = {}
+        k = self.n_robots
         for agent in self.agents or self.possible_agents:
             r = self._index(agent, self.possible_agents)
-            others = np.delete(pose, r, axis=0)
-            out[agent] = {"map": base["map"].copy(), "pose": pose[r].copy(), "teammates": others}
+            if self.comm_range_m is None:
+                belief, others, known = base["map"].copy(), np.delete(pose, r, axis=0), np.ones(k - 1, np.float32)
+            else:
+                belief = self._own_observation(r, base["map"])
+                seen = self.known_poses[r]
+                others = np.empty((k, 4), dtype=np.float32)
+                others[:, 0], others[:, 1] = seen[:, 0], seen[:, 1]
+                others[:, 2], others[:, 3] = np.cos(seen[:, 2]), np.sin(seen[:, 2])
+                others[self.met[r] < 0] = 0.0  # never met: nothing known
+                now = self.met[r] == int(self.sim.state.steps[0])
+                others, known = np.delete(others, r, axis=0), np.delete(now, r).astype(np.float32)
+            out[agent] = {"map": belief, "pose": pose[r].copy(), "teammates": others, "teammates_known": known}
         return out
+
+    def _own_observation(self, r: int, shared: np.ndarray) -> np.ndarray:
+        """Robot ``r``'s own map in the observation's frame (the canvas, padding as known obstacle)."""
+        obs = shared.copy()
+        rows, cols = self.sim.state.obs_window(0)
+        obs[0, rows, cols] = self.own_grids[r].prob
+        return obs
 
     def _infos(self) -> dict[str, dict[str, Any]]:
         st = self.sim.state

@@ -245,3 +245,67 @@ def test_seeded_runs_are_reproducible():
         runs.append((team.poses.copy(), team.grid.prob.copy()))
     np.testing.assert_array_equal(runs[0][0], runs[1][0])
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
+
+
+def run_to_end(team: TeamEnv, seed: int, actions_seed: int = 0) -> dict:
+    obs, _ = team.reset(seed=seed)
+    rng = np.random.default_rng(actions_seed)
+    while team.agents:
+        obs, *_ = team.step(random_actions(team, rng))
+    return obs
+
+
+def test_own_maps_in_unlimited_range_are_the_shared_map_in_each_robots_order():
+    team = parallel_env(3, comm_range_m=math.inf, max_steps=60)
+    obs = run_to_end(team, seed=4)
+    # Robot 0 fuses its own scan first, then robot 1's and 2's: the shared map's order.
+    np.testing.assert_allclose(team.own_grids[0].prob, team.grid.prob, rtol=0, atol=1e-12)
+    assert np.all(team.heard == len(team.scan_logs[0])) and len(team.scan_logs[0]) == 61
+    assert np.all(obs["robot_1"]["teammates_known"] == 1.0)
+    np.testing.assert_array_equal(obs["robot_2"]["map"][0], team.own_grids[2].prob.astype(np.float32))
+    # Any other order: the same scans, fused as robot 1 heard them, replayed through update_scan.
+    cfg, angles = team.sim.config, team.sim.angles_rad
+    oracle = OccupancyGrid(team.map.shape, team.map.resolution_m, team.map.origin_m, prior=cfg.prior)
+    for t in range(61):
+        for q in (1, 0, 2):
+            pose, readings = team.scan_logs[q][t]
+            update_scan(oracle, pose, angles, readings, cfg.sensor, cfg.ism)
+    np.testing.assert_allclose(team.own_grids[1].prob, oracle.prob, rtol=0, atol=1e-12)
+
+
+def test_own_maps_hold_only_the_scans_of_teammates_met_and_poses_as_last_seen():
+    team = parallel_env(3, comm_range_m=1.0, max_steps=80)
+    obs = run_to_end(team, seed=0)
+    gaps = np.hypot(*(team.poses[:, None, :2] - team.poses[None, :, :2]).transpose(2, 0, 1))
+    steps = team.sim.state.steps[0]
+    for r in range(3):
+        assert team.heard[r, r] == len(team.scan_logs[r])
+        others = [q for q in range(3) if q != r]
+        for j, q in enumerate(others):
+            met = team.met[r, q]
+            assert (gaps[r, q] <= 1.0) == (met == steps) == (obs[f"robot_{r}"]["teammates_known"][j] == 1.0)
+            # What r has of q: q's scans up to their last meeting (one a step, and the reset's).
+            assert team.heard[r, q] == (0 if met < 0 else met + 1)
+            if met < 0:
+                assert np.all(obs[f"robot_{r}"]["teammates"][j] == 0.0)
+    # Out of range all along: each map is its robot's own scans alone.
+    never = parallel_env(2, comm_range_m=0.0, max_steps=30)
+    run_to_end(never, seed=3)
+    cfg, angles = never.sim.config, never.sim.angles_rad
+    for r in range(2):
+        alone = OccupancyGrid(never.map.shape, never.map.resolution_m, never.map.origin_m, prior=cfg.prior)
+        for pose, readings in never.scan_logs[r]:
+            update_scan(alone, pose, angles, readings, cfg.sensor, cfg.ism)
+        np.testing.assert_array_equal(never.own_grids[r].prob, alone.prob)
+    assert never.heard[0, 1] == never.heard[1, 0] == 0
+
+
+@pytest.mark.filterwarnings("ignore:.*unknown reset option")
+def test_pettingzoo_parallel_api_test_passes_with_own_maps():
+    parallel_api_test(parallel_env(3, comm_range_m=1.5, **SMALL), num_cycles=80)
+
+
+@pytest.mark.parametrize("bad", [-1.0, math.nan, "far", -math.inf])
+def test_a_comm_range_that_is_not_one_is_refused_by_name(bad):
+    with pytest.raises((ValueError, TypeError), match="comm_range_m"):
+        TeamEnv(comm_range_m=bad)
