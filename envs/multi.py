@@ -472,7 +472,8 @@ class TeamEnv(ParallelEnv):
         """Robot ``r``'s scan was just fused: keep its readings and the cells it updated (the kernel's touched list)."""
         self.robot_readings_m[r] = self.sim.state.readings_m[0]
         if self.comm_range_m is not None:
-            self.scan_logs[r].append((tuple(float(v) for v in self.poses[r]), self.robot_readings_m[r].copy()))
+            x, y, th = (float(v) for v in self.poses[r])
+            self.scan_logs[r].append(((x, y, th), self.robot_readings_m[r].copy()))
         touched = dict(zip(SCRATCH_ORDER, self.sim.grids.scratch(self.sim.config.ism), strict=True))["touched"]
         self.observed_by[r, touched[0, : int(self.sim.work.counts[0])]] = True
 
