@@ -34,10 +34,12 @@ from ism._checks import check_fraction, check_positive_int
 __all__ = [
     "EgocentricCrop",
     "EgocentricCropVector",
+    "crop_into",
     "egocentric_crop",
     "egocentric_crop_batch",
     "egocentric_overview",
     "egocentric_overview_batch",
+    "image_space",
 ]
 
 _MIN_CNN_SIDE = 36
@@ -257,7 +259,7 @@ def egocentric_overview_batch(
         )
 
 
-def _image_space(size: object, trail: bool, overview: object) -> tuple[int, int, spaces.Box]:
+def image_space(size: object, trail: bool, overview: object) -> tuple[int, int, spaces.Box]:
     """The checked crop side and overview spacing, and the uint8 image space of one crop."""
     side = check_positive_int(size, "size")
     if side < _MIN_CNN_SIDE:
@@ -268,7 +270,7 @@ def _image_space(size: object, trail: bool, overview: object) -> tuple[int, int,
     return side, int(overview), spaces.Box(0, 255, (2 * layers if overview else layers, side, side), np.uint8)
 
 
-def _crop_into(
+def crop_into(
     belief: np.ndarray,
     pose: np.ndarray,
     frame: MapFrame,
@@ -330,7 +332,7 @@ class EgocentricCrop(gym.ObservationWrapper):
     ) -> None:
         super().__init__(env)
         _check_dict_space(env.observation_space, "env")
-        self.size, self.overview, image = _image_space(size, trail, overview)
+        self.size, self.overview, image = image_space(size, trail, overview)
         self._image_shape = image.shape
         self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
         self.outside = round(255.0 * check_fraction(outside, "outside"))
@@ -355,7 +357,7 @@ class EgocentricCrop(gym.ObservationWrapper):
         """The crop (and the pose, with ``keep_pose``) of one observation of the wrapped env."""
         # A fresh array on every call: gymnasium's checker demands it and callers may keep the crop.
         image = np.empty(self._image_shape, np.uint8)
-        _crop_into(
+        crop_into(
             observation["map"][0],
             observation["pose"],
             frame_of(self._base),
@@ -483,7 +485,7 @@ class EgocentricCropVector(VectorWrapper):
             raise ValueError(
                 f"env.metadata['autoreset_mode'] must be one of {[m.value for m in AutoresetMode]}, got {raw_mode!r}"
             ) from None
-        self.size, self.overview, image = _image_space(size, trail, overview)
+        self.size, self.overview, image = image_space(size, trail, overview)
         self._image_shape = image.shape
         self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
         self.outside = round(255.0 * check_fraction(outside, "outside"))
@@ -568,7 +570,7 @@ class EgocentricCropVector(VectorWrapper):
         cropped = np.full(self.num_envs, None, dtype=object)
         for i in np.flatnonzero(present):
             image = np.empty(self._image_shape, dtype=np.uint8)
-            _crop_into(
+            crop_into(
                 final[i]["map"][0],
                 final[i]["pose"],
                 _frame_at(frames, windows, int(i)),

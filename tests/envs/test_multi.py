@@ -14,7 +14,7 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 import envs  # noqa: F401
 from envs import GridMap
-from envs.multi import TeamEnv, env, parallel_env
+from envs.multi import TeamEgocentricCrop, TeamEnv, env, parallel_env
 from ism import OccupancyGrid, update_scan
 
 SMALL = {"max_steps": 60}
@@ -309,3 +309,35 @@ def test_pettingzoo_parallel_api_test_passes_with_own_maps():
 def test_a_comm_range_that_is_not_one_is_refused_by_name(bad):
     with pytest.raises((ValueError, TypeError), match="comm_range_m"):
         TeamEnv(comm_range_m=bad)
+
+
+@pytest.mark.parametrize("overview", [0, 4])
+def test_the_crop_per_robot_is_the_single_envs_crop_for_one_robot(overview):
+    team = TeamEgocentricCrop(parallel_env(1, max_steps=40), size=36, overview=overview)
+    single = envs.EgocentricCrop(gym.make("exactmap/Explore-v0", max_steps=40), size=36, overview=overview)
+    crops_t, _ = team.reset(seed=6)
+    crop_s, _ = single.reset(seed=6)
+    np.testing.assert_array_equal(crops_t["robot_0"], crop_s)
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        action = int(rng.integers(3))
+        crops_t, *_ = team.step({"robot_0": action})
+        crop_s, *_ = single.step(action)
+        np.testing.assert_array_equal(crops_t["robot_0"], crop_s)
+
+
+def test_each_robot_gets_its_own_crop_and_trail_and_the_wrapped_env_passes_the_api_test():
+    team = TeamEgocentricCrop(parallel_env(2, comm_range_m=0.0, **SMALL), size=36, keep_pose=True)
+    obs, _ = team.reset(seed=1)
+    assert set(obs["robot_0"]) == {"image", "pose", "teammates", "teammates_known"}
+    assert team.observation_space("robot_1").contains(obs["robot_1"])
+    assert not np.array_equal(obs["robot_0"]["image"], obs["robot_1"]["image"])
+    for _ in range(5):
+        obs, *_ = team.step({"robot_0": 0, "robot_1": 0})
+    assert team.observation_space("robot_0") is team.observation_space("robot_0")
+    with pytest.raises(ValueError, match="agent must be one of"):
+        team.observation_space("robot_7")
+    with pytest.raises(TypeError, match="TeamEnv"):
+        TeamEgocentricCrop(gym.make("exactmap/Explore-v0"))
+    with pytest.warns(UserWarning, match="unknown reset option"):
+        parallel_api_test(TeamEgocentricCrop(parallel_env(2, **SMALL), size=36), num_cycles=40)

@@ -1,5 +1,5 @@
-"""Teams of robots on one exact map: a PettingZoo ``ParallelEnv`` (:func:`parallel_env`) and its
-AEC form (:func:`env`, PettingZoo's own conversion).
+"""The team env: robots on one exact map behind PettingZoo's Parallel API (:class:`TeamEnv`,
+made by :func:`envs.multi.parallel_env`, its AEC form by :func:`envs.multi.env`).
 
 The agents are ``robot_0 ... robot_{k-1}``, disk robots of the single env's body, sensor and
 actions, on one map with **one shared belief**. A step moves every robot once, in robot order,
@@ -88,41 +88,24 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
-from pettingzoo.utils import conversions
 
 from envs.config import EnvConfig
 from envs.core.episodes import RESET_OPTIONS, decode_actions
-from envs.core.simulator import Simulator, run_step
+from envs.core.simulator import Simulator, SlotView, run_step
 from envs.core.step import SCAN_ONLY
-from envs.maps import GridMap, ReachableRegion, cell_of, check_start
+from envs.maps import GridMap, MapFrame, ReachableRegion, cell_of, check_start
 from envs.robot import MAX_CHORD_RAD, disk_fits, move_kernel
 from ism import OccupancyGrid, update_scan
 from ism._checks import check_finite_scalar, check_positive_int
 from ism.scratch import SCRATCH_ORDER
 
-__all__ = ["TEAM_REWARDS", "TeamEnv", "env", "parallel_env"]
+__all__ = ["TEAM_OPTIONS", "TEAM_REWARDS", "TeamEnv"]
 
 #: The ``reward`` settings: the team's entropy removed for every robot, or each robot's own.
 TEAM_REWARDS = ("team", "individual")
 
 #: The team env's reset options: the single env's, with one start per robot instead of one.
 TEAM_OPTIONS = tuple(o for o in RESET_OPTIONS if o != "start_pose") + ("start_poses",)
-
-
-def parallel_env(n_robots: int = 2, **settings: Any) -> TeamEnv:
-    """A team of ``n_robots`` on one exact map, PettingZoo's Parallel API (:class:`TeamEnv`).
-
-    :param n_robots: robots in the team, at least 1.
-    :param settings: :class:`TeamEnv`'s ``reward`` and ``render_mode``, and every single-env
-        setting (:class:`envs.EnvConfig`: maps, folders, sensors, ISM method, budgets).
-    """
-    return TeamEnv(n_robots=n_robots, **settings)
-
-
-def env(n_robots: int = 2, **settings: Any) -> Any:
-    """The team env in PettingZoo's AEC form, by its own conversion (``parallel_to_aec``): the
-    robots act one after another, the team steps when the last has acted."""
-    return conversions.parallel_to_aec(parallel_env(n_robots, **settings))
 
 
 class TeamEnv(ParallelEnv):
@@ -324,6 +307,11 @@ class TeamEnv(ParallelEnv):
         if not self._started:
             raise RuntimeError("call reset() first: the env has no episode yet")
         return self.sim.state.maps[0]
+
+    @property
+    def frame(self) -> MapFrame:
+        """Where the map lies in the observation and the world (:attr:`envs.ActiveMappingEnv.frame`)."""
+        return SlotView(self.sim, 0).frame
 
     @property
     def overlap(self) -> float:

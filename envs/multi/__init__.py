@@ -1,0 +1,31 @@
+"""Teams of robots on one exact map (:mod:`envs.multi.team`): a PettingZoo ``ParallelEnv``
+(:func:`parallel_env`), its AEC form (:func:`env`, PettingZoo's own conversion), and the single
+env's crop and overview per robot (:class:`envs.multi.crop.TeamEgocentricCrop`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pettingzoo.utils import conversions
+
+from envs.multi.crop import TeamEgocentricCrop
+from envs.multi.team import TEAM_OPTIONS, TEAM_REWARDS, TeamEnv
+
+__all__ = ["TEAM_OPTIONS", "TEAM_REWARDS", "TeamEgocentricCrop", "TeamEnv", "env", "parallel_env"]
+
+
+def parallel_env(n_robots: int = 2, **settings: Any) -> TeamEnv:
+    """A team of ``n_robots`` on one exact map, PettingZoo's Parallel API (:class:`TeamEnv`).
+
+    :param n_robots: robots in the team, at least 1.
+    :param settings: :class:`TeamEnv`'s ``reward`` and ``comm_range_m``, and every single-env
+        setting (:class:`envs.EnvConfig`: maps, folders, sensors, ISM method, budgets).
+    """
+    return TeamEnv(n_robots=n_robots, **settings)
+
+
+def env(n_robots: int = 2, **settings: Any) -> Any:
+    """The team env in PettingZoo's AEC form, by its own conversion (``parallel_to_aec``): the
+    robots act one after another, the team steps when the last has acted."""
+    return conversions.parallel_to_aec(parallel_env(n_robots, **settings))
