@@ -8,6 +8,7 @@ to every colour under them. The belief is drawn on three stops, so that a cell n
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -147,6 +148,10 @@ def _legend(width: int, caption: str | None, rays: bool, path: bool) -> Image.Im
     return img
 
 
+#: A robot of a team as :func:`render_rgb` draws it: ``(pose, ray_ends_m, ray_kinds, trajectory_m)``.
+RobotDrawing = tuple[tuple[float, float, float], "np.ndarray | None", "np.ndarray | None", "np.ndarray | None"]
+
+
 def render_rgb(
     prob: np.ndarray,
     origin_m: tuple[float, float],
@@ -162,6 +167,7 @@ def render_rgb(
     free_threshold: float = 0.05,
     trajectory_m: np.ndarray | None = None,
     caption: str | None = None,
+    teammates: Sequence[RobotDrawing] = (),
 ) -> np.ndarray:
     """The belief (white free, slate unknown, black occupied), the robot and its heading, its path,
     the last scan's rays, the truth beside it, titles, a caption and a colour key.
@@ -181,6 +187,8 @@ def render_rgb(
     :param free_threshold: the probability below which a cell counts as free (drawn white).
     :param trajectory_m: ``(k, 2)`` world points the robot has been at, oldest first, or None.
     :param caption: a line of text under the panels (e.g. step, coverage, entropy), or None.
+    :param teammates: more robots of a team (:mod:`envs.multi`), drawn as the first is: each
+        ``(pose, ray_ends_m, ray_kinds, trajectory_m)``.
     :return: uint8 ``(height, width, 3)``.
     """
     rows, cols = prob.shape
@@ -193,20 +201,23 @@ def render_rgb(
     def to_px(x: float, y: float) -> tuple[float, float]:
         return ((x - origin_m[0]) / resolution_m * px, (rows - (y - origin_m[1]) / resolution_m) * px)
 
-    x, y, heading = pose
-    cx, cy = to_px(x, y)
     r_px = max(radius_m / resolution_m * px, 2.5)
-    path = None
-    if trajectory_m is not None and len(trajectory_m) > 1:
-        path = [to_px(float(a), float(b)) for a, b in trajectory_m]
+    robots = [(pose, ray_ends_m, ray_kinds, trajectory_m), *teammates]
+    paths = [
+        [to_px(float(a), float(b)) for a, b in trail] if trail is not None and len(trail) > 1 else None
+        for _, _, _, trail in robots
+    ]
 
     belief = panel(belief_rgb(prob, prior, free_threshold))
     draw = ImageDraw.Draw(belief)
-    if ray_ends_m is not None:
-        kinds = np.full(len(ray_ends_m), RETURN) if ray_kinds is None else np.asarray(ray_kinds)
+    for (x, y, _), ends_m, kinds_of, _ in robots:
+        if ends_m is None:
+            continue
+        cx, cy = to_px(x, y)
+        kinds = np.full(len(ends_m), RETURN) if kinds_of is None else np.asarray(kinds_of)
         for kind in (MAX_READING, RETURN, SPURIOUS):  # the rare spurious readings on top
             for k in np.flatnonzero(kinds == kind):
-                end = to_px(*ray_ends_m[k])
+                end = to_px(*ends_m[k])
                 if kind == MAX_READING:
                     _dotted(draw, (cx, cy), end, _RAY_RGB[kind])
                 else:
@@ -216,14 +227,21 @@ def render_rgb(
         panels.append((panel(np.where(truth[..., None], 0, 255).astype(np.uint8).repeat(3, axis=-1)), "ground truth"))
     for img, _ in panels:
         d = ImageDraw.Draw(img)
-        if path is not None:
-            d.line(path, fill=_PATH_RGB, width=2 if px >= 3 else 1, joint="curve")
-        _robot(d, cx, cy, heading, r_px, px)
+        for path in paths:
+            if path is not None:
+                d.line(path, fill=_PATH_RGB, width=2 if px >= 3 else 1, joint="curve")
+        for j, ((x, y, heading), *_) in enumerate(robots):
+            cx, cy = to_px(x, y)
+            _robot(d, cx, cy, heading, r_px, px)
+            if teammates:  # a team's robots by number, beside each, kept inside the panel
+                tx = min(max(cx + r_px + 1, 0.0), img.width - 8.0)
+                ty = min(max(cy - r_px - 10, 0.0), img.height - 12.0)
+                d.text((tx, ty), str(j), fill=_ROBOT_RGB, font=_font(), stroke_width=2, stroke_fill=(255, 255, 255))
 
     font = _font()
     header_h = HEADER_PX
     width = len(panels) * cols * px + (len(panels) - 1) * _GAP_PX
-    legend = _legend(width, caption, ray_ends_m is not None, path is not None)
+    legend = _legend(width, caption, ray_ends_m is not None, paths[0] is not None)
     frame = Image.new("RGB", (width, header_h + rows * px + legend.height), (255, 255, 255))
     dframe = ImageDraw.Draw(frame)
     for j, (img, title) in enumerate(panels):

@@ -9,6 +9,7 @@ and report the same numbers.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -20,18 +21,20 @@ from envs.core.step import INFO_COLUMNS, Workspace, info_table
 from envs.generators import GENERATORS
 from envs.loaders import MapFolder
 from envs.maps import GridMap, ReachableRegion, check_start, draw_start, reachable_region
-from envs.render import classify_rays, render_rgb
+from envs.render import RobotDrawing, classify_rays, render_rgb
 from envs.robot import Action, disk_fits
 from envs.sources import MapSources, window_of
-from ism import cast_ranges
+from ism import OccupancyGrid, cast_ranges
 from ism.batch import method_kernel_args
 
 __all__ = [
     "RESET_OPTIONS",
     "EpisodeSource",
     "decode_actions",
+    "frame_caption",
     "info_arrays",
     "observation_arrays",
+    "ray_drawing",
     "render_frame",
     "slot_info",
 ]
@@ -246,34 +249,27 @@ def slot_info(state: EpisodeState, work: Workspace, i: int) -> dict[str, Any]:
     return info
 
 
-def render_frame(state: EpisodeState, i: int, config: EnvConfig, trajectory: np.ndarray | None = None) -> np.ndarray:
+def render_frame(
+    state: EpisodeState,
+    i: int,
+    config: EnvConfig,
+    trajectory: np.ndarray | None = None,
+    teammates: Sequence[RobotDrawing] = (),
+) -> np.ndarray:
     """Slot ``i`` as an RGB frame (:func:`envs.render.render_rgb`): the belief, the robot and its
     heading, its ``trajectory`` (world ``(x, y)`` points, oldest first) when given, the last scan's
     rays drawn to their readings (returns, spurious readings and max readings apart), the truth
-    beside, a caption (map, step, coverage, region entropy) and a colour key."""
-    sim = config.sim
-    x, y, th = state.pose[i]
-    readings = state.readings_m[i]
+    beside, a caption (map, step, coverage, region entropy) and a colour key; a team's other
+    robots as ``teammates`` (:data:`envs.render.RobotDrawing`)."""
+    x, y, th = (float(v) for v in state.pose[i])
     grid_map = state.maps[i]
-    angles = sim.angles()
-    is_max = sim.is_max_reading(readings)
-    # The true first hits tell a return from a spurious reading; only a frame needs them, so they are cast here.
     belief = state.belief(i)
-    first_hit = cast_ranges(grid_map.occupied, belief, (x, y, th), angles, sim.z_max_m)
-    kinds = classify_rays(readings, first_hit, is_max, sim.sigma_m(np.minimum(first_hit, sim.z_max_m)))
-    r = np.where(is_max, sim.z_max_m, readings)
-    a = th + angles
-    ends = np.stack([x + r * np.cos(a), y + r * np.sin(a)], axis=1)
-    coverage = state.metrics[i, 4] / max(int(state.free_cells[i]), 1)
-    caption = (
-        f"map {grid_map.name!r}, step {int(state.steps[i])}, coverage {coverage:.2f}, "
-        f"region entropy {state.metrics[i, 0]:.0f} bits"
-    )
+    ends, kinds = ray_drawing(config, grid_map, belief, (x, y, th), state.readings_m[i])
     return render_rgb(
         belief.prob,
         belief.origin_m,
         belief.resolution_m,
-        (float(x), float(y), float(th)),
+        (x, y, th),
         config.robot_radius_m,
         ends,
         kinds,
@@ -282,5 +278,32 @@ def render_frame(state: EpisodeState, i: int, config: EnvConfig, trajectory: np.
         prior=config.prior,
         free_threshold=config.free_threshold,
         trajectory_m=trajectory,
-        caption=caption,
+        caption=frame_caption(state, i),
+        teammates=teammates,
     )
+
+
+def frame_caption(state: EpisodeState, i: int) -> str:
+    """The caption of slot ``i``'s frame: map, step, coverage and region entropy."""
+    coverage = state.metrics[i, 4] / max(int(state.free_cells[i]), 1)
+    return (
+        f"map {state.maps[i].name!r}, step {int(state.steps[i])}, coverage {coverage:.2f}, "
+        f"region entropy {state.metrics[i, 0]:.0f} bits"
+    )
+
+
+def ray_drawing(
+    config: EnvConfig, grid_map: GridMap, belief: OccupancyGrid, pose: tuple[float, float, float], readings: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The world end points of a scan's rays (at ``z_max`` for a max reading) and each ray's kind
+    (:func:`envs.render.classify_rays`), as a frame draws them."""
+    sim = config.sim
+    x, y, th = pose
+    angles = sim.angles()
+    is_max = sim.is_max_reading(readings)
+    # The true first hits tell a return from a spurious reading; only a frame needs them, so they are cast here.
+    first_hit = cast_ranges(grid_map.occupied, belief, (x, y, th), angles, sim.z_max_m)
+    kinds = classify_rays(readings, first_hit, is_max, sim.sigma_m(np.minimum(first_hit, sim.z_max_m)))
+    r = np.where(is_max, sim.z_max_m, readings)
+    a = th + angles
+    return np.stack([x + r * np.cos(a), y + r * np.sin(a)], axis=1), kinds

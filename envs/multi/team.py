@@ -90,16 +90,20 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from envs.config import EnvConfig
-from envs.core.episodes import RESET_OPTIONS, decode_actions
+from envs.core.episodes import RESET_OPTIONS, decode_actions, frame_caption, ray_drawing
 from envs.core.simulator import Simulator, SlotView, run_step
 from envs.core.step import SCAN_ONLY
 from envs.maps import GridMap, MapFrame, ReachableRegion, cell_of, check_start
+from envs.render import HumanViewer, render_rgb
 from envs.robot import MAX_CHORD_RAD, disk_fits, move_kernel
 from ism import OccupancyGrid, update_scan
 from ism._checks import check_finite_scalar, check_positive_int
 from ism.scratch import SCRATCH_ORDER
 
 __all__ = ["TEAM_OPTIONS", "TEAM_REWARDS", "TeamEnv"]
+
+#: Frames per second of ``render_mode="human"``, the single env's.
+RENDER_FPS = 10
 
 #: The ``reward`` settings: the team's entropy removed for every robot, or each robot's own.
 TEAM_REWARDS = ("team", "individual")
@@ -117,11 +121,16 @@ class TeamEnv(ParallelEnv):
     :param comm_range_m: None (default): one shared map. A range in metres (``math.inf`` allowed):
         each robot observes its own map instead, holding its own scans and those of the teammates
         it has been within this range of (the module's docstring).
-    :param render_mode: None (frames of a team are not drawn yet).
+    :param render_mode: None, ``"rgb_array"`` or ``"human"`` (:meth:`render`).
     :param config: an :class:`envs.EnvConfig` or a dict of its fields; keyword arguments override it.
     """
 
-    metadata = {"name": "exactmap_team_v0", "render_modes": [], "is_parallelizable": True}
+    metadata: dict[str, Any] = {
+        "name": "exactmap_team_v0",
+        "render_modes": ["human", "rgb_array"],
+        "is_parallelizable": True,
+        "render_fps": RENDER_FPS,
+    }
 
     def __init__(
         self,
@@ -142,11 +151,14 @@ class TeamEnv(ParallelEnv):
                 comm_range_m = check_finite_scalar(comm_range_m, "comm_range_m", nonnegative=True)
         #: None: one shared map; else each robot's own map, shared with teammates within this range.
         self.comm_range_m = comm_range_m
-        if render_mode is not None:
-            raise ValueError(f"render_mode must be None (a team's frames are not drawn yet), got {render_mode!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.reward = reward
         self.render_mode = render_mode
         self.sim = sim = Simulator(EnvConfig.from_kwargs(config, **settings), 1)
+        #: Each robot's path this episode, world ``(x, y)`` oldest first; kept with a render mode.
+        self.trails: list[list[tuple[float, float]]] = [[] for _ in range(n_robots)]
+        self._viewer: HumanViewer | None = None
         self.possible_agents = [f"robot_{r}" for r in range(k)]
         self.agents: list[str] = []
         single_obs, self._action_space = sim.episodes.spaces()
@@ -234,6 +246,9 @@ class TeamEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         if self.comm_range_m is not None:
             self._start_own_maps()
+        self.trails = [[(float(x), float(y))] if self.render_mode else [] for x, y, _ in self.poses]
+        if self.render_mode == "human":
+            self.render()
         return self._observations(), self._infos()
 
     def step(self, actions: dict) -> tuple[dict, dict, dict, dict, dict]:
@@ -275,6 +290,11 @@ class TeamEnv(ParallelEnv):
             self._reward[:] = cfg.reward_scale * self._removed.sum() - penalty
         else:
             self._reward[:] = cfg.reward_scale * self._removed - penalty
+        if self.render_mode is not None:
+            for r, (x, y, _) in enumerate(self.poses):
+                self.trails[r].append((float(x), float(y)))
+            if self.render_mode == "human":
+                self.render()
         obs, infos = self._observations(), self._infos()
         agents = self.agents
         rewards = {a: float(self._reward[self._index(a)]) for a in agents}
@@ -284,12 +304,50 @@ class TeamEnv(ParallelEnv):
             self.agents = []
         return obs, rewards, terms, truncs, infos
 
-    def render(self) -> None:
-        """Frames of a team are not drawn yet: the env has no render mode."""
+    def render(self) -> np.ndarray | None:
+        """``"rgb_array"``: an RGB frame of the shared belief with every robot, its path and its last
+        scan's rays, the truth beside; ``"human"``: the same in a window."""
+        if self.render_mode is None:
+            gym.logger.warn("render() was called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if not self._started:
+            raise RuntimeError("call reset() before render()")
+        cfg, st = self.sim.config, self.sim.state
+        belief, grid_map = self.sim.belief(0), st.maps[0]
+        robots = []
+        for r in range(self.n_robots):
+            x, y, th = (float(v) for v in self.poses[r])
+            ends, kinds = ray_drawing(cfg, grid_map, belief, (x, y, th), self.robot_readings_m[r])
+            robots.append(((x, y, th), ends, kinds, np.asarray(self.trails[r])))
+        pose, ends, kinds, trail = robots[0]
+        frame = render_rgb(
+            belief.prob,
+            belief.origin_m,
+            belief.resolution_m,
+            pose,
+            cfg.robot_radius_m,
+            ends,
+            kinds,
+            grid_map.occupied if cfg.render_truth else None,
+            cfg.render_cell_px,
+            prior=cfg.prior,
+            free_threshold=cfg.free_threshold,
+            trajectory_m=trail,
+            caption=f"{self.n_robots} robots, {frame_caption(st, 0)}, overlap {self.overlap:.2f}",
+            teammates=robots[1:],
+        )
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._viewer is None:
+            self._viewer = HumanViewer("exactmap team")
+        self._viewer.show(frame, RENDER_FPS)
         return None
 
     def close(self) -> None:
-        """Nothing to release."""
+        """Close the human-mode window, if any."""
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
 
     def state(self) -> np.ndarray:
         """The shared belief, float32 ``(1, rows, cols)`` (PettingZoo's global state)."""

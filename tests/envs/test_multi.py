@@ -15,6 +15,7 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 import envs  # noqa: F401
 from envs import GridMap
 from envs.multi import TeamEgocentricCrop, TeamEnv, env, parallel_env
+from envs.render import HEADER_PX, default_cell_px
 from ism import OccupancyGrid, update_scan
 
 SMALL = {"max_steps": 60}
@@ -341,3 +342,28 @@ def test_each_robot_gets_its_own_crop_and_trail_and_the_wrapped_env_passes_the_a
         TeamEgocentricCrop(gym.make("exactmap/Explore-v0"))
     with pytest.warns(UserWarning, match="unknown reset option"):
         parallel_api_test(TeamEgocentricCrop(parallel_env(2, **SMALL), size=36), num_cycles=40)
+
+
+def test_a_team_frame_draws_every_robot_on_the_shared_belief():
+    single = gym.make("exactmap/Explore-v0", render_mode="rgb_array").unwrapped
+    alone = parallel_env(1, render_mode="rgb_array")
+    with pytest.raises(RuntimeError, match="reset"):
+        alone.render()
+    single.reset(seed=2)
+    alone.reset(seed=2)
+    for _ in range(5):
+        single.step(0)
+        alone.step({"robot_0": 0})
+    frame, mine = single.render(), alone.render()
+    # One robot: the single env's panels, pixel for pixel; only the caption below them differs.
+    panels = HEADER_PX + single.map_shape[0] * default_cell_px(single.map_shape)
+    assert frame.shape == mine.shape
+    np.testing.assert_array_equal(frame[:panels], mine[:panels])
+    team = parallel_env(3, render_mode="rgb_array")
+    team.reset(seed=2)
+    team.step({a: 0 for a in team.agents})
+    three = team.render()
+    assert three.shape == frame.shape and three.dtype == np.uint8
+    assert len(team.trails[2]) == 2
+    with pytest.raises(ValueError, match="render_mode"):
+        parallel_env(2, render_mode="video")
