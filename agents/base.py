@@ -22,7 +22,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.unwrapped import base_env
+from envs.unwrapped import RobotSeat, base_env, planning_env
 
 __all__ = ["Agent", "FunctionAgent", "RandomAgent", "base_env"]
 
@@ -30,14 +30,15 @@ __all__ = ["Agent", "FunctionAgent", "RandomAgent", "base_env"]
 class Agent(ABC):
     """An exploration policy on :class:`envs.ActiveMappingEnv`'s ``Dict`` observation.
 
-    :param env: the env (or a wrapper of it) the agent will act in.
+    :param env: the env (or a wrapper of it) the agent will act in, or one robot of a team
+        (:meth:`envs.multi.TeamEnv.seat`), on whose observation it then acts.
     """
 
     #: Short name for tables and plots.
     name: str = "agent"
 
-    def __init__(self, env: gym.Env) -> None:
-        self.env = base_env(env)
+    def __init__(self, env: gym.Env | RobotSeat) -> None:
+        self.env = planning_env(env)
         self.action_space = self.env.action_space
         self.rng = np.random.default_rng()
 

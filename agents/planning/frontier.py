@@ -26,6 +26,7 @@ from agents.planning.planner import PlanningAgent
 from envs.navigation.driver import Belief, Goal
 from envs.navigation.frontiers import FrontierRegions, frontier_cells, frontier_regions, frontier_targets
 from envs.navigation.gridplan import PlanOptions
+from envs.unwrapped import RobotSeat
 from ism._checks import check_finite_scalar
 
 __all__ = ["FrontierAgent"]
@@ -43,7 +44,7 @@ class FrontierAgent(PlanningAgent):
 
     def __init__(
         self,
-        env: gym.Env,
+        env: gym.Env | RobotSeat,
         distance_weight: float = 1.0,
         size_weight: float = 0.0,
         options: PlanOptions | None = None,
@@ -63,11 +64,17 @@ class FrontierAgent(PlanningAgent):
     def _reach_cells(self) -> float:
         return self.options.target_reach_m / self.resolution_m
 
-    def choose_goal(self, belief: Belief, allowed: np.ndarray) -> Goal | None:
+    def target_costs(self, belief: Belief, allowed: np.ndarray) -> tuple[np.ndarray, np.ndarray, FrontierRegions]:
+        """Each frontier region's goal cell ``(k, 2)`` and cost (module docstring; inf where none is
+        reachable), and the regions (also left in :attr:`regions`)."""
         self.regions = regions = frontier_regions(belief, self.options.min_frontier_cells)
         cells, dist = frontier_targets(belief, regions, allowed, self._reach_cells())
         cost = self.distance_weight * dist - self.size_weight * regions.sizes * self.resolution_m
         cost[~np.isfinite(dist)] = np.inf
+        return cells, cost, regions
+
+    def choose_goal(self, belief: Belief, allowed: np.ndarray) -> Goal | None:
+        cells, cost, regions = self.target_costs(belief, allowed)
         if cost.size == 0 or not np.isfinite(cost.min()):
             return None
         i = int(np.argmin(cost))

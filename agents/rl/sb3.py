@@ -266,7 +266,7 @@ class SB3Agent(Agent):
         self.model = model
         self.name = name
         self.deterministic = bool(deterministic)
-        self.crop = EgocentricCrop(self.env, **(CROP_KWARGS if crop_kwargs is None else crop_kwargs))
+        self.crop = EgocentricCrop(base_env(self.env), **(CROP_KWARGS if crop_kwargs is None else crop_kwargs))
         if self.crop.observation_space.shape != model.observation_space.shape:
             raise ValueError(
                 f"the model expects observations of shape {model.observation_space.shape}, the crop gives "
@@ -302,7 +302,7 @@ class SB3Agent(Agent):
 
     def act(self, obs: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> Any:
         image = self.crop.observation(obs)
-        if self.guard and believed_blocked(self.env, obs):
+        if self.guard and believed_blocked(base_env(self.env), obs):
             self.guarded += 1
             return self._act_without_forward(image)
         if self.deterministic or not isinstance(self.model, PPO):

@@ -36,6 +36,7 @@ from agents.base import Agent
 from agents.rl.modelfiles import SHIPPED_VIEWS_DIR, moved_modules, verify_model_dir
 from agents.rl.sb3 import TinyCNN, one_thread
 from envs.navigation.candidates import FEATURES, VIEW_DEFAULTS, ViewDriver
+from envs.unwrapped import base_env
 from ism._checks import check_positive_int
 
 __all__ = [
@@ -238,7 +239,7 @@ class ViewAgent(Agent):
         self.name = name
         self.deterministic = bool(deterministic)
         self.decision_times_s: list[float] = []
-        self.driver = ViewDriver(self.env, **driver_settings(view_settings))
+        self.driver = ViewDriver(base_env(self.env), **driver_settings(view_settings))
         for key, space in self.driver.observation_space.spaces.items():
             theirs = (
                 model.observation_space.spaces.get(key) if isinstance(model.observation_space, spaces.Dict) else None

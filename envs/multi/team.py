@@ -58,8 +58,9 @@ robot, each inside the map and clear of walls, no two overlapping, all reachable
 
 **Info** per robot: the single env's keys for the team (``coverage``, ``entropy_bits``,
 ``region_entropy_bits``, ``entropy_removed_bits`` of the whole step, ``collisions`` and
-``path_length_m`` summed over the robots, ``steps`` the team's, ...), and the robot's own
-``robot_collided``, ``robot_collisions``, ``robot_path_length_m``, ``robot_entropy_removed_bits``;
+``path_length_m`` summed over the robots, ``steps`` the team's, ...) but ``collided``, the
+robot's own, with ``blocked_by_teammate`` (its move was stopped by a teammate, not a wall), and
+the robot's ``robot_collisions``, ``robot_path_length_m``, ``robot_entropy_removed_bits``;
 and the team's ``overlap``: of the region's cells some robot's scan has updated, the fraction
 that more than one robot's scans have (Explore-Bench's overlap ratio).
 
@@ -93,9 +94,10 @@ from envs.config import EnvConfig
 from envs.core.episodes import RESET_OPTIONS, decode_actions, frame_caption, ray_drawing
 from envs.core.simulator import Simulator, SlotView, run_step
 from envs.core.step import SCAN_ONLY
-from envs.maps import GridMap, MapFrame, ReachableRegion, cell_of, check_start
+from envs.maps import GridMap, MapFrame, ReachableRegion, check_start
 from envs.render import HumanViewer, render_rgb
 from envs.robot import MAX_CHORD_RAD, disk_fits, move_kernel
+from envs.unwrapped import RobotSeat
 from ism import OccupancyGrid, update_scan
 from ism._checks import check_finite_scalar, check_positive_int
 from ism.scratch import SCRATCH_ORDER
@@ -180,6 +182,7 @@ class TeamEnv(ParallelEnv):
         self.robot_collisions = np.zeros(k, dtype=np.int64)
         self.robot_path_length_m = np.zeros(k)
         self._collided = np.zeros(k, dtype=np.bool_)
+        self._blocked = np.zeros(k, dtype=np.bool_)
         self._removed = np.zeros(k)
         self._reward = np.zeros(k)
         #: Float64 ``(k, rays)``: each robot's last scan's readings as sampled (a max reading is ``z_max``).
@@ -233,6 +236,7 @@ class TeamEnv(ParallelEnv):
         self.robot_path_length_m[:] = 0.0
         self.observed_by[:] = False
         self._collided[:] = False
+        self._blocked[:] = False
         self._removed[0] = self.sim.work.removed[0]
         self._mark(0)
         scan_only = np.full(1, SCAN_ONLY, dtype=np.int64)
@@ -278,6 +282,7 @@ class TeamEnv(ParallelEnv):
             self.robot_collisions[r] = st.collisions[0] + blocked
             self.robot_path_length_m[r] = st.path_length_m[0]
             self._collided[r] = bool(w.collided[0]) or blocked
+            self._blocked[r] = blocked
             self._removed[r] = w.removed[0]
             self._mark(r)
         st.pose[0] = self.poses[0]
@@ -353,6 +358,12 @@ class TeamEnv(ParallelEnv):
         """The shared belief, float32 ``(1, rows, cols)`` (PettingZoo's global state)."""
         return self.sim.observation(0)["map"]
 
+    def seat(self, agent: str) -> RobotSeat:
+        """Robot ``agent`` as a planner sees it (:class:`envs.unwrapped.RobotSeat`): a planner
+        made on it (``FrontierAgent(team.seat("robot_1"))``) acts on that robot's observation."""
+        r = self._index(agent, self.possible_agents)
+        return RobotSeat(self.sim, self.action_space(agent), lambda: self.frame, r)
+
     # ------------------------------------------------------------ the episode
     @property
     def grid(self) -> Any:
@@ -422,8 +433,12 @@ class TeamEnv(ParallelEnv):
                         f"options['start_poses'][{r}] {tuple(place)} puts robot {r} (radius {radius} m) "
                         f"into an obstacle or outside map {grid_map.name!r}"
                     )
-                row, col = cell_of(grid_map, x, y)
-                if not reached[row, col]:
+                # The lattice point nearest the start (half a cell apart): a narrow corridor may fit
+                # the robot only between cell centres.
+                half = 0.5 * grid_map.resolution_m
+                li = min(max(round((y - grid_map.origin_m[1]) / half), 0), region.lattice.shape[0] - 1)
+                lj = min(max(round((x - grid_map.origin_m[0]) / half), 0), region.lattice.shape[1] - 1)
+                if not region.lattice[li, lj]:
                     raise ValueError(
                         f"options['start_poses'][{r}] {tuple(place)} cannot be reached from robot 0's start "
                         f"{tuple(poses[0, :2])}"
@@ -589,14 +604,14 @@ class TeamEnv(ParallelEnv):
         st.path_length_m[0] = self.robot_path_length_m.sum()
         team = self.sim.info(0)
         team["entropy_removed_bits"] = float(self._removed.sum())
-        team["collided"] = bool(self._collided.any())
         team["overlap"] = self.overlap
         out = {}
         for agent in self.agents or self.possible_agents:
             r = self._index(agent, self.possible_agents)
             out[agent] = {
                 **team,
-                "robot_collided": bool(self._collided[r]),
+                "collided": bool(self._collided[r]),
+                "blocked_by_teammate": bool(self._blocked[r]),
                 "robot_collisions": int(self.robot_collisions[r]),
                 "robot_path_length_m": float(self.robot_path_length_m[r]),
                 "robot_entropy_removed_bits": float(self._removed[r]),

@@ -23,6 +23,7 @@ from PIL import Image
 from envs.navigation.driver import Belief, Goal
 from envs.navigation.gridplan import PlanOptions
 from envs.navigation.infogain import InfoGainNavigator
+from envs.unwrapped import base_env
 from envs.wrappers import EgocentricCrop
 from ism._checks import check_positive_int
 
@@ -140,7 +141,9 @@ class ViewDriver(InfoGainNavigator):
         self.overview_size = check_positive_int(overview_size, "overview_size")
         if self.overview_size < 8:
             raise ValueError(f"overview_size must be at least 8, got {overview_size}")
-        self.crop = EgocentricCrop(self.env, size=check_positive_int(crop_size, "crop_size"), rotate=True, trail=False)
+        self.crop = EgocentricCrop(
+            base_env(self.env), size=check_positive_int(crop_size, "crop_size"), rotate=True, trail=False
+        )
         cfg = self.env.config
         turn = cfg.turn_rad if not cfg.continuous else cfg.omega_max_radps * cfg.dt_s
         #: Low-level steps of the spin: one full turn.

@@ -42,7 +42,7 @@ from envs.navigation.body import BodyMemory
 from envs.navigation.gridplan import PlanOptions, dijkstra, extract_path, passable_cells
 from envs.navigation.livelock import ProgressMonitor, belief_entropy_bits
 from envs.robot import Action, capsule_hits, move
-from envs.unwrapped import base_env
+from envs.unwrapped import RobotSeat, planning_env
 
 __all__ = ["Belief", "Goal", "Navigator"]
 
@@ -101,8 +101,8 @@ class Navigator(ABC):
     :param options: planning settings; defaults documented in :class:`envs.navigation.gridplan.PlanOptions`.
     """
 
-    def __init__(self, env: gym.Env, options: PlanOptions | None = None) -> None:
-        self.env = base_env(env)
+    def __init__(self, env: gym.Env | RobotSeat, options: PlanOptions | None = None) -> None:
+        self.env = planning_env(env)
         self.action_space = self.env.action_space
         self.rng = np.random.default_rng()
         if options is None:
@@ -255,8 +255,28 @@ class Navigator(ABC):
         unknown = ~occupied & ~free
         blocking = occupied & ~self.visited
         passable = passable_cells(blocking, free, res, self.origin_m, self.radius_m + self.options.clearance_m)
+        if "teammates" in obs:  # a team's robot (envs.multi): keep a body and the clearance from teammates
+            passable = self._clear_of_teammates(passable, obs, cell)
         dist, parent = dijkstra(passable, cell)
         return Belief(prob, free, occupied, unknown, passable, dist * res, parent, cell, pose, blocking)
+
+    def _clear_of_teammates(
+        self, passable: np.ndarray, obs: dict[str, np.ndarray], cell: tuple[int, int]
+    ) -> np.ndarray:
+        """``passable`` without the cells within two radii and the clearance of a teammate the
+        robot knows where it is (``obs["teammates"]``, ``obs["teammates_known"]``), for this plan
+        alone: a teammate moves on, so nothing of it is remembered. The robot's own cell stays as
+        it was, so that a robot beside a teammate can still back away."""
+        teammates = np.asarray(obs["teammates"])
+        known = np.asarray(obs.get("teammates_known", np.ones(len(teammates))))
+        reach = 2.0 * self.radius_m + self.options.clearance_m
+        own = passable[cell]
+        out = passable.copy()
+        for (x, y, *_), seen in zip(teammates, known, strict=True):
+            if seen > 0:
+                out &= ~self.disk_cells(float(x), float(y), reach)
+        out[cell] = own
+        return out
 
     def _note_bump(self, obs: dict[str, np.ndarray]) -> None:
         """The last move hit something the belief does not show (e.g. in a camera's blind zone):

@@ -30,6 +30,7 @@ import numpy as np
 from envs.navigation.driver import Belief, Goal, Navigator
 from envs.navigation.frontiers import frontier_regions, frontier_targets
 from envs.navigation.gridplan import PlanOptions
+from envs.unwrapped import RobotSeat
 from ism import OccupancyGrid
 from ism._checks import check_finite_scalar, check_fraction, check_positive_int
 from ism.gain import GAIN_METHODS, scan_gains
@@ -57,7 +58,7 @@ class InfoGainNavigator(Navigator):
 
     def __init__(
         self,
-        env: gym.Env,
+        env: gym.Env | RobotSeat,
         n_candidates: int = 100,
         cost_per_m: float = 0.25,
         method: str = "banded",

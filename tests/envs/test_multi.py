@@ -106,7 +106,7 @@ def test_robots_never_overlap_and_the_team_sums_its_robots():
         removed = sum(infos[a]["robot_entropy_removed_bits"] for a in infos)
         assert math.isclose(info["entropy_removed_bits"], removed, rel_tol=1e-12, abs_tol=1e-12)
         for agent, reward in rewards.items():
-            penalty = team.sim.config.collision_penalty * infos[agent]["robot_collided"]
+            penalty = team.sim.config.collision_penalty * infos[agent]["collided"]
             assert math.isclose(reward, team.sim.config.reward_scale * removed - penalty, abs_tol=1e-12)
     assert 0.0 < info["overlap"] < 1.0
     assert info["steps"] == 300
@@ -120,7 +120,7 @@ def test_individual_rewards_are_each_robots_own_scan():
     cfg = team.sim.config
     for agent in team.agents:
         own = infos[agent]
-        expected = cfg.reward_scale * own["robot_entropy_removed_bits"] - cfg.collision_penalty * own["robot_collided"]
+        expected = cfg.reward_scale * own["robot_entropy_removed_bits"] - cfg.collision_penalty * own["collided"]
         assert rewards[agent] == pytest.approx(expected, abs=1e-15)
     assert rewards["robot_0"] != rewards["robot_1"]
 
@@ -137,15 +137,16 @@ def test_a_robot_blocked_by_a_teammate_stays_and_counts_a_collision():
     team.reset(seed=0, options={"map": corridor, "start_poses": starts})
     _, _, _, _, infos = team.step({"robot_0": 0, "robot_1": 1})  # 0 forward, 1 turns
     assert tuple(team.poses[0]) == starts[0]  # stayed, heading too
-    assert infos["robot_0"]["robot_collided"] and infos["robot_0"]["robot_collisions"] == 1
-    assert not infos["robot_1"]["robot_collided"] and team.poses[1, 2] != math.pi
+    assert infos["robot_0"]["collided"] and infos["robot_0"]["blocked_by_teammate"]
+    assert infos["robot_0"]["robot_collisions"] == 1
+    assert not infos["robot_1"]["collided"] and team.poses[1, 2] != math.pi
     assert team.robot_path_length_m[0] == 0.0
     # Once robot 1 has turned round (six turns of 30 degrees) and driven off, robot 0's step is free.
     for turn in (1, 2, 1, 2, 1):
         team.step({"robot_0": turn, "robot_1": 1})
     team.step({"robot_0": 2, "robot_1": 0})
     _, _, _, _, infos = team.step({"robot_0": 0, "robot_1": 0})
-    assert not infos["robot_0"]["robot_collided"] and team.robot_path_length_m[0] == pytest.approx(step)
+    assert not infos["robot_0"]["collided"] and team.robot_path_length_m[0] == pytest.approx(step)
 
 
 def test_drawn_starts_are_distinct_reachable_and_a_body_apart():
