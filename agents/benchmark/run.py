@@ -19,6 +19,7 @@ from agents.benchmark.ppo import ppo_key, time_ppo, time_ppo_fresh
 from agents.benchmark.scans import scan_case, time_scan
 from agents.benchmark.startup import startup_table, time_startup
 from agents.benchmark.steps import ENV_IDS, profile_batch, time_canvas, time_env, time_vector
+from agents.benchmark.teams import TEAM_SIZES, team_figures, time_team
 from agents.rl.training import default_torch_threads, update_torch_threads
 from ism.files import write_text_atomic
 from ism.paper1d import PAPER_1D, time_1d
@@ -72,6 +73,13 @@ def run(quick: bool, parallel: bool = True) -> dict:
     results["numba_threads"] = numba.get_num_threads()
     results["numba_threading_layer"] = numba.threading_layer()
     print(f"  vector env, 32 slots        {vec['env_steps_per_s']:>8.0f} env-steps/s", file=sys.stderr)
+    for k in TEAM_SIZES:
+        results[f"multi_steps_per_s_k{k}"] = time_team(k, 50 if quick else 500, passes if quick else 3)
+        print(
+            f"  team of {k} robot(s)            {results[f'multi_steps_per_s_k{k}']:>8.0f} team steps/s",
+            file=sys.stderr,
+        )
+    results.update(team_figures(results))
     canvas = time_canvas(32, 20 if quick else 200, passes if quick else 3)
     results["canvas"] = canvas
     results["batch_profile"] = profile_batch(32, 3 if quick else 15)
@@ -200,6 +208,13 @@ def table(results: dict) -> str:
         f"in the step kernel ({results['canvas']['canvas']['kernel_env_steps_per_s']:.0f} against "
         f"{results['canvas']['alone']['kernel_env_steps_per_s']:.0f} env-steps/s) and "
         f"{results['canvas_step_over_alone_32']:.2f}x in a whole step, which copies the canvas-sized observation",
+        "",
+        "Teams on one shared map (envs.multi.parallel_env, Explore-v0's settings, random actions): "
+        + ", ".join(
+            f"{k} robot(s) {results[f'multi_steps_per_s_k{k}']:.0f} team steps/s"
+            + ("" if k == 1 else f" ({results[f'multi_k{k}_over_k1']:.2f}x one robot's)")
+            for k in TEAM_SIZES
+        ),
         "",
         "| stage of a batched step (32 slots) | us per env-step |",
         "|---|---:|",

@@ -189,6 +189,9 @@ class TeamEnv(ParallelEnv):
         self.robot_readings_m = np.full((k, sim.angles_rad.size), np.nan)
         #: Bool ``(k, cells)``: the cells each robot's scans have updated this episode.
         self.observed_by = np.zeros((k, cells), dtype=np.bool_)
+        self._seen_count = np.zeros(cells, dtype=np.int64)  # robots whose scans have updated each cell
+        self._region_seen = (0, 0)  # region cells seen by one robot or more, and by two or more
+        self._touched = np.zeros((1, 0), dtype=np.int64)
         self._zero = np.zeros(1)
         self._started = False
         #: With ``comm_range_m``: each robot's own belief (:class:`ism.OccupancyGrid`), else empty.
@@ -235,6 +238,9 @@ class TeamEnv(ParallelEnv):
         self.robot_collisions[:] = 0
         self.robot_path_length_m[:] = 0.0
         self.observed_by[:] = False
+        self._seen_count[:] = 0
+        self._region_seen = (0, 0)
+        self._touched = dict(zip(SCRATCH_ORDER, self.sim.grids.scratch(self.sim.config.ism), strict=True))["touched"]
         self._collided[:] = False
         self._blocked[:] = False
         self._removed[0] = self.sim.work.removed[0]
@@ -385,10 +391,8 @@ class TeamEnv(ParallelEnv):
     @property
     def overlap(self) -> float:
         """Of the region's cells some robot's scan has updated, the fraction more than one robot's have."""
-        region = self.sim.state.region[0]
-        seen = self.observed_by[:, region].sum(axis=0)
-        observed = np.count_nonzero(seen)
-        return float(np.count_nonzero(seen > 1) / observed) if observed else 0.0
+        observed, shared = self._region_seen
+        return shared / observed if observed else 0.0
 
     # ------------------------------------------------------------ internals
     def _index(self, agent: Any, agents: list[str] | None = None) -> int:
@@ -535,8 +539,15 @@ class TeamEnv(ParallelEnv):
         if self.comm_range_m is not None:
             x, y, th = (float(v) for v in self.poses[r])
             self.scan_logs[r].append(((x, y, th), self.robot_readings_m[r].copy()))
-        touched = dict(zip(SCRATCH_ORDER, self.sim.grids.scratch(self.sim.config.ism), strict=True))["touched"]
-        self.observed_by[r, touched[0, : int(self.sim.work.counts[0])]] = True
+        cells = self._touched[0, : int(self.sim.work.counts[0])]
+        new = cells[~self.observed_by[r, cells]]  # the cells this robot sees for the first time
+        self.observed_by[r, new] = True
+        # The overlap's counts, kept as the cells come in: a step costs what its scans touched.
+        self._seen_count[new] += 1
+        in_region = self.sim.state.region[0, new]
+        counts = self._seen_count[new][in_region]
+        observed, shared = self._region_seen
+        self._region_seen = (observed + int(np.count_nonzero(counts == 1)), shared + int(np.count_nonzero(counts == 2)))
 
     def _decode_all(self, actions: Any) -> list[tuple[float, float]]:
         """Every live robot's ``(distance_m, turn_rad)``, in robot order; refused whole."""

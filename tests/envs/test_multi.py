@@ -368,3 +368,17 @@ def test_a_team_frame_draws_every_robot_on_the_shared_belief():
     assert len(team.trails[2]) == 2
     with pytest.raises(ValueError, match="render_mode"):
         parallel_env(2, render_mode="video")
+
+
+def test_the_overlap_is_the_fraction_of_observed_region_cells_more_than_one_robot_saw():
+    team = parallel_env(3, max_steps=120)
+    team.reset(seed=7)
+    rng = np.random.default_rng(1)
+    overlaps = []
+    while team.agents:
+        _, _, _, _, infos = team.step(random_actions(team, rng))
+        seen = team.observed_by[:, team.sim.state.region[0]].sum(axis=0)  # brute force, every step
+        expected = np.count_nonzero(seen > 1) / np.count_nonzero(seen)
+        assert infos["robot_2"]["overlap"] == pytest.approx(expected, abs=1e-15)
+        overlaps.append(expected)
+    assert 0.0 < overlaps[-1] < 1.0

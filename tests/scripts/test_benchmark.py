@@ -15,6 +15,7 @@ from agents.benchmark.planning import planning_figures
 from agents.benchmark.ppo import ppo_key
 from agents.benchmark.run import env_figures, ppo_figures, scan_figures, scan_row
 from agents.benchmark.steps import ENV_IDS
+from agents.benchmark.teams import TEAM_SIZES, team_figures
 from agents.rl.training import default_torch_threads, update_torch_threads
 from ism import METHODS
 
@@ -91,6 +92,15 @@ def test_the_env_part_reports_every_figure(quick):
     assert set(data["canvas"]) == {"alone", "canvas"}
     assert {k: data[k] for k in env_figures(data)} == env_figures(data)  # the derived figures are in the report
     assert data["numba_threads"] >= 1 and isinstance(data["numba_threading_layer"], str)
+
+
+def test_the_team_figures_are_there_and_derive_from_the_team_rates(quick):
+    data, table = quick
+    assert all(data[f"multi_steps_per_s_k{k}"] > 0 for k in TEAM_SIZES)
+    assert {k: data[k] for k in team_figures(data)} == team_figures(data)
+    assert "Teams on one shared map" in table
+    measured = {"multi_steps_per_s_k1": 2000.0, "multi_steps_per_s_k2": 1000.0, "multi_steps_per_s_k4": 400.0}
+    assert team_figures(measured) == {"multi_k2_over_k1": 0.5, "multi_k4_over_k1": 0.2}
 
 
 def test_the_env_figures_derive_from_the_measured_ones():
