@@ -138,3 +138,19 @@ def test_team_planners_refuse_what_they_cannot_use():
         make_team_planner("frontier", gym.make("exactmap/Explore-v0"))
     with pytest.raises(TypeError, match="ActiveMappingEnv"):  # what the learned agents build on
         base_env(parallel_env(2).seat("robot_0"))
+
+
+@pytest.mark.parametrize("name", sorted(TEAM_PLANNERS))
+def test_two_robots_facing_each_other_in_a_one_body_corridor_do_not_deadlock(name):
+    # Rooms at both ends of a corridor 0.6 m wide (a body is 0.3 m, so they cannot pass), a
+    # short sensor so that the rooms must be driven into; each robot faces the other.
+    corridor = GridMap(TWO_ROOMS, 0.1, name="two rooms")
+    for starts in ([(2.6, 1.7, 0.0), (3.4, 1.7, math.pi)], [(3.4, 1.7, math.pi), (2.6, 1.7, 0.0)]):
+        team = parallel_env(2, max_steps=400, sensor={"preset": "lidar", "max_range_m": 1.5})
+        planner = make_team_planner(name, team)
+        obs, infos = team.reset(seed=0, options={"map": corridor, "start_poses": starts})
+        planner.reset(seed=0)
+        while team.agents:
+            obs, _, terminated, _, infos = team.step(planner.act(obs, infos))
+        assert terminated["robot_0"]  # the coverage goal, well inside the budget
+        assert infos["robot_0"]["steps"] < 100 and infos["robot_0"]["collisions"] == 0
