@@ -28,7 +28,7 @@ import numpy as np
 from agents.base import Agent
 from envs.unwrapped import base_env
 
-__all__ = ["COLUMNS", "EpisodeResult", "run_episode"]
+__all__ = ["COLUMNS", "Curves", "EpisodeResult", "measure_episode", "run_episode"]
 
 COLUMNS = [
     "agent",
@@ -96,6 +96,32 @@ def run_episode(
         if terminated or truncated:
             break
     wall = time.perf_counter() - t_start
+    rgb = render and getattr(env, "render_mode", None) == "rgb_array"
+    frame = cast(np.ndarray, env.render()) if rgb else None
+    row, trace = measure_episode(Curves(entropy, coverage, path, prior_h), info, budget, bool(terminated), wall, think)
+    row = {"agent": agent.name, "env_id": env_id, "map_name": info["map_name"], "episode": episode, "seed": seed, **row}
+    trace["xy_m"] = np.asarray(xy, dtype=np.float32)
+    return EpisodeResult(row, trace, frame)
+
+
+@dataclass
+class Curves:
+    """What an episode's measures are computed from: the region's entropy, the coverage and the
+    path length after the reset and after every step, and the region's prior entropy."""
+
+    entropy: list[float]
+    coverage: list[float]
+    path: list[float]
+    prior_entropy_bits: float
+
+
+def measure_episode(
+    curves: Curves, info: dict[str, Any], budget: int, terminated: bool, wall_s: float, think_s: float
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The measured columns of an episode's row (:data:`COLUMNS` from ``steps`` on) and its curves,
+    from its ``curves`` and last ``info`` (the module's docstring): a single robot's episode and a
+    team's (:mod:`agents.team_rollout`) are measured alike."""
+    entropy, coverage, path, prior_h = curves.entropy, curves.coverage, curves.path, curves.prior_entropy_bits
     steps = info["steps"]
     if not terminated:
         budget = steps  # truncated: by the env at max_steps, or earlier by an outer TimeLimit
@@ -103,16 +129,9 @@ def run_episode(
     auc = float(np.trapezoid(np.asarray(held, dtype=np.float64)) / (budget * prior_h)) if prior_h > 0 else 0.0
     cov = np.asarray(coverage)
     hit = np.flatnonzero(cov >= 0.9)
-    rgb = render and getattr(env, "render_mode", None) == "rgb_array"
-    frame = cast(np.ndarray, env.render()) if rgb else None
     row = {
-        "agent": agent.name,
-        "env_id": env_id,
-        "map_name": info["map_name"],
-        "episode": episode,
-        "seed": seed,
         "steps": steps,
-        "terminated": bool(terminated),
+        "terminated": terminated,
         "final_entropy_bits": float(info["region_entropy_bits"]),
         "entropy_auc": auc,
         "coverage": float(info["coverage"]),
@@ -122,14 +141,13 @@ def run_episode(
         "brier": float(info["brier"]),
         "log_loss_bits": float(info["log_loss_bits"]),
         "collisions": int(info["collisions"]),
-        "wall_time_s": wall,
-        "decision_ms": 1e3 * think / max(steps, 1),
+        "wall_time_s": wall_s,
+        "decision_ms": 1e3 * think_s / max(steps, 1),
     }
     trace = {
         "region_entropy_bits": np.asarray(entropy),
         "coverage": cov,
         "path_length_m": np.asarray(path),
-        "xy_m": np.asarray(xy, dtype=np.float32),
         "prior_entropy_bits": np.asarray(prior_h, dtype=np.float64),
     }
-    return EpisodeResult(row, trace, frame)
+    return row, trace
