@@ -36,13 +36,16 @@ __all__ = [
     "PPO_AGENTS",
     "SHIPPED_PPO",
     "SHIPPED_VIEWS",
+    "TEAM_AGENTS",
     "VIEWS_AGENTS",
     "OWN_AGENT_FORM",
     "agent_file_name",
     "check_agent_names",
+    "check_team_agent_names",
     "is_agent_name",
     "load_own_agent",
     "make_agent",
+    "make_team_agent",
     "model_fingerprint",
 ]
 
@@ -224,6 +227,28 @@ def load_own_agent(name: str) -> Callable[[gym.Env], Agent]:
     if callable(target):
         return lambda env: FunctionAgent(env, target)
     raise TypeError(f"agent {name!r} must be an agents.Agent subclass or a function act(obs, info), got {target!r}")
+
+
+#: The team planners (:mod:`agents.planning.team`), by name: what ``evaluate.py --robots k`` runs.
+TEAM_AGENTS: tuple[str, ...] = ("frontier", "infogain", "frontier-coord", "infogain-coord")
+
+
+def check_team_agent_names(names: Sequence[object]) -> list[str]:
+    """``names`` as a list of distinct :data:`TEAM_AGENTS`, or a ValueError naming ``agents``."""
+    names = list(names)
+    bad = [n for n in names if n not in TEAM_AGENTS]
+    if not names or bad or len(set(names)) != len(names):
+        problem = f"not team planners: {bad}" if bad else ("none given" if not names else "a name given twice")
+        raise ValueError(f"agents must be distinct team planners from {list(TEAM_AGENTS)} with robots ({problem})")
+    return [str(n) for n in names]
+
+
+def make_team_agent(name: str, team: Any) -> Any:
+    """The team planner ``name`` (:data:`TEAM_AGENTS`) for ``team`` (:class:`envs.multi.TeamEnv`)."""
+    from agents.planning.team import make_team_planner  # deferred: the registry itself loads no envs
+
+    check_team_agent_names([name])
+    return make_team_planner(name, team)
 
 
 def make_agent(

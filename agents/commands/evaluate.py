@@ -52,14 +52,17 @@ from agents.cli.arguments import (
 from agents.common.interrupt import interruptible
 from agents.evaluation.config import BACKENDS, EvalConfig
 from agents.evaluation.protocol import PROTOCOLS, SPLITS
-from agents.registry import AGENTS, OWN_AGENT_FORM, check_agent_names
+from agents.registry import AGENTS, OWN_AGENT_FORM, TEAM_AGENTS, check_agent_names
 
 __all__ = ["agent_list", "build_parser", "main", "run", "run_protocol"]
 
 
 def agent_list(text: str) -> list[str]:
+    names = [a.strip() for a in text.split(",") if a.strip()]
+    if names and all(n in TEAM_AGENTS for n in names) and len(set(names)) == len(names):
+        return names  # team planners: EvalConfig checks that --robots goes with them
     try:
-        return check_agent_names([a.strip() for a in text.split(",") if a.strip()], "--agents")
+        return check_agent_names(names, "--agents")
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
 
@@ -100,6 +103,14 @@ def build_parser() -> ArgumentParser:
         metavar="DIR",
         help="a results folder of the same settings (e.g. docs/results/protocol-v1, with --protocol one folder per "
         "map set): its other agents' rows join the tables, paired with this run's, not run again",
+    )
+    parser.add_argument(
+        "--robots",
+        type=positive_int,
+        default=default("robots"),
+        metavar="K",
+        help=f"a team of K robots on one shared map with --env's settings (docs: teams.md); the agents are team "
+        f"planners, {', '.join(TEAM_AGENTS)} (default: all of them)",
     )
     parser.add_argument(
         "--gif",
@@ -163,6 +174,7 @@ def config_of(args: argparse.Namespace, parser: ArgumentParser, command: str, **
             workers=args.workers,
             backend=args.backend,
             ray_address=args.ray_address,
+            robots=args.robots,
             **fields,
         )
     except (ValueError, TypeError) as err:
@@ -241,7 +253,8 @@ def run(
         (r for r in rows if r["agent"] in agents and r["episode"] < episodes),
         key=lambda r: (agents.index(r["agent"]), r["episode"]),
     )
-    title = f"{config.env_id}, {episodes} episodes, seed {config.seed}"
+    team = "" if config.robots is None else f", teams of {config.robots} robots on one map"
+    title = f"{config.env_id}{team}, {episodes} episodes, seed {config.seed}"
     note = ""
     if compare_with is not None:
         from agents.evaluation.compare import compared_rows
@@ -280,6 +293,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.ray_address is not None and args.backend != "ray":
         parser.error("--ray-address needs --backend ray")
+    if args.robots is not None and args.gif:
+        parser.error("--gif replays one robot's episodes; it does not go with --robots")
     command = "python scripts/evaluate.py " + shlex.join(sys.argv[1:] if argv is None else argv)
     if args.protocol is not None:
         return run_protocol(args, parser, command)

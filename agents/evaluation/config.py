@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.common.configs import RunConfig, as_path, check_choice, check_optional_mapping, check_positive
-from agents.registry import SHIPPED_PPO, SHIPPED_VIEWS, check_agent_names
+from agents.registry import SHIPPED_PPO, SHIPPED_VIEWS, TEAM_AGENTS, check_agent_names, check_team_agent_names
 
 __all__ = ["BACKENDS", "DEFAULT_AGENTS", "EvalConfig"]
 
@@ -54,6 +54,9 @@ class EvalConfig(RunConfig):
         (one Ray task per episode; needs ``pip install -e ".[ray]"``).
     :param ray_address: ``backend="ray"``: None starts a local Ray instance; ``"auto"`` or
         ``"ray://host:port"`` joins a running cluster.
+    :param robots: None: one robot, the env of ``env_id``. A number ``k``: a team of ``k`` robots
+        on one shared map with ``env_id``'s settings (:func:`envs.multi.parallel_env`), the agents
+        team planners (:data:`agents.registry.TEAM_AGENTS`, all of them by default).
     """
 
     out: Path = Path("results/default")
@@ -70,6 +73,7 @@ class EvalConfig(RunConfig):
     workers: int | None = None
     backend: str = "local"
     ray_address: str | None = None
+    robots: int | None = None
 
     WHAT = "evaluation setting(s)"
 
@@ -80,7 +84,12 @@ class EvalConfig(RunConfig):
             raise ValueError(f"env_id must be a registered env id (a non-empty str), got {self.env_id!r}")
         if not isinstance(self.agents, (list, tuple)):
             raise ValueError(f"agents must be a list of agent names, got {self.agents!r}")
-        set_(self, "agents", tuple(check_agent_names(self.agents)))
+        if self.robots is None:
+            set_(self, "agents", tuple(check_agent_names(self.agents)))
+        else:
+            check_positive(self.robots, "robots")
+            agents = TEAM_AGENTS if tuple(self.agents) == DEFAULT_AGENTS else self.agents
+            set_(self, "agents", tuple(check_team_agent_names(agents)))
         check_positive(self.episodes, "episodes")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")

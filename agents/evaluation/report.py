@@ -34,8 +34,11 @@ from agents.registry import agent_file_name
 from agents.rl.curves import read_learning_curve
 
 __all__ = [
+    "ALL_METRICS",
     "METRICS",
+    "TEAM_METRICS",
     "mean_curves",
+    "metrics_of",
     "plot_curves",
     "plot_learning_curve",
     "plot_teacher_fit",
@@ -59,6 +62,19 @@ METRICS: dict[str, tuple[str, bool]] = {
 }
 
 
+#: The metrics a team's rows add (``evaluate.py --robots``): metric -> (label, lower is better).
+TEAM_METRICS: dict[str, tuple[str, bool]] = {"overlap": ("overlap", True)}
+
+#: Every metric a table may show, in its order.
+ALL_METRICS: dict[str, tuple[str, bool]] = {**METRICS, **TEAM_METRICS}
+
+
+def metrics_of(rows: list[dict[str, Any]]) -> list[str]:
+    """The metrics of ``rows``: :data:`METRICS`, and :data:`TEAM_METRICS` for a team's rows."""
+    team = bool(rows) and all("overlap" in r for r in rows)
+    return [*METRICS, *(TEAM_METRICS if team else ())]
+
+
 def mean_ci(values: list[float], level: float = 0.95) -> tuple[float, float, float, int]:
     """``(mean, low, high, n)``: Student's t interval of the mean; NaN bounds for fewer than 2 values."""
     x = np.asarray([v for v in values if v is not None and not math.isnan(v)], dtype=np.float64)
@@ -80,7 +96,7 @@ def summarize(rows: list[dict[str, Any]], agents: list[str] | None = None) -> li
         mine = [r for r in rows if r["agent"] == name]
         if not mine:
             continue
-        for metric in METRICS:
+        for metric in metrics_of(mine):
             m, lo, hi, n = mean_ci([r[metric] for r in mine])
             out.append({"agent": name, "metric": metric, "mean": m, "ci95_low": lo, "ci95_high": hi, "n": n})
         out.append(
@@ -108,7 +124,8 @@ def markdown_table(summary: list[dict[str, Any]]) -> str:
     """Agents as rows, metrics as columns, ``mean +- half-width``; the best mean of each metric in bold."""
     agents = list(dict.fromkeys(s["agent"] for s in summary))
     cell = {(s["agent"], s["metric"]): s for s in summary}
-    header = ["agent", "episodes"] + [METRICS[m][0] for m in METRICS] + ["reached 90 %"]
+    metrics = {m: v for m, v in ALL_METRICS.items() if all((a, m) in cell for a in agents)}
+    header = ["agent", "episodes"] + [label for label, _ in metrics.values()] + ["reached 90 %"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     best = {}
     most = max(cell[(a, "reached_90")]["mean"] for a in agents)
@@ -119,14 +136,14 @@ def markdown_table(summary: list[dict[str, Any]]) -> str:
             return False
         return not metric.startswith("t90") or cell[(a, "reached_90")]["mean"] == most
 
-    for metric, (_, lower) in METRICS.items():
+    for metric, (_, lower) in metrics.items():
         means = [cell[(a, metric)]["mean"] for a in agents if ranked(a, metric)]
         means = [m for m in means if not math.isnan(m)]
         best[metric] = (min(means) if lower else max(means)) if means else None
     for a in agents:
         n = cell[(a, "reached_90")]["n"]
         parts = [a, str(n)]
-        for metric in METRICS:
+        for metric in metrics:
             s = cell[(a, metric)]
             text = _fmt(s["mean"])
             if not math.isnan(s["ci95_high"]):

@@ -55,19 +55,22 @@ from agents.registry import (
     model_fingerprint,
 )
 from agents.rollout import COLUMNS, EpisodeResult
+from agents.team_rollout import TEAM_COLUMNS
 from envs.mapfiles import describe_map_source
-from envs.unwrapped import base_env
 
 __all__ = ["BACKENDS", "EvalConfig", "EpisodeFailure", "EpisodesFailed", "evaluate", "read_episodes", "write_episodes"]
 
 
 def write_episodes(path: Path, rows: Iterable[dict[str, Any]]) -> None:
-    """``episodes.csv`` with :data:`COLUMNS`, written atomically (floats with 6 significant digits)."""
-    write_csv_atomic(path, COLUMNS, rows)
+    """``episodes.csv`` with :data:`COLUMNS` (and a team's :data:`agents.team_rollout.TEAM_COLUMNS`
+    after them), written atomically (floats with 6 significant digits)."""
+    rows = list(rows)
+    team = bool(rows) and all("robots" in r for r in rows)
+    write_csv_atomic(path, COLUMNS + TEAM_COLUMNS if team else COLUMNS, rows)
 
 
-_TEXT_COLUMNS = ("agent", "env_id", "map_name")
-_INT_COLUMNS = ("episode", "seed", "steps", "collisions", "t90_steps")
+_TEXT_COLUMNS = ("agent", "env_id", "map_name", "robot_path_m", "robot_collisions")
+_INT_COLUMNS = ("episode", "seed", "steps", "collisions", "t90_steps", "robots")
 
 
 def _cell_value(key: str, text: str) -> Any:
@@ -97,8 +100,9 @@ def _episode_rows(text: str) -> list[dict[str, Any]]:
         raise ValueError("line 1: the file is empty (no header)")
     reader = csv.reader(io.StringIO(text, newline=""))
     header = next(reader)
-    if header != COLUMNS:
-        missing, unknown = [c for c in COLUMNS if c not in header], [c for c in header if c not in COLUMNS]
+    columns = COLUMNS + TEAM_COLUMNS if header == COLUMNS + TEAM_COLUMNS else COLUMNS  # a team's, or one robot's
+    if header != columns:
+        missing, unknown = [c for c in COLUMNS if c not in header], [c for c in header if c not in columns]
         what = f"missing {missing}, unknown {unknown}" if missing or unknown else "the same names in another order"
         raise ValueError(f"line 1: the columns are not evaluate's ({what})")
     rows: list[dict[str, Any]] = []
@@ -111,10 +115,10 @@ def _episode_rows(text: str) -> list[dict[str, Any]]:
         except csv.Error as err:  # a NUL byte, an unclosed quote: not text evaluate wrote
             raise ValueError(f"line {reader.line_num}: {err}") from None
         line = reader.line_num
-        if len(record) != len(COLUMNS):
-            raise ValueError(f"line {line}: {len(record)} fields, {len(COLUMNS)} expected (cut short or edited)")
+        if len(record) != len(columns):
+            raise ValueError(f"line {line}: {len(record)} fields, {len(columns)} expected (cut short or edited)")
         try:
-            row = {key: _cell_value(key, cell) for key, cell in zip(COLUMNS, record)}
+            row = {key: _cell_value(key, cell) for key, cell in zip(columns, record)}
         except ValueError as err:
             raise ValueError(f"line {line}: {err}") from None
         if not row["agent"] or row["episode"] is None:
@@ -276,6 +280,8 @@ def _evaluate(cfg: EvalConfig, progress: bool, log: Callable[[str], None] | None
     kwargs = cfg.env_settings()
     run = cfg.out
     settings: dict[str, Any] = {"env_id": env_id, "env_kwargs": describe_settings(kwargs), "seed": seed}
+    if cfg.robots is not None:  # a team's episodes must not mix with another team size's
+        settings["robots"] = cfg.robots
     models = _models(agents, cfg.ppo_model, cfg.views_model)
     spec = EvalSpec(
         env_id,
@@ -285,12 +291,13 @@ def _evaluate(cfg: EvalConfig, progress: bool, log: Callable[[str], None] | None
         **models,
         record=settings["env_kwargs"],
         threads=max(1, (os.cpu_count() or 1) // (workers or 1)) if backend == "local" else 1,
+        robots=cfg.robots,
     )
     state = WorkerState(spec, check_files=False)  # bad settings fail here, before any file
     settings.update(_model_settings(models))  # finished episodes of another model must not be mixed in
     settings.update(_mixed_model_settings(agents))
     _check_settings(run, settings)
-    base = base_env(state.env)
+    base = state.base
     maps = describe_map_source(base.config, state.folder, base.episodes.sources)
     if log is not None:
         log(f"maps: {maps}")

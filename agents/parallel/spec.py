@@ -20,15 +20,32 @@ from typing import Any
 
 import gymnasium as gym
 
-from agents import rollout
-from agents.base import Agent
+from agents import rollout, team_rollout
 from agents.common.records import comparable, describe_settings
 from agents.common.threads import limit_threads
-from agents.registry import PPO_AGENTS, SHIPPED_PPO, SHIPPED_VIEWS, VIEWS_AGENTS, make_agent, model_fingerprint
+from agents.registry import (
+    PPO_AGENTS,
+    SHIPPED_PPO,
+    SHIPPED_VIEWS,
+    VIEWS_AGENTS,
+    make_agent,
+    make_team_agent,
+    model_fingerprint,
+)
 from agents.rollout import EpisodeResult
+from envs.core.simulator import ShellAttributes
 from envs.unwrapped import base_env
 
-__all__ = ["MAX_ATTEMPTS", "EvalSpec", "Outcome", "WorkerState", "describe_error", "run_task", "worker_state"]
+__all__ = [
+    "MAX_ATTEMPTS",
+    "EvalSpec",
+    "Outcome",
+    "WorkerState",
+    "describe_error",
+    "run_task",
+    "team_env",
+    "worker_state",
+]
 
 #: Attempts of one task on workers that die under it (a local process or a Ray worker) before it
 #: is reported as failed.
@@ -51,6 +68,8 @@ class EvalSpec:
     :param record: :func:`agents.common.records.describe_settings` of ``env_kwargs`` at the head, checked
         by the workers (their map files must hash the same).
     :param threads: torch and numba threads per worker process.
+    :param robots: None: one robot in ``env_id``'s env; ``k``: a team of ``k`` on one shared map
+        with ``env_id``'s settings (:func:`envs.multi.parallel_env`), the agents team planners.
     """
 
     env_id: str
@@ -63,11 +82,13 @@ class EvalSpec:
     threads: int = 1
     views_model: str | None = None
     views_fingerprint: str | None = None
+    robots: int | None = None
     key: str = field(init=False)
 
     def __post_init__(self) -> None:
         fingerprints = [self.ppo_fingerprint, self.views_fingerprint]
-        text = json.dumps([self.env_id, self.record, self.agents, self.seed, *fingerprints], sort_keys=True)
+        parts = [self.env_id, self.record, self.agents, self.seed, *fingerprints, self.robots]
+        text = json.dumps(parts, sort_keys=True)
         object.__setattr__(self, "key", hashlib.sha256(text.encode()).hexdigest()[:16])
 
 
@@ -110,9 +131,14 @@ class WorkerState:
         self._make_env()
 
     def _make_env(self) -> None:
-        self.env = gym.make(self.spec.env_id, render_mode="rgb_array", **self.spec.env_kwargs)
-        self.folder = base_env(self.env).folder
-        self._agents: dict[str, Agent] = {}
+        spec = self.spec
+        if spec.robots is None:
+            self.env: Any = gym.make(spec.env_id, render_mode="rgb_array", **spec.env_kwargs)
+            self.base: ShellAttributes = base_env(self.env)
+        else:
+            self.env = self.base = team_env(spec.env_id, spec.robots, spec.env_kwargs)
+        self.folder = self.base.folder
+        self._agents: dict[str, Any] = {}
 
     @property
     def model_dir(self) -> str:
@@ -122,8 +148,11 @@ class WorkerState:
     def views_dir(self) -> str:
         return str(SHIPPED_VIEWS if self.spec.views_model is None else self.spec.views_model)
 
-    def agent(self, name: str) -> Agent:
-        """The agent ``name``, made on first use (a model is loaded once per process)."""
+    def agent(self, name: str) -> Any:
+        """The agent ``name``, made on first use (a model is loaded once per process): an
+        :class:`agents.Agent`, or for a team a :class:`agents.planning.team.TeamPlanner`."""
+        if name not in self._agents and self.spec.robots is not None:
+            self._agents[name] = make_team_agent(name, self.env)
         if name not in self._agents:
             if self._check_model:
                 if name in PPO_AGENTS:
@@ -148,7 +177,7 @@ class WorkerState:
         """The file name of episode ``episode``'s map, or the env's own map (for failure reports)."""
         if self.folder is not None:
             return self.folder.files[episode % len(self.folder)].name
-        config = base_env(self.env).config
+        config = self.base.config
         source = config.map_source
         return str(config.map_path or (source if isinstance(source, str) else source.name))
 
@@ -157,7 +186,7 @@ class WorkerState:
         size; the final frame is kept for episode 0 only (the one the report shows)."""
         options = {"map_index": episode % len(self.folder)} if self.folder is not None else None
         # Looked up at call time: a wrapped agents.rollout.run_episode (tests do) applies here too.
-        run = rollout.run_episode
+        run = rollout.run_episode if self.spec.robots is None else team_rollout.run_team_episode
         # Other episodes' frames (1 MB each) nobody reads: not rendered.
         agent, seed = self.agent(name), self.spec.seed + episode
         return run(self.env, agent, seed, options, self.spec.env_id, episode, render=episode == 0)
@@ -202,3 +231,17 @@ def worker_state(spec: EvalSpec) -> WorkerState:
         limit_threads(spec.threads)
         state = _STATE[spec.key] = WorkerState(spec)
     return state
+
+
+def team_env(env_id: str, robots: int, env_kwargs: dict[str, Any]) -> Any:
+    """A team of ``robots`` on one shared map with the settings of ``env_id`` and ``env_kwargs``
+    (:func:`envs.multi.parallel_env`, rendering frames); refuses an id that is not an
+    :class:`envs.ActiveMappingEnv` (the view-level ids)."""
+    from envs.multi import parallel_env  # deferred: PettingZoo is for teams only
+
+    if env_id not in gym.registry:
+        raise ValueError(f"env_id must be a registered id such as 'exactmap/Explore-v0', got {env_id!r}")
+    spec = gym.spec(env_id)
+    if spec.entry_point != "envs.env:ActiveMappingEnv":
+        raise ValueError(f"robots needs an id of the single env (envs.ActiveMappingEnv), got {env_id!r}")
+    return parallel_env(robots, render_mode="rgb_array", **{**spec.kwargs, **env_kwargs})

@@ -71,8 +71,9 @@ hide a policy's bug).
 
 **Attributes**: ``poses`` (float64 ``(k, 3)``), ``robot_collisions``, ``robot_path_length_m``,
 ``robot_readings_m`` (each robot's last scan), ``observed_by`` (bool ``(k, cells)``, the cells
-each robot's scans updated), ``overlap``, ``grid`` (the shared belief), ``map`` (the truth) and
-``sim``, the simulator of one slot.
+each robot's scans updated), ``overlap``, ``grid`` (the shared belief), ``map`` (the truth),
+``sim``, the simulator of one slot, and its settings and geometry by the single env's names
+(``config``, ``episodes``, ``folder``, ``map_shape``, ...).
 
 **Reset options**: the single env's ``map`` and ``map_index``, and ``start_poses``. Unknown
 keys are ignored with a warning naming them, not refused as the single env does: PettingZoo's
@@ -92,7 +93,7 @@ from pettingzoo import ParallelEnv
 
 from envs.config import EnvConfig
 from envs.core.episodes import RESET_OPTIONS, decode_actions, frame_caption, ray_drawing
-from envs.core.simulator import Simulator, SlotView, run_step
+from envs.core.simulator import ShellAttributes, Simulator, SlotView, run_step
 from envs.core.step import SCAN_ONLY
 from envs.maps import GridMap, MapFrame, ReachableRegion, check_start
 from envs.render import HumanViewer, render_rgb
@@ -114,7 +115,7 @@ TEAM_REWARDS = ("team", "individual")
 TEAM_OPTIONS = tuple(o for o in RESET_OPTIONS if o != "start_pose") + ("start_poses",)
 
 
-class TeamEnv(ParallelEnv):
+class TeamEnv(ShellAttributes, ParallelEnv):
     """``n_robots`` robots exploring one map into one shared exact belief (the module's docstring).
 
     :param n_robots: robots in the team, at least 1; more than the map holds is refused at the
