@@ -139,6 +139,14 @@ def build_parser() -> ArgumentParser:
         help="TensorBoard log folder (pip install tensorboard)",
     )
     parser.add_argument(
+        "--robots",
+        type=positive_int,
+        default=default("robots"),
+        metavar="K",
+        help="--n-envs teams of K robots on one shared map each (--env's settings), every robot an env of one "
+        "shared ppo policy on its own crop (docs: teams.md)",
+    )
+    parser.add_argument(
         "--vec",
         default=default("vec"),
         choices=list(LOCAL_VEC_KINDS),
@@ -265,6 +273,7 @@ def config_from_args(parser: ArgumentParser, args: argparse.Namespace, command: 
             teacher_noise=args.teacher_noise,
             teacher=args.teacher,
             crop_kwargs=args.crop_kwargs,
+            robots=args.robots,
             **{k: v for k, v in settings.items() if v is not None},  # None: the config's default
         )
     except (ValueError, TypeError) as err:

@@ -36,16 +36,7 @@ from agents.rollout import EpisodeResult
 from envs.core.simulator import ShellAttributes
 from envs.unwrapped import base_env
 
-__all__ = [
-    "MAX_ATTEMPTS",
-    "EvalSpec",
-    "Outcome",
-    "WorkerState",
-    "describe_error",
-    "run_task",
-    "team_env",
-    "worker_state",
-]
+__all__ = ["MAX_ATTEMPTS", "EvalSpec", "Outcome", "WorkerState", "describe_error", "run_task", "worker_state"]
 
 #: Attempts of one task on workers that die under it (a local process or a Ray worker) before it
 #: is reported as failed.
@@ -136,7 +127,9 @@ class WorkerState:
             self.env: Any = gym.make(spec.env_id, render_mode="rgb_array", **spec.env_kwargs)
             self.base: ShellAttributes = base_env(self.env)
         else:
-            self.env = self.base = team_env(spec.env_id, spec.robots, spec.env_kwargs)
+            from envs.multi import team_of  # deferred: PettingZoo is for teams only
+
+            self.env = self.base = team_of(spec.env_id, spec.robots, render_mode="rgb_array", **spec.env_kwargs)
         self.folder = self.base.folder
         self._agents: dict[str, Any] = {}
 
@@ -231,17 +224,3 @@ def worker_state(spec: EvalSpec) -> WorkerState:
         limit_threads(spec.threads)
         state = _STATE[spec.key] = WorkerState(spec)
     return state
-
-
-def team_env(env_id: str, robots: int, env_kwargs: dict[str, Any]) -> Any:
-    """A team of ``robots`` on one shared map with the settings of ``env_id`` and ``env_kwargs``
-    (:func:`envs.multi.parallel_env`, rendering frames); refuses an id that is not an
-    :class:`envs.ActiveMappingEnv` (the view-level ids)."""
-    from envs.multi import parallel_env  # deferred: PettingZoo is for teams only
-
-    if env_id not in gym.registry:
-        raise ValueError(f"env_id must be a registered id such as 'exactmap/Explore-v0', got {env_id!r}")
-    spec = gym.spec(env_id)
-    if spec.entry_point != "envs.env:ActiveMappingEnv":
-        raise ValueError(f"robots needs an id of the single env (envs.ActiveMappingEnv), got {env_id!r}")
-    return parallel_env(robots, render_mode="rgb_array", **{**spec.kwargs, **env_kwargs})

@@ -85,6 +85,9 @@ class TrainConfig(RunConfig):
     :param teacher_noise: one of :data:`NOISE_KINDS`: the teacher's rollouts' readings.
     :param teacher: one of :data:`TEACHER_KINDS`: who the policy imitates.
     :param crop_kwargs: ``ppo``/``dqn``: settings of the crop over :data:`agents.rl.crop.CROP_KWARGS`.
+    :param robots: None: one robot per env. A number ``k``: ``n_envs`` teams of ``k`` robots on one
+        shared map each (``env_id``'s settings), every robot an env of one shared ``ppo`` policy
+        on its own crop (:class:`agents.rl.team_vec_env.TeamVecEnv`).
     """
 
     out: Path = Path("runs/ppo")
@@ -111,6 +114,7 @@ class TrainConfig(RunConfig):
     teacher_noise: str = "sampled"
     teacher: str = "rollout"
     crop_kwargs: dict[str, Any] | None = None
+    robots: int | None = None
 
     WHAT = "train setting(s)"
 
@@ -135,6 +139,15 @@ class TrainConfig(RunConfig):
         for name in ("checkpoint_every", "eval_every", "eval_episodes", "n_envs"):
             check_positive(getattr(self, name), name)
         check_positive(self.torch_threads, "torch_threads", optional=True)
+        check_positive(self.robots, "robots", optional=True)
+        if self.robots is not None and (
+            self.algo != "ppo" or self.teacher_episodes or self.vec not in ("native", "dummy")
+        ):
+            raise ValueError(
+                f"robots trains a shared ppo policy of the team's robots on their crops: algo 'ppo', no teacher, "
+                f"vec native (the team adapter); got algo {self.algo!r}, teacher_episodes {self.teacher_episodes}, "
+                f"vec {self.vec!r}"
+            )
         # env_workers is checked with n_envs where vec="ray" uses it (agents.rl.sb3.ray_env_workers).
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")

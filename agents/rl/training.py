@@ -62,6 +62,7 @@ from agents.rl.sb3 import (
     make_training_vec_env,
     ray_env_workers,
 )
+from agents.rl.team_vec_env import make_team_vec_env
 from agents.rl.views_agent import VIEW_ALGORITHMS, make_views_model, make_views_vec_env
 from agents.rl.views_teacher import (
     LOOKAHEAD_TEACHER_DEFAULTS,
@@ -496,6 +497,7 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
         "n_envs": n_envs,
         "seed": seed,
         **({"teacher": teacher} if teacher else {}),
+        **({"robots": cfg.robots} if cfg.robots is not None else {}),
     }
     cfg_path = run / "config.json"
     if cfg.resume:
@@ -526,6 +528,9 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
     if views:
         venv = make_views_vec_env(env_id, n_envs, seed, env_kwargs, subproc=vec == "subproc")
         eval_env = make_views_vec_env(env_id, 1, seed + 10_000, env_kwargs, subproc=vec == "subproc")
+    elif cfg.robots is not None:  # every robot of n_envs teams an env of the shared policy
+        venv = make_team_vec_env(env_id, n_envs, cfg.robots, seed, env_kwargs, crop)
+        eval_env = make_team_vec_env(env_id, 1, cfg.robots, seed + 10_000, env_kwargs, crop)
     else:
         venv = make_training_vec_env(
             env_id, n_envs, seed, env_kwargs, crop, vec=vec, env_workers=env_workers, ray_address=cfg.ray_address

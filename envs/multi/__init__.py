@@ -12,7 +12,7 @@ from pettingzoo.utils import conversions
 from envs.multi.crop import TeamEgocentricCrop
 from envs.multi.team import TEAM_OPTIONS, TEAM_REWARDS, TeamEnv
 
-__all__ = ["TEAM_OPTIONS", "TEAM_REWARDS", "TeamEgocentricCrop", "TeamEnv", "env", "parallel_env"]
+__all__ = ["TEAM_OPTIONS", "TEAM_REWARDS", "TeamEgocentricCrop", "TeamEnv", "env", "parallel_env", "team_of"]
 
 
 def parallel_env(n_robots: int = 2, **settings: Any) -> TeamEnv:
@@ -29,3 +29,17 @@ def env(n_robots: int = 2, **settings: Any) -> Any:
     """The team env in PettingZoo's AEC form, by its own conversion (``parallel_to_aec``): the
     robots act one after another, the team steps when the last has acted."""
     return conversions.parallel_to_aec(parallel_env(n_robots, **settings))
+
+
+def team_of(env_id: str, n_robots: int, **settings: Any) -> TeamEnv:
+    """A team of ``n_robots`` with the settings of the registered single-env id ``env_id`` (those
+    ``gymnasium.make(env_id)`` would use), ``settings`` over them; refuses an id that is not an
+    :class:`envs.ActiveMappingEnv` (the view-level ids)."""
+    import gymnasium as gym
+
+    if not isinstance(env_id, str) or env_id not in gym.registry:
+        raise ValueError(f"env_id must be a registered id such as 'exactmap/Explore-v0', got {env_id!r}")
+    spec = gym.spec(env_id)
+    if spec.entry_point != "envs.env:ActiveMappingEnv":
+        raise ValueError(f"a team needs an id of the single env (envs.ActiveMappingEnv), got {env_id!r}")
+    return parallel_env(n_robots, **{**spec.kwargs, **settings})
