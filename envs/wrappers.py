@@ -32,6 +32,7 @@ from envs.maps import MapFrame
 from ism._checks import check_fraction, check_positive_int
 
 __all__ = [
+    "CropSettings",
     "EgocentricCrop",
     "EgocentricCropVector",
     "crop_into",
@@ -39,7 +40,6 @@ __all__ = [
     "egocentric_crop_batch",
     "egocentric_overview",
     "egocentric_overview_batch",
-    "image_space",
 ]
 
 _MIN_CNN_SIDE = 36
@@ -259,7 +259,7 @@ def egocentric_overview_batch(
         )
 
 
-def image_space(size: object, trail: bool, overview: object) -> tuple[int, int, spaces.Box]:
+def _image_space(size: object, trail: bool, overview: object) -> tuple[int, int, spaces.Box]:
     """The checked crop side and overview spacing, and the uint8 image space of one crop."""
     side = check_positive_int(size, "size")
     if side < _MIN_CNN_SIDE:
@@ -268,6 +268,28 @@ def image_space(size: object, trail: bool, overview: object) -> tuple[int, int, 
         raise ValueError(f"overview must be 0 (none) or a positive integer of cells per pixel, got {overview!r}")
     layers = 2 if trail else 1
     return side, int(overview), spaces.Box(0, 255, (2 * layers if overview else layers, side, side), np.uint8)
+
+
+class CropSettings:
+    """The settings every crop wrapper holds (the single env's, the vector env's, a team's), checked
+    and set by :meth:`set_crop_settings`."""
+
+    size: int
+    overview: int
+    rotate: bool
+    trail: bool
+    keep_pose: bool
+    #: The occupancy shown beyond the map, as a uint8 level.
+    outside: int
+
+    def set_crop_settings(
+        self, size: object, rotate: object, trail: object, outside: object, keep_pose: object, overview: object
+    ) -> spaces.Box:
+        """Check the settings and set them; the uint8 space of one crop."""
+        self.size, self.overview, image = _image_space(size, bool(trail), overview)
+        self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
+        self.outside = round(255.0 * check_fraction(outside, "outside"))
+        return image
 
 
 def crop_into(
@@ -296,7 +318,7 @@ def _check_dict_space(space: gym.Space, what: str) -> None:
         raise TypeError(f"{what} must have the Dict observation of envs.ActiveMappingEnv ('map' and 'pose')")
 
 
-class EgocentricCrop(gym.ObservationWrapper):
+class EgocentricCrop(CropSettings, gym.ObservationWrapper):
     """A square crop of the belief centred on the robot, as uint8 channels-first image.
 
     Channels: ``occupancy`` (``round(255 p)``; beyond the map ``outside``), then, with
@@ -332,10 +354,8 @@ class EgocentricCrop(gym.ObservationWrapper):
     ) -> None:
         super().__init__(env)
         _check_dict_space(env.observation_space, "env")
-        self.size, self.overview, image = image_space(size, trail, overview)
+        image = self.set_crop_settings(size, rotate, trail, outside, keep_pose, overview)
         self._image_shape = image.shape
-        self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
-        self.outside = round(255.0 * check_fraction(outside, "outside"))
         self._base: Any = env.unwrapped  # an ActiveMappingEnv, or any env that states its map geometry
         self._shape = tuple(cast(spaces.Box, cast(spaces.Dict, env.observation_space)["map"]).shape[1:])
         self.observation_space = (
@@ -428,7 +448,7 @@ class _VectorFrames:
         return f, w
 
 
-class EgocentricCropVector(VectorWrapper):
+class EgocentricCropVector(CropSettings, VectorWrapper):
     """:class:`EgocentricCrop` over a vector env: every slot cropped by one numba call, one trail per slot.
 
     The options, pixels and observation (``Box`` uint8 ``(channels, size, size)``, or
@@ -485,10 +505,8 @@ class EgocentricCropVector(VectorWrapper):
             raise ValueError(
                 f"env.metadata['autoreset_mode'] must be one of {[m.value for m in AutoresetMode]}, got {raw_mode!r}"
             ) from None
-        self.size, self.overview, image = image_space(size, trail, overview)
+        image = self.set_crop_settings(size, rotate, trail, outside, keep_pose, overview)
         self._image_shape = image.shape
-        self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
-        self.outside = round(255.0 * check_fraction(outside, "outside"))
         self._frames = _VectorFrames(env)
         self._shape = tuple(cast(spaces.Box, single["map"]).shape[1:])
         self.single_observation_space = (

@@ -31,6 +31,7 @@ __all__ = [
     "RESET_OPTIONS",
     "EpisodeSource",
     "decode_actions",
+    "draw_frame",
     "frame_caption",
     "info_arrays",
     "observation_arrays",
@@ -249,27 +250,29 @@ def slot_info(state: EpisodeState, work: Workspace, i: int) -> dict[str, Any]:
     return info
 
 
-def render_frame(
-    state: EpisodeState,
-    i: int,
-    config: EnvConfig,
-    trajectory: np.ndarray | None = None,
-    teammates: Sequence[RobotDrawing] = (),
-) -> np.ndarray:
+def render_frame(state: EpisodeState, i: int, config: EnvConfig, trajectory: np.ndarray | None = None) -> np.ndarray:
     """Slot ``i`` as an RGB frame (:func:`envs.render.render_rgb`): the belief, the robot and its
     heading, its ``trajectory`` (world ``(x, y)`` points, oldest first) when given, the last scan's
     rays drawn to their readings (returns, spurious readings and max readings apart), the truth
-    beside, a caption (map, step, coverage, region entropy) and a colour key; a team's other
-    robots as ``teammates`` (:data:`envs.render.RobotDrawing`)."""
+    beside, a caption (map, step, coverage, region entropy) and a colour key."""
     x, y, th = (float(v) for v in state.pose[i])
-    grid_map = state.maps[i]
-    belief = state.belief(i)
-    ends, kinds = ray_drawing(config, grid_map, belief, (x, y, th), state.readings_m[i])
+    ends, kinds = ray_drawing(config, state.maps[i], state.belief(i), (x, y, th), state.readings_m[i])
+    return draw_frame(state, i, config, [((x, y, th), ends, kinds, trajectory)], frame_caption(state, i))
+
+
+def draw_frame(
+    state: EpisodeState, i: int, config: EnvConfig, robots: Sequence[RobotDrawing], caption: str
+) -> np.ndarray:
+    """Slot ``i``'s belief and truth with ``robots`` on them (:data:`envs.render.RobotDrawing`, the
+    first the env's robot, more a team's) and ``caption``: what :func:`render_frame` and a team's
+    frame (:meth:`envs.multi.TeamEnv.render`) draw."""
+    belief, grid_map = state.belief(i), state.maps[i]
+    (pose, ends, kinds, trajectory), *teammates = robots
     return render_rgb(
         belief.prob,
         belief.origin_m,
         belief.resolution_m,
-        (x, y, th),
+        pose,
         config.robot_radius_m,
         ends,
         kinds,
@@ -278,7 +281,7 @@ def render_frame(
         prior=config.prior,
         free_threshold=config.free_threshold,
         trajectory_m=trajectory,
-        caption=frame_caption(state, i),
+        caption=caption,
         teammates=teammates,
     )
 

@@ -9,13 +9,12 @@ from gymnasium import spaces
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from envs.multi.team import TeamEnv
-from envs.wrappers import crop_into, image_space
-from ism._checks import check_fraction
+from envs.wrappers import CropSettings, crop_into
 
 __all__ = ["TeamEgocentricCrop"]
 
 
-class TeamEgocentricCrop(BaseParallelWrapper):
+class TeamEgocentricCrop(CropSettings, BaseParallelWrapper):
     """Each robot's observation as :class:`envs.EgocentricCrop` makes the single env's: a uint8
     crop of the map it observes (the shared one, or its own with ``comm_range_m``) centred on it,
     turned with its heading, with its own trail and, with ``overview=k``, the coarse layers.
@@ -40,9 +39,7 @@ class TeamEgocentricCrop(BaseParallelWrapper):
         if not isinstance(getattr(env, "unwrapped", None), TeamEnv):
             raise TypeError(f"env must be an envs.multi.TeamEnv (parallel_env(...)), got {type(env).__name__}")
         super().__init__(env)
-        self.size, self.overview, image = image_space(size, trail, overview)
-        self.rotate, self.trail, self.keep_pose = bool(rotate), bool(trail), bool(keep_pose)
-        self.outside = round(255.0 * check_fraction(outside, "outside"))
+        image = self.set_crop_settings(size, rotate, trail, outside, keep_pose, overview)
         team = cast(TeamEnv, env.unwrapped)
         self._team = team
         inner = env.observation_space(team.possible_agents[0])

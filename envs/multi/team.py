@@ -92,11 +92,11 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from envs.config import EnvConfig
-from envs.core.episodes import RESET_OPTIONS, decode_actions, frame_caption, ray_drawing
+from envs.core.episodes import RESET_OPTIONS, decode_actions, draw_frame, frame_caption, ray_drawing
 from envs.core.simulator import ShellAttributes, Simulator, SlotView, run_step
 from envs.core.step import SCAN_ONLY
 from envs.maps import GridMap, MapFrame, ReachableRegion, check_start
-from envs.render import HumanViewer, render_rgb
+from envs.render import HumanViewer
 from envs.robot import MAX_CHORD_RAD, disk_fits, move_kernel
 from envs.unwrapped import RobotSeat
 from ism import OccupancyGrid, update_scan
@@ -331,23 +331,8 @@ class TeamEnv(ShellAttributes, ParallelEnv):
             x, y, th = (float(v) for v in self.poses[r])
             ends, kinds = ray_drawing(cfg, grid_map, belief, (x, y, th), self.robot_readings_m[r])
             robots.append(((x, y, th), ends, kinds, np.asarray(self.trails[r])))
-        pose, ends, kinds, trail = robots[0]
-        frame = render_rgb(
-            belief.prob,
-            belief.origin_m,
-            belief.resolution_m,
-            pose,
-            cfg.robot_radius_m,
-            ends,
-            kinds,
-            grid_map.occupied if cfg.render_truth else None,
-            cfg.render_cell_px,
-            prior=cfg.prior,
-            free_threshold=cfg.free_threshold,
-            trajectory_m=trail,
-            caption=f"{self.n_robots} robots, {frame_caption(st, 0)}, overlap {self.overlap:.2f}",
-            teammates=robots[1:],
-        )
+        caption = f"{self.n_robots} robots, {frame_caption(st, 0)}, overlap {self.overlap:.2f}"
+        frame = draw_frame(st, 0, cfg, robots, caption)
         if self.render_mode == "rgb_array":
             return frame
         if self._viewer is None:
