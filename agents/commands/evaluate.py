@@ -67,6 +67,17 @@ def agent_list(text: str) -> list[str]:
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
+def robot_counts(text: str) -> list[int]:
+    """``--robots``: one team size, or several distinct ones, comma-separated (``1,2,4``)."""
+    try:
+        counts = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        counts = []
+    if not counts or any(c < 1 for c in counts) or len(set(counts)) != len(counts):
+        raise argparse.ArgumentTypeError(f"--robots takes distinct team sizes of at least 1, K or 1,2,4; got {text!r}")
+    return counts
+
+
 def build_parser() -> ArgumentParser:
     """The parser of ``scripts/evaluate.py``; its defaults are :class:`EvalConfig`'s."""
     default = EvalConfig.default
@@ -106,11 +117,12 @@ def build_parser() -> ArgumentParser:
     )
     parser.add_argument(
         "--robots",
-        type=positive_int,
+        type=robot_counts,
         default=default("robots"),
         metavar="K",
         help=f"a team of K robots on one shared map with --env's settings (docs: teams.md); the agents are team "
-        f"planners, {', '.join(TEAM_AGENTS)} (default: all of them)",
+        f"planners, {', '.join(TEAM_AGENTS)} (default: all of them). Several sizes (1,2,4): each into OUT/k<K>/, "
+        "and OUT/teams.md compares them",
     )
     parser.add_argument(
         "--gif",
@@ -174,8 +186,7 @@ def config_of(args: argparse.Namespace, parser: ArgumentParser, command: str, **
             workers=args.workers,
             backend=args.backend,
             ray_address=args.ray_address,
-            robots=args.robots,
-            **fields,
+            **{"robots": None if args.robots is None else args.robots[0], **fields},
         )
     except (ValueError, TypeError) as err:
         parser.error(str(err))
@@ -253,7 +264,7 @@ def run(
         (r for r in rows if r["agent"] in agents and r["episode"] < episodes),
         key=lambda r: (agents.index(r["agent"]), r["episode"]),
     )
-    team = "" if config.robots is None else f", teams of {config.robots} robots on one map"
+    team = "" if config.robots is None else f", teams of {config.robots} robot{'s' * (config.robots > 1)} on one map"
     title = f"{config.env_id}{team}, {episodes} episodes, seed {config.seed}"
     note = ""
     if compare_with is not None:
@@ -297,6 +308,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--gif replays one robot's episodes; it does not go with --robots")
     command = "python scripts/evaluate.py " + shlex.join(sys.argv[1:] if argv is None else argv)
     if args.protocol is not None:
+        if args.robots is not None and len(args.robots) > 1:
+            parser.error("--robots with several team sizes does not go with --protocol; run one size per protocol")
         return run_protocol(args, parser, command)
     if args.sets is not None or args.split != parser.get_default("split"):
         parser.error("--split and --sets apply to --protocol only")
@@ -304,12 +317,35 @@ def main(argv: list[str] | None = None) -> int:
         kwargs = map_settings(args, args.env, args.env_kwargs)
     except ValueError as err:
         parser.error(str(err))
-    config = config_of(
-        args, parser, command, out=args.out, env_id=args.env, episodes=args.episodes, seed=args.seed, env_kwargs=kwargs
-    )
+    fields = {"env_id": args.env, "episodes": args.episodes, "seed": args.seed, "env_kwargs": kwargs}
+    if args.robots is not None and len(args.robots) > 1:
+        return run_team_sizes(args, parser, command, fields)
+    config = config_of(args, parser, command, out=args.out, **fields)
     return run(
         config, gif=args.gif, progress=not args.no_progress, on_refusal=parser.error, compare_with=args.compare_with
     )
+
+
+def run_team_sizes(args: argparse.Namespace, parser: ArgumentParser, command: str, fields: dict[str, Any]) -> int:
+    """``--robots 1,2,4``: each team size evaluated by :func:`run` into ``OUT/k<size>/``, then
+    ``OUT/teams.md`` (:func:`agents.evaluation.teams.write_team_report`)."""
+    from agents.evaluation.runner import read_episodes
+    from agents.evaluation.teams import write_team_report
+
+    if args.compare_with is not None:
+        parser.error("--compare-with takes one team size")
+    configs = [config_of(args, parser, command, out=args.out / f"k{k}", robots=k, **fields) for k in args.robots]
+    status, runs = 0, {}
+    for k, config in zip(args.robots, configs, strict=True):
+        say(f"teams of {k} robot(s): {config.out}")
+        status = max(status, run(config, progress=not args.no_progress, on_refusal=parser.error))
+        agents = list(config.agents)
+        rows = read_episodes(config.out / "episodes.csv")
+        runs[k] = [r for r in rows if r["agent"] in agents and r["episode"] < config.episodes]
+    title = f"{args.env}, {args.episodes} episodes, seed {args.seed}"
+    path = write_team_report(args.out, runs, list(configs[0].agents), title, command)
+    print(f"team sizes {','.join(str(k) for k in args.robots)}: {path}")
+    return status
 
 
 if __name__ == "__main__":

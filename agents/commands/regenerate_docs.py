@@ -3,7 +3,7 @@
 Usage::
 
     python scripts/regenerate_docs.py
-        [--only paper,logs,default,explore-v0,dungeon,lookahead,lookahead-sweep,protocol,protocol-mixed,views]
+        [--only paper,logs,default,explore-v0,dungeon,lookahead,lookahead-sweep,protocol,protocol-mixed,teams,views]
         [--workers N] [--dry-run]
 
 The README's own commands write into ``results/``; this script is the one place that writes into
@@ -86,6 +86,11 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
              {f"results/protocol-v1-mixed/{name}": f"docs/results/protocol-v1-mixed/{name}"
               for name in ("generated", "dungeon", "protocol.md", "protocol.json")}),
         ],
+        "teams": [  # every team planner at 1, 2 and 4 robots on Explore-v0 (docs: teams.md)
+            (["evaluate.py", "--robots", "1,2,4", "--episodes", "50", "--out", "results/teams-explore-v0"],
+             {f"results/teams-explore-v0/{name}": f"docs/results/teams-explore-v0/{name}"
+              for name in ("k1", "k2", "k4", "teams.md")}),
+        ],
         "views": [  # the learned view agent against the planners, and an animation of every agent
             (["evaluate.py", "--agents", "frontier,infogain,ppo-views", "--episodes", "50", "--out",
               "results/views-explore-v0"], {"results/views-explore-v0": "docs/results/views-explore-v0"}),
@@ -116,7 +121,7 @@ def build_parser() -> ArgumentParser:
         default=None,
         help=(
             "comma-separated jobs (paper, logs, default, explore-v0, dungeon, lookahead, lookahead-sweep, protocol, "
-            "protocol-mixed, views)"
+            "protocol-mixed, teams, views)"
         ),
     )
     parser.add_argument(

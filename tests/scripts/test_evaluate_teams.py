@@ -3,6 +3,8 @@ episodes, per team; the rows, tables and settings of a team's run, in this proce
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from agents.evaluation.config import EvalConfig
@@ -80,3 +82,42 @@ def test_the_default_agents_of_a_team_are_every_team_planner_and_gif_is_refused(
     assert "--gif" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         command_of("evaluate").main(["--agents", "frontier-coord", "--out", str(tmp_path / "y")])
+
+
+def test_the_team_size_table_follows_from_the_rows():
+    from agents.evaluation.teams import team_rows, team_table
+
+    def row(agent, episode, t90, overlap=0.5):
+        return {"agent": agent, "episode": episode, "t90_steps": t90, "overlap": overlap}
+
+    runs = {
+        1: [row("infogain", 0, 100, 0.0), row("infogain", 1, 200, 0.0), row("infogain", 2, None, 0.0)],
+        2: [row("infogain", 0, 50), row("infogain", 1, 150), row("infogain", 2, 90),
+            row("infogain-coord", 0, 40), row("infogain-coord", 1, 160), row("infogain-coord", 2, 80)],
+    }  # fmt: skip
+    records = {(r["agent"], r["robots"]): r for r in team_rows(runs, ["infogain", "infogain-coord"])}
+    two = records[("infogain", 2)]
+    assert two["paired"] == 2 and two["reached_90"] == 3
+    assert two["t90_over_one"] == pytest.approx((50 / 100 + 150 / 200) / 2)
+    assert two["speed_up"] == pytest.approx(150 / 100)  # the paired means: 150 one robot's, 100 the team's
+    assert two["t90_steps"] == pytest.approx((50 + 150 + 90) / 3)
+    coord = records[("infogain-coord", 2)]
+    assert (coord["beats_uncoordinated"], coord["beats_of"]) == (2, 3)  # 40 < 50, 80 < 90; not 160 > 150
+    assert math.isnan(coord["t90_over_one"])  # no one-robot run of infogain-coord here
+    assert records[("infogain", 1)]["t90_over_one"] == 1.0
+    table = team_table(list(records.values()))
+    assert "| infogain | 2 | 3/3 | 96.7 | 0.625 | 1.5 | - | 0.5 |" in table
+    assert "| infogain-coord | 2 | 3/3 | 93.3 | - | - | 2/3 (p" in table
+
+
+def test_several_team_sizes_each_get_a_folder_and_one_table(command_of, tmp_path, capsys):
+    out = tmp_path / "sizes"
+    argv = ["--robots", "1,2", "--agents", "frontier", "--episodes", "2", "--out", str(out), "--no-progress"]
+    assert command_of("evaluate").main([*argv, "--env-kwargs", '{"max_steps": 80}']) == 0
+    assert (out / "k1" / "episodes.csv").is_file() and (out / "k2" / "episodes.csv").is_file()
+    text = (out / "teams.md").read_text()
+    assert "teams of 1, 2 robots" in text and "| frontier | 2 | " in text
+    for bad in (["--robots", "0"], ["--robots", "2,2"], ["--robots", "a"]):
+        with pytest.raises(SystemExit):
+            command_of("evaluate").main([*bad, "--out", str(tmp_path / "bad")])
+    assert "--robots takes distinct team sizes" in capsys.readouterr().err
