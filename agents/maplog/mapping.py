@@ -22,9 +22,10 @@ from PIL import Image, ImageDraw, ImageFont
 from tqdm import tqdm
 
 from agents.common.files import write_atomic, write_text_atomic
+from agents.common.interrupt import deferred
 from agents.maplog.config import MapLogConfig
 from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb
-from ism import METHODS
+from ism import METHODS, update_scan
 from ism.logs.calibrate import (
     apply_no_return,
     calibrate_log,
@@ -77,6 +78,13 @@ def map_and_score(log: Any, method: str, blank: Any, sensor: Any, prior: float, 
     """One method's map of the mapping scans at ``prior`` with ``sensor``, and its figures."""
     grid = blank.copy()
     grid.prob[:] = prior
+    if mapped.size:
+        # The first update compiles (or loads from numba's cache) the method's kernels. A signal
+        # inside numba's compiler can crash the interpreter (a SIGTERM there once ended a run with
+        # SIGSEGV), so the signals wait until the kernels are ready, on a copy of the map.
+        with deferred():
+            first = int(mapped[0])
+            update_scan(grid.copy(), log.poses[first], log.bearings_rad, log.ranges_m[first], sensor, method)
     with tqdm(total=mapped.size, desc=label, unit="scan", file=sys.stderr, leave=False) as bar:
         res = map_log(log, method, grid, sensor, mapped, progress=bar.update)
     entry = {

@@ -102,6 +102,7 @@ def test_the_coordinated_gains_are_those_left_after_a_teammates_expected_scan():
     obs, _ = team.reset(seed=0)
     goals: list = []
     coord = CoordinatedInfoGainAgent(team.seat("robot_1"), lambda: goals)
+    coord.reset(seed=0)  # the sampled candidates
     belief = coord.read_belief(obs["robot_1"])
     cells = coord.candidates(belief, np.isfinite(belief.dist_m))
     alone, _ = coord.view_gains(belief, cells)
