@@ -37,9 +37,16 @@ def team_of(env_id: str, n_robots: int, **settings: Any) -> TeamEnv:
     :class:`envs.ActiveMappingEnv` (the view-level ids)."""
     import gymnasium as gym
 
+    from envs.env import ActiveMappingEnv
+
     if not isinstance(env_id, str) or env_id not in gym.registry:
         raise ValueError(f"env_id must be a registered id such as 'exactmap/Explore-v0', got {env_id!r}")
-    spec = gym.spec(env_id)
-    if spec.entry_point != "envs.env:ActiveMappingEnv":
-        raise ValueError(f"a team needs an id of the single env (envs.ActiveMappingEnv), got {env_id!r}")
-    return parallel_env(n_robots, **{**spec.kwargs, **settings})
+    # The id's own entry point checks the settings (ExploreFolder-v0 needs map_dir) and says what it makes.
+    single = {k: v for k, v in settings.items() if k not in ("reward", "comm_range_m", "render_mode")}
+    made = gym.make(env_id, disable_env_checker=True, **single)
+    try:
+        if not isinstance(made.unwrapped, ActiveMappingEnv):
+            raise ValueError(f"a team needs an id of the single env (envs.ActiveMappingEnv), got {env_id!r}")
+    finally:
+        made.close()
+    return parallel_env(n_robots, **{**gym.spec(env_id).kwargs, **settings})

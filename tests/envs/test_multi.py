@@ -382,3 +382,22 @@ def test_the_overlap_is_the_fraction_of_observed_region_cells_more_than_one_robo
         assert infos["robot_2"]["overlap"] == pytest.approx(expected, abs=1e-15)
         overlaps.append(expected)
     assert 0.0 < overlaps[-1] < 1.0
+
+
+def test_a_team_of_a_registered_id_takes_its_settings_and_its_checks(tmp_path):
+    from PIL import Image
+
+    from envs.multi import team_of
+
+    plan = np.full((80, 80), 255, dtype=np.uint8)
+    plan[[0, -1], :] = plan[:, [0, -1]] = 0
+    for name in ("a.png", "b.png"):
+        Image.fromarray(plan).save(tmp_path / name)
+    team = team_of("exactmap/ExploreFolder-v0", 2, map_dir=str(tmp_path))
+    single = gym.make("exactmap/ExploreFolder-v0", map_dir=str(tmp_path)).unwrapped
+    assert team.config == single.config  # the id's budget and 4 m lidar, the folder's maps
+    team.reset(seed=0)
+    with pytest.raises(TypeError, match="map_dir"):
+        team_of("exactmap/ExploreFolder-v0", 2)
+    with pytest.raises(ValueError, match="single env"):
+        team_of("exactmap/ExploreViews-v0", 2)
