@@ -206,6 +206,8 @@ class Navigator(ABC):
         if not self._keep_goal(belief):
             self.goal = self._next_goal(belief)
             self._maneuver = None
+        if self.goal is None and "teammates" in obs:
+            self.goal = self._make_way(obs, belief)
         if self.goal is None:
             self._done = True
             self.last_path = np.zeros((0, 2), dtype=np.int64)
@@ -277,6 +279,30 @@ class Navigator(ABC):
                 out &= ~self.disk_cells(float(x), float(y), reach)
         out[cell] = own
         return out
+
+    def _make_way(self, obs: dict[str, np.ndarray], belief: Belief) -> Goal | None:
+        """A team's robot that has no goal it can reach, but would have one were its teammates not
+        in the way (two robots in a corridor too narrow to pass, each bound past the other): the
+        robot of the higher number makes way, going to the cell it can reach farthest from its
+        teammates of lower numbers, while the lowest waits where it is. Robots are numbered, so
+        two never both make way or both wait; the next step plans again, for real goals first."""
+        robot = int(getattr(self.env, "robot", 0))
+        teammates = np.asarray(obs["teammates"])[:robot]  # the teammates of lower numbers come first
+        known = np.asarray(obs.get("teammates_known", np.ones(len(obs["teammates"]))))[:robot]
+        lower = teammates[known > 0]
+        if robot == 0 or len(lower) == 0:
+            return None
+        alone = self.read_belief({k: v for k, v in obs.items() if k not in ("teammates", "teammates_known")})
+        if self.choose_goal(alone, self.allowed_targets(alone)) is None:
+            return None  # nothing left to go to, teammates or not
+        reach = np.isfinite(belief.dist_m) & belief.passable
+        rows, cols = np.nonzero(reach)
+        if rows.size == 0:
+            return None
+        xs, ys = self.cell_centre((rows, cols))
+        away = np.min(np.hypot(xs[:, None] - lower[None, :, 0], ys[:, None] - lower[None, :, 1]), axis=1)
+        i = int(np.argmax(away))
+        return Goal(cell=(int(rows[i]), int(cols[i])))
 
     def _note_bump(self, obs: dict[str, np.ndarray]) -> None:
         """The last move hit something the belief does not show (e.g. in a camera's blind zone):

@@ -22,6 +22,7 @@ from agents.planning.team import (
 )
 from envs import GridMap
 from envs.multi import parallel_env
+from envs.navigation.driver import Goal
 from envs.unwrapped import base_env
 
 TWO_ROOMS = np.ones((64, 64), dtype=bool)
@@ -155,3 +156,47 @@ def test_two_robots_facing_each_other_in_a_one_body_corridor_do_not_deadlock(nam
             obs, _, terminated, _, infos = team.step(planner.act(obs, infos))
         assert terminated["robot_0"]  # the coverage goal, well inside the budget
         assert infos["robot_0"]["steps"] < 100 and infos["robot_0"]["collisions"] == 0
+
+
+class GoTo(FrontierAgent):
+    """A planner bound for one cell, whatever else there is to see."""
+
+    def __init__(self, env, cell):
+        super().__init__(env)
+        self.cell = cell
+
+    def choose_goal(self, belief, allowed):
+        return Goal(cell=self.cell) if allowed[self.cell] else None
+
+    def goal_is_useful(self, belief, goal):
+        return True
+
+
+def test_two_robots_bound_past_each_other_in_a_one_body_corridor_get_through():
+    # Robot 0 (on the left) is bound for the right room, robot 1 (on the right) for the left one:
+    # without a rule each finds no way round the other and waits for ever; robot 1 makes way.
+    corridor = GridMap(TWO_ROOMS, 0.1, name="two rooms")
+    team = parallel_env(2, max_steps=300, coverage_goal=1.0, entropy_goal_fraction=0.0)
+    targets = {0: (16, 55), 1: (16, 8)}
+    planner = TeamPlanner(team, lambda seat, _: GoTo(seat, targets[seat.robot]), "goto")
+    obs, infos = team.reset(seed=0, options={"map": corridor, "start_poses": [(2.6, 1.7, 0.0), (3.4, 1.7, math.pi)]})
+    planner.reset(seed=0)
+    furthest = [team.poses[0, 0], team.poses[1, 0]]
+    while team.agents:
+        obs, _, _, _, infos = team.step(planner.act(obs, infos))
+        furthest = [max(furthest[0], team.poses[0, 0]), min(furthest[1], team.poses[1, 0])]
+    assert furthest[0] > 4.4 and furthest[1] < 2.0  # each in the room it was bound for
+    assert infos["robot_0"]["collisions"] == 0
+
+
+def test_the_robot_of_the_lower_number_waits_and_the_other_makes_way():
+    corridor = GridMap(TWO_ROOMS, 0.1, name="two rooms")
+    team = parallel_env(2)
+    obs, _ = team.reset(seed=0, options={"map": corridor, "start_poses": [(2.6, 1.7, 0.0), (3.4, 1.7, math.pi)]})
+    first = GoTo(team.seat("robot_0"), (16, 55))
+    second = GoTo(team.seat("robot_1"), (16, 8))
+    known = np.where(TWO_ROOMS, 0.99, 0.01)[None].astype(np.float32)  # both rooms seen: only the teammate blocks
+    first.act({**obs["robot_0"], "map": known})
+    second.act({**obs["robot_1"], "map": known})
+    assert first.goal is None and first.done  # it waits
+    assert second.goal is not None and second.goal.cell[1] > 34  # away from robot 0, to the right
