@@ -3,7 +3,8 @@
 Usage::
 
     python scripts/regenerate_docs.py
-        [--only paper,logs,default,explore-v0,dungeon,lookahead,lookahead-sweep,protocol,protocol-mixed,teams,views]
+        [--only paper,logs,default,explore-v0,dungeon,lookahead,lookahead-sweep,protocol,protocol-mixed,teams,
+               teams-dungeon,views]
         [--workers N] [--dry-run]
 
 The README's own commands write into ``results/``; this script is the one place that writes into
@@ -15,6 +16,7 @@ evaluations keep their finished episodes), then copies what the README shows int
 
 from __future__ import annotations
 
+import json
 import shlex
 import shutil
 import subprocess
@@ -28,6 +30,8 @@ __all__ = ["ROOT", "build_parser", "copy_into_docs", "jobs", "main", "run"]
 
 #: The repository's root (a checkout: the jobs run its scripts/ and write its docs/).
 ROOT = Path(__file__).resolve().parents[2]
+#: How the DungeonMaps' images are read (envs.registration's ExploreFolder-v0 settings).
+DUNGEON_SPLIT = {"pixel_m": 0.05, "resolution_m": 0.1, "threshold": 160.0}
 #: The lookahead settings of the sweep job (classes of docs/sweeps/lookahead.py).
 SWEEP = ("Depth2Budget150", "Depth2Beam8Budget1200", "Depth3Budget1200", "Depth4Budget1600")
 
@@ -91,6 +95,14 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
              {f"results/teams-explore-v0/{name}": f"docs/results/teams-explore-v0/{name}"
               for name in ("k1", "k2", "k4", "teams.md")}),
         ],
+        "teams-dungeon": [  # the issue's team goals: the information-gain planners on the DungeonMaps' training plans
+            (["evaluate.py", "--env", "exactmap/ExploreFolder-v0", "--map-dir", str(data / "maps/dungeon"),
+              "--env-kwargs", json.dumps({"map_dir_kwargs": {**DUNGEON_SPLIT, "files": [0, 80]}}),
+              "--robots", "1,2,4", "--agents", "infogain,infogain-coord", "--episodes", "50", "--seed", "20000",
+              "--out", "results/teams-dungeon-validation"],
+             {f"results/teams-dungeon-validation/{name}": f"docs/results/teams-dungeon-validation/{name}"
+              for name in ("k1", "k2", "k4", "teams.md")}),
+        ],
         "views": [  # the learned view agent against the planners, and an animation of every agent
             (["evaluate.py", "--agents", "frontier,infogain,ppo-views", "--episodes", "50", "--out",
               "results/views-explore-v0"], {"results/views-explore-v0": "docs/results/views-explore-v0"}),
@@ -121,7 +133,7 @@ def build_parser() -> ArgumentParser:
         default=None,
         help=(
             "comma-separated jobs (paper, logs, default, explore-v0, dungeon, lookahead, lookahead-sweep, protocol, "
-            "protocol-mixed, teams, views)"
+            "protocol-mixed, teams, teams-dungeon, views)"
         ),
     )
     parser.add_argument(
