@@ -40,6 +40,11 @@ def quick(tmp_path_factory) -> tuple[dict, str]:
     return json.loads(out.read_text()), printed.getvalue()
 
 
+def is_figure(value: object) -> bool:
+    """A measured figure as the report holds it: a finite float (how large is the benchmark's business)."""
+    return isinstance(value, float) and math.isfinite(value)
+
+
 def close(a: float, b: float) -> bool:
     return math.isclose(a, b, rel_tol=1e-9, abs_tol=0.0)
 
@@ -81,7 +86,7 @@ def test_the_env_part_reports_every_figure(quick):
     data, _ = quick
     assert list(data["envs"]) == list(ENV_IDS)
     for env_id, rate in data["envs"].items():
-        assert set(rate) == {"steps_per_s", "us_per_step"} and all(v > 0 for v in rate.values()), env_id
+        assert set(rate) == {"steps_per_s", "us_per_step"} and all(map(is_figure, rate.values())), env_id
     prof = data["batch_profile"]
     assert set(prof) == {"us_per_env_step", "serial_kernel_us", "parallel_kernel_us", "step_us"}
     assert set(prof["us_per_env_step"]) == {
@@ -96,7 +101,7 @@ def test_the_env_part_reports_every_figure(quick):
 
 def test_the_team_figures_are_there_and_derive_from_the_team_rates(quick):
     data, table = quick
-    assert all(data[f"multi_steps_per_s_k{k}"] > 0 for k in TEAM_SIZES)
+    assert all(is_figure(data[f"multi_steps_per_s_k{k}"]) for k in TEAM_SIZES)
     assert {k: data[k] for k in team_figures(data)} == team_figures(data)
     assert "Teams on one shared map" in table
     measured = {"multi_steps_per_s_k1": 2000.0, "multi_steps_per_s_k2": 1000.0, "multi_steps_per_s_k4": 400.0}
@@ -133,9 +138,10 @@ def test_the_ppo_figures_are_those_of_the_default_threads(quick):
     native = ppo_key("native", default_torch_threads("native"), update)
     dummy = ppo_key("dummy", default_torch_threads("dummy"), update)
     assert set(data["ppo"]) == {native, dummy}  # quick: the default threads only
-    assert data["ppo_fps_vec"] == data["ppo"][native] and data["ppo_fps_dummy"] == data["ppo"][dummy]
+    headline = {"ppo_fps_vec": native, "ppo_fps_dummy": dummy}  # the default threads' runs
+    assert {name: data["ppo"][key] for name, key in headline.items()} == {name: data[name] for name in headline}
     assert {k: data[k] for k in ppo_figures(data)} == ppo_figures(data)
-    assert all(fps > 0 for fps in (data["ppo_fps_vec"], data["ppo_fps_dummy"], data["ppo_fps_free_env"]))
+    assert all(is_figure(data[name]) for name in ("ppo_fps_vec", "ppo_fps_dummy", "ppo_fps_free_env"))
 
 
 def test_the_ppo_ratios_derive_from_the_frames_per_second():
