@@ -234,27 +234,48 @@ TEAM_AGENTS: tuple[str, ...] = ("frontier", "infogain", "frontier-coord", "infog
 
 
 def check_team_agent_names(names: Sequence[object]) -> list[str]:
-    """``names`` as a list of distinct :data:`TEAM_AGENTS`, or a ValueError naming ``agents``."""
+    """``names`` as a list of distinct agents for a team, or a ValueError naming ``agents``: team
+    planners (:data:`TEAM_AGENTS`), or single-robot agents (:func:`is_agent_name`), of which each
+    robot runs its own (:func:`make_team_agent`)."""
     names = list(names)
-    bad = [n for n in names if n not in TEAM_AGENTS]
+    bad = [n for n in names if n not in TEAM_AGENTS and not is_agent_name(n)]
     if not names or bad or len(set(names)) != len(names):
-        problem = f"not team planners: {bad}" if bad else ("none given" if not names else "a name given twice")
-        raise ValueError(f"agents must be distinct team planners from {list(TEAM_AGENTS)} with robots ({problem})")
+        problem = f"not agents: {bad}" if bad else ("none given" if not names else "a name given twice")
+        raise ValueError(
+            f"agents must be distinct team planners from {list(TEAM_AGENTS)} or single-robot agents from "
+            f"{sorted(AGENTS)} or of your own as {OWN_AGENT_FORM}, with robots ({problem})"
+        )
     return [str(n) for n in names]
 
 
-def make_team_agent(name: str, team: Any) -> Any:
-    """The team planner ``name`` (:data:`TEAM_AGENTS`) for ``team`` (:class:`envs.multi.TeamEnv`)."""
-    from agents.planning.team import make_team_planner  # deferred: the registry itself loads no envs
+def make_team_agent(
+    name: str, team: Any, ppo_model: str | Path = SHIPPED_PPO, views_model: str | Path = SHIPPED_VIEWS
+) -> Any:
+    """The team's policy ``name`` for ``team`` (:class:`envs.multi.TeamEnv`): a team planner of
+    :data:`TEAM_AGENTS`, or a single-robot agent (:func:`make_agent`) made for every robot on its
+    seat (:meth:`envs.multi.TeamEnv.seat`), each acting on its own observation, uncoordinated (a
+    model, ``ppo`` or your own, is then the team's shared policy), as an
+    :class:`agents.planning.team.TeamPlanner`.
+
+    :raises TypeError: for an agent that cannot act for one robot of a team (``ppo-views``, whose
+        actions are the view env's).
+    """
+    from agents.planning.team import TeamPlanner, make_team_planner  # deferred: the registry itself loads no envs
 
     check_team_agent_names([name])
-    return make_team_planner(name, team)
+    if name in TEAM_AGENTS:
+        return make_team_planner(name, team)
+    try:
+        return TeamPlanner(team, lambda seat, _goals: make_agent(name, seat, ppo_model, views_model), name)
+    except TypeError as err:
+        raise TypeError(f"agent {name!r} cannot act for one robot of a team: {err}") from err
 
 
 def make_agent(
-    name: str, env: gym.Env, ppo_model: str | Path = SHIPPED_PPO, views_model: str | Path = SHIPPED_VIEWS
+    name: str, env: Any, ppo_model: str | Path = SHIPPED_PPO, views_model: str | Path = SHIPPED_VIEWS
 ) -> Agent:
-    """The agent called ``name`` for ``env``: a key of :data:`AGENTS`, or one of your own
+    """The agent called ``name`` for ``env`` (an env, or one robot's seat in a team,
+    :class:`envs.unwrapped.RobotSeat`): a key of :data:`AGENTS`, or one of your own
     (:data:`OWN_AGENT_FORM`, :func:`load_own_agent`), named ``name`` in tables."""
     if name in AGENTS:
         agent = AGENTS[name](env, Path(ppo_model), Path(views_model))

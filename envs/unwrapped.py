@@ -24,17 +24,27 @@ def base_env(env: object) -> ActiveMappingEnv:
 
 class RobotSeat(ShellAttributes):
     """One robot of a team (:class:`envs.multi.TeamEnv`) as a planner sees it: the team's settings
-    and geometry (:class:`envs.core.ShellAttributes`), the robot's action space and the map's frame.
-    A planner made on a seat acts on that robot's observation (:meth:`envs.multi.TeamEnv.seat`).
+    and geometry (:class:`envs.core.ShellAttributes`), the robot's observation and action spaces and
+    the map's frame. A planner made on a seat acts on that robot's observation
+    (:meth:`envs.multi.TeamEnv.seat`).
 
     :param sim: the team's simulator.
+    :param observation_space: the robot's observation space (a ``Dict`` with the single env's keys).
     :param action_space: the robot's action space.
     :param frame: where the current episode's map lies (called at each use).
     :param robot: the robot's index in the team.
     """
 
-    def __init__(self, sim: Simulator, action_space: gym.Space, frame: Callable[[], MapFrame], robot: int) -> None:
-        self.sim, self.action_space, self._frame, self.robot = sim, action_space, frame, robot
+    def __init__(
+        self,
+        sim: Simulator,
+        observation_space: gym.Space,
+        action_space: gym.Space,
+        frame: Callable[[], MapFrame],
+        robot: int,
+    ) -> None:
+        self.sim, self.observation_space, self.action_space = sim, observation_space, action_space
+        self._frame, self.robot = frame, robot
 
     @property
     def frame(self) -> MapFrame:

@@ -35,6 +35,7 @@ __all__ = [
     "CropSettings",
     "EgocentricCrop",
     "EgocentricCropVector",
+    "ObservationCrop",
     "crop_into",
     "egocentric_crop",
     "egocentric_crop_batch",
@@ -318,7 +319,76 @@ def _check_dict_space(space: gym.Space, what: str) -> None:
         raise TypeError(f"{what} must have the Dict observation of envs.ActiveMappingEnv ('map' and 'pose')")
 
 
-class EgocentricCrop(CropSettings, gym.ObservationWrapper):
+class ObservationCrop(CropSettings):
+    """:class:`EgocentricCrop`'s crop of one robot's raw observations, for code that crops for
+    itself outside the env's wrappers: an agent on a single env, or on a team's robot
+    (:class:`envs.unwrapped.RobotSeat`). The pixels, the trail and the settings are
+    :class:`EgocentricCrop`'s (which is this crop as a wrapper).
+
+    :param env: what the observations come from, stating its ``observation_space`` (the ``Dict``
+        of ``"map"`` and ``"pose"``) and its map's geometry (:func:`frame_of`): an
+        :class:`envs.ActiveMappingEnv` or a :class:`envs.unwrapped.RobotSeat`.
+    :param size, rotate, trail, outside, keep_pose, overview: :class:`EgocentricCrop`'s.
+    """
+
+    def __init__(
+        self,
+        env: Any,
+        size: int = 48,
+        rotate: bool = True,
+        trail: bool = True,
+        outside: float = 1.0,
+        keep_pose: bool = False,
+        overview: int = 0,
+    ) -> None:
+        self._set_crop(env, env.observation_space, size, rotate, trail, outside, keep_pose, overview)
+
+    def _set_crop(
+        self,
+        base: Any,
+        space: gym.Space,
+        size: object,
+        rotate: object,
+        trail: object,
+        outside: object,
+        keep_pose: object,
+        overview: object,
+    ) -> None:
+        _check_dict_space(space, "env")
+        image = self.set_crop_settings(size, rotate, trail, outside, keep_pose, overview)
+        self._image_shape = image.shape
+        self._base: Any = base  # an ActiveMappingEnv, a RobotSeat, or any env that states its map geometry
+        dict_space = cast(spaces.Dict, space)
+        self._shape = tuple(cast(spaces.Box, dict_space["map"]).shape[1:])
+        self.observation_space: gym.Space = (
+            spaces.Dict({"image": image, "pose": dict_space["pose"]}) if self.keep_pose else image
+        )
+        self._visited = np.zeros(self._shape, dtype=bool)
+
+    def clear_trail(self) -> None:
+        """Forget the visited cells (done at every reset of the wrapper; an agent calls it at its own)."""
+        self._visited[:] = False
+
+    def observation(self, observation: dict) -> Any:
+        """The crop (and the pose, with ``keep_pose``) of one raw observation."""
+        # A fresh array on every call: gymnasium's checker demands it and callers may keep the crop.
+        image = np.empty(self._image_shape, np.uint8)
+        crop_into(
+            observation["map"][0],
+            observation["pose"],
+            frame_of(self._base),
+            self.rotate,
+            self.outside,
+            self.overview,
+            self._visited,
+            image,
+        )
+        if self.keep_pose:
+            return {"image": image, "pose": observation["pose"].copy()}
+        return image
+
+
+class EgocentricCrop(ObservationCrop, gym.ObservationWrapper):
     """A square crop of the belief centred on the robot, as uint8 channels-first image.
 
     Channels: ``occupancy`` (``round(255 p)``; beyond the map ``outside``), then, with
@@ -352,44 +422,12 @@ class EgocentricCrop(CropSettings, gym.ObservationWrapper):
         keep_pose: bool = False,
         overview: int = 0,
     ) -> None:
-        super().__init__(env)
-        _check_dict_space(env.observation_space, "env")
-        image = self.set_crop_settings(size, rotate, trail, outside, keep_pose, overview)
-        self._image_shape = image.shape
-        self._base: Any = env.unwrapped  # an ActiveMappingEnv, or any env that states its map geometry
-        self._shape = tuple(cast(spaces.Box, cast(spaces.Dict, env.observation_space)["map"]).shape[1:])
-        self.observation_space = (
-            spaces.Dict({"image": image, "pose": cast(spaces.Dict, env.observation_space)["pose"]})
-            if self.keep_pose
-            else image
-        )
-        self._visited = np.zeros(self._shape, dtype=bool)
+        gym.ObservationWrapper.__init__(self, env)
+        self._set_crop(env.unwrapped, env.observation_space, size, rotate, trail, outside, keep_pose, overview)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[Any, dict]:
         self.clear_trail()
         return super().reset(seed=seed, options=options)
-
-    def clear_trail(self) -> None:
-        """Forget the visited cells (done at every reset; for using :meth:`observation` on its own)."""
-        self._visited[:] = False
-
-    def observation(self, observation: dict) -> Any:
-        """The crop (and the pose, with ``keep_pose``) of one observation of the wrapped env."""
-        # A fresh array on every call: gymnasium's checker demands it and callers may keep the crop.
-        image = np.empty(self._image_shape, np.uint8)
-        crop_into(
-            observation["map"][0],
-            observation["pose"],
-            frame_of(self._base),
-            self.rotate,
-            self.outside,
-            self.overview,
-            self._visited,
-            image,
-        )
-        if self.keep_pose:
-            return {"image": image, "pose": observation["pose"].copy()}
-        return image
 
 
 def frame_of(env: Any) -> MapFrame:

@@ -52,15 +52,15 @@ from agents.cli.arguments import (
 from agents.common.interrupt import interruptible
 from agents.evaluation.config import BACKENDS, EvalConfig
 from agents.evaluation.protocol import PROTOCOLS, SPLITS
-from agents.registry import AGENTS, OWN_AGENT_FORM, TEAM_AGENTS, check_agent_names
+from agents.registry import AGENTS, OWN_AGENT_FORM, TEAM_AGENTS, check_agent_names, is_agent_name
 
 __all__ = ["agent_list", "build_parser", "main", "run", "run_protocol"]
 
 
 def agent_list(text: str) -> list[str]:
     names = [a.strip() for a in text.split(",") if a.strip()]
-    if names and all(n in TEAM_AGENTS for n in names) and len(set(names)) == len(names):
-        return names  # team planners: EvalConfig checks that --robots goes with them
+    if names and len(set(names)) == len(names) and all(n in TEAM_AGENTS or is_agent_name(n) for n in names):
+        return names  # team planners among them: EvalConfig checks that --robots goes with them
     try:
         return check_agent_names(names, "--agents")
     except ValueError as err:
@@ -121,13 +121,14 @@ def build_parser() -> ArgumentParser:
         default=default("robots"),
         metavar="K",
         help=f"a team of K robots on one shared map with --env's settings (docs: teams.md); the agents are team "
-        f"planners, {', '.join(TEAM_AGENTS)} (default: all of them). Several sizes (1,2,4): each into OUT/k<K>/, "
-        "and OUT/teams.md compares them",
+        f"planners, {', '.join(TEAM_AGENTS)} (default: all of them), or single-robot agents (ppo, your own), one per "
+        "robot. Several sizes (1,2,4): each into OUT/k<K>/, and OUT/teams.md compares them",
     )
     parser.add_argument(
         "--gif",
         action="store_true",
-        help="also write episode0_<agent>.gif: episode 0 of every agent replayed as an animation (belief, truth, path)",
+        help="also write episode0_<agent>.gif: episode 0 of every agent replayed as an animation (belief, truth, path; "
+        "with --robots every robot, numbered)",
     )
     parallel = parser.add_argument_group("parallel and distributed runs (docs: parallel.md)")
     parallel.add_argument(
@@ -243,7 +244,6 @@ def run(
     # Deferred for start-up time: the harness loads the envs' kernels, the report matplotlib.
     import gymnasium as gym
 
-    from agents.evaluation.animation import episode_gifs
     from agents.evaluation.report import write_report
     from agents.evaluation.runner import EpisodesFailed, evaluate
     from envs.unwrapped import base_env
@@ -287,8 +287,10 @@ def run(
     print(paths["summary_md"].read_text())
     print(f"results in {config.out}/: " + ", ".join(p.name for p in paths.values()) + ", episodes.csv")
     if gif:
+        from agents.evaluation.animation import episode_gifs  # deferred: a team's recorder loads PettingZoo
+
         gifs = episode_gifs(
-            config.out, config.env_id, agents, kwargs, config.seed, config.ppo_model, config.views_model
+            config.out, config.env_id, agents, kwargs, config.seed, config.ppo_model, config.views_model, config.robots
         )
         print("animations: " + ", ".join(p.name for p in gifs))
     if failed is not None:
@@ -304,8 +306,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.ray_address is not None and args.backend != "ray":
         parser.error("--ray-address needs --backend ray")
-    if args.robots is not None and args.gif:
-        parser.error("--gif replays one robot's episodes; it does not go with --robots")
     command = "python scripts/evaluate.py " + shlex.join(sys.argv[1:] if argv is None else argv)
     if args.protocol is not None:
         if args.robots is not None and len(args.robots) > 1:
@@ -338,7 +338,7 @@ def run_team_sizes(args: argparse.Namespace, parser: ArgumentParser, command: st
     status, runs = 0, {}
     for k, config in zip(args.robots, configs, strict=True):
         say(f"teams of {k} robot(s): {config.out}")
-        status = max(status, run(config, progress=not args.no_progress, on_refusal=parser.error))
+        status = max(status, run(config, gif=args.gif, progress=not args.no_progress, on_refusal=parser.error))
         agents = list(config.agents)
         rows = read_episodes(config.out / "episodes.csv")
         runs[k] = [r for r in rows if r["agent"] in agents and r["episode"] < config.episodes]

@@ -95,10 +95,10 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
              {f"results/teams-explore-v0/{name}": f"docs/results/teams-explore-v0/{name}"
               for name in ("k1", "k2", "k4", "teams.md")}),
         ],
-        "teams-dungeon": [  # the issue's team goals: the information-gain planners on the DungeonMaps' training plans
+        "teams-dungeon": [  # every team planner on the DungeonMaps' training plans (the issue's team goals)
             (["evaluate.py", "--env", "exactmap/ExploreFolder-v0", "--map-dir", str(data / "maps/dungeon"),
               "--env-kwargs", json.dumps({"map_dir_kwargs": {**DUNGEON_SPLIT, "files": [0, 80]}}),
-              "--robots", "1,2,4", "--agents", "infogain,infogain-coord", "--episodes", "50", "--seed", "20000",
+              "--robots", "1,2,4", "--episodes", "50", "--seed", "20000",
               "--out", "results/teams-dungeon-validation"],
              {f"results/teams-dungeon-validation/{name}": f"docs/results/teams-dungeon-validation/{name}"
               for name in ("k1", "k2", "k4", "teams.md")}),

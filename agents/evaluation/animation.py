@@ -1,28 +1,40 @@
 """Animations of an episode: the env's own frames (belief, robot and its path, last scan, truth) as a GIF.
 
-``scripts/evaluate.py --gif`` writes ``episode0_<agent>.gif`` for every agent: episode 0 of the
-run replayed (the same seed and map, so the same episode as its row in ``episodes.csv``) with a
-frame every few steps (:data:`MAX_FRAMES` at most, the last step always included), each frame
-shrunk to at most :data:`MAX_WIDTH_PX` pixels wide.
+``scripts/evaluate.py --gif`` writes ``episode0_<agent>.gif`` for every agent (with ``--robots``
+for every team: its robots numbered on the shared map): episode 0 of the run replayed (the same
+seed and map, so the same episode as its row in ``episodes.csv``) with a frame every few steps
+(:data:`MAX_FRAMES` at most, the last step always included), each frame shrunk to at most
+:data:`MAX_WIDTH_PX` pixels wide.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
+from pettingzoo.utils import BaseParallelWrapper
 from PIL import Image
 
-from agents.base import Agent
 from agents.common.files import write_atomic
-from agents.registry import SHIPPED_PPO, SHIPPED_VIEWS, agent_file_name, make_agent
+from agents.registry import SHIPPED_PPO, SHIPPED_VIEWS, agent_file_name, make_agent, make_team_agent
 from agents.rollout import run_episode
+from agents.team_rollout import run_team_episode
+from envs.multi import TeamEnv, team_of
 from envs.unwrapped import base_env
 from ism._checks import check_positive_int
 
-__all__ = ["MAX_FRAMES", "MAX_WIDTH_PX", "FrameRecorder", "episode_gifs", "record_episode", "save_gif"]
+__all__ = [
+    "MAX_FRAMES",
+    "MAX_WIDTH_PX",
+    "FrameRecorder",
+    "TeamFrameRecorder",
+    "episode_gifs",
+    "record_episode",
+    "save_gif",
+]
 
 #: Frames per animation at most (a 1000-step episode is drawn every 17th step).
 MAX_FRAMES = 60
@@ -30,7 +42,34 @@ MAX_FRAMES = 60
 MAX_WIDTH_PX = 640
 
 
-class FrameRecorder(gym.Wrapper):
+class _KeepsFrames:
+    """The frames a recorder keeps: the env's ``rgb_array`` frame after the reset and after every
+    ``every``-th step, and after the last step of an episode."""
+
+    env: Any
+    render: Callable[[], Any]
+
+    def _keep_every(self, every: int) -> None:
+        if getattr(self.env, "render_mode", None) != "rgb_array":
+            raise ValueError(f"env must be made with render_mode='rgb_array', got {self.env.render_mode!r}")
+        self.every = check_positive_int(every, "every")
+        self.frames: list[np.ndarray] = []
+        self._n = 0
+
+    def _started(self) -> None:
+        self.frames, self._n = [self._frame()], 0
+
+    def _stepped(self, last: bool) -> None:
+        self._n += 1
+        if self._n % self.every == 0 or last:
+            self.frames.append(self._frame())
+
+    def _frame(self) -> np.ndarray:
+        """The env's frame (an ``rgb_array`` env's render is an array)."""
+        return cast(np.ndarray, self.render())
+
+
+class FrameRecorder(_KeepsFrames, gym.Wrapper):
     """Keeps the env's ``rgb_array`` frame after the reset and after every ``every``-th step.
 
     :param env: an env made with ``render_mode="rgb_array"``.
@@ -38,42 +77,69 @@ class FrameRecorder(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env, every: int = 1) -> None:
-        super().__init__(env)
-        if getattr(env, "render_mode", None) != "rgb_array":
-            raise ValueError(f"env must be made with render_mode='rgb_array', got {env.render_mode!r}")
-        self.every = check_positive_int(every, "every")
-        self.frames: list[np.ndarray] = []
-        self._n = 0
+        gym.Wrapper.__init__(self, env)
+        self._keep_every(every)
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict]:
         out = self.env.reset(**kwargs)
-        self.frames, self._n = [self._frame()], 0
+        self._started()
         return out
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        self._n += 1
-        if self._n % self.every == 0 or terminated or truncated:
-            self.frames.append(self._frame())
+        self._stepped(terminated or truncated)
         return obs, float(reward), terminated, truncated, info
 
-    def _frame(self) -> np.ndarray:
-        """The env's frame (an ``rgb_array`` env's render is an array)."""
-        return cast(np.ndarray, self.env.render())
+
+class TeamFrameRecorder(_KeepsFrames, BaseParallelWrapper):
+    """:class:`FrameRecorder` for a team (:class:`envs.multi.TeamEnv`): its frames (every robot,
+    numbered, on the shared map) after the reset and every ``every``-th team step.
+
+    :param env: a team env made with ``render_mode="rgb_array"``.
+    :param every: keep one frame in this many team steps, >= 1 (the episode's last is always kept).
+    """
+
+    def __init__(self, env: Any, every: int = 1) -> None:
+        BaseParallelWrapper.__init__(self, env)
+        self._keep_every(every)
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        out = self.env.reset(seed=seed, options=options)
+        self._started()
+        return out
+
+    def step(self, actions: dict) -> tuple[dict, dict, dict, dict, dict]:
+        out = self.env.step(actions)
+        self._stepped(not self.env.agents)
+        return out
+
+
+def _is_team(env: Any) -> bool:
+    return isinstance(getattr(env, "unwrapped", env), TeamEnv)
 
 
 def record_episode(
-    env: gym.Env, agent: Agent, seed: int, options: dict | None = None, max_frames: int = MAX_FRAMES
+    env: Any, agent: Any, seed: int, options: dict | None = None, max_frames: int = MAX_FRAMES
 ) -> tuple[list[np.ndarray], dict[str, Any]]:
-    """Run one episode as :func:`agents.rollout.run_episode` does; return its frames and its row.
+    """Run one episode as :func:`agents.rollout.run_episode` (a team's as
+    :func:`agents.team_rollout.run_team_episode`) does; return its frames and its row.
 
-    :param env: an env made with ``render_mode="rgb_array"``.
+    :param env: an env, or a team env (:func:`envs.multi.parallel_env`), made with ``render_mode="rgb_array"``.
+    :param agent: an :class:`agents.Agent`, or for a team a team policy (:func:`agents.registry.make_team_agent`).
     :param max_frames: at most about this many frames: one every ``ceil(max_steps / max_frames)`` steps.
     """
-    budget = base_env(env).config.max_steps
-    recorder = FrameRecorder(env, every=max(1, -(-budget // max_frames)))
+    if _is_team(env):
+        team = TeamFrameRecorder(env, every=_every(env.unwrapped.sim.config.max_steps, max_frames))
+        row = run_team_episode(team, agent, seed, options, render=False).row
+        return team.frames, row
+    recorder = FrameRecorder(env, every=_every(base_env(env).config.max_steps, max_frames))
     row = run_episode(recorder, agent, seed, options).row
     return recorder.frames, row
+
+
+def _every(budget: int, max_frames: int) -> int:
+    """One frame in this many steps: at most about ``max_frames`` in an episode of ``budget`` steps."""
+    return max(1, -(-budget // max_frames))
 
 
 def save_gif(frames: list[np.ndarray], path: str | Path, fps: float = 10.0, max_width_px: int = MAX_WIDTH_PX) -> Path:
@@ -115,17 +181,25 @@ def episode_gifs(
     seed: int = 0,
     ppo_model: str | Path | None = None,
     views_model: str | Path | None = None,
+    robots: int | None = None,
 ) -> list[Path]:
     """``<out>/episode0_<agent>.gif`` for every agent: episode 0 of an evaluation with seed ``seed``
-    (on a map folder, map 0), as :func:`agents.evaluation.runner.evaluate` ran it."""
-    env = gym.make(env_id, render_mode="rgb_array", **(env_kwargs or {}))
-    options = {"map_index": 0} if base_env(env).folder is not None else None
+    (on a map folder, map 0), as :func:`agents.evaluation.runner.evaluate` ran it; with ``robots``,
+    a team's (:func:`envs.multi.team_of`, the agents made by :func:`agents.registry.make_team_agent`)."""
+    ppo, views = ppo_model or SHIPPED_PPO, views_model or SHIPPED_VIEWS
+    if robots is None:
+        env: Any = gym.make(env_id, render_mode="rgb_array", **(env_kwargs or {}))
+        folder_of_maps = base_env(env).folder
+    else:
+        env = team_of(env_id, robots, render_mode="rgb_array", **(env_kwargs or {}))
+        folder_of_maps = env.folder
+    options = {"map_index": 0} if folder_of_maps is not None else None
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
     try:
         for name in agents:
-            agent = make_agent(name, env, ppo_model or SHIPPED_PPO, views_model or SHIPPED_VIEWS)
+            agent = make_agent(name, env, ppo, views) if robots is None else make_team_agent(name, env, ppo, views)
             frames, _ = record_episode(env, agent, seed, options)
             paths.append(save_gif(frames, folder / f"episode0_{agent_file_name(name)}.gif"))
     finally:

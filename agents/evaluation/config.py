@@ -56,7 +56,8 @@ class EvalConfig(RunConfig):
         ``"ray://host:port"`` joins a running cluster.
     :param robots: None: one robot, the env of ``env_id``. A number ``k``: a team of ``k`` robots
         on one shared map with ``env_id``'s settings (:func:`envs.multi.parallel_env`), the agents
-        team planners (:data:`agents.registry.TEAM_AGENTS`, all of them by default).
+        team planners (:data:`agents.registry.TEAM_AGENTS`, all of them by default) or single-robot
+        agents, one per robot (:func:`agents.registry.make_team_agent`).
     """
 
     out: Path = Path("results/default")

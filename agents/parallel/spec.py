@@ -144,15 +144,14 @@ class WorkerState:
     def agent(self, name: str) -> Any:
         """The agent ``name``, made on first use (a model is loaded once per process): an
         :class:`agents.Agent`, or for a team a :class:`agents.planning.team.TeamPlanner`."""
-        if name not in self._agents and self.spec.robots is not None:
-            self._agents[name] = make_team_agent(name, self.env)
         if name not in self._agents:
             if self._check_model:
                 if name in PPO_AGENTS:
                     self._check_fingerprint("PPO", self.model_dir, self.spec.ppo_fingerprint)
                 if name in VIEWS_AGENTS:
                     self._check_fingerprint("view", self.views_dir, self.spec.views_fingerprint)
-            self._agents[name] = make_agent(name, self.env, self.model_dir, self.views_dir)
+            make = make_agent if self.spec.robots is None else make_team_agent
+            self._agents[name] = make(name, self.env, self.model_dir, self.views_dir)
         return self._agents[name]
 
     @staticmethod

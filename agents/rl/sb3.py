@@ -35,7 +35,8 @@ from agents.rl.modelfiles import moved_modules, verify_model_dir
 from agents.rl.vec_env import SB3VecEnvAdapter
 from envs import EgocentricCrop, EgocentricCropVector, GridMap
 from envs.robot import Action, move
-from envs.unwrapped import base_env
+from envs.unwrapped import RobotSeat, planning_env
+from envs.wrappers import ObservationCrop
 from ism._checks import check_positive_int
 
 __all__ = [
@@ -235,7 +236,9 @@ class SB3Agent(Agent):
     """A trained SB3 model behind the :class:`agents.Agent` interface.
 
     The agent crops the raw observation itself, exactly as the model saw it in training (its own
-    :class:`envs.EgocentricCrop`, trail cleared at :meth:`reset`). Actions are drawn from the
+    :class:`envs.wrappers.ObservationCrop`, the pixels of :class:`envs.EgocentricCrop`, trail
+    cleared at :meth:`reset`), so it acts in a single env or for one robot of a team (on its seat,
+    :meth:`envs.multi.TeamEnv.seat`: one model for every robot is a team's shared policy). Actions are drawn from the
     policy's distribution with the agent's seeded generator (``deterministic=False``), or are its
     mode.
 
@@ -245,7 +248,7 @@ class SB3Agent(Agent):
     the rest. It reads the belief the policy is shown, never the true map; an obstacle it has not
     seen yet can still be hit.
 
-    :param env: the raw env (the ``Dict`` observation) the agent acts in.
+    :param env: the raw env (the ``Dict`` observation) the agent acts in, or a team's robot seat.
     :param model: a trained PPO or DQN model on the crop.
     :param crop_kwargs: the crop the model was trained on.
     :param deterministic: take the most likely action instead of sampling.
@@ -255,7 +258,7 @@ class SB3Agent(Agent):
 
     def __init__(
         self,
-        env: gym.Env,
+        env: gym.Env | RobotSeat,
         model: BaseAlgorithm,
         crop_kwargs: dict[str, Any] | None = None,
         deterministic: bool = False,
@@ -266,7 +269,7 @@ class SB3Agent(Agent):
         self.model = model
         self.name = name
         self.deterministic = bool(deterministic)
-        self.crop = EgocentricCrop(base_env(self.env), **(CROP_KWARGS if crop_kwargs is None else crop_kwargs))
+        self.crop = ObservationCrop(self.env, **(CROP_KWARGS if crop_kwargs is None else crop_kwargs))
         if self.crop.observation_space.shape != model.observation_space.shape:
             raise ValueError(
                 f"the model expects observations of shape {model.observation_space.shape}, the crop gives "
@@ -282,7 +285,9 @@ class SB3Agent(Agent):
         self.guarded = 0  # steps of the episode where the guard took forward away
 
     @classmethod
-    def load(cls, run_dir: str | Path, env: gym.Env, model_file: str = "model.zip", **kwargs: Any) -> SB3Agent:
+    def load(
+        cls, run_dir: str | Path, env: gym.Env | RobotSeat, model_file: str = "model.zip", **kwargs: Any
+    ) -> SB3Agent:
         """The model of a run folder of ``scripts/train.py`` (its ``config.json`` names the algorithm and crop).
 
         The folder is checked first (:func:`agents.rl.modelfiles.verify_model_dir`: the files it must
@@ -302,7 +307,7 @@ class SB3Agent(Agent):
 
     def act(self, obs: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> Any:
         image = self.crop.observation(obs)
-        if self.guard and believed_blocked(base_env(self.env), obs):
+        if self.guard and believed_blocked(self.env, obs):
             self.guarded += 1
             return self._act_without_forward(image)
         if self.deterministic or not isinstance(self.model, PPO):
@@ -341,7 +346,7 @@ class SB3Agent(Agent):
         return int(self.rng.choice(turns, p=odds / total if total > 0.0 else None))
 
 
-def believed_blocked(env: gym.Env, obs: dict[str, np.ndarray], threshold: float = 0.5) -> bool:
+def believed_blocked(env: gym.Env | RobotSeat, obs: dict[str, np.ndarray], threshold: float = 0.5) -> bool:
     """True when the forward step would hit a cell the belief holds more likely occupied than free.
 
     The move is checked as the env checks a move (:func:`envs.robot.move`: the robot's disk swept
@@ -355,11 +360,11 @@ def believed_blocked(env: gym.Env, obs: dict[str, np.ndarray], threshold: float 
     checked is smaller by four float32 roundings of the pose's coordinates: a touch stays a touch,
     and any step that moves into a wall still hits it.
     """
-    base = base_env(env)
-    prob = obs["map"][0][base.frame.window]  # the episode's own map (with map_sources, inside a canvas)
-    grid = base.map
+    base = planning_env(env)
+    frame = base.frame
+    prob = obs["map"][0][frame.window]  # the episode's own map (with map_sources, inside a canvas)
     x, y, c, s = (float(v) for v in obs["pose"])
     slack = 2.0**-22 * max(1.0, abs(x), abs(y))  # 4 units in the last place of a float32 coordinate
-    believed = GridMap(prob > threshold, grid.resolution_m, grid.origin_m, name="belief")
+    believed = GridMap(prob > threshold, frame.resolution_m, frame.origin_m, name="belief")
     _, hit = move(believed, (x, y, math.atan2(s, c)), base.config.step_m, 0.0, base.config.robot_radius_m - slack)
     return hit

@@ -354,7 +354,7 @@ class TeamEnv(ShellAttributes, ParallelEnv):
         """Robot ``agent`` as a planner sees it (:class:`envs.unwrapped.RobotSeat`): a planner
         made on it (``FrontierAgent(team.seat("robot_1"))``) acts on that robot's observation."""
         r = self._index(agent, self.possible_agents)
-        return RobotSeat(self.sim, self.action_space(agent), lambda: self.frame, r)
+        return RobotSeat(self.sim, self.observation_space(agent), self.action_space(agent), lambda: self.frame, r)
 
     # ------------------------------------------------------------ the episode
     @property

@@ -8,7 +8,7 @@ import pytest
 from PIL import Image
 
 import envs  # noqa: F401
-from agents.evaluation.animation import FrameRecorder, episode_gifs, record_episode, save_gif
+from agents.evaluation.animation import FrameRecorder, TeamFrameRecorder, episode_gifs, record_episode, save_gif
 from agents.planning.frontier import FrontierAgent
 from agents.rollout import run_episode
 
@@ -28,6 +28,24 @@ def test_an_animated_episode_is_the_episode_of_its_row(tmp_path):
     path = save_gif(frames, tmp_path / "a.gif", fps=5, max_width_px=200)
     with Image.open(path) as gif:
         assert gif.format == "GIF" and gif.n_frames == len(frames) and gif.size[0] == 200
+
+
+def test_an_animated_team_episode_is_the_team_episode_of_its_row():
+    from agents.registry import make_team_agent
+    from agents.team_rollout import run_team_episode
+    from envs.multi import parallel_env
+
+    team = parallel_env(2, render_mode="rgb_array", map_kwargs={"shape": (32, 32)}, max_steps=40)
+    planner = make_team_agent("frontier-coord", team)
+    frames, row = record_episode(team, planner, seed=4, max_frames=10)
+    again = run_team_episode(team, planner, seed=4).row
+    assert {k: v for k, v in row.items() if k not in ("wall_time_s", "decision_ms")} == {
+        k: v for k, v in again.items() if k not in ("wall_time_s", "decision_ms")
+    }
+    assert len(frames) == 1 + row["steps"] // 4 + (row["steps"] % 4 != 0)
+    assert frames[0].shape == team.render().shape
+    with pytest.raises(ValueError, match="render_mode='rgb_array'"):
+        TeamFrameRecorder(parallel_env(2, map_kwargs={"shape": (32, 32)}))
 
 
 def test_episode_gifs_writes_one_per_agent(tmp_path):

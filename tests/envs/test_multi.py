@@ -16,6 +16,7 @@ import envs  # noqa: F401
 from envs import GridMap
 from envs.multi import TeamEgocentricCrop, TeamEnv, env, parallel_env
 from envs.render import HEADER_PX, default_cell_px
+from envs.wrappers import ObservationCrop
 from ism import OccupancyGrid, update_scan
 
 SMALL = {"max_steps": 60}
@@ -326,6 +327,22 @@ def test_the_crop_per_robot_is_the_single_envs_crop_for_one_robot(overview):
         crops_t, *_ = team.step({"robot_0": action})
         crop_s, *_ = single.step(action)
         np.testing.assert_array_equal(crops_t["robot_0"], crop_s)
+
+
+def test_an_agents_own_crop_on_a_robots_seat_is_the_wrapped_teams_crop():
+    # SB3Agent crops for itself (envs.wrappers.ObservationCrop): on each robot's seat, the team wrapper's crop
+    raw = parallel_env(2, **SMALL)
+    team = TeamEgocentricCrop(parallel_env(2, **SMALL), size=36, overview=2)
+    own = {a: ObservationCrop(raw.seat(a), size=36, overview=2) for a in raw.possible_agents}
+    obs, _ = raw.reset(seed=3)
+    crops, _ = team.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        for agent in raw.possible_agents:
+            np.testing.assert_array_equal(own[agent].observation(obs[agent]), crops[agent])
+        actions = {agent: int(rng.integers(3)) for agent in raw.possible_agents}
+        obs, *_ = raw.step(actions)
+        crops, *_ = team.step(actions)
 
 
 def test_each_robot_gets_its_own_crop_and_trail_and_the_wrapped_env_passes_the_api_test():

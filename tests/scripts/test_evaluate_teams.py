@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from PIL import Image
 
 from agents.evaluation.config import EvalConfig
 from agents.evaluation.runner import evaluate, read_episodes
@@ -51,20 +52,31 @@ def test_a_teams_rows_do_not_depend_on_the_workers_and_another_team_size_is_refu
         evaluate(tmp_path / "here", progress=False, log=None, **{**settings, "robots": 3})
 
 
-def test_one_robots_team_rows_are_the_single_envs(tmp_path):
-    team = evaluate(tmp_path / "team", robots=1, agents=("frontier",), episodes=2, env_kwargs=SHORT, progress=False,
+@pytest.mark.parametrize("agent", ["frontier", "ppo"])
+def test_one_robots_team_rows_are_the_single_envs(tmp_path, agent):
+    # ppo: a single-robot agent made per robot on its seat (the shared policy) acts as in the single env
+    team = evaluate(tmp_path / "team", robots=1, agents=(agent,), episodes=2, env_kwargs=SHORT, progress=False,
                     log=None)  # fmt: skip
-    alone = evaluate(tmp_path / "alone", agents=("frontier",), episodes=2, env_kwargs=SHORT, progress=False, log=None)
+    alone = evaluate(tmp_path / "alone", agents=(agent,), episodes=2, env_kwargs=SHORT, progress=False, log=None)
     for mine, theirs in zip(team, alone, strict=True):
         assert {k: v for k, v in mine.items() if k in COLUMNS and k not in TIMED} == {
             k: v for k, v in theirs.items() if k not in TIMED
         }
 
 
+def test_single_robot_agents_run_one_per_robot_and_an_agent_that_cannot_is_refused(tmp_path):
+    rows = evaluate(tmp_path / "ok", robots=2, agents=("random", "ppo"), episodes=1, env_kwargs=SHORT, progress=False,
+                    log=None)  # fmt: skip
+    assert [(r["agent"], r["robots"]) for r in rows] == [("random", 2), ("ppo", 2)]
+    with pytest.raises(TypeError, match="'ppo-views' cannot act for one robot of a team"):
+        evaluate(tmp_path / "views", robots=2, agents=("ppo-views",), episodes=1, progress=False, log=None)
+    assert not (tmp_path / "views").exists()
+
+
 @pytest.mark.parametrize(
     ("settings", "message"),
     [
-        ({"robots": 2, "agents": ("ppo",)}, "team planners"),
+        ({"robots": 2, "agents": ("nope",)}, "team planners"),
         ({"robots": 0}, "robots"),
         ({"robots": 2, "env_id": "exactmap/ExploreViews-v0"}, "single env"),
     ],
@@ -75,11 +87,13 @@ def test_settings_a_team_cannot_use_are_refused(tmp_path, settings, message):
     assert not (tmp_path / "run").exists()
 
 
-def test_the_default_agents_of_a_team_are_every_team_planner_and_gif_is_refused(command_of, tmp_path, capsys):
+def test_the_default_agents_of_a_team_are_every_team_planner_and_gif_animates_the_team(command_of, tmp_path):
     assert EvalConfig(robots=2).agents == TEAM_AGENTS
-    with pytest.raises(SystemExit):
-        command_of("evaluate").main(["--robots", "2", "--gif", "--out", str(tmp_path / "x")])
-    assert "--gif" in capsys.readouterr().err
+    out = tmp_path / "x"
+    argv = ["--robots", "2", "--agents", "frontier-coord", "--episodes", "1", "--gif", "--no-progress"]
+    assert command_of("evaluate").main([*argv, "--env-kwargs", '{"max_steps": 30}', "--out", str(out)]) == 0
+    with Image.open(out / "episode0_frontier-coord.gif") as gif:
+        assert gif.n_frames == 31  # the reset and every one of the 30 team steps (30 <= MAX_FRAMES)
     with pytest.raises(SystemExit):
         command_of("evaluate").main(["--agents", "frontier-coord", "--out", str(tmp_path / "y")])
 
