@@ -25,6 +25,7 @@ from pathlib import Path
 
 from agents.cli.arguments import ArgumentParser, HelpFormatter, positive_int, say
 from agents.common.interrupt import interruptible
+from agents.registry import TEAM_AGENTS
 
 __all__ = ["ROOT", "build_parser", "copy_into_docs", "jobs", "main", "run"]
 
@@ -90,10 +91,16 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
              {f"results/protocol-v1-mixed/{name}": f"docs/results/protocol-v1-mixed/{name}"
               for name in ("generated", "dungeon", "protocol.md", "protocol.json")}),
         ],
-        "teams": [  # every team planner at 1, 2 and 4 robots on Explore-v0 (docs: teams.md)
-            (["evaluate.py", "--robots", "1,2,4", "--episodes", "50", "--out", "results/teams-explore-v0"],
+        "teams": [  # every team planner, and the shipped PPO model one per robot, at 1, 2 and 4 robots on Explore-v0
+            (["evaluate.py", "--robots", "1,2,4", "--agents", ",".join([*TEAM_AGENTS, "ppo"]), "--episodes", "50",
+              "--out", "results/teams-explore-v0"],
              {f"results/teams-explore-v0/{name}": f"docs/results/teams-explore-v0/{name}"
               for name in ("k1", "k2", "k4", "teams.md")}),
+            # the animation of four coordinated robots: the table's episode 0 (the same seed), replayed
+            (["evaluate.py", "--robots", "4", "--agents", "infogain-coord", "--episodes", "1", "--gif", "--out",
+              "results/teams-explore-v0-gif"],
+             {"results/teams-explore-v0-gif/episode0_infogain-coord.gif":
+              "docs/results/teams-explore-v0/k4/episode0_infogain-coord.gif"}),
         ],
         "teams-dungeon": [  # every team planner on the DungeonMaps' training plans (the issue's team goals)
             (["evaluate.py", "--env", "exactmap/ExploreFolder-v0", "--map-dir", str(data / "maps/dungeon"),

@@ -4,6 +4,7 @@ episodes, per team; the rows, tables and settings of a team's run, in this proce
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 from PIL import Image
@@ -15,6 +16,7 @@ from agents.rollout import COLUMNS
 from agents.team_rollout import TEAM_COLUMNS
 
 SHORT = {"max_steps": 80}
+EXAMPLES = Path(__file__).resolve().parents[2] / "docs" / "examples"
 TIMED = {"wall_time_s", "decision_ms"}
 
 
@@ -68,6 +70,10 @@ def test_single_robot_agents_run_one_per_robot_and_an_agent_that_cannot_is_refus
     rows = evaluate(tmp_path / "ok", robots=2, agents=("random", "ppo"), episodes=1, env_kwargs=SHORT, progress=False,
                     log=None)  # fmt: skip
     assert [(r["agent"], r["robots"]) for r in rows] == [("random", 2), ("ppo", 2)]
+    mine = f"{EXAMPLES / 'own_agent.py'}:WallBouncer"  # an agent of your own, one per robot
+    rows = evaluate(tmp_path / "mine", robots=2, agents=(mine,), episodes=1, env_kwargs=SHORT, progress=False,
+                    log=None)  # fmt: skip
+    assert rows[0]["agent"] == mine and rows[0]["robots"] == 2 and rows[0]["robot_path_m"].count(";") == 1
     with pytest.raises(TypeError, match="'ppo-views' cannot act for one robot of a team"):
         evaluate(tmp_path / "views", robots=2, agents=("ppo-views",), episodes=1, progress=False, log=None)
     assert not (tmp_path / "views").exists()
