@@ -164,3 +164,24 @@ def test_readme_protocol_table_is_the_measured_rows():
     for agent in ("ppo", "ppo-mixed", "ppo-views-mixed"):
         assert f"{agent}` covers {rows[agent][coverage].split(' ')[0]}" in flat, agent
     assert paired[("ppo-views-mixed", "infogain")].startswith("5/40") and "5 of 40" in flat
+
+
+def test_readme_team_table_is_the_measured_rows():
+    source = (RESULTS / "teams-dungeon-validation" / "teams.md").read_text().splitlines()
+    header = cells(next(line for line in source if line.startswith("| agent")))
+    measured = {tuple(cells(line)[:2]): cells(line) for line in source if line.startswith("| ") and "---" not in line}
+    text = section("Teams of robots")
+    lines = text.splitlines()
+    mine = cells(next(line for line in lines if line.startswith("| agent")))
+    rows = [cells(line) for line in lines if line.startswith("| ") and "---" not in line and "agent" not in line]
+    assert {(r[0], r[1]) for r in rows} == {k for k in measured if k[1] in ("2", "4")}
+    for row in rows:
+        for column, value in zip(mine, row, strict=True):
+            assert measured[(row[0], row[1])][header.index(column)] == value, (row[0], row[1], column)
+    # The figures the text cites.
+    one = {agent: measured[(agent, "1")][header.index("T90 (team steps)")] for agent in ("frontier", "infogain")}
+    assert f"{one['frontier']} team steps to 90 % coverage" in " ".join(text.split()) and one["infogain"] in text
+    two = measured[("infogain-coord", "2")]
+    assert two[header.index("T90 / one robot's")] in text
+    assert measured[("infogain-coord", "4")][header.index("speed-up")] in text
+    assert two[header.index("lower T90 than uncoordinated")].split("/")[0] + " of" in " ".join(text.split())
