@@ -31,11 +31,52 @@ _LOGIT_FRONT = math.log(0.3 / 0.7)  # the model far in front of a return; far be
 
 
 @njit(cache=True, inline="always")
-def _centre_range(c: int, geometry: tuple, x_m: float, y_m: float) -> float:
-    """Distance from the sensor to the centre of flat cell ``c`` (the range of Table 9.2)."""
+def _centre_ranges(cells: np.ndarray, n: int, geometry: tuple, x_m: float, y_m: float, out: np.ndarray) -> None:
+    """Distance from the sensor to the centre of each of ``cells[:n]`` (the range of Table 9.2)."""
     rows, cols, ox, oy, res = geometry
-    cx, cy = cell_centre_world(c // cols, c % cols, ox, oy, res)
-    return math.hypot(cx - x_m, cy - y_m)
+    for k in range(n):
+        c = cells[k]
+        cx, cy = cell_centre_world(c // cols, c % cols, ox, oy, res)
+        out[k] = math.hypot(cx - x_m, cy - y_m)
+
+
+@njit(cache=True, inline="always")
+def logodds_ray(
+    cells: np.ndarray,
+    entry: np.ndarray,
+    centre: np.ndarray,
+    n: int,
+    z: float,
+    z_min: float,
+    z_max: float,
+    alpha_m: float,
+    odds_hit: float,
+    odds_miss: float,
+    ratio: np.ndarray,
+    mark: np.ndarray,
+    touched: np.ndarray,
+    nt: int,
+) -> int:
+    """One ray of :func:`logodds_scan` on its traversed cells and their centre ranges, whatever
+    traversal listed them (a 2-D grid's or a voxel grid's); returns the touched count after it."""
+    is_return = z < z_max
+    reach = min(z_max, z + 0.5 * alpha_m)
+    for k in range(n):
+        if entry[k] < z_min:
+            continue
+        c = cells[k]
+        dist = centre[k]
+        if dist > reach:
+            continue
+        if is_return and abs(dist - z) < 0.5 * alpha_m:
+            nt = touch(c, nt, mark, touched)
+            mark[c] = 2  # occupied wins over free within one scan
+            ratio[c] = odds_hit
+        elif dist <= z:
+            nt = touch(c, nt, mark, touched)
+            if mark[c] == 1:
+                ratio[c] = odds_miss
+    return nt
 
 
 @njit(cache=True, error_model="numpy")
@@ -63,31 +104,18 @@ def logodds_scan(
     ``l_occ`` if any ray finds it within ``alpha/2`` of its return, else ``l_free`` (applied as
     the odds ratios ``odds_hit``, ``odds_miss``)."""
     cells, entry, exit_ = ray_buffers(geometry, z_max, False)
+    centre = np.empty(cells.size, dtype=np.float64)
     nt = 0
     for r in range(angles_rad.size):
         z = ranges_m[r]
         if z < z_min:
             continue
-        is_return = z < z_max
-        reach = min(z_max, z + 0.5 * alpha_m)
         nc = traverse(
             x_m, y_m, heading_rad + angles_rad[r], z_max, geometry, NO_STOP, False, False, cells, entry, exit_
         )
-        for k in range(nc):
-            if entry[k] < z_min:
-                continue
-            c = cells[k]
-            dist = _centre_range(c, geometry, x_m, y_m)
-            if dist > reach:
-                continue
-            if is_return and abs(dist - z) < 0.5 * alpha_m:
-                nt = touch(c, nt, mark, touched)
-                mark[c] = 2  # occupied wins over free within one scan
-                ratio[c] = odds_hit
-            elif dist <= z:
-                nt = touch(c, nt, mark, touched)
-                if mark[c] == 1:
-                    ratio[c] = odds_miss
+        _centre_ranges(cells, nc, geometry, x_m, y_m, centre)
+        nt = logodds_ray(cells, entry, centre, nc, z, z_min, z_max, alpha_m, odds_hit, odds_miss, ratio, mark,
+                         touched, nt)  # fmt: skip
     dh = finish_odds(prob_flat, ratio, expo, mark, touched, nt, p_min, p_max)
     return nt, dh
 
@@ -116,6 +144,41 @@ def approx_ray(centre_range_m: np.ndarray, z: float, is_return: bool, k_m: float
         out[i] = approx_cell_logit(centre_range_m[i], z, is_return, s_m, peak)
 
 
+@njit(cache=True, inline="always")
+def approx_ray_fuse(
+    cells: np.ndarray,
+    entry: np.ndarray,
+    exit_: np.ndarray,
+    centre: np.ndarray,
+    n: int,
+    z: float,
+    z_min: float,
+    z_max: float,
+    s_m: float,
+    peak: float,
+    delta: np.ndarray,
+    weight: np.ndarray,
+    mark: np.ndarray,
+    touched: np.ndarray,
+    nt: int,
+) -> int:
+    """One ray of :func:`approx_scan` on its traversed cells and their centre ranges, whatever
+    traversal listed them; returns the touched count after it."""
+    is_return = z < z_max
+    for k in range(n):
+        if entry[k] < z_min:
+            continue
+        c = cells[k]
+        logit = approx_cell_logit(centre[k], z, is_return, s_m, peak)
+        if math.isnan(logit):
+            continue
+        nt = touch(c, nt, mark, touched)
+        length = exit_[k] - entry[k]
+        delta[c] += length * logit
+        weight[c] += length
+    return nt
+
+
 @njit(cache=True, error_model="numpy")
 def approx_scan(
     prob_flat: np.ndarray,
@@ -140,26 +203,18 @@ def approx_scan(
     weighted by the length of each ray inside the cell, then added to the map's log-odds."""
     peak = k_m * _INV_SQRT_2PI / s_m
     cells, entry, exit_ = ray_buffers(geometry, z_max, False)
+    centre = np.empty(cells.size, dtype=np.float64)
     nt = 0
     for r in range(angles_rad.size):
         z = ranges_m[r]
         if z < z_min:
             continue
-        is_return = z < z_max
         nc = traverse(
             x_m, y_m, heading_rad + angles_rad[r], z_max, geometry, NO_STOP, False, False, cells, entry, exit_
         )
-        for k in range(nc):
-            if entry[k] < z_min:
-                continue
-            c = cells[k]
-            logit = approx_cell_logit(_centre_range(c, geometry, x_m, y_m), z, is_return, s_m, peak)
-            if math.isnan(logit):
-                continue
-            nt = touch(c, nt, mark, touched)
-            length = exit_[k] - entry[k]
-            delta[c] += length * logit
-            weight[c] += length
+        _centre_ranges(cells, nc, geometry, x_m, y_m, centre)
+        nt = approx_ray_fuse(cells, entry, exit_, centre, nc, z, z_min, z_max, s_m, peak, delta, weight, mark,
+                             touched, nt)  # fmt: skip
     dh = finish_weighted_logodds(prob_flat, delta, weight, mark, touched, nt, p_min, p_max)
     return nt, dh
 

@@ -129,6 +129,100 @@ def ray_posterior(
     return np.clip(odds / (1.0 + odds), p_min, p_max)
 
 
+@njit(cache=True, inline="always")
+def exact_work(m: int, sequential: bool, p_min: float, p_max: float) -> tuple:
+    """A scan's per-ray scratch for rays of up to ``m`` cells (``prior``, ``a_``, ``bf``) and the
+    bounds of its odds (:func:`exact_ray`'s ``lo``, ``hi``)."""
+    prior = np.empty(m, dtype=np.float64)
+    a_ = np.empty(m, dtype=np.float64)
+    bf = np.empty(m, dtype=np.float64)
+    if sequential:
+        lo, hi = p_min / (1.0 - p_min), p_max / (1.0 - p_max)
+    else:
+        lo, hi = _FACTOR_LO, _FACTOR_HI
+    return prior, a_, bf, lo, hi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def exact_ray(
+    prob_flat: np.ndarray,
+    cells: np.ndarray,
+    entry: np.ndarray,
+    n: int,
+    z: float,
+    sensor_params: SensorParams,
+    terms: tuple,
+    p_min: float,
+    p_max: float,
+    outside_prior: float,
+    sequential: bool,
+    lo: float,
+    hi: float,
+    prior: np.ndarray,
+    a_: np.ndarray,
+    bf: np.ndarray,
+    ratio: np.ndarray,
+    expo: np.ndarray,
+    mark: np.ndarray,
+    touched: np.ndarray,
+    before: np.ndarray,
+    nt: int,
+) -> int:
+    """One ray of :func:`exact_scan` on its traversed cells (``cells[:n]``, flat indices, -1 beyond
+    the grid; ``entry[:n]`` in metres), whatever traversal listed them (a 2-D grid's or a voxel
+    grid's); returns the touched count after it. The two passes are described at
+    :func:`exact_scan`; ``lo``, ``hi`` bound the odds (the map's in sequential, the ratio's else)."""
+    z_min = sensor_params.z_min_m
+    is_return = z < sensor_params.z_max_m
+    # Forward: b_k, w_k = b_k p_k f_k and the prefix a_k (eqs. 6-8); the observable cells are
+    # recorded in ray order, and forgotten again if the evidence is 0.
+    nt_ray = nt
+    b = 1.0
+    z_total = 0.0
+    for k in range(n):
+        c = cells[k]
+        d = entry[k]
+        p = prob_flat[c] if c >= 0 else outside_prior
+        f = return_likelihood(z, d, sensor_params, terms) if is_return else reading_density(z, d, sensor_params)
+        prior[k] = p
+        a_[k] = z_total
+        bf[k] = b * f
+        z_total += p * bf[k]
+        b *= 1.0 - p
+        if c >= 0 and d >= z_min:
+            if sequential and mark[c] == 0:
+                before[nt] = p
+            nt = touch(c, nt, mark, touched)
+    w_none = b * reading_density(z, math.inf, sensor_params)
+    z_total += w_none
+    if not z_total > 0.0:  # the reading is impossible under the model: the ray changes nothing
+        for j in range(nt_ray, nt):
+            mark[touched[j]] = 0
+        return nt_ray
+    # Backward: the suffix S_k, the posterior odds or the odds ratio, into the map or the product.
+    suffix = w_none
+    for k in range(n - 1, -1, -1):
+        a = a_[k]
+        p = prior[k]
+        if sequential:
+            free = (1.0 - p) * a + suffix
+            value = p * (a + bf[k]) / free if free > 0.0 else hi
+        elif 0.0 < p < 1.0:
+            free = a + suffix / (1.0 - p)
+            value = (a + bf[k]) / free if free > 0.0 else hi
+        else:
+            value = 1.0
+        odds = clamp(value, lo, hi)  # inf / inf from overflowing likelihoods lands on lo
+        suffix += p * bf[k]
+        c = cells[k]
+        if c >= 0 and entry[k] >= z_min:
+            if sequential:
+                prob_flat[c] = clamp(odds / (1.0 + odds), p_min, p_max)
+            else:
+                multiply_odds(c, odds, ratio, expo)
+    return nt
+
+
 @njit(cache=True, error_model="numpy")
 def exact_scan(
     prob_flat: np.ndarray,
@@ -160,23 +254,16 @@ def exact_scan(
     before ``z_min``) block it like any other, and so do cells beyond the grid at
     ``outside_prior`` (skipped when it is 0). Only the observable grid cells are written.
 
-    Each ray takes two passes over its cells, with the results of :func:`likelihood_into`
-    followed by :func:`ray_posterior_odds`, bit for bit: the traversal's cells forward (prior,
-    likelihood, the prefix ``a_k``, recording the cell), then backward (the suffix and the odds,
-    fused into the map or the scan's product).
+    Each ray takes two passes over its cells (:func:`exact_ray`), with the results of
+    :func:`likelihood_into` followed by :func:`ray_posterior_odds`, bit for bit: the traversal's
+    cells forward (prior, likelihood, the prefix ``a_k``, recording the cell), then backward (the
+    suffix and the odds, fused into the map or the scan's product).
     """
     z_min = sensor_params.z_min_m
     z_max = sensor_params.z_max_m
     outside = outside_prior > 0.0
     cells, entry, exit_ = ray_buffers(geometry, z_max, outside)
-    m = cells.size
-    prior = np.empty(m, dtype=np.float64)
-    a_ = np.empty(m, dtype=np.float64)
-    bf = np.empty(m, dtype=np.float64)
-    if sequential:
-        lo, hi = p_min / (1.0 - p_min), p_max / (1.0 - p_max)
-    else:
-        lo, hi = _FACTOR_LO, _FACTOR_HI
+    prior, a_, bf, lo, hi = exact_work(cells.size, sequential, p_min, p_max)
     terms = return_terms(sensor_params)
     nt = 0
     for r in range(angles_rad.size):
@@ -188,54 +275,10 @@ def exact_scan(
         )
         if n == 0:
             continue
-        is_return = z < z_max
-        # Forward: b_k, w_k = b_k p_k f_k and the prefix a_k (eqs. 6-8); the observable cells are
-        # recorded in ray order, and forgotten again if the evidence is 0.
-        nt_ray = nt
-        b = 1.0
-        z_total = 0.0
-        for k in range(n):
-            c = cells[k]
-            d = entry[k]
-            p = prob_flat[c] if c >= 0 else outside_prior
-            f = return_likelihood(z, d, sensor_params, terms) if is_return else reading_density(z, d, sensor_params)
-            prior[k] = p
-            a_[k] = z_total
-            bf[k] = b * f
-            z_total += p * bf[k]
-            b *= 1.0 - p
-            if c >= 0 and d >= z_min:
-                if sequential and mark[c] == 0:
-                    before[nt] = p
-                nt = touch(c, nt, mark, touched)
-        w_none = b * reading_density(z, math.inf, sensor_params)
-        z_total += w_none
-        if not z_total > 0.0:  # the reading is impossible under the model: the ray changes nothing
-            for j in range(nt_ray, nt):
-                mark[touched[j]] = 0
-            nt = nt_ray
-            continue
-        # Backward: the suffix S_k, the posterior odds or the odds ratio, into the map or the product.
-        suffix = w_none
-        for k in range(n - 1, -1, -1):
-            a = a_[k]
-            p = prior[k]
-            if sequential:
-                free = (1.0 - p) * a + suffix
-                value = p * (a + bf[k]) / free if free > 0.0 else hi
-            elif 0.0 < p < 1.0:
-                free = a + suffix / (1.0 - p)
-                value = (a + bf[k]) / free if free > 0.0 else hi
-            else:
-                value = 1.0
-            odds = clamp(value, lo, hi)  # inf / inf from overflowing likelihoods lands on lo
-            suffix += p * bf[k]
-            c = cells[k]
-            if c >= 0 and entry[k] >= z_min:
-                if sequential:
-                    prob_flat[c] = clamp(odds / (1.0 + odds), p_min, p_max)
-                else:
-                    multiply_odds(c, odds, ratio, expo)
+        nt = exact_ray(
+            prob_flat, cells, entry, n, z, sensor_params, terms, p_min, p_max, outside_prior, sequential, lo, hi,
+            prior, a_, bf, ratio, expo, mark, touched, before, nt,
+        )  # fmt: skip
     if sequential:
         return nt, finish_in_place(prob_flat, mark, touched, before, nt)
     return nt, finish_odds(prob_flat, ratio, expo, mark, touched, nt, p_min, p_max)

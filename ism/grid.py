@@ -28,7 +28,7 @@ from ism._checks import (
     check_probability_array,
 )
 from ism.files import write_atomic
-from ism.scratch import SCRATCH
+from ism.scratch import scratch_array
 
 __all__ = ["OccupancyGrid", "cell_entropy_bits", "entropy_bits"]
 
@@ -273,18 +273,8 @@ class OccupancyGrid:
     # ------------------------------------------------------------- internals
     def _scratch(self, name: str) -> np.ndarray:
         """A scratch array of the grid's size that the scan kernels reuse and reset after every
-        scan; made on first use, so each grid holds only what its methods need."""
-        work = self._work
-        if work is not None:  # every array in it has one size (the map's when it was last checked)
-            arr = work.get(name)
-            if arr is not None and arr.size == self.prob.size:
-                return arr
-        if self._work is None or any(a.size != self.prob.size for a in self._work.values()):
-            self._work = {}
-        if name not in self._work:
-            dtype, fill, _ = SCRATCH[name]
-            self._work[name] = np.full(self.prob.size, fill, dtype=dtype)
-        return self._work[name]
+        scan (:func:`ism.scratch.scratch_array`)."""
+        return scratch_array(self, name)
 
 
 def _npz_path(path: str | Path) -> Path:
