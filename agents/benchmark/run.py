@@ -17,6 +17,7 @@ from agents.benchmark.parallel import PARALLEL_KEYS, parallel_table, run_paralle
 from agents.benchmark.planning import time_planning
 from agents.benchmark.ppo import ppo_key, time_ppo, time_ppo_fresh
 from agents.benchmark.scans import scan_case, time_scan
+from agents.benchmark.scans3d import scan3d_figures, scan_case3d, time_scan3d
 from agents.benchmark.startup import startup_table, time_startup
 from agents.benchmark.steps import ENV_IDS, profile_batch, time_canvas, time_env, time_vector
 from agents.benchmark.teams import TEAM_SIZES, team_figures, time_team
@@ -63,6 +64,16 @@ def run(quick: bool, parallel: bool = True) -> dict:
     one_d = time_1d(PAPER_1D["cells"], min_seconds, repeats, approx=False)
     results["paper_1d"] = one_d
     results.update(scan_figures(results))
+    # The voxel update: a 64 x 48 depth image, best over passes, beside the 2-D figure above.
+    case3d = scan_case3d()
+    seconds3d = min(time_scan3d(case3d, min_seconds, 2) for _ in range(passes))
+    results["scan3d"] = {"seconds": seconds3d, "ray_cells": case3d["ray_cells"]}
+    results.update(scan3d_figures(results))
+    print(
+        f"  voxels, 64 x 48 depth image {seconds3d * 1e3:>9.2f} ms/scan {results['exact3d_ns_per_ray_cell']:>10.2f} "
+        "ns/ray-voxel",
+        file=sys.stderr,
+    )
     results["envs"] = {}
     for env_id in ENV_IDS:
         rate = time_env(env_id, 100 if quick else 1000, passes if quick else 3)
@@ -185,6 +196,9 @@ def table(results: dict) -> str:
     lines += [
         "",
         f"NumPy exact update / numba exact update (128x128, 64 rays): {results['numpy_over_exact_128']:.0f}x",
+        f"Voxel exact update, a 64 x 48 depth image ({results['scan3d']['ray_cells']} ray-voxels): "
+        f"{results['depth_image_update_ms_64x48']:.2f} ms, {results['exact3d_ns_per_ray_cell']:.1f} ns per ray-voxel, "
+        f"{results['exact3d_over_2d']:.2f}x the 2-D ns per ray-cell (goal: at most 1.5x)",
         f"Paper 1-D case, {PAPER_1D['cells']} visible cells: brute force {d['brute_s'] * 1e6:.2f} us, "
         f"Proposition 1 {d['prop1_s'] * 1e9:.1f} ns: {d['ratio']:.0f}x "
         f"(paper {PAPER_1D['ratio']}x, theory n 2^n/(n+1) = {d['theory']:.0f}); "

@@ -14,6 +14,7 @@ import pytest
 from agents.benchmark.planning import planning_figures
 from agents.benchmark.ppo import ppo_key
 from agents.benchmark.run import env_figures, ppo_figures, scan_figures, scan_row
+from agents.benchmark.scans3d import scan3d_figures
 from agents.benchmark.steps import ENV_IDS
 from agents.benchmark.teams import TEAM_SIZES, team_figures
 from agents.rl.training import default_torch_threads, update_torch_threads
@@ -71,6 +72,19 @@ def test_the_scan_figures_derive_from_the_seconds_per_scan():
         "numpy_over_exact_128": 25.0,
         "numpy_over_exact_512": 50.0,
         "bruteforce_over_prop1_1d": 7.5,
+    }
+
+
+def test_the_voxel_figures_are_there_and_derive_from_the_seconds_per_image(quick):
+    data, printed = quick
+    assert is_figure(data["scan3d"]["seconds"]) and isinstance(data["scan3d"]["ray_cells"], int)
+    assert {k: data[k] for k in scan3d_figures(data)} == scan3d_figures(data)
+    assert "Voxel exact update, a 64 x 48 depth image" in printed
+    measured = {"scan3d": {"seconds": 2e-3, "ray_cells": 100_000}, "exact_ns_per_ray_cell_128": 16.0}
+    assert scan3d_figures(measured) == {
+        "exact3d_ns_per_ray_cell": 20.0,
+        "exact3d_over_2d": 1.25,
+        "depth_image_update_ms_64x48": 2.0,
     }
 
 
