@@ -48,7 +48,23 @@ def rooms_map(
     corridor_prob: float = 0.3,
     extra_door_prob: float = 0.3,
 ) -> GridMap:
-    """Rooms from a binary space partition, each wall with a door; some splits are corridors.
+    """Rooms from a binary space partition, each wall with a door; some splits are corridors
+    (:func:`rooms_plan`'s map)."""
+    return rooms_plan(rng, shape, resolution_m, min_room_m, door_m, corridor_m, corridor_prob, extra_door_prob)[0]
+
+
+def rooms_plan(
+    rng: np.random.Generator,
+    shape: tuple[int, int] = (64, 64),
+    resolution_m: float = 0.1,
+    min_room_m: float = 1.6,
+    door_m: float = 0.8,
+    corridor_m: float = 0.9,
+    corridor_prob: float = 0.3,
+    extra_door_prob: float = 0.3,
+) -> tuple[GridMap, np.ndarray]:
+    """Rooms from a binary space partition, each wall with a door; some splits are corridors; the
+    map and its doors, bool ``(rows, cols)``, True on the cells of every door opening.
 
     Every split draws a one-cell wall with a door ``door_m`` wide (the whole wall if it is
     shorter), so all rooms are connected; a later wall never ends inside an earlier door, so no
@@ -115,7 +131,13 @@ def rooms_map(
             wall(horizontal, at + gap, lo, hi)
         far = at + gap + 1
         boxes += [(r0, at, c0, c1), (far, r1, c0, c1)] if horizontal else [(r0, r1, c0, at), (r0, r1, far, c1)]
-    return GridMap(occ, res, name="rooms")
+    door_cells = np.zeros_like(occ)
+    for horizontal, at, d0, d1 in doors:
+        if horizontal:
+            door_cells[at, d0:d1] = True
+        else:
+            door_cells[d0:d1, at] = True
+    return GridMap(occ, res, name="rooms"), door_cells & ~occ
 
 
 def hall_map(

@@ -6,7 +6,8 @@ Usage::
 
 Writes ``DIR/report.md``, ``DIR/summary.json`` and the figures ``entropy.png`` (the paper's
 Fig. 2a), ``maps.png`` (Fig. 1 / 2b-c), ``error.png`` (Brier score and log-loss against the
-ground truth, which the paper does not show) and ``speedup.png``. ``--quick`` runs shorter
+ground truth, which the paper does not show), ``speedup.png`` and ``desk3d.png`` (the Kinect
+experiment in 3-D: one depth image of a desk, :mod:`envs.paper3d`). ``--quick`` runs shorter
 timings and a shorter drive (under a minute); the full run takes a few minutes.
 """
 
@@ -116,6 +117,51 @@ def plot_maps(run, out: Path, prior: float) -> None:
     save_figure(fig, out)
 
 
+def plot_desk(scan: Any, out: Path) -> None:
+    """The desk's image, seen in the vertical slice through the camera (x-z at its y): the truth and
+    every model's belief after it, the camera and its field of view."""
+    import math
+
+    from envs.paper3d import DESK_POSE, DESK_RESOLUTION_M
+
+    layers, rows, cols = scan.truth.shape
+    row = int(DESK_POSE[1] / DESK_RESOLUTION_M)  # the camera's row: the slice holds its optical axis
+    extent = (0.0, cols * DESK_RESOLUTION_M, 0.0, layers * DESK_RESOLUTION_M)
+    panels = [("ground truth", scan.truth[:, row, :].astype(float))]
+    panels += [
+        (f"{LABELS[m]}: {scan.entropy_change_bits[m]:+.0f} bits", g.prob[:, row, :]) for m, g in scan.grids.items()
+    ]
+    fig, grid_axes = figures.subplots(3, 2, figsize=(9.0, 5.6), sharex=True, sharey=True)
+    axes = list(grid_axes.ravel())[: len(panels)]
+    for spare in list(grid_axes.ravel())[len(panels) :]:
+        spare.set_axis_off()
+    half_v = math.atan((scan.camera.height / 2.0) / scan.camera.fy)
+    x0, z0, pitch = DESK_POSE[0], DESK_POSE[2], DESK_POSE[4]
+    image = None
+    for ax, (title, values) in zip(axes, panels, strict=True):
+        image = ax.imshow(values, origin="lower", extent=extent, cmap="gray_r", vmin=0.0, vmax=1.0, aspect="equal")
+        for edge in (-half_v, half_v):  # the field of view's top and bottom edges in this slice
+            angle = -pitch + edge
+            ax.plot([x0, x0 + 4.0 * math.cos(angle)], [z0, z0 + 4.0 * math.sin(angle)], color="tab:orange", lw=0.8)
+        ax.plot([x0], [z0], marker="o", color="tab:orange", ms=4)
+        ax.set_xlim(extent[0], extent[1])
+        ax.set_ylim(extent[2], extent[3])
+        ax.set_title(title, fontsize=9, loc="left")
+        ax.tick_params(labelbottom=True)
+    for ax in axes[::2]:
+        ax.set_ylabel("z (m)")
+    for ax in axes[-2:]:
+        ax.set_xlabel("x (m)")
+    fig.subplots_adjust(hspace=0.55, wspace=0.12, right=0.86)
+    bar = fig.colorbar(image, cax=fig.add_axes((0.89, 0.25, 0.018, 0.5)), label="P(occupied)")
+    bar.set_ticks([0.0, scan.prior, 0.5, 1.0])
+    bar.set_ticklabels(["0", f"prior {scan.prior:.3f}", "0.5", "1"])
+    fig.suptitle(f"One Kinect depth image ({scan.camera.width} x {scan.camera.height}) of a desk, the slice y = "
+                 f"{(row + 0.5) * DESK_RESOLUTION_M:.3f} m (orange: the camera and its field of view)",
+                 fontsize=10)  # fmt: skip
+    save_figure(fig, out)
+
+
 def plot_speedup(table: list[dict], out: Path) -> None:
     from ism.paper1d import PAPER_1D
 
@@ -204,6 +250,24 @@ def report(summary: dict, table: list[dict]) -> str:
     for m, v in summary["single_scan_entropy_change"].items():
         paper = PAPER_SINGLE_SCAN.get(m)
         lines.append(f"| {LABELS[m]} | {paper:.0f} | {v:.0f} |" if paper else f"| {LABELS[m]} | - | {v:.0f} |")
+    desk = summary["desk3d"]
+    lines += [
+        "",
+        "## The Kinect experiment in 3-D: one depth image of a desk",
+        "",
+        f"A room of {desk['shape']} voxels (layers, rows, cols) of {desk['resolution_m']} m with a desk; one "
+        f"{desk['image']} Kinect depth image from below the desk's top, tilted up; prior {desk['prior']:.4f} "
+        "(the first author's obstacle density); the same readings for every model.",
+        "",
+        "| model | entropy change, paper's 2-D scan (bits) | entropy change, this image (bits) | "
+        "P(occupied) of the desk's top, mean |",
+        "|---|---:|---:|---:|",
+    ]
+    for m, v in desk["entropy_change_bits"].items():
+        paper = PAPER_SINGLE_SCAN.get(m)
+        shown = f"{paper:.0f}" if paper else "-"
+        lines.append(f"| {LABELS[m]} | {shown} | {v:.0f} | {desk['desk_top'][m]:.3f} |")
+    lines += ["", "![the desk](desk3d.png)"]
     return "\n".join(lines) + "\n"
 
 
@@ -251,6 +315,7 @@ def run(config: PaperConfig) -> dict:
 
     from agents.common.files import write_text_atomic
     from envs.paper import MODELS, kinect_640, run_figure_eight, single_scan
+    from envs.paper3d import DESK_RESOLUTION_M, DESK_SHAPE, desk_scan
     from ism.paper1d import PAPER_1D, speedup_table, time_1d
 
     out, quick, seed = config.out, config.quick, config.seed
@@ -266,6 +331,7 @@ def run(config: PaperConfig) -> dict:
         run = run_figure_eight(scans_per_lap, MODELS, prior, sensor, seed, progress=bar.update)
     single_prior = density_prior(0.025)
     single = single_scan(MODELS, single_prior, sensor, seed)
+    desk = desk_scan(MODELS, density_prior(DESK_RESOLUTION_M), seed=seed)
     below = float(np.mean(run.entropy_bits["exact"] < run.entropy_bits["approx"]))
     summary = {
         "command": "python scripts/reproduce_paper.py" + (" --quick" if quick else "") + f" --seed {seed}",
@@ -295,11 +361,20 @@ def run(config: PaperConfig) -> dict:
         },
         "single_scan_prior": single_prior,
         "single_scan_entropy_change": single,
+        "desk3d": {
+            "shape": list(DESK_SHAPE),
+            "resolution_m": DESK_RESOLUTION_M,
+            "image": f"{desk.camera.width} x {desk.camera.height}",
+            "prior": desk.prior,
+            "entropy_change_bits": desk.entropy_change_bits,
+            "desk_top": desk.desk_top,
+        },
     }
     plot_entropy(run, out / "entropy.png")
     plot_error(run, out / "error.png")
     plot_maps(run, out / "maps.png", prior)
     plot_speedup(table, out / "speedup.png")
+    plot_desk(desk, out / "desk3d.png")
     text = report(summary, table)
     write_text_atomic(out / "report.md", text)
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2))

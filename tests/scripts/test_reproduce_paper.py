@@ -20,7 +20,13 @@ def test_quick_run_writes_report_and_summary(tmp_path, capsys, command_of):
     assert set(changes) == set(summary["models"]) and all(v < 0 for v in changes.values())
     # The paper's claim, on the same readings: the exact map ends with less entropy than the approximate one.
     assert summary["models"]["exact"]["final_entropy_bits"] < summary["models"]["approx"]["final_entropy_bits"]
-    for name in ("report.md", "entropy.png", "maps.png", "error.png", "speedup.png"):
+    desk = summary["desk3d"]  # the Kinect experiment in 3-D: the exact model sees the desk's top, the others barely
+    assert set(desk["entropy_change_bits"]) == set(summary["models"]) and all(
+        v < 0 for v in desk["entropy_change_bits"].values()
+    )
+    assert desk["desk_top"]["exact"] > 0.5 > max(desk["desk_top"]["approx"], desk["desk_top"]["logodds"])
+    assert "## The Kinect experiment in 3-D" in (tmp_path / "report.md").read_text()
+    for name in ("report.md", "entropy.png", "maps.png", "error.png", "speedup.png", "desk3d.png"):
         assert (tmp_path / name).stat().st_size > 1000, name
     out = capsys.readouterr().out
     assert f"{summary['speedup_1d']:.0f}x" in out and "874.77x" in out  # ours beside the paper's
