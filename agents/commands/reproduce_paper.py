@@ -162,6 +162,20 @@ def plot_desk(scan: Any, out: Path) -> None:
     save_figure(fig, out)
 
 
+def save_views(scan: Any, out: Path) -> None:
+    """The exact model's voxel map after the desk's image, top-down and in slices at the camera's
+    height and the desk top's (:func:`envs.render3d.voxel_views_rgb`)."""
+    from PIL import Image
+
+    from agents.common.files import write_atomic
+    from envs.paper3d import DESK_POSE, DESK_RESOLUTION_M, DESK_TOP
+    from envs.render3d import voxel_views_rgb
+
+    top_z = (DESK_TOP[0] + 0.5) * DESK_RESOLUTION_M
+    rgb = voxel_views_rgb(scan.grids["exact"], scan.prior, heights_m=(DESK_POSE[2], top_z))
+    write_atomic(out, lambda tmp: Image.fromarray(rgb).save(tmp, format="PNG"))
+
+
 def plot_speedup(table: list[dict], out: Path) -> None:
     from ism.paper1d import PAPER_1D
 
@@ -267,7 +281,7 @@ def report(summary: dict, table: list[dict]) -> str:
         paper = PAPER_SINGLE_SCAN.get(m)
         shown = f"{paper:.0f}" if paper else "-"
         lines.append(f"| {LABELS[m]} | {shown} | {v:.0f} | {desk['desk_top'][m]:.3f} |")
-    lines += ["", "![the desk](desk3d.png)"]
+    lines += ["", "![the desk](desk3d.png)", "", "![the exact map, top-down and in slices](desk3d_views.png)"]
     return "\n".join(lines) + "\n"
 
 
@@ -375,6 +389,7 @@ def run(config: PaperConfig) -> dict:
     plot_maps(run, out / "maps.png", prior)
     plot_speedup(table, out / "speedup.png")
     plot_desk(desk, out / "desk3d.png")
+    save_views(desk, out / "desk3d_views.png")
     text = report(summary, table)
     write_text_atomic(out / "report.md", text)
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2))

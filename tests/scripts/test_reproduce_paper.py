@@ -26,7 +26,7 @@ def test_quick_run_writes_report_and_summary(tmp_path, capsys, command_of):
     )
     assert desk["desk_top"]["exact"] > 0.5 > max(desk["desk_top"]["approx"], desk["desk_top"]["logodds"])
     assert "## The Kinect experiment in 3-D" in (tmp_path / "report.md").read_text()
-    for name in ("report.md", "entropy.png", "maps.png", "error.png", "speedup.png", "desk3d.png"):
+    for name in ("report.md", "entropy.png", "maps.png", "error.png", "speedup.png", "desk3d.png", "desk3d_views.png"):
         assert (tmp_path / name).stat().st_size > 1000, name
     out = capsys.readouterr().out
     assert f"{summary['speedup_1d']:.0f}x" in out and "874.77x" in out  # ours beside the paper's
