@@ -61,6 +61,18 @@ def _task_pids(name: str) -> list[int]:
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds the worker through /proc")
+def test_a_teams_ray_tasks_give_its_local_rows(tmp_path):
+    # A team policy (a coordinated planner, and the shipped PPO model per robot) as one Ray task per episode.
+    settings = {"robots": 2, "agents": ("frontier-coord", "ppo"), "episodes": 2, "env_kwargs": SHORT}
+    here = evaluate(tmp_path / "here", progress=False, log=None, **settings)
+    there = evaluate(tmp_path / "ray", progress=False, log=None, backend="ray", workers=2, **settings)
+    timed = {"wall_time_s", "decision_ms"}
+    assert [{k: v for k, v in r.items() if k not in timed} for r in here] == [
+        {k: v for k, v in r.items() if k not in timed} for r in there
+    ]
+    assert all(r["robots"] == 2 for r in there)
+
+
 def test_a_killed_ray_worker_costs_a_retry(serial_case, tmp_path):
     with killing_the_first(lambda: _task_pids("_episode_task")) as killed:
         run_case(tmp_path / "killed", backend="ray")
