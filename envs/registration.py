@@ -90,6 +90,28 @@ def make_folder_vector_env(num_envs: int = 8, map_dir: str | None = None, **sett
     return ActiveMappingVectorEnv(num_envs, map_dir=map_dir, **settings)
 
 
+#: The 3-D ids (:class:`envs.explore3d.Explore3DEnv`): name -> (what it is, its settings).
+VARIANTS3D: dict[str, tuple[str, dict[str, Any]]] = {
+    "Explore3D-v0": (
+        "a ground robot with a tilting Kinect (32 x 24 pixels, 4 m) in generated rooms of 10 cm voxels",
+        {"platform": "ground"},
+    ),
+    "ExploreDrone-v0": ("as Explore3D-v0 with a drone: x, y, z and yaw, the camera level", {"platform": "drone"}),
+}
+
+
+def register_3d_envs() -> list[str]:
+    """Register every id of :data:`VARIANTS3D` that is not registered yet; return the full ids.
+    ``gymnasium.make_vec`` batches them with Gymnasium's own vector envs (no native batch)."""
+    ids = []
+    for name, (_, kwargs) in VARIANTS3D.items():
+        env_id = f"{NAMESPACE}/{name}"
+        ids.append(env_id)
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point="envs.explore3d:Explore3DEnv", kwargs=dict(kwargs))
+    return ids
+
+
 def register_envs() -> list[str]:
     """Register every id of :data:`VARIANTS` that is not registered yet; return the full ids."""
     ids = []

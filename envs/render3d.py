@@ -61,7 +61,8 @@ def voxel_views_rgb(
     :param heights_m: the heights of the slices, in metres.
     :param band_m: the heights the projection takes the most occupied voxel of (None: every layer
         but the lowest and the highest, which hold a floor and a ceiling in the generated worlds).
-    :param path_xyz: ``(k, 3)`` world points of a path, drawn on every panel, or None.
+    :param path_xyz: ``(k, 3)`` world points of a path, drawn on every panel with a ring where it
+        ends (the robot), or None.
     :param cell_px: pixels per voxel side (None: about 320 pixels across a panel).
     """
     grid = _check_grid(grid)
@@ -89,10 +90,13 @@ def voxel_views_rgb(
         rgb = belief_rgb(values, prior, free)[::-1]  # row 0 (low y) at the bottom
         canvas.paste(Image.fromarray(rgb).resize((width, height), Image.Resampling.NEAREST), (x0, _HEADER_PX))
         draw.text((x0 + 2, 2), title, fill=_TEXT_RGB)
-        if path is not None and len(path) > 1:
+        if path is not None and len(path):
             ox, oy = grid.origin_m[:2]
             pts = [(x0 + (x - ox) / res * px, _HEADER_PX + height - (y - oy) / res * px) for x, y, _ in path]
-            draw.line(pts, fill=_PATH_RGB, width=2)
+            if len(pts) > 1:
+                draw.line(pts, fill=_PATH_RGB, width=2)
+            (ex, ey), dot = pts[-1], max(3, px)  # where the path ends: the robot now
+            draw.ellipse([ex - dot, ey - dot, ex + dot, ey + dot], outline=_PATH_RGB, width=2)
         bar = round(1.0 / res * px)  # a 1 m scale bar under the panel
         if bar <= width:
             y = _HEADER_PX + height + _HEADER_PX // 2

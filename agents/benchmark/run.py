@@ -19,13 +19,16 @@ from agents.benchmark.ppo import ppo_key, time_ppo, time_ppo_fresh
 from agents.benchmark.scans import scan_case, time_scan
 from agents.benchmark.scans3d import scan3d_figures, scan_case3d, time_scan3d
 from agents.benchmark.startup import startup_table, time_startup
-from agents.benchmark.steps import ENV_IDS, profile_batch, time_canvas, time_env, time_vector
+from agents.benchmark.steps import ENV_IDS, profile_batch, time_batch, time_canvas, time_env, time_vector
 from agents.benchmark.teams import TEAM_SIZES, team_figures, time_team
 from agents.rl.training import default_torch_threads, update_torch_threads
 from ism.files import write_text_atomic
 from ism.paper1d import PAPER_1D, time_1d
 
-__all__ = ["env_figures", "run", "run_benchmark", "table"]
+__all__ = ["ENV3D_ID", "env_figures", "run", "run_benchmark", "table"]
+
+#: The 3-D env the benchmark steps (the issue's Explore3D-v0 defaults).
+ENV3D_ID = "exactmap/Explore3D-v0"
 
 
 def run(quick: bool, parallel: bool = True) -> dict:
@@ -79,6 +82,15 @@ def run(quick: bool, parallel: bool = True) -> dict:
         rate = time_env(env_id, 100 if quick else 1000, passes if quick else 3)
         results["envs"][env_id] = rate
         print(f"  {env_id:<28} {rate['steps_per_s']:>8.0f} steps/s", file=sys.stderr)
+    env3d = time_env(ENV3D_ID, 50 if quick else 500, passes if quick else 3)
+    results["env3d_steps_per_s"] = env3d["steps_per_s"]
+    results["vec3d_env_steps_per_s_16"] = time_batch(ENV3D_ID, 16, 5 if quick else 50, passes if quick else 3)
+    results["vec3d_over_single_16"] = results["vec3d_env_steps_per_s_16"] / results["env3d_steps_per_s"]
+    print(
+        f"  {ENV3D_ID:<28} {env3d['steps_per_s']:>8.0f} steps/s, 16 in a batch "
+        f"{results['vec3d_env_steps_per_s_16']:>8.0f} env-steps/s",
+        file=sys.stderr,
+    )
     vec = time_vector(ENV_IDS[0], 32, 20 if quick else 200, passes if quick else 3)
     results["vec_env_steps_per_s_32"] = vec["env_steps_per_s"]
     results["numba_threads"] = numba.get_num_threads()
@@ -199,6 +211,8 @@ def table(results: dict) -> str:
         f"Voxel exact update, a 64 x 48 depth image ({results['scan3d']['ray_cells']} ray-voxels): "
         f"{results['depth_image_update_ms_64x48']:.2f} ms, {results['exact3d_ns_per_ray_cell']:.1f} ns per ray-voxel, "
         f"{results['exact3d_over_2d']:.2f}x the 2-D ns per ray-cell (goal: at most 1.5x)",
+        f"{ENV3D_ID}: {results['env3d_steps_per_s']:.0f} steps/s (goal: 1000), 16 in Gymnasium's sync batch "
+        f"{results['vec3d_env_steps_per_s_16']:.0f} env-steps/s ({results['vec3d_over_single_16']:.2f}x; goal 2x)",
         f"Paper 1-D case, {PAPER_1D['cells']} visible cells: brute force {d['brute_s'] * 1e6:.2f} us, "
         f"Proposition 1 {d['prop1_s'] * 1e9:.1f} ns: {d['ratio']:.0f}x "
         f"(paper {PAPER_1D['ratio']}x, theory n 2^n/(n+1) = {d['theory']:.0f}); "

@@ -47,6 +47,25 @@ def time_env(env_id: str, steps: int, passes: int) -> dict:
     return {"steps_per_s": steps / best, "us_per_step": best * 1e6 / steps}
 
 
+def time_batch(env_id: str, num_envs: int, steps: int, passes: int) -> float:
+    """Env-steps per second of ``gymnasium.make_vec(env_id, num_envs)`` (whatever batch its id
+    registers; Gymnasium's own for one without a vector entry point) under seeded random actions,
+    best of ``passes``."""
+    venv = gym.make_vec(env_id, num_envs=num_envs)
+    venv.reset(seed=0)
+    venv.action_space.seed(0)
+    actions = [venv.action_space.sample() for _ in range(steps)]
+    best = math.inf
+    for k in range(passes + 1):  # the first pass compiles and warms up
+        t0 = time.perf_counter()
+        for a in actions:
+            venv.step(a)
+        if k:
+            best = min(best, time.perf_counter() - t0)
+    venv.close()
+    return num_envs * steps / best
+
+
 #: The maps of :func:`time_canvas`: Explore-v0's, with a source of 240 x 320-cell maps (the
 #: DungeonMaps' size) of a weight so small that no slot ever draws one; it only sets the canvas.
 CANVAS_SOURCES = [

@@ -80,6 +80,8 @@ def test_the_voxel_figures_are_there_and_derive_from_the_seconds_per_image(quick
     assert is_figure(data["scan3d"]["seconds"]) and isinstance(data["scan3d"]["ray_cells"], int)
     assert {k: data[k] for k in scan3d_figures(data)} == scan3d_figures(data)
     assert "Voxel exact update, a 64 x 48 depth image" in printed
+    assert all(is_figure(data[k]) for k in ("env3d_steps_per_s", "vec3d_env_steps_per_s_16", "vec3d_over_single_16"))
+    assert data["vec3d_over_single_16"] == data["vec3d_env_steps_per_s_16"] / data["env3d_steps_per_s"]
     measured = {"scan3d": {"seconds": 2e-3, "ray_cells": 100_000}, "exact_ns_per_ray_cell_128": 16.0}
     assert scan3d_figures(measured) == {
         "exact3d_ns_per_ray_cell": 20.0,
