@@ -37,6 +37,7 @@ __all__ = [
     "SHIPPED_PPO",
     "SHIPPED_VIEWS",
     "TEAM_AGENTS",
+    "AGENTS3D_NAMES",
     "VIEWS_AGENTS",
     "OWN_AGENT_FORM",
     "agent_file_name",
@@ -231,6 +232,9 @@ def load_own_agent(name: str) -> Callable[[gym.Env], Agent]:
 
 #: The team planners (:mod:`agents.planning.team`), by name: what ``evaluate.py --robots k`` runs.
 TEAM_AGENTS: tuple[str, ...] = ("frontier", "infogain", "frontier-coord", "infogain-coord")
+#: The agents of the 3-D envs (``exactmap/Explore3D-v0``, ``exactmap/ExploreDrone-v0``;
+#: :data:`agents.evaluation.explore3d.AGENTS3D`).
+AGENTS3D_NAMES: tuple[str, ...] = ("random", "frontier3d")
 
 
 def check_team_agent_names(names: Sequence[object]) -> list[str]:

@@ -24,6 +24,8 @@ voxels, mapped by the exact ISM (:func:`ism.update_scan3d`).
 - **Region** (coverage and termination): the free voxels the robot's start connects to (faces
   touching) and the solid voxels bordering them. ``info["coverage"]`` is the fraction of it some
   image has updated; the episode terminates at ``coverage_goal`` and truncates after ``max_steps``.
+  The info holds the region's entropy, the belief's Brier score over it and its log-loss over the
+  region's observed voxels (against the truth), as the 2-D env's does.
 """
 
 from __future__ import annotations
@@ -167,6 +169,13 @@ def body_hits(
     return False
 
 
+def _scores(p: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each voxel's entropy (bits), squared error and log-loss (bits) of belief ``p`` against ``truth``."""
+    q = 1.0 - p
+    h = -(p * np.log2(p) + q * np.log2(q))
+    return h, (p - truth) ** 2, -np.log2(np.where(truth, p, q))
+
+
 def _prior(config: Explore3DConfig, resolution_m: float) -> float:
     return config.prior if config.prior is not None else 1.0 - 0.9 ** (resolution_m / 0.075)
 
@@ -227,6 +236,7 @@ class Explore3DEnv(gym.Env):
         self._region_size = int(self.region.sum())
         self.observed = np.zeros(world.occupied.size, dtype=bool)
         self._covered = 0
+        self._start_metrics(world)
         self.steps = self.collisions = 0
         self.path_length_m = 0.0
         self.trail = [self.pose[:3].copy()]
@@ -252,8 +262,8 @@ class Explore3DEnv(gym.Env):
         return self._obs(), float(reward), bool(terminated), bool(truncated), info
 
     def render(self) -> np.ndarray | None:
-        """The belief's top-down projection and a slice at the camera's height, the path on both
-        (:func:`envs.render3d.voxel_views_rgb`)."""
+        """The belief's top-down projection (from the floor to 1.8 m above it) and a slice at the
+        camera's height, the path on both (:func:`envs.render3d.voxel_views_rgb`)."""
         if self.render_mode is None:
             gym.logger.warn("render() was called without a render_mode; pass render_mode='rgb_array'")
             return None
@@ -261,7 +271,11 @@ class Explore3DEnv(gym.Env):
             raise RuntimeError("call reset() before render()")
         from envs.render3d import voxel_views_rgb  # deferred: frames are drawn on demand
 
+        # The projection takes the furniture's heights, from the floor to 1.8 m above it: the
+        # ceilings (2.2 m and up in the generated worlds) would hide the rooms under them.
+        top = min(self._floor_z + 1.8, self.grid.extent_m[5] - 0.5 * self.grid.resolution_m)
         return voxel_views_rgb(self.grid, self._prior_value(), heights_m=(float(self.pose[2]),),
+                               band_m=(self._floor_z + 0.5 * self.grid.resolution_m, top),
                                path_xyz=np.asarray(self.trail))  # fmt: skip
 
     # -------------------------------------------------------------- internals
@@ -361,11 +375,36 @@ class Explore3DEnv(gym.Env):
         readings = self.camera.beam.sample(first, self.np_random)
         update = update_scan3d_cells(self.grid, cam, directions, readings, self.camera.beam, self.config.method)
         cells = update.flat_cells
+        self._track(cells)
         new = cells[~self.observed[cells]]
         self.observed[new] = True
         self._covered += int(self._region_flat[new].sum())
         self._readings = readings
         return -update.entropy_change_bits
+
+    def _start_metrics(self, world: VoxelWorld) -> None:
+        """The region's entropy, Brier score and log-loss, each voxel's share kept, so that a scan
+        updates their sums over the voxels it touched alone."""
+        assert self.grid is not None
+        self._truth_flat = world.occupied.reshape(-1)
+        p = self.grid.prob.reshape(-1)
+        self._h, self._sq, self._ll = _scores(p, self._truth_flat)
+        region = self._region_flat
+        self._region_h = float(self._h[region].sum())
+        self.prior_region_entropy_bits = self._region_h
+        self._region_sq = float(self._sq[region].sum())
+        self._region_ll, self._region_seen = 0.0, 0
+
+    def _track(self, cells: np.ndarray) -> None:
+        assert self.grid is not None
+        h, sq, ll = _scores(self.grid.prob.reshape(-1)[cells], self._truth_flat[cells])
+        inside = self._region_flat[cells]
+        was = self.observed[cells]
+        self._region_h += float((h - self._h[cells])[inside].sum())
+        self._region_sq += float((sq - self._sq[cells])[inside].sum())
+        self._region_ll += float(ll[inside & ~was].sum() + (ll - self._ll[cells])[inside & was].sum())
+        self._region_seen += int((inside & ~was).sum())
+        self._h[cells], self._sq[cells], self._ll[cells] = h, sq, ll
 
     def _obs(self) -> dict[str, np.ndarray]:
         assert self.grid is not None
@@ -377,6 +416,9 @@ class Explore3DEnv(gym.Env):
         assert self.grid is not None
         return {
             "coverage": self._covered / max(1, self._region_size),
+            "region_entropy_bits": max(0.0, self._region_h),
+            "brier": self._region_sq / max(1, self._region_size),
+            "log_loss_bits": self._region_ll / max(1, self._region_seen),
             "entropy_removed_bits": float(removed),
             "collided": bool(collided),
             "collisions": self.collisions,

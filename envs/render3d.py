@@ -2,7 +2,8 @@
 view, and the occupied voxels as a point cloud.
 
 - :func:`voxel_views_rgb`: horizontal slices at chosen heights and a top-down projection (the
-  most occupied voxel of each column within a band of heights), in the 2-D frames' colours
+  most occupied seen voxel of each column within a band of heights, :func:`top_down`), in the
+  2-D frames' colours
   (:func:`envs.render.belief_rgb`: white free, slate at the prior, black occupied), each panel
   titled with its height, with a 1 m scale bar, and the path if one is given.
 - :func:`write_voxel_html`: a self-contained HTML file (Plotly, its JavaScript inlined: it opens
@@ -25,7 +26,7 @@ from ism import OccupancyGrid3D
 from ism._checks import check_finite_scalar, check_fraction
 from ism.files import write_atomic, write_text_atomic
 
-__all__ = ["voxel_views_rgb", "write_voxel_html", "write_voxel_ply"]
+__all__ = ["top_down", "voxel_views_rgb", "write_voxel_html", "write_voxel_ply"]
 
 _TEXT_RGB = (20, 20, 20)
 _PATH_RGB = (225, 0, 170)
@@ -44,6 +45,14 @@ def _layer(grid: OccupancyGrid3D, z_m: float, name: str) -> int:
     if not 0 <= layer < grid.shape[0]:
         raise ValueError(f"{name} must lie within the grid's heights {grid.extent_m[4:]}, got {z_m}")
     return layer
+
+
+def top_down(prob: np.ndarray, prior: float) -> np.ndarray:
+    """Each column's most occupied voxel among those some scan has moved off the prior; the
+    prior where none has (a column is unknown only where nothing in it was seen)."""
+    seen = np.abs(prob - prior) > 1e-6 * max(prior, 1e-12)
+    best = np.where(seen, prob, -1.0).max(axis=0)
+    return np.where(best >= 0.0, best, prior)
 
 
 def voxel_views_rgb(
@@ -75,8 +84,8 @@ def voxel_views_rgb(
         if not lo < hi:
             raise ValueError(f"band_m must be (low, high) with low < high, got {band_m!r}")
     res = grid.resolution_m
-    panels = [(f"top-down: the most occupied voxel, z {grid.origin_m[2] + lo * res:.2f}-"
-               f"{grid.origin_m[2] + hi * res:.2f} m", grid.prob[lo:hi].max(axis=0))]  # fmt: skip
+    panels = [(f"top-down: the most occupied seen voxel, z {grid.origin_m[2] + lo * res:.2f}-"
+               f"{grid.origin_m[2] + hi * res:.2f} m", top_down(grid.prob[lo:hi], prior))]  # fmt: skip
     for z in heights_m:
         panels.append((f"slice z = {float(z):.2f} m", grid.prob[_layer(grid, z, "heights_m")]))
     px = cell_px if cell_px is not None else max(1, default_cell_px((rows, cols), 320))

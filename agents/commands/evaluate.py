@@ -36,7 +36,7 @@ import shlex
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, NoReturn, cast
 
 from agents.cli.arguments import (
     ArgumentParser,
@@ -50,17 +50,18 @@ from agents.cli.arguments import (
     say,
 )
 from agents.common.interrupt import interruptible
-from agents.evaluation.config import BACKENDS, EvalConfig
+from agents.evaluation.config import BACKENDS, DEFAULT_AGENTS, EvalConfig
 from agents.evaluation.protocol import PROTOCOLS, SPLITS
-from agents.registry import AGENTS, OWN_AGENT_FORM, TEAM_AGENTS, check_agent_names, is_agent_name
+from agents.registry import AGENTS, AGENTS3D_NAMES, OWN_AGENT_FORM, TEAM_AGENTS, check_agent_names, is_agent_name
 
 __all__ = ["agent_list", "build_parser", "main", "run", "run_protocol"]
 
 
 def agent_list(text: str) -> list[str]:
     names = [a.strip() for a in text.split(",") if a.strip()]
-    if names and len(set(names)) == len(names) and all(n in TEAM_AGENTS or is_agent_name(n) for n in names):
-        return names  # team planners among them: EvalConfig checks that --robots goes with them
+    known = (*TEAM_AGENTS, *AGENTS3D_NAMES)
+    if names and len(set(names)) == len(names) and all(n in known or is_agent_name(n) for n in names):
+        return names  # team or 3-D planners among them: the run checks that its env takes them
     try:
         return check_agent_names(names, "--agents")
     except ValueError as err:
@@ -313,6 +314,8 @@ def main(argv: list[str] | None = None) -> int:
         return run_protocol(args, parser, command)
     if args.sets is not None or args.split != parser.get_default("split"):
         parser.error("--split and --sets apply to --protocol only")
+    if args.env in ENV3D_IDS:
+        return run_3d(args, parser, command)
     try:
         kwargs = map_settings(args, args.env, args.env_kwargs)
     except ValueError as err:
@@ -324,6 +327,42 @@ def main(argv: list[str] | None = None) -> int:
     return run(
         config, gif=args.gif, progress=not args.no_progress, on_refusal=parser.error, compare_with=args.compare_with
     )
+
+
+#: The 3-D ids (:data:`envs.registration.VARIANTS3D`), spelt here so that ``--help`` loads no env.
+ENV3D_IDS = ("exactmap/Explore3D-v0", "exactmap/ExploreDrone-v0")
+
+
+def run_3d(args: argparse.Namespace, parser: ArgumentParser, command: str) -> int:
+    """``--env`` a 3-D id: :func:`agents.evaluation.explore3d.evaluate3d` on its agents (all of
+    them by default), the report as for 2-D; the options of 2-D runs are refused."""
+    from agents.evaluation.explore3d import AGENTS3D, evaluate3d  # deferred: it loads the envs
+    from agents.evaluation.report import write_report
+
+    given = [flag for flag, on in (("--robots", args.robots is not None), ("--gif", args.gif),
+             ("--compare-with", args.compare_with is not None), ("--map", args.map is not None),
+             ("--map-dir", args.map_dir is not None), ("--backend ray", args.backend != "local"),
+             ("--workers", args.workers not in (None, 1))) if on]  # fmt: skip
+    if given:
+        parser.error(f"{', '.join(given)} do(es) not go with the 3-D env {args.env} (docs: voxels.md)")
+    agents = tuple(AGENTS3D) if tuple(args.agents) == DEFAULT_AGENTS else tuple(args.agents)
+    bad = [a for a in agents if a not in AGENTS3D]
+    if bad:
+        parser.error(f"--agents for the 3-D envs are {', '.join(AGENTS3D)}, got {', '.join(bad)}")
+    try:
+        rows = evaluate3d(args.out, args.env, agents, args.episodes, args.seed, args.env_kwargs,
+                          progress=not args.no_progress)  # fmt: skip
+    except (ValueError, TypeError) as err:
+        parser.error(str(err))
+    import gymnasium as gym
+
+    budget = cast(Any, gym.make(args.env, **(args.env_kwargs or {})).unwrapped).config.max_steps
+    wanted = [r for r in rows if r["agent"] in agents and r["episode"] < args.episodes]
+    title = f"{args.env}, {args.episodes} episodes, seed {args.seed}"
+    paths = write_report(args.out, wanted, budget, title=title, note=f"Command: `{command}`.")
+    print(paths["summary_md"].read_text())
+    print(f"results in {args.out}/: " + ", ".join(p.name for p in paths.values()) + ", episodes.csv")
+    return 0
 
 
 def run_team_sizes(args: argparse.Namespace, parser: ArgumentParser, command: str, fields: dict[str, Any]) -> int:

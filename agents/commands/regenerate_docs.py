@@ -4,7 +4,7 @@ Usage::
 
     python scripts/regenerate_docs.py
         [--only paper,logs,default,explore-v0,dungeon,lookahead,lookahead-sweep,protocol,protocol-mixed,teams,
-               teams-dungeon,views]
+               teams-dungeon,explore3d,views]
         [--workers N] [--dry-run]
 
 The README's own commands write into ``results/``; this script is the one place that writes into
@@ -24,6 +24,7 @@ import sys
 from pathlib import Path
 
 from agents.cli.arguments import ArgumentParser, HelpFormatter, positive_int, say
+from agents.commands.evaluate import ENV3D_IDS
 from agents.common.interrupt import interruptible
 from agents.registry import TEAM_AGENTS
 
@@ -110,6 +111,12 @@ def jobs(data: Path) -> dict[str, list[tuple[list[str], dict[str, str]]]]:
              {f"results/teams-dungeon-validation/{name}": f"docs/results/teams-dungeon-validation/{name}"
               for name in ("k1", "k2", "k4", "teams.md")}),
         ],
+        "explore3d": [  # the 3-D agents on both 3-D ids' generated worlds (docs: voxels.md)
+            (["evaluate.py", "--env", env_id, "--episodes", "50", "--out", f"results/{name}"],
+             {f"results/{name}/{f}": f"docs/results/{name}/{f}" for f in
+              ("summary.md", "summary.csv", "episodes.csv", "entropy.png", "coverage.png", "final_maps.png")})
+            for env_id, name in (("exactmap/Explore3D-v0", "explore3d-v0"), ("exactmap/ExploreDrone-v0", "drone-v0"))
+        ],
         "views": [  # the learned view agent against the planners, and an animation of every agent
             (["evaluate.py", "--agents", "frontier,infogain,ppo-views", "--episodes", "50", "--out",
               "results/views-explore-v0"], {"results/views-explore-v0": "docs/results/views-explore-v0"}),
@@ -140,7 +147,7 @@ def build_parser() -> ArgumentParser:
         default=None,
         help=(
             "comma-separated jobs (paper, logs, default, explore-v0, dungeon, lookahead, lookahead-sweep, protocol, "
-            "protocol-mixed, teams, teams-dungeon, views)"
+            "protocol-mixed, teams, teams-dungeon, explore3d, views)"
         ),
     )
     parser.add_argument(
@@ -168,7 +175,7 @@ def run(chosen: list[str] | None, workers: int = 1, dry_run: bool = False) -> No
         raise ValueError(f"--only takes names from {list(table)}, got {','.join(chosen)!r}")
     for job in chosen:
         for command, copies in table[job]:
-            if command[0] == "evaluate.py" and workers > 1:
+            if command[0] == "evaluate.py" and workers > 1 and not set(command) & set(ENV3D_IDS):  # 3-D: one process
                 command = [*command, "--workers", str(workers)]
             line = shlex.join(["python", f"scripts/{command[0]}", *command[1:]])
             say(f"[{job}] {line}")

@@ -58,7 +58,16 @@ from agents.rollout import COLUMNS, EpisodeResult
 from agents.team_rollout import TEAM_COLUMNS
 from envs.mapfiles import describe_map_source
 
-__all__ = ["BACKENDS", "EvalConfig", "EpisodeFailure", "EpisodesFailed", "evaluate", "read_episodes", "write_episodes"]
+__all__ = [
+    "BACKENDS",
+    "EvalConfig",
+    "EpisodeFailure",
+    "EpisodesFailed",
+    "evaluate",
+    "read_episodes",
+    "save_result",
+    "write_episodes",
+]
 
 
 def write_episodes(path: Path, rows: Iterable[dict[str, Any]]) -> None:
@@ -343,7 +352,7 @@ def _evaluate(cfg: EvalConfig, progress: bool, log: Callable[[str], None] | None
                     run.mkdir(parents=True, exist_ok=True)
                     write_text_atomic(run / "run.json", json.dumps(record, indent=2) + "\n")
                     recorded = True
-                _save_result(run, outcome.result)
+                save_result(run, outcome.result)
                 rows.append(outcome.result.row)
                 writer.maybe_write()
             bar.update(1)
@@ -391,7 +400,7 @@ class _RowWriter:
         self.cost, self.written = self.last - t0, len(self.rows)
 
 
-def _save_result(run: Path, result: EpisodeResult) -> None:
+def save_result(run: Path, result: EpisodeResult) -> None:
     """An episode's trace, and for episode 0 its final frame, into the results folder."""
     name, i = result.row["agent"], result.row["episode"]
     trace_dir = run / "traces" / agent_file_name(name)

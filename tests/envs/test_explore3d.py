@@ -187,3 +187,17 @@ def test_a_frame_is_the_maps_views_with_the_path():
         env.step(action)
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and (frame == (225, 0, 170)).all(axis=-1).any()
+
+
+def test_the_region_metrics_kept_step_by_step_are_the_sums_over_the_whole_map():
+    env = gym.make("exactmap/Explore3D-v0", **SMALL).unwrapped
+    _, info = env.reset(seed=5)
+    rng = np.random.default_rng(5)
+    for _ in range(25):
+        _, _, _, _, info = env.step(int(rng.integers(5)))
+    p, truth, region = env.grid.prob.reshape(-1), env.world.occupied.reshape(-1), env.region.reshape(-1)
+    entropy = -(p * np.log2(p) + (1 - p) * np.log2(1 - p))
+    assert info["region_entropy_bits"] == pytest.approx(entropy[region].sum(), rel=1e-9)
+    assert info["brier"] == pytest.approx(((p - truth) ** 2)[region].mean(), rel=1e-9)
+    seen = region & env.observed
+    assert info["log_loss_bits"] == pytest.approx((-np.log2(np.where(truth, p, 1 - p)))[seen].mean(), rel=1e-9)

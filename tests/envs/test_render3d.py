@@ -11,7 +11,7 @@ import pytest
 from PIL import Image
 
 from envs.render import belief_rgb
-from envs.render3d import voxel_views_rgb, write_voxel_html, write_voxel_ply
+from envs.render3d import top_down, voxel_views_rgb, write_voxel_html, write_voxel_ply
 from ism import OccupancyGrid3D
 
 
@@ -27,7 +27,10 @@ def test_the_panels_are_the_beliefs_colours_top_down_then_each_slice():
     img = voxel_views_rgb(grid, 0.2, heights_m=(0.25,), cell_px=3)
     assert img.dtype == np.uint8 and img.shape == (3 * 16 + 8 * 3, 2 * 10 * 3 + 6, 3)
     top = img[16 : 16 + 24 : 3, 0:30:3]  # one pixel per voxel, row 0 of the map at the bottom
-    np.testing.assert_array_equal(top[::-1], belief_rgb(grid.prob[1:5].max(axis=0), 0.2, 0.05))
+    np.testing.assert_array_equal(top[::-1], belief_rgb(top_down(grid.prob[1:5], 0.2), 0.2, 0.05))
+    # The projection: the most occupied seen voxel of each column, the prior where none was seen.
+    column = np.array([[[0.2]], [[0.01]], [[0.2]]])
+    assert top_down(column, 0.2)[0, 0] == 0.01 and top_down(np.full((3, 1, 1), 0.2), 0.2)[0, 0] == 0.2
     cut = img[16 : 16 + 24 : 3, 36:66:3]
     np.testing.assert_array_equal(cut[::-1], belief_rgb(grid.prob[2], 0.2, 0.05))
     with pytest.raises(ValueError, match="heights_m"):
