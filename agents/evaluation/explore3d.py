@@ -6,7 +6,9 @@ until the env terminates (the coverage goal) or truncates. Each row holds
 :data:`agents.rollout.COLUMNS`, measured by :func:`agents.rollout.measure_episode` from the env's
 info (the region's entropy, coverage, Brier score and log-loss over voxels); ``episodes.csv``,
 the traces and the report (:func:`agents.evaluation.report.write_report`) are the 2-D harness's,
-and a rerun into the same folder skips the episodes it holds. The agents are :data:`AGENTS3D`.
+and a rerun into the same folder skips the episodes it holds. Episode 0's final map of each agent
+is also written as ``final_map_<agent>.ply`` (a point cloud) and ``final_map_<agent>.html`` (an
+interactive view, with the ``html`` extra). The agents are :data:`AGENTS3D`.
 """
 
 from __future__ import annotations
@@ -22,7 +24,9 @@ from tqdm import tqdm
 import envs
 from agents.evaluation.runner import read_episodes, save_result, write_episodes
 from agents.planning.frontier3d import Frontier3DAgent
+from agents.registry import agent_file_name
 from agents.rollout import Curves, EpisodeResult, measure_episode
+from envs.render3d import write_voxel_html, write_voxel_ply
 
 __all__ = ["AGENTS3D", "Random3DAgent", "evaluate3d", "make_agent3d", "run_episode3d"]
 
@@ -88,6 +92,18 @@ def run_episode3d(env: gym.Env, agent: Any, seed: int, env_id: str = "", episode
     return EpisodeResult(row, trace, frame)
 
 
+def _save_views(run: Path, name: str, env: gym.Env) -> None:
+    """Episode 0's final map as a point cloud (PLY) and, with plotly installed, an HTML view."""
+    base: Any = env.unwrapped
+    stem = run / f"final_map_{agent_file_name(name)}"
+    write_voxel_ply(stem.with_suffix(".ply"), base.grid)
+    try:
+        write_voxel_html(stem.with_suffix(".html"), base.grid, path_xyz=np.asarray(base.trail),
+                         title=f"{name}, episode 0")  # fmt: skip
+    except ImportError:
+        pass  # the HTML view is the html extra's; the PNG and the PLY are written anyway
+
+
 def evaluate3d(
     out: str | Path,
     env_id: str = "exactmap/Explore3D-v0",
@@ -118,6 +134,8 @@ def evaluate3d(
             result = run_episode3d(env, made[name], seed + i, env_id, i)
             if i != 0:
                 result = EpisodeResult(result.row, result.trace, None)
+            else:
+                _save_views(run, name, env)
             save_result(run, result)
             rows.append(result.row)
             write_episodes(csv_path, rows)

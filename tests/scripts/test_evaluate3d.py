@@ -26,7 +26,8 @@ def test_the_3d_evaluation_writes_the_harness_rows_and_a_rerun_skips_them(comman
     assert (out / "episodes.csv").read_text().splitlines()[0] == ",".join(COLUMNS)
     assert [(r["agent"], r["episode"], r["seed"]) for r in rows] == [(a, e, e) for a in AGENTS3D_NAMES for e in (0, 1)]
     assert all(0.0 < r["coverage"] <= 1.0 and r["steps"] <= 40 for r in rows)
-    for name in ("summary.md", "entropy.png", "coverage.png", "final_maps.png"):
+    for name in ("summary.md", "entropy.png", "coverage.png", "final_maps.png", "final_map_frontier3d.html",
+                 "final_map_random.ply"):  # fmt: skip
         assert (out / name).is_file(), name
     assert "| frontier3d |" in capsys.readouterr().out
     again = evaluate3d(out, "exactmap/ExploreDrone-v0", episodes=2, env_kwargs=SHORT, progress=False)
