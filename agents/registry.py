@@ -234,7 +234,7 @@ def load_own_agent(name: str) -> Callable[[gym.Env], Agent]:
 TEAM_AGENTS: tuple[str, ...] = ("frontier", "infogain", "frontier-coord", "infogain-coord")
 #: The agents of the 3-D envs (``exactmap/Explore3D-v0``, ``exactmap/ExploreDrone-v0``;
 #: :data:`agents.evaluation.explore3d.AGENTS3D`).
-AGENTS3D_NAMES: tuple[str, ...] = ("random", "frontier3d")
+AGENTS3D_NAMES: tuple[str, ...] = ("random", "frontier3d", "infogain3d")
 
 
 def check_team_agent_names(names: Sequence[object]) -> list[str]:

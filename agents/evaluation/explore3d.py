@@ -24,6 +24,7 @@ from tqdm import tqdm
 import envs
 from agents.evaluation.runner import read_episodes, save_result, write_episodes
 from agents.planning.frontier3d import Frontier3DAgent
+from agents.planning.infogain3d import InfoGain3DAgent
 from agents.registry import agent_file_name
 from agents.rollout import Curves, EpisodeResult, measure_episode
 from envs.render3d import write_voxel_html, write_voxel_ply
@@ -57,7 +58,7 @@ class Random3DAgent:
 
 
 #: The agents of the 3-D envs: name -> factory ``env -> agent``.
-AGENTS3D = {"random": Random3DAgent, "frontier3d": Frontier3DAgent}
+AGENTS3D = {"random": Random3DAgent, "frontier3d": Frontier3DAgent, "infogain3d": InfoGain3DAgent}
 
 
 def make_agent3d(name: str, env: gym.Env) -> Any:

@@ -134,7 +134,7 @@ class Frontier3DAgent:
             rr, cc = np.indices(self.bumped.shape)
             self._visited |= (rr - here[0]) ** 2 + (cc - here[1]) ** 2 <= (self.look_m / res) ** 2
             self.goal = None
-            self._looking = self._look_around(pitch)
+            self._looking = self._arrival(yaw, pitch)
             return self._looking.pop(0)
         level = self._level(pitch)
         if level is not None:
@@ -171,6 +171,10 @@ class Frontier3DAgent:
         if cfg.platform != "ground" or abs(pitch) <= cfg.tilt_rad / 2.0:
             return None
         return 3 if pitch > 0.0 else 4
+
+    def _arrival(self, yaw: float, pitch: float) -> list[int]:
+        """The actions at a goal: a look-around (a subclass may aim at a chosen view instead)."""
+        return self._look_around(pitch)
 
     def _look_around(self, pitch: float) -> list[int]:
         """At a goal: the camera up (the ground robot to its limit, the drone one step), a full

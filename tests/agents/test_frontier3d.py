@@ -1,5 +1,6 @@
-"""The 3-D frontier planner: it explores the generated worlds further than random actions on the
-same seeded episodes, remembers what it bumps into, and refuses envs it cannot drive."""
+"""The 3-D planners (frontier, information gain): they explore the generated worlds further than
+random actions on the same seeded episodes, remember what they bump into, and refuse envs they
+cannot drive."""
 
 from __future__ import annotations
 
@@ -9,11 +10,12 @@ import pytest
 
 import envs  # noqa: F401
 from agents.planning.frontier3d import Frontier3DAgent
+from agents.planning.infogain3d import InfoGain3DAgent
 
 
-def coverage(env_id: str, seed: int, planner: bool) -> float:
+def coverage(env_id: str, seed: int, planner: type | None) -> float:
     env = gym.make(env_id, max_steps=300)
-    agent = Frontier3DAgent(env) if planner else None
+    agent = planner(env) if planner is not None else None
     if agent is not None:
         agent.reset(seed)
     env.action_space.seed(seed)
@@ -26,10 +28,13 @@ def coverage(env_id: str, seed: int, planner: bool) -> float:
     return info["coverage"]
 
 
-def test_it_covers_more_of_the_ground_robots_worlds_than_random_actions():
+@pytest.mark.parametrize(
+    ("planner", "env_id"), [(Frontier3DAgent, "exactmap/Explore3D-v0"), (InfoGain3DAgent, "exactmap/ExploreDrone-v0")]
+)
+def test_it_covers_more_of_the_worlds_than_random_actions(planner, env_id):
     seeds = range(4)
-    planned = [coverage("exactmap/Explore3D-v0", s, True) for s in seeds]
-    random = [coverage("exactmap/Explore3D-v0", s, False) for s in seeds]
+    planned = [coverage(env_id, s, planner) for s in seeds]
+    random = [coverage(env_id, s, None) for s in seeds]
     assert np.mean(planned) > np.mean(random) + 0.05, (planned, random)
 
 

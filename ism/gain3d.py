@@ -1,0 +1,101 @@
+"""Expected information gain of a depth image before it is taken, on a voxel grid.
+
+:mod:`ism.gain`'s gain is a sum over rays of a per-ray quantity, each ray's computed from its
+cells in order (:func:`ism.gain.ray_gain_exact`, :func:`ism.gain.ray_gain_banded`); here the rays
+are a camera's, listed by the voxel traversal (:func:`ism.raycast3d.traverse3d`), and the per-ray
+kernels are the 2-D ones. A grid of one layer with level rays gives the 2-D gains (tested).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+
+from ism.gain import BAND_TOLERANCE, _band_m, _check_method, ray_gain_banded, ray_gain_exact
+from ism.grid3d import OccupancyGrid3D
+from ism.raycast3d import NO_STOP, traverse3d, voxel_buffers
+from ism.sensor import BeamModel, SensorParams
+
+__all__ = ["scan_gains3d"]
+
+
+@njit(cache=True)
+def scan_gain3d_kernel(
+    prob_flat: np.ndarray,
+    geometry: tuple,
+    starts: np.ndarray,
+    directions: np.ndarray,
+    params: SensorParams,
+    outside_prior: float,
+    banded: bool,
+    band_m: float,
+    tolerance: float,
+    gains: np.ndarray,
+    bounds: np.ndarray,
+) -> None:
+    """The gain of the rays ``directions[i]`` ``(R, 3)`` from ``starts[i]`` for every view ``i``."""
+    z_min, z_max = params.z_min_m, params.z_max_m
+    outside = outside_prior > 0.0
+    cells, entry, exit_ = voxel_buffers(geometry, z_max, outside)
+    size = cells.size
+    prior = np.empty(size + 1)
+    observable = np.empty(size + 1, dtype=np.bool_)
+    lik = np.empty(size + 1)
+    a = np.empty(size + 1)
+    pieces = np.empty(2 * size + 3)
+    work = np.empty((24, size + 1))
+    for i in range(starts.shape[0]):
+        g_sum = 0.0
+        b_sum = 0.0
+        x, y, z = starts[i, 0], starts[i, 1], starts[i, 2]
+        for r in range(directions.shape[1]):
+            d = directions[i, r]
+            n = traverse3d(x, y, z, d[0], d[1], d[2], z_max, geometry, NO_STOP, False, outside, cells, entry, exit_)
+            if n == 0:
+                continue
+            for k in range(n):
+                ck = cells[k]
+                prior[k] = prob_flat[ck] if ck >= 0 else outside_prior
+                observable[k] = ck >= 0 and entry[k] >= z_min
+            if banded:
+                g, bnd = ray_gain_banded(prior, entry, exit_, n, observable, params, band_m, tolerance, work, pieces)
+                g_sum += g
+                b_sum += bnd
+            else:
+                g_sum += ray_gain_exact(prior, entry, exit_, n, observable, params, lik, a, pieces)
+        gains[i] = g_sum
+        bounds[i] = b_sum
+
+
+def scan_gains3d(
+    grid: OccupancyGrid3D, starts_m: npt.ArrayLike, directions: npt.ArrayLike, sensor: BeamModel, method: str = "banded"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Expected information gain of a depth image from each of several candidate views, on the map as it is.
+
+    :param grid: the voxel map (read only).
+    :param starts_m: ``(N, 3)`` camera positions.
+    :param directions: ``(N, R, 3)`` each view's unit ray directions in the world
+        (:meth:`ism.camera.DepthCamera.directions` of each pose).
+    :param sensor: the beam model of every ray.
+    :param method: ``"exact"`` or ``"banded"`` (:mod:`ism.gain`).
+    :return: ``(gains_bits, bounds_bits)``, each ``(N,)``.
+    """
+    if not isinstance(grid, OccupancyGrid3D):
+        raise TypeError(f"grid must be an ism.OccupancyGrid3D, got {type(grid).__name__}")
+    if not isinstance(sensor, BeamModel):
+        raise TypeError(f"sensor must be an ism.BeamModel, got {type(sensor).__name__}")
+    banded = _check_method(method, sensor)
+    starts = np.ascontiguousarray(starts_m, dtype=np.float64)
+    if starts.ndim != 2 or starts.shape[1] != 3 or not np.all(np.isfinite(starts)):
+        raise ValueError(f"starts_m must be a finite (N, 3) array of positions, got shape {starts.shape}")
+    dirs = np.ascontiguousarray(directions, dtype=np.float64)
+    if dirs.ndim != 3 or dirs.shape[0] != starts.shape[0] or dirs.shape[2] != 3 or not np.all(np.isfinite(dirs)):
+        raise ValueError(f"directions must be a finite (N, R, 3) array, N = {starts.shape[0]}, got shape {dirs.shape}")
+    if np.any(np.abs(np.sqrt((dirs * dirs).sum(axis=2)) - 1.0) > 1e-9):
+        raise ValueError("directions must be unit vectors (norm 1 within 1e-09)")
+    gains = np.empty(starts.shape[0])
+    bounds = np.empty(starts.shape[0])
+    scan_gain3d_kernel(grid.prob.reshape(-1), grid.geometry(), starts, dirs, sensor.kernel_params(),
+                       grid.outside_prior, banded, _band_m(sensor), BAND_TOLERANCE, gains, bounds)  # fmt: skip
+    return gains, bounds
