@@ -460,6 +460,45 @@ def ray_gain_banded(
 
 
 @njit(cache=True)
+def gain_work(size: int) -> tuple:
+    """Scratch for rays of up to ``size`` cells: ``(prior, observable, lik, a, pieces, work)``."""
+    return (
+        np.empty(size + 1),
+        np.empty(size + 1, dtype=np.bool_),
+        np.empty(size + 1),
+        np.empty(size + 1),
+        np.empty(2 * size + 3),
+        np.empty((24, size + 1)),
+    )
+
+
+@njit(cache=True, inline="always")
+def traversed_ray_gain(
+    prob_flat: np.ndarray,
+    cells: np.ndarray,
+    entry: np.ndarray,
+    exit_: np.ndarray,
+    n: int,
+    params: SensorParams,
+    outside_prior: float,
+    banded: bool,
+    band_m: float,
+    tolerance: float,
+    scratch: tuple,
+) -> tuple:
+    """The gain (and bound) of one ray on its traversed cells (``cells[:n]``, -1 beyond the grid),
+    whatever traversal listed them (a 2-D grid's or a voxel grid's)."""
+    prior, observable, lik, a, pieces, work = scratch
+    for k in range(n):
+        ck = cells[k]
+        prior[k] = prob_flat[ck] if ck >= 0 else outside_prior
+        observable[k] = ck >= 0 and entry[k] >= params.z_min_m
+    if banded:
+        return ray_gain_banded(prior, entry, exit_, n, observable, params, band_m, tolerance, work, pieces)
+    return ray_gain_exact(prior, entry, exit_, n, observable, params, lik, a, pieces), 0.0
+
+
+@njit(cache=True)
 def scan_gain_kernel(
     prob_flat: np.ndarray,
     geometry: tuple,
@@ -474,45 +513,21 @@ def scan_gain_kernel(
     bounds: np.ndarray,
 ) -> None:
     """Gain of a scan from each pose of ``poses`` ``(N, 3)`` on the map ``prob_flat``, into ``gains``/``bounds``."""
-    z_min, z_max = params.z_min_m, params.z_max_m
     outside = outside_prior > 0.0
-    cells, entry, exit_ = ray_buffers(geometry, z_max, outside)
-    size = cells.size
-    prior = np.empty(size + 1)
-    observable = np.empty(size + 1, dtype=np.bool_)
-    lik = np.empty(size + 1)
-    a = np.empty(size + 1)
-    pieces = np.empty(2 * size + 3)
-    work = np.empty((24, size + 1))
+    cells, entry, exit_ = ray_buffers(geometry, params.z_max_m, outside)
+    scratch = gain_work(cells.size)
     for i in range(poses.shape[0]):
         g_sum = 0.0
         b_sum = 0.0
         for r in range(angles_rad.size):
-            n = traverse(
-                poses[i, 0],
-                poses[i, 1],
-                poses[i, 2] + angles_rad[r],
-                z_max,
-                geometry,
-                NO_STOP,
-                False,
-                outside,
-                cells,
-                entry,
-                exit_,
-            )
+            n = traverse(poses[i, 0], poses[i, 1], poses[i, 2] + angles_rad[r], params.z_max_m, geometry, NO_STOP,
+                         False, outside, cells, entry, exit_)  # fmt: skip
             if n == 0:
                 continue
-            for k in range(n):
-                ck = cells[k]
-                prior[k] = prob_flat[ck] if ck >= 0 else outside_prior
-                observable[k] = ck >= 0 and entry[k] >= z_min
-            if banded:
-                g, bnd = ray_gain_banded(prior, entry, exit_, n, observable, params, band_m, tolerance, work, pieces)
-                g_sum += g
-                b_sum += bnd
-            else:
-                g_sum += ray_gain_exact(prior, entry, exit_, n, observable, params, lik, a, pieces)
+            g, bnd = traversed_ray_gain(prob_flat, cells, entry, exit_, n, params, outside_prior, banded, band_m,
+                                        tolerance, scratch)  # fmt: skip
+            g_sum += g
+            b_sum += bnd
         gains[i] = g_sum
         bounds[i] = b_sum
 

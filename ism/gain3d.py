@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from ism.gain import BAND_TOLERANCE, _band_m, _check_method, ray_gain_banded, ray_gain_exact
+from ism.gain import BAND_TOLERANCE, _band_m, _check_method, gain_work, traversed_ray_gain
 from ism.grid3d import OccupancyGrid3D
 from ism.raycast3d import NO_STOP, traverse3d, voxel_buffers
 from ism.sensor import BeamModel, SensorParams
@@ -35,35 +35,23 @@ def scan_gain3d_kernel(
     bounds: np.ndarray,
 ) -> None:
     """The gain of the rays ``directions[i]`` ``(R, 3)`` from ``starts[i]`` for every view ``i``."""
-    z_min, z_max = params.z_min_m, params.z_max_m
     outside = outside_prior > 0.0
-    cells, entry, exit_ = voxel_buffers(geometry, z_max, outside)
-    size = cells.size
-    prior = np.empty(size + 1)
-    observable = np.empty(size + 1, dtype=np.bool_)
-    lik = np.empty(size + 1)
-    a = np.empty(size + 1)
-    pieces = np.empty(2 * size + 3)
-    work = np.empty((24, size + 1))
+    cells, entry, exit_ = voxel_buffers(geometry, params.z_max_m, outside)
+    scratch = gain_work(cells.size)
     for i in range(starts.shape[0]):
         g_sum = 0.0
         b_sum = 0.0
         x, y, z = starts[i, 0], starts[i, 1], starts[i, 2]
         for r in range(directions.shape[1]):
             d = directions[i, r]
-            n = traverse3d(x, y, z, d[0], d[1], d[2], z_max, geometry, NO_STOP, False, outside, cells, entry, exit_)
+            n = traverse3d(x, y, z, d[0], d[1], d[2], params.z_max_m, geometry, NO_STOP, False, outside, cells,
+                           entry, exit_)  # fmt: skip
             if n == 0:
                 continue
-            for k in range(n):
-                ck = cells[k]
-                prior[k] = prob_flat[ck] if ck >= 0 else outside_prior
-                observable[k] = ck >= 0 and entry[k] >= z_min
-            if banded:
-                g, bnd = ray_gain_banded(prior, entry, exit_, n, observable, params, band_m, tolerance, work, pieces)
-                g_sum += g
-                b_sum += bnd
-            else:
-                g_sum += ray_gain_exact(prior, entry, exit_, n, observable, params, lik, a, pieces)
+            g, bnd = traversed_ray_gain(prob_flat, cells, entry, exit_, n, params, outside_prior, banded, band_m,
+                                        tolerance, scratch)  # fmt: skip
+            g_sum += g
+            b_sum += bnd
         gains[i] = g_sum
         bounds[i] = b_sum
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -76,6 +76,16 @@ def prepare_scan(
     """
     if not isinstance(grid, OccupancyGrid):
         raise TypeError(f"grid must be an ism.OccupancyGrid, got {type(grid).__name__}")
+    prob_flat = check_scan_map(grid, sensor)
+    x, y, heading = check_pose(pose)
+    angles = check_vector(angles_rad, "angles_rad")
+    ranges = sensor.normalize_readings(ranges_m, angles.size)
+    return ScanInput(prob_flat, grid.geometry(), x, y, heading, angles, ranges, grid._scratch("touched"))
+
+
+def check_scan_map(grid: Any, sensor: BeamModel) -> np.ndarray:
+    """The flat view of ``grid.prob`` (a 2-D grid's or a voxel grid's) once its form, its clamps
+    and the reach of rays past it are checked for one scan with ``sensor``; nothing is modified."""
     if not isinstance(sensor, BeamModel):
         raise TypeError(f"sensor must be an ism.BeamModel, got {type(sensor).__name__}")
     prob = grid.prob
@@ -86,7 +96,7 @@ def prepare_scan(
         and prob.flags.c_contiguous
         and prob.flags.writeable
     ):
-        raise ValueError("grid.prob must be a writeable C-contiguous 2-D float64 array")
+        raise ValueError(f"grid.prob must be a writeable C-contiguous {len(grid.shape)}-D float64 array")
     prob_flat = prob.reshape(-1)
     bad = first_outside(prob_flat, grid.p_min, grid.p_max)
     if bad >= 0:
@@ -101,10 +111,7 @@ def prepare_scan(
             f"sensor.z_max_m / grid.resolution_m must be at most {MAX_OUTSIDE_RAY_CELLS:.0e} cells when "
             f"grid.outside_prior > 0 (rays run on past the grid), got {sensor.z_max_m / grid.resolution_m:.3g}"
         )
-    x, y, heading = check_pose(pose)
-    angles = check_vector(angles_rad, "angles_rad")
-    ranges = sensor.normalize_readings(ranges_m, angles.size)
-    return ScanInput(prob_flat, grid.geometry(), x, y, heading, angles, ranges, grid._scratch("touched"))
+    return prob_flat
 
 
 class ScratchGuard:  # a class, not a @contextmanager generator: a scan pays its entry and exit

@@ -19,20 +19,12 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from ism._checks import first_outside
 from ism.approx import _INV_SQRT_2PI, approx_params, approx_ray_fuse, logodds_params, logodds_ray
 from ism.exact import exact_ray, exact_work
 from ism.grid import cell_centre_world
 from ism.grid3d import OccupancyGrid3D
 from ism.raycast3d import NO_STOP, check_directions, check_point, traverse3d, voxel_buffers
-from ism.scan import (
-    MAX_OUTSIDE_RAY_CELLS,
-    ScanUpdate,
-    ScratchGuard,
-    finish_in_place,
-    finish_odds,
-    finish_weighted_logodds,
-)
+from ism.scan import ScanUpdate, ScratchGuard, check_scan_map, finish_in_place, finish_odds, finish_weighted_logodds
 from ism.sensor import BeamModel, SensorParams, return_terms
 
 __all__ = ["METHODS3D", "update_scan3d", "update_scan3d_cells"]
@@ -151,29 +143,7 @@ def _prepare(
     is modified on failure. Returns ``(prob_flat, geometry, x, y, z, directions, ranges)``."""
     if not isinstance(grid, OccupancyGrid3D):
         raise TypeError(f"grid must be an ism.OccupancyGrid3D, got {type(grid).__name__}")
-    if not isinstance(sensor, BeamModel):
-        raise TypeError(f"sensor must be an ism.BeamModel, got {type(sensor).__name__}")
-    prob = grid.prob
-    if not (
-        isinstance(prob, np.ndarray)
-        and prob.dtype == np.float64
-        and prob.shape == grid.shape
-        and prob.flags.c_contiguous
-        and prob.flags.writeable
-    ):
-        raise ValueError("grid.prob must be a writeable C-contiguous 3-D float64 array")
-    prob_flat = prob.reshape(-1)
-    bad = first_outside(prob_flat, grid.p_min, grid.p_max)
-    if bad >= 0:
-        raise ValueError(
-            f"grid.prob must hold probabilities in [p_min, p_max] = [{grid.p_min}, {grid.p_max}], "
-            f"found {prob_flat[bad]} at flat index {bad}; clip the map after editing it"
-        )
-    if grid.outside_prior > 0.0 and sensor.z_max_m / grid.resolution_m > MAX_OUTSIDE_RAY_CELLS:
-        raise ValueError(
-            f"sensor.z_max_m / grid.resolution_m must be at most {MAX_OUTSIDE_RAY_CELLS:.0e} voxels when "
-            f"grid.outside_prior > 0 (rays run on past the grid), got {sensor.z_max_m / grid.resolution_m:.3g}"
-        )
+    prob_flat = check_scan_map(grid, sensor)
     x, y, z = check_point(start_m, "start_m")
     dirs = check_directions(directions)
     ranges = sensor.normalize_readings(ranges_m, dirs.shape[0])

@@ -52,18 +52,25 @@ def time_batch(env_id: str, num_envs: int, steps: int, passes: int) -> float:
     registers; Gymnasium's own for one without a vector entry point) under seeded random actions,
     best of ``passes``."""
     venv = gym.make_vec(env_id, num_envs=num_envs)
+    best = _best_batch_seconds(venv, steps, passes)
+    venv.close()
+    return num_envs * steps / best
+
+
+def _best_batch_seconds(venv: Any, steps: int, passes: int) -> float:
+    """Seconds of ``steps`` batch steps of ``venv`` under seeded random actions, best of ``passes``
+    after a pass that compiles and warms up."""
     venv.reset(seed=0)
     venv.action_space.seed(0)
     actions = [venv.action_space.sample() for _ in range(steps)]
     best = math.inf
-    for k in range(passes + 1):  # the first pass compiles and warms up
+    for k in range(passes + 1):
         t0 = time.perf_counter()
         for a in actions:
             venv.step(a)
         if k:
             best = min(best, time.perf_counter() - t0)
-    venv.close()
-    return num_envs * steps / best
+    return best
 
 
 #: The maps of :func:`time_canvas`: Explore-v0's, with a source of 240 x 320-cell maps (the
@@ -80,16 +87,7 @@ def time_vector(env_id: str, num_envs: int, steps: int, passes: int, **settings:
     (``kernel_env_steps_per_s``: :func:`envs.core.run_step` moving every slot forward, no
     observation, no resets)."""
     venv = gym.make_vec(env_id, num_envs=num_envs, **settings)
-    venv.reset(seed=0)
-    venv.action_space.seed(0)
-    actions = [venv.action_space.sample() for _ in range(steps)]
-    best = math.inf
-    for k in range(passes + 1):  # the first pass compiles and warms up
-        t0 = time.perf_counter()
-        for a in actions:
-            venv.step(a)
-        if k:
-            best = min(best, time.perf_counter() - t0)
+    best = _best_batch_seconds(venv, steps, passes)
     sim = cast(ActiveMappingVectorEnv, venv.unwrapped).sim
     forward, still = np.full(num_envs, 0.2), np.zeros(num_envs)
     kernel = math.inf
