@@ -459,6 +459,10 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
     tensorboard_log, torch_threads, crop_kwargs = cfg.tensorboard_log, cfg.torch_threads, cfg.crop_kwargs
     teacher_episodes, teacher_workers = cfg.teacher_episodes, cfg.teacher_workers
     checkpoint_every, eval_every, eval_episodes = cfg.checkpoint_every, cfg.eval_every, cfg.eval_episodes
+    if eval_every > total_steps:  # no evaluation would ever run, and nothing would say so
+        if log is not None:
+            log(f"eval_every {eval_every} is more than the run's {total_steps} steps: evaluating once, at the end")
+        eval_every = total_steps
     if algo in VIEW_ALGORITHMS:
         # A view-step runs one slot's planner in Python: there is no native batch of them, but
         # processes step them in parallel.

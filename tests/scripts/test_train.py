@@ -128,3 +128,15 @@ def test_the_view_algorithm_refuses_crop_kwargs(command_of, tmp_path, capsys):
     with pytest.raises(SystemExit):
         train.main([*args, "--out", str(tmp_path / "run"), "--crop-kwargs", '{"overview": 4}', *TINY])
     assert "view-level observation" in capsys.readouterr().err
+
+
+def test_an_evaluation_interval_past_the_run_evaluates_once_at_the_end_and_says_so(command_of, tmp_path, capsys):
+    out = tmp_path / "short"
+    argv = ["--steps", "128", "--n-envs", "2", "--eval-episodes", "1", "--no-progress", "--out", str(out)]
+    assert command_of("train").main([*argv, "--env-kwargs", '{"max_steps": 40}']) == 0  # --eval-every 20000
+    assert "evaluating once, at the end" in capsys.readouterr().err
+    import numpy as np
+
+    with np.load(out / "eval" / "evaluations.npz") as curve:
+        assert curve["timesteps"][0] == 128  # (PPO's last rollout may run past the steps asked for)
+    assert json.loads((out / "config.json").read_text())["eval_every"] == 128
