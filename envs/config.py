@@ -43,6 +43,12 @@ def make_sensor(spec: BeamModel | str | dict, name: str = "sensor") -> BeamModel
         allowed = ["preset", *keyword_names(factory), *(f for f in _BEAM_FIELDS if f not in keyword_names(factory))]
         check_keys(spec, allowed, f"key(s) of {name} (preset {spec['preset']!r})")
         return factory(**kwargs)
+    if isinstance(spec, dict):
+        # A misspelt key is named first, with its closest allowed key, whatever else is missing.
+        presets = {k for factory in SENSORS.values() for k in keyword_names(factory)}
+        check_keys(
+            spec, ["preset", *sorted(presets), *(f for f in _BEAM_FIELDS if f not in presets)], f"key(s) of {name}"
+        )
     raise ValueError(
         f"{name} must be an ism.BeamModel, one of {sorted(SENSORS)} or a dict with 'preset' set to one of them, "
         f"got {spec!r}"

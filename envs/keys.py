@@ -28,7 +28,7 @@ def unknown_keys_message(unknown: Iterable[str], allowed: Iterable[str], what: s
     allowed = sorted(allowed)
     parts = []
     for key in unknown:
-        close = difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.6)
+        close = difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.5)  # 0.5: a swapped pair ("rnage") too
         parts.append(f"{key!r} (did you mean {close[0]!r}?)" if close else repr(key))
     return f"unknown {what} {', '.join(parts)}; allowed: {allowed if allowed else 'none'}"
 

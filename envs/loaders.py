@@ -57,13 +57,25 @@ def check_image_header(path: Path, im: Image.Image) -> None:
         raise ValueError(f"map image {str(path)!r} is named {path.suffix} but holds {im.format or 'unknown'} data")
 
 
+def open_image(path: Path) -> Image.Image:
+    """``Image.open(path)`` (the header alone) with Pillow's decompression-bomb limit lifted for the
+    call: the project's limit, :data:`MAX_IMAGE_PIXELS`, is stricter and is checked from the header
+    (:func:`check_image_header`), and its message is the one a user should see."""
+    limit = Image.MAX_IMAGE_PIXELS
+    Image.MAX_IMAGE_PIXELS = None
+    try:
+        return Image.open(path)
+    finally:
+        Image.MAX_IMAGE_PIXELS = limit
+
+
 def read_pixels(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     """``(grey, rgb)`` of an image: grey levels as float64 in ``[0, 255]`` (16-bit images scaled
     down, not clipped; colour averaged over R, G, B as map_server does) and the RGB pixels (None
     for a grey image). A truncated, mislabelled or oversized image is a ValueError."""
     path = Path(path)
     try:
-        with Image.open(path) as im:
+        with open_image(path) as im:
             check_image_header(path, im)
             if im.mode in _WIDE_GREY:
                 return np.asarray(im, dtype=np.float64) * (255.0 / 65535.0), None
@@ -291,7 +303,7 @@ class MapFolder:
         sizes = []
         for f in self.files:
             try:
-                with Image.open(f) as im:  # reads the header only
+                with open_image(f) as im:  # reads the header only
                     check_image_header(f, im)
                     sizes.append(im.size)
             except (OSError, Image.DecompressionBombError) as err:

@@ -41,12 +41,24 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescript
     """``--help`` that shows every option's default and keeps the description's own line breaks."""
 
 
+#: What Gymnasium appends to an error raised while ``gymnasium.make`` builds an env: the id and every
+#: keyword again, once per level of ids made from ids. The project's own message comes before it.
+_CREATOR_TAIL = " was raised from the environment creator for "
+
+
+def one_line(message: str) -> str:
+    """``message`` as a command line shows a refusal: without Gymnasium's creator tail, on one line."""
+    return " ".join(message.split(_CREATOR_TAIL)[0].split())
+
+
 class ArgumentParser(argparse.ArgumentParser):
     """argparse's parser whose refusals are one line, ``<script>: error: <what> (see --help)``, and
-    status 2 (argparse prints the whole usage first, which buries the line that names the argument)."""
+    status 2 (argparse prints the whole usage first, which buries the line that names the argument).
+    The message is :func:`one_line`'s: a multi-line message (a YAML parser's) is joined, and the
+    tail Gymnasium appends to an env's own error is dropped."""
 
     def error(self, message: str) -> typing.NoReturn:
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see --help)\n")
 
 
 def _nearest_existing(path: Path) -> Path:
