@@ -325,9 +325,9 @@ def run(config: PaperConfig) -> dict:
     """
     # Deferred for start-up time: the experiments load numba and the envs, the figures matplotlib.
     import numpy as np
-    from tqdm import tqdm
 
     from agents.common.files import write_text_atomic
+    from agents.common.progress import progress_bar
     from envs.paper import MODELS, kinect_640, run_figure_eight, single_scan
     from envs.paper3d import DESK_RESOLUTION_M, DESK_SHAPE, desk_scan
     from ism.paper1d import PAPER_1D, speedup_table, time_1d
@@ -341,7 +341,7 @@ def run(config: PaperConfig) -> dict:
     scans_per_lap = 15 if quick else 60
     sensor = kinect_640()
     prior = density_prior(0.05)
-    with tqdm(total=2 * scans_per_lap, desc="figure-eight", unit="scan", file=sys.stderr, leave=False) as bar:
+    with progress_bar(2 * scans_per_lap, "figure-eight", "scan") as bar:
         run = run_figure_eight(scans_per_lap, MODELS, prior, sensor, seed, progress=bar.update)
     single_prior = density_prior(0.025)
     single = single_scan(MODELS, single_prior, sensor, seed)

@@ -29,6 +29,7 @@ from typing import Any
 from agents.cli.arguments import ArgumentParser, HelpFormatter, input_folder, output_file, positive_int
 from agents.common.configs import RunConfig, as_path, check_choice, check_positive
 from agents.common.interrupt import interruptible
+from agents.common.progress import progress_bar
 from agents.registry import AGENTS
 
 __all__ = ["FOLDER_ID", "SoakConfig", "build_parser", "generated_folder", "main", "run", "summarise", "table"]
@@ -225,7 +226,6 @@ def run(config: SoakConfig, progress: bool = True) -> dict:
     """
     # Deferred for start-up time: the soak loads numba and the envs.
     import numba
-    from tqdm import tqdm
 
     from agents.common.files import write_text_atomic
     from agents.evaluation.soak import MODES, soak
@@ -254,7 +254,7 @@ def run(config: SoakConfig, progress: bool = True) -> dict:
             runs = []
             for mode in modes:
                 n = (config.planner_steps or max(1, steps // 10)) if mode == "planner" else steps
-                with tqdm(total=n, desc=f"{env_id} {mode}", unit="step", disable=not progress) as bar:
+                with progress_bar(n, f"{env_id} {mode}", "step", enabled=progress) as bar:
                     runs.append(
                         soak(
                             env_id,

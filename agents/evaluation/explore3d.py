@@ -19,9 +19,9 @@ from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
-from tqdm import tqdm
 
 import envs
+from agents.common.progress import progress_bar
 from agents.evaluation.runner import read_episodes, save_result, write_episodes
 from agents.planning.frontier3d import Frontier3DAgent
 from agents.planning.infogain3d import InfoGain3DAgent
@@ -130,8 +130,9 @@ def evaluate3d(
     done = {(r["agent"], r["episode"]) for r in rows}
     todo = [(a, i) for a in agents for i in range(episodes) if (a, i) not in done]
     run.mkdir(parents=True, exist_ok=True)
+    bar = progress_bar(len(agents) * episodes, "evaluating", "episode", len(agents) * episodes - len(todo), progress)
     try:
-        for name, i in tqdm(todo, desc="evaluating", unit="episode", disable=not progress, dynamic_ncols=True):
+        for name, i in todo:
             result = run_episode3d(env, made[name], seed + i, env_id, i)
             if i != 0:
                 result = EpisodeResult(result.row, result.trace, None)
@@ -140,6 +141,8 @@ def evaluate3d(
             save_result(run, result)
             rows.append(result.row)
             write_episodes(csv_path, rows)
+            bar.update(1)
     finally:
+        bar.close()
         env.close()
     return sorted(rows, key=lambda r: (list(agents).index(r["agent"]) if r["agent"] in agents else 99, r["episode"]))

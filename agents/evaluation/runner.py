@@ -35,11 +35,11 @@ from typing import Any
 
 import numpy as np
 from PIL import Image
-from tqdm import tqdm
 
 import envs  # noqa: F401  (registers the ids)
 from agents.common.files import write_atomic, write_csv_atomic, write_text_atomic
 from agents.common.interrupt import deferred
+from agents.common.progress import progress_bar
 from agents.common.records import comparable, describe_settings
 from agents.evaluation.config import BACKENDS, EvalConfig
 from agents.parallel.processes import run_in_processes
@@ -328,13 +328,8 @@ def _evaluate(cfg: EvalConfig, progress: bool, log: Callable[[str], None] | None
     }
     rows = [r for r in rows if (r["agent"], r["episode"]) in done]
     todo = [(a, i) for a in agents for i in range(episodes) if (a, i) not in done]
-    bar = tqdm(
-        total=len(agents) * episodes,
-        initial=len(agents) * episodes - len(todo),
-        unit="episode",
-        desc="evaluating",
-        disable=not progress,
-        dynamic_ncols=True,
+    bar = progress_bar(
+        len(agents) * episodes, "evaluating", "episode", initial=len(agents) * episodes - len(todo), enabled=progress
     )
     failures: list[EpisodeFailure] = []
     recorded = False

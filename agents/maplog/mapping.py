@@ -13,16 +13,15 @@ are also fitted to the mapping scans, for each method on its own maps
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
-from tqdm import tqdm
 
 from agents.common.files import write_atomic, write_text_atomic
 from agents.common.interrupt import deferred
+from agents.common.progress import progress_bar
 from agents.maplog.config import MapLogConfig
 from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb
 from ism import METHODS, update_scan
@@ -85,7 +84,7 @@ def map_and_score(log: Any, method: str, blank: Any, sensor: Any, prior: float, 
         with deferred():
             first = int(mapped[0])
             update_scan(grid.copy(), log.poses[first], log.bearings_rad, log.ranges_m[first], sensor, method)
-    with tqdm(total=mapped.size, desc=label, unit="scan", file=sys.stderr, leave=False) as bar:
+    with progress_bar(mapped.size, label, "scan") as bar:
         res = map_log(log, method, grid, sensor, mapped, progress=bar.update)
     entry = {
         "entropy_bits": grid.entropy(),
@@ -163,7 +162,7 @@ def map_log_files(config: MapLogConfig) -> dict[str, Any]:
         probs[method] = grid.prob
         if config.calibrate:
             try:
-                with tqdm(desc=f"{method} calibration", unit="scan", file=sys.stderr, leave=False) as bar:
+                with progress_bar(None, f"{method} calibration", "scan") as bar:
                     cal = calibrate_log(log, mapped, blank, sensor, progress=bar.update, method=method)
             except ValueError as err:
                 raise ValueError(f"--calibrate: {err}") from None

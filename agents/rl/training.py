@@ -572,7 +572,7 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
     )
     if checkpoint is not None:
         _restore_evaluations(evaluations, run / "eval" / "evaluations.npz", done, log)
-    progress_bar = _Progress(total_steps, done, progress, log)
+    progress_bar = _Progress(total_steps, done, progress and sys.stderr.isatty(), log)  # elsewhere: status lines
     threads = TorchThreadsByPhase(record["torch_threads"], record["torch_threads_update"])
     callbacks = _Guarded(
         [threads, _Checkpoints(max(checkpoint_every // n_envs, 1), run, algo), evaluations, progress_bar]

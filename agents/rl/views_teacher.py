@@ -53,12 +53,12 @@ import numba
 import numpy as np
 import torch
 from torch.nn import functional as F
-from tqdm import tqdm
 
 import envs  # noqa: F401  (registers the ids)
 from agents.common.configs import check_count
 from agents.common.files import write_atomic
 from agents.common.interrupt import deferred
+from agents.common.progress import progress_bar
 from agents.rl.config import NOISE_KINDS, TEACHER_KINDS, check_noise
 from envs.navigation.candidates import FEATURES
 from envs.navigation.lookahead import SequenceSearch
@@ -463,7 +463,7 @@ def collect_teacher_episodes(
     todo = [seed for seed in seeds if saved.get(seed) is None]
     check_teacher(kind)
     settings = (top, horizon, rollouts, decisions, noise, kind, search)
-    bar = tqdm(total=len(seeds), initial=len(seeds) - len(todo), desc="teacher episodes", disable=not progress)
+    bar = progress_bar(len(seeds), "teacher episodes", "episode", len(seeds) - len(todo), progress)
 
     def save(seed: int, episode: dict[str, Any]) -> None:  # Any: numpy's stubs read a key as allow_pickle
         with deferred():
