@@ -48,6 +48,7 @@ __all__ = [
     "make_agent",
     "make_team_agent",
     "model_fingerprint",
+    "own_agent_source",
 ]
 
 #: How an agent of your own is named (the module docstring).
@@ -228,6 +229,30 @@ def load_own_agent(name: str) -> Callable[[gym.Env], Agent]:
     if callable(target):
         return lambda env: FunctionAgent(env, target)
     raise TypeError(f"agent {name!r} must be an agents.Agent subclass or a function act(obs, info), got {target!r}")
+
+
+def own_agent_source(name: str, root: str | Path | None = None) -> dict[str, str] | None:
+    """Where an agent of your own comes from, for a run's record: its import path and, where its
+    code is a file under ``root`` (the working tree; None: the current folder), that file's path
+    relative to it and its SHA-256; None for a shipped agent. Reads the file, imports nothing."""
+    match = _OWN.match(name) if name not in AGENTS else None
+    if match is None:
+        return None
+    where = match["where"]
+    record = {"import_path": name}
+    if where.endswith(".py"):
+        path: Path | None = Path(where).resolve()
+    else:
+        try:
+            spec = importlib.util.find_spec(where)
+        except (ImportError, ValueError):
+            spec = None
+        path = Path(spec.origin).resolve() if spec is not None and spec.origin else None
+    base = Path(root if root is not None else Path.cwd()).resolve()
+    if path is not None and path.is_file() and path.is_relative_to(base):
+        record["file"] = str(path.relative_to(base))
+        record["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return record
 
 
 #: The team planners (:mod:`agents.planning.team`), by name: what ``evaluate.py --robots k`` runs.

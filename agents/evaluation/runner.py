@@ -53,6 +53,7 @@ from agents.registry import (
     VIEWS_AGENTS,
     agent_file_name,
     model_fingerprint,
+    own_agent_source,
 )
 from agents.rollout import COLUMNS, EpisodeResult
 from agents.team_rollout import TEAM_COLUMNS
@@ -312,6 +313,9 @@ def _evaluate(cfg: EvalConfig, progress: bool, log: Callable[[str], None] | None
         log(f"maps: {maps}")
     record = {"settings": settings, "agents": agents, "episodes": episodes, "command": cfg.command, "maps": maps,
               "config": cfg.record()}  # fmt: skip
+    sources = {name: source for name in agents if (source := own_agent_source(name)) is not None}
+    if sources:  # an agent of your own: its import path and, for a file of the working tree, its hash
+        record["agent_sources"] = sources
     try:  # every agent now, so that one that cannot act in this env fails before any file is written
         for name in agents:
             state.agent(name)

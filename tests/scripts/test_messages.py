@@ -49,3 +49,25 @@ def test_an_image_past_pillows_bomb_limit_meets_the_projects_own_limit_first(tmp
     with pytest.raises(ValueError, match=f"more than the {MAX_IMAGE_PIXELS} allowed") as err:
         read_pixels(path)
     assert "decompression bomb" not in str(err.value)
+
+
+def test_a_runs_record_names_each_agent_of_your_own_and_hashes_its_file(tmp_path, monkeypatch):
+    import hashlib
+    import json
+    from pathlib import Path
+
+    from agents.evaluation.runner import evaluate
+    from agents.registry import own_agent_source
+
+    root = Path(__file__).resolve().parents[2]
+    monkeypatch.chdir(root)
+    mine = "docs/examples/own_agent.py:WallBouncer"
+    evaluate(tmp_path / "run", agents=("frontier", mine), episodes=1, env_kwargs={"max_steps": 10}, progress=False,
+             log=None)  # fmt: skip
+    sources = json.loads((tmp_path / "run" / "run.json").read_text())["agent_sources"]
+    digest = hashlib.sha256((root / "docs/examples/own_agent.py").read_bytes()).hexdigest()
+    assert sources == {mine: {"import_path": mine, "file": "docs/examples/own_agent.py", "sha256": digest}}
+    # A module of the tree is hashed too; one outside it (the standard library) is named only.
+    assert own_agent_source("agents.planning.frontier:FrontierAgent")["file"] == "agents/planning/frontier.py"
+    assert own_agent_source("json:JSONDecoder") == {"import_path": "json:JSONDecoder"}
+    assert own_agent_source("frontier") is None
