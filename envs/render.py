@@ -98,8 +98,17 @@ def _robot(draw: ImageDraw.ImageDraw, cx: float, cy: float, heading: float, r_px
     draw.polygon([tip, (base[0] + wing[0], base[1] + wing[1]), (base[0] - wing[0], base[1] - wing[1])], fill=_ROBOT_RGB)
 
 
-def _legend(width: int, caption: str | None, rays: bool, path: bool) -> Image.Image:
-    """The strip under the panels: the caption, then a key to every colour, wrapped to ``width``."""
+def scale_bar_m(px_per_m: float) -> float:
+    """The length of a scale bar: the longest of 0.1, 0.2, 0.5, 1, 2, 5, ... metres that is at most
+    100 pixels long (the shortest if none is)."""
+    lengths = [k * 10.0**e for e in range(-1, 4) for k in (1.0, 2.0, 5.0)]
+    fits = [length for length in lengths if length * px_per_m <= 100.0]
+    return fits[-1] if fits else lengths[0]
+
+
+def _legend(width: int, caption: str | None, rays: bool, path: bool, px_per_m: float | None = None) -> Image.Image:
+    """The strip under the panels: the caption, then a key to every colour and a scale bar (with
+    ``px_per_m``), wrapped to ``width``."""
     font = _font()
     items: list[tuple[str, str, tuple]] = [
         ("cell", "free", FREE_RGB),
@@ -115,12 +124,17 @@ def _legend(width: int, caption: str | None, rays: bool, path: bool) -> Image.Im
     if path:
         items.append(("line", "path", _PATH_RGB))
     items.append(("robot", "robot, heading", _ROBOT_RGB))
+    bar_px = 0
+    if px_per_m is not None:
+        length = scale_bar_m(px_per_m)
+        bar_px = max(1, round(length * px_per_m))
+        items.append(("scale", f"{length:g} m", _TEXT_RGB))
     line_h, pad = _FONT_PX + 5, 4
     # Flow layout: items left to right, a new line when the next one would not fit.
     rows: list[list[tuple[int, tuple]]] = [[]]
     x = pad
     for item in items:
-        w = 16 + int(font.getlength(item[1])) + 12
+        w = (bar_px + 4 if item[0] == "scale" else 16) + int(font.getlength(item[1])) + 12
         if x + w > width and rows[-1]:
             rows.append([])
             x = pad
@@ -141,6 +155,12 @@ def _legend(width: int, caption: str | None, rays: bool, path: bool) -> Image.Im
                 draw.line([(x, mid), (x + 12, mid)], fill=rgb, width=2)
             elif kind == "dots":
                 _dotted(draw, (x, mid), (x + 13, mid), rgb, step_px=2.0)
+            elif kind == "scale":  # a bar of the labelled length at the panels' scale, with end ticks
+                draw.line([(x, mid), (x + bar_px, mid)], fill=rgb, width=2)
+                draw.line([(x, mid - 3), (x, mid + 3)], fill=rgb, width=1)
+                draw.line([(x + bar_px, mid - 3), (x + bar_px, mid + 3)], fill=rgb, width=1)
+                draw.text((x + bar_px + 4, y), label, fill=_TEXT_RGB, font=font)
+                continue
             else:
                 draw.ellipse([x + 1, mid - 5, x + 11, mid + 5], outline=rgb, width=1)
                 draw.polygon([(x + 13, mid), (x + 7, mid - 3), (x + 7, mid + 3)], fill=rgb)
@@ -241,7 +261,8 @@ def render_rgb(
     font = _font()
     header_h = HEADER_PX
     width = len(panels) * cols * px + (len(panels) - 1) * _GAP_PX
-    legend = _legend(width, caption, ray_ends_m is not None, paths[0] is not None)
+    # The key lists the path whenever one is kept (a frame's size must not change once it grows a second point).
+    legend = _legend(width, caption, ray_ends_m is not None, trajectory_m is not None, px / resolution_m)
     frame = Image.new("RGB", (width, header_h + rows * px + legend.height), (255, 255, 255))
     dframe = ImageDraw.Draw(frame)
     for j, (img, title) in enumerate(panels):

@@ -96,7 +96,8 @@ def test_the_path_the_heading_and_the_caption_are_drawn():
     env = room_env()
     env.reset(seed=0)
     first = env.render()
-    assert not np.all(first == _PATH_RGB, axis=-1).any()  # one point is no path yet
+    panels = slice(0, HEADER_PX + 40 * 6)  # the key under them shows the path's colour from the start
+    assert not np.all(first[panels] == _PATH_RGB, axis=-1).any()  # one point is no path yet
     assert heading_tip_is_red(first, env)
     for action in [0] * 8 + [1, 1, 1] + [0] * 4:  # east, turn to face north-west, on
         env.step(action)
@@ -113,7 +114,7 @@ def test_the_path_the_heading_and_the_caption_are_drawn():
     strip = slice(HEADER_PX + 40 * 6, HEADER_PX + 40 * 6 + 16)
     assert not np.array_equal(first[strip], frame[strip])
     env.reset(seed=1)
-    assert not np.all(env.render() == _PATH_RGB, axis=-1).any()  # a new episode starts a new path
+    assert not np.all(env.render()[panels] == _PATH_RGB, axis=-1).any()  # a new episode starts a new path
 
 
 def test_the_vector_env_draws_slot_zero_with_its_path_as_the_single_env_does():
@@ -139,3 +140,9 @@ def test_no_frames_no_trail_kept(render_mode, monkeypatch):
     env.step(0)
     assert (len(env._trail) > 0) == (render_mode is not None)
     env.close()
+
+
+def test_the_scale_bar_is_the_longest_round_length_within_100_pixels():
+    from envs.render import scale_bar_m
+
+    assert [scale_bar_m(px) for px in (60.0, 600.0, 5.0, 100.0, 2000.0)] == [1.0, 0.1, 20.0, 1.0, 0.1]
