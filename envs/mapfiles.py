@@ -15,7 +15,7 @@ from envs.keys import check_keys, keyword_names
 from envs.loaders import IMAGE_SUFFIXES, ROS_SUFFIXES, MapFolder, load_image_map, load_ros_map
 from envs.maps import GridMap
 
-__all__ = ["MAP_FILE_OPTIONS", "describe_map_source", "load_map", "map_file_kind"]
+__all__ = ["MAP_FILE_OPTIONS", "describe_map_source", "load_map", "map_file_kind", "map_geometry"]
 
 #: Kind -> the options its loader takes (``pixel_m`` is required for an image: it carries no scale).
 MAP_FILE_OPTIONS: dict[str, list[str]] = {
@@ -88,3 +88,30 @@ def describe_map_source(config: Any, folder: MapFolder | None = None, sources: A
     if isinstance(source, GridMap):
         return f"the fixed map {source.name!r}: {source.shape[0]} x {source.shape[1]} cells of {source.resolution_m} m"
     return f"the {source!r} generator ({config.map_kwargs or 'its defaults'}), a new map at every reset"
+
+
+def map_geometry(env: Any) -> list[dict[str, Any]]:
+    """Where the maps of ``env`` (an env, or the view env over one or two) come from and their
+    geometry, as fields a run records beside :func:`describe_map_source`'s line: one dict per base
+    env, with ``source`` (``"generator"``, ``"fixed"``, ``"map_path"``, ``"map_dir"`` or
+    ``"map_sources"``), its name, path or files, and ``shape`` (rows, cols), ``resolution_m`` and
+    ``origin_m`` of the maps the observation holds (a folder's or a mix's common canvas)."""
+    base = getattr(env, "unwrapped", env)
+    bases = list(getattr(base, "bases", [base]))
+    out = []
+    for b in bases:
+        config, folder, sources = b.config, b.folder, b.episodes.sources
+        geometry = {"shape": list(b.map_shape), "resolution_m": float(b.resolution_m), "origin_m": list(b.origin_m)}
+        if sources is not None:
+            entry: dict[str, Any] = {"source": "map_sources", "sources": sources.describe().splitlines()}
+        elif folder is not None:
+            entry = {"source": "map_dir", "path": str(folder.path), "kind": folder.kind,
+                     "files": [f.name for f in folder.files]}  # fmt: skip
+        elif config.map_path is not None:
+            entry = {"source": "map_path", "path": str(config.map_path)}
+        elif isinstance(config.map_source, GridMap):
+            entry = {"source": "fixed", "name": config.map_source.name}
+        else:
+            entry = {"source": "generator", "generator": str(config.map_source), "map_kwargs": dict(config.map_kwargs)}
+        out.append({**entry, **geometry})
+    return out

@@ -57,7 +57,7 @@ from agents.registry import (
 )
 from agents.rollout import COLUMNS, EpisodeResult
 from agents.team_rollout import TEAM_COLUMNS
-from envs.mapfiles import describe_map_source
+from envs.mapfiles import describe_map_source, map_geometry
 
 __all__ = [
     "BACKENDS",
@@ -313,6 +313,7 @@ def _evaluate(cfg: EvalConfig, progress: bool, log: Callable[[str], None] | None
         log(f"maps: {maps}")
     record = {"settings": settings, "agents": agents, "episodes": episodes, "command": cfg.command, "maps": maps,
               "config": cfg.record()}  # fmt: skip
+    record["map_geometry"] = map_geometry(base)  # the maps' source, shape, resolution and origin as fields
     sources = {name: source for name in agents if (source := own_agent_source(name)) is not None}
     if sources:  # an agent of your own: its import path and, for a file of the working tree, its hash
         record["agent_sources"] = sources

@@ -73,7 +73,7 @@ from agents.rl.views_teacher import (
     fit_to_teacher,
     teacher_seeds,
 )
-from envs.mapfiles import describe_map_source
+from envs.mapfiles import describe_map_source, map_geometry
 from envs.navigation.lookahead import SequenceSearch
 from envs.views import ExploreViewsEnv
 
@@ -482,6 +482,7 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
             raise ValueError("tensorboard_log needs the tensorboard package: pip install tensorboard") from None
     # Bad env settings fail here, before anything is written (a config.json would block the corrected command).
     probe = gym.make(env_id, **(env_kwargs or {}))
+    geometry = map_geometry(probe)  # the maps' source, shape, resolution and origin, for config.json
     if log is not None:
         base: Any = probe.unwrapped  # an ActiveMappingEnv, or the view-level env over one or two
         maps = (
@@ -524,6 +525,7 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
         "torch_threads_update": update_torch_threads() if torch_threads is None else torch_threads,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
         "config": cfg.record(),  # the settings as given, read back by TrainConfig.from_run
+        "map_geometry": geometry,
     }
     write_text_atomic(cfg_path, json.dumps(record, indent=2) + "\n")
 
