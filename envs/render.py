@@ -26,7 +26,7 @@ FREE_RGB = (255, 255, 255)
 UNKNOWN_RGB = (150, 160, 178)  # slate: far from both white and black, and not a shade of "occupied"
 OCCUPIED_RGB = (0, 0, 0)
 _HALF_RGB = (72, 72, 84)  # P = 0.5: as likely occupied as not
-_RAY_RGB = {RETURN: (30, 120, 255), SPURIOUS: (255, 140, 0), MAX_READING: (120, 215, 255)}
+_RAY_RGB = {RETURN: (30, 120, 255), SPURIOUS: (255, 140, 0), MAX_READING: (0, 170, 190)}  # max: teal, visible on white
 _ROBOT_RGB = (220, 30, 30)
 _PATH_RGB = (225, 0, 170)
 _TEXT_RGB = (20, 20, 20)
@@ -106,15 +106,58 @@ def scale_bar_m(px_per_m: float) -> float:
     return fits[-1] if fits else lengths[0]
 
 
-def _legend(width: int, caption: str | None, rays: bool, path: bool, px_per_m: float | None = None) -> Image.Image:
-    """The strip under the panels: the caption, then a key to every colour and a scale bar (with
-    ``px_per_m``), wrapped to ``width``."""
+#: Every colour a frame draws in a fixed colour (the belief's ramp apart): a GIF's palette keeps them.
+FRAME_COLOURS: tuple[tuple[int, int, int], ...] = (
+    FREE_RGB, UNKNOWN_RGB, OCCUPIED_RGB, _HALF_RGB, *_RAY_RGB.values(), _ROBOT_RGB, _PATH_RGB, _TEXT_RGB,
+    (110, 110, 110),
+)  # fmt: skip
+
+_RAMP_PX = 96
+_RAMP_LO, _RAMP_HI = 0.002, 0.998
+
+
+def _ramp_x(p: float) -> float:
+    """Where probability ``p`` lies on the key's colour ramp, in pixels (a log-odds axis)."""
+    lo, hi = float(_logit(_RAMP_LO)), float(_logit(_RAMP_HI))
+    return (float(_logit(min(max(p, _RAMP_LO), _RAMP_HI))) - lo) / (hi - lo) * (_RAMP_PX - 1)
+
+
+def _ramp(img: Image.Image, draw: ImageDraw.ImageDraw, x: int, mid: int, prior: float, free_threshold: float) -> None:
+    """The key's colour ramp at ``(x, mid)``: the belief's colours along a log-odds axis, ticks at
+    the prior and 0.5."""
+    lo, hi = float(_logit(_RAMP_LO)), float(_logit(_RAMP_HI))
+    probs = 1.0 / (1.0 + np.exp(-np.linspace(lo, hi, _RAMP_PX)))
+    strip = belief_rgb(probs[None, :], prior, free_threshold)
+    img.paste(Image.fromarray(np.repeat(strip, 10, axis=0)), (x, mid - 5))
+    draw.rectangle([x - 1, mid - 6, x + _RAMP_PX, mid + 5], outline=(110, 110, 110))
+    for tick in (prior, 0.5):
+        tx = x + _ramp_x(tick)
+        draw.line([(tx, mid - 8), (tx, mid - 6)], fill=_ROBOT_RGB, width=2)
+        draw.line([(tx, mid + 5), (tx, mid + 7)], fill=_ROBOT_RGB, width=2)
+
+
+def _legend(
+    width: int,
+    caption: str | None,
+    rays: bool,
+    path: bool,
+    px_per_m: float | None = None,
+    prior: float | None = None,
+    free_threshold: float = 0.05,
+) -> Image.Image:
+    """The strip under the panels: the caption, then a key to every colour (with ``prior``, the
+    belief's whole colour ramp, the prior and 0.5 marked) and a scale bar (with ``px_per_m``),
+    wrapped to ``width``."""
     font = _font()
     items: list[tuple[str, str, tuple]] = [
         ("cell", "free", FREE_RGB),
         ("cell", "unknown (prior)", UNKNOWN_RGB),
         ("cell", "occupied", OCCUPIED_RGB),
     ]
+    if prior is not None:
+        items.append(
+            ("ramp", f"P(occupied) {_RAMP_LO:g} to {_RAMP_HI:g}, ticks: prior {prior:.3g} and 0.5", OCCUPIED_RGB)
+        )
     if rays:
         items += [
             ("line", "return", _RAY_RGB[RETURN]),
@@ -134,7 +177,8 @@ def _legend(width: int, caption: str | None, rays: bool, path: bool, px_per_m: f
     rows: list[list[tuple[int, tuple]]] = [[]]
     x = pad
     for item in items:
-        w = (bar_px + 4 if item[0] == "scale" else 16) + int(font.getlength(item[1])) + 12
+        lead = bar_px + 4 if item[0] == "scale" else (_RAMP_PX + 4 if item[0] == "ramp" else 16)
+        w = lead + int(font.getlength(item[1])) + 12
         if x + w > width and rows[-1]:
             rows.append([])
             x = pad
@@ -155,6 +199,10 @@ def _legend(width: int, caption: str | None, rays: bool, path: bool, px_per_m: f
                 draw.line([(x, mid), (x + 12, mid)], fill=rgb, width=2)
             elif kind == "dots":
                 _dotted(draw, (x, mid), (x + 13, mid), rgb, step_px=2.0)
+            elif kind == "ramp" and prior is not None:  # the belief's colours from near 0 to near 1
+                _ramp(img, draw, x, mid, prior, free_threshold)
+                draw.text((x + _RAMP_PX + 4, y), label, fill=_TEXT_RGB, font=font)
+                continue
             elif kind == "scale":  # a bar of the labelled length at the panels' scale, with end ticks
                 draw.line([(x, mid), (x + bar_px, mid)], fill=rgb, width=2)
                 draw.line([(x, mid - 3), (x, mid + 3)], fill=rgb, width=1)
@@ -262,7 +310,8 @@ def render_rgb(
     header_h = HEADER_PX
     width = len(panels) * cols * px + (len(panels) - 1) * _GAP_PX
     # The key lists the path whenever one is kept (a frame's size must not change once it grows a second point).
-    legend = _legend(width, caption, ray_ends_m is not None, trajectory_m is not None, px / resolution_m)
+    legend = _legend(width, caption, ray_ends_m is not None, trajectory_m is not None, px / resolution_m, prior,
+                     free_threshold)  # fmt: skip
     frame = Image.new("RGB", (width, header_h + rows * px + legend.height), (255, 255, 255))
     dframe = ImageDraw.Draw(frame)
     for j, (img, title) in enumerate(panels):

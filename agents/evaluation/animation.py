@@ -23,6 +23,7 @@ from agents.registry import SHIPPED_PPO, SHIPPED_VIEWS, agent_file_name, make_ag
 from agents.rollout import run_episode
 from agents.team_rollout import run_team_episode
 from envs.multi import TeamEnv, team_of
+from envs.render import FRAME_COLOURS
 from envs.unwrapped import base_env
 from ism._checks import check_positive_int
 
@@ -30,8 +31,11 @@ __all__ = [
     "MAX_FRAMES",
     "MAX_WIDTH_PX",
     "FrameRecorder",
+    "GIF_COLOURS",
     "TeamFrameRecorder",
     "episode_gifs",
+    "gif_palette",
+    "to_palette",
     "record_episode",
     "save_gif",
 ]
@@ -142,6 +146,37 @@ def _every(budget: int, max_frames: int) -> int:
     return max(1, -(-budget // max_frames))
 
 
+#: Colours of a GIF's palette (at most 256).
+GIF_COLOURS = 128
+
+
+def gif_palette(last: Image.Image) -> np.ndarray:
+    """One palette for a whole animation, ``(n, 3)`` uint8, so that colours do not flicker between
+    frames: every colour the frames draw a class in (:data:`envs.render.FRAME_COLOURS`: free,
+    unknown, occupied, each kind of ray, the path, the robot) exactly, so that no class takes
+    another's colour (an orange spurious ray turned pink beside the magenta path), and the rest of
+    :data:`GIF_COLOURS` adapted to the last frame, which shows the most (the belief's ramp)."""
+    n_adaptive = GIF_COLOURS - len(FRAME_COLOURS)
+    adaptive = last.convert("RGB").quantize(colors=n_adaptive, dither=Image.Dither.NONE).getpalette() or []
+    colours = np.array(FRAME_COLOURS, dtype=np.uint8)
+    rest = np.array(adaptive[: 3 * n_adaptive], dtype=np.uint8).reshape(-1, 3)
+    return np.concatenate([colours, rest])
+
+
+def to_palette(frame: np.ndarray, palette: np.ndarray) -> Image.Image:
+    """``frame`` (RGB uint8) as a ``P`` image of ``palette``, each pixel its nearest colour (a colour
+    of the palette its own: Pillow's quantizer works on a coarser cube and can map a class colour
+    to a neighbour)."""
+    rgb = frame.reshape(-1, 3).astype(np.int32)
+    codes, inverse = np.unique((rgb[:, 0] << 16) | (rgb[:, 1] << 8) | rgb[:, 2], return_inverse=True)
+    colours = np.stack([codes >> 16, (codes >> 8) & 255, codes & 255], axis=1)
+    d = ((colours[:, None, :] - palette[None, :, :].astype(np.int32)) ** 2).sum(axis=2)
+    index = np.argmin(d, axis=1).astype(np.uint8)[inverse.reshape(-1)].reshape(frame.shape[:2])
+    image = Image.fromarray(index, mode="P")
+    image.putpalette(palette.reshape(-1).tolist())
+    return image
+
+
 def save_gif(frames: list[np.ndarray], path: str | Path, fps: float = 10.0, max_width_px: int = MAX_WIDTH_PX) -> Path:
     """Write ``frames`` (RGB uint8 arrays) as a looping GIF, atomically; the last frame is held for a second.
 
@@ -156,13 +191,9 @@ def save_gif(frames: list[np.ndarray], path: str | Path, fps: float = 10.0, max_
         raise ValueError(f"frames must be RGB uint8 arrays of one shape (rows, cols, 3), got the first {shape}")
     scale = min(1.0, max_width_px / shape[1])
     size = (max(1, round(shape[1] * scale)), max(1, round(shape[0] * scale)))
-    # One palette for the whole animation (from the last frame, which shows the most), so that
-    # colours do not flicker between frames.
-    palette = Image.fromarray(frames[-1]).resize(size, Image.Resampling.LANCZOS).quantize(colors=128)
-    images = [
-        Image.fromarray(f).resize(size, Image.Resampling.LANCZOS).quantize(palette=palette, dither=Image.Dither.NONE)
-        for f in frames
-    ]
+    resized = [np.asarray(Image.fromarray(f).resize(size, Image.Resampling.LANCZOS)) for f in frames]
+    palette = gif_palette(Image.fromarray(resized[-1]))
+    images = [to_palette(f, palette) for f in resized]
     durations = [round(1000 / fps)] * len(images)
     durations[-1] = 1000
     return write_atomic(

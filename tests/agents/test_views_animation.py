@@ -65,3 +65,18 @@ def test_bad_input_is_refused():
         save_gif([np.zeros((4, 4, 3), np.uint8), np.zeros((5, 4, 3), np.uint8)], "x.gif")
     with pytest.raises(ValueError, match="fps must be positive"):
         save_gif([np.zeros((4, 4, 3), np.uint8)], "x.gif", fps=0)
+
+
+def test_every_class_keeps_its_colour_in_every_frame_of_a_gif(tmp_path):
+    from envs.render import FRAME_COLOURS
+
+    env = gym.make("exactmap/Explore-v0", render_mode="rgb_array", **TINY)
+    frames, _ = record_episode(env, FrontierAgent(env), seed=2, max_frames=8)
+    path = save_gif(frames, tmp_path / "a.gif", max_width_px=10_000)  # full size: no resampling
+    with Image.open(path) as gif:
+        for k, source in enumerate(frames):
+            gif.seek(k)
+            shown = np.asarray(gif.convert("RGB"))
+            for rgb in FRAME_COLOURS:
+                where = np.all(source == rgb, axis=-1)
+                assert np.all(shown[where] == rgb), (k, rgb)

@@ -146,3 +146,15 @@ def test_the_scale_bar_is_the_longest_round_length_within_100_pixels():
     from envs.render import scale_bar_m
 
     assert [scale_bar_m(px) for px in (60.0, 600.0, 5.0, 100.0, 2000.0)] == [1.0, 0.1, 20.0, 1.0, 0.1]
+
+
+def test_the_key_shows_the_beliefs_colour_ramp_with_the_prior_marked():
+    prob = np.full((40, 40), PRIOR)
+    frame = render_rgb(prob, (0.0, 0.0), 0.1, (2.0, 2.0, 0.0), 0.15, cell_px=4, prior=PRIOR)
+    key = frame[HEADER_PX + 160 :]
+    ends = belief_rgb(np.array([[0.002, 0.998]]), PRIOR, 0.05)[0]
+    for rgb in ends:  # the ramp runs from near-free to near-occupied
+        assert np.all(key == rgb, axis=-1).any(), rgb
+    rows = [len({tuple(px) for px in row}) for row in key]
+    assert max(rows) > 40  # a ramp of many colours, not three swatches
+    assert np.all(key == _ROBOT_RGB, axis=-1).sum() >= 4  # the ticks at the prior and 0.5 (and the robot's key)
