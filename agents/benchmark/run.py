@@ -18,14 +18,23 @@ from agents.benchmark.planning import time_planning
 from agents.benchmark.ppo import ppo_key, time_ppo, time_ppo_fresh
 from agents.benchmark.scans import scan_case, time_scan
 from agents.benchmark.scans3d import scan3d_figures, scan_case3d, time_scan3d
-from agents.benchmark.startup import startup_table, time_startup
+from agents.benchmark.startup import STARTUP_KEYS, startup_table, time_startup
 from agents.benchmark.steps import ENV_IDS, profile_batch, time_batch, time_canvas, time_env, time_vector
 from agents.benchmark.teams import TEAM_SIZES, team_figures, time_team
 from agents.rl.training import default_torch_threads, update_torch_threads
 from ism.files import write_text_atomic
 from ism.paper1d import PAPER_1D, time_1d
 
-__all__ = ["ENV3D_ID", "env_figures", "run", "run_benchmark", "table"]
+__all__ = [
+    "ENV3D_ID",
+    "check_figures",
+    "env3d_figures",
+    "env_figures",
+    "measured_figures",
+    "run",
+    "run_benchmark",
+    "table",
+]
 
 #: The 3-D env the benchmark steps (the issue's Explore3D-v0 defaults).
 ENV3D_ID = "exactmap/Explore3D-v0"
@@ -85,7 +94,7 @@ def run(quick: bool, parallel: bool = True) -> dict:
     env3d = time_env(ENV3D_ID, 50 if quick else 500, passes if quick else 3)
     results["env3d_steps_per_s"] = env3d["steps_per_s"]
     results["vec3d_env_steps_per_s_16"] = time_batch(ENV3D_ID, 16, 5 if quick else 50, passes if quick else 3)
-    results["vec3d_over_single_16"] = results["vec3d_env_steps_per_s_16"] / results["env3d_steps_per_s"]
+    results.update(env3d_figures(results))
     print(
         f"  {ENV3D_ID:<28} {env3d['steps_per_s']:>8.0f} steps/s, 16 in a batch "
         f"{results['vec3d_env_steps_per_s_16']:>8.0f} env-steps/s",
@@ -145,7 +154,50 @@ def run(quick: bool, parallel: bool = True) -> dict:
     if parallel and not quick:  # the smoke test stays short: these start processes and Ray (--parallel-only --quick)
         results["parallel"] = run_parallel(quick)
         results.update({k: v for k, v in results["parallel"].items() if k in PARALLEL_KEYS})
+    check_figures(results)
     return results
+
+
+def measured_figures(results: dict) -> dict[str, Any]:
+    """Every figure :func:`run` measures, by a dotted name: what :func:`check_figures` checks."""
+    out: dict[str, Any] = {"scan3d.seconds": results["scan3d"]["seconds"]}
+    for key, row in results["methods"].items():
+        for method in (*ism.METHODS, "numpy"):
+            out[f"methods.{key}.{method}.ns_per_ray_cell"] = row[method]["ns_per_ray_cell"]
+    for env_id, rate in results["envs"].items():
+        out.update({f"envs.{env_id}.{k}": v for k, v in rate.items()})
+    names = ["env3d_steps_per_s", "vec3d_env_steps_per_s_16", "vec_env_steps_per_s_32", "ppo_fps_vec",
+             "ppo_fps_dummy", "ppo_fps_free_env", *(f"multi_steps_per_s_k{k}" for k in TEAM_SIZES),
+             *STARTUP_KEYS]  # fmt: skip
+    out.update({name: results[name] for name in names})
+    out.update({f"cli_help_s_per_script.{k}": v for k, v in results["cli_help_s_per_script"].items()})
+    planning = results["planning"]
+    for name, q in planning.items():
+        if isinstance(q, dict) and "decision_ms_median" in q:
+            out.update({f"planning.{name}.{k}": q[k] for k in ("decision_ms_median", "decision_ms_p90")})
+    out.update({f"planning.{k}": planning[k] for k in ("candidates_per_s_exact", "candidates_per_s_banded")})
+    return out
+
+
+def check_figures(results: dict) -> None:
+    """Refuse a report in which a measured figure is missing, not a float, negative or not finite
+    (a timer that never ran, a division by a zero count): the benchmark checks what it measured,
+    and compares no figure with a bound.
+
+    :raises RuntimeError: naming every such figure.
+    """
+    try:
+        figures = measured_figures(results)
+    except KeyError as err:
+        raise RuntimeError(f"the benchmark's report lacks the figure {err}") from None
+    bad = [name for name, v in figures.items() if not (isinstance(v, float) and math.isfinite(v) and v >= 0.0)]
+    if bad:
+        raise RuntimeError(f"the benchmark measured no usable figure for {', '.join(bad)}")
+
+
+def env3d_figures(results: dict) -> dict:
+    """The 3-D env's derived figure: the batch of 16's env-steps per second over one env's."""
+    return {"vec3d_over_single_16": results["vec3d_env_steps_per_s_16"] / results["env3d_steps_per_s"]}
 
 
 def scan_row(seconds: float, ray_cells: int) -> dict:

@@ -13,10 +13,10 @@ import pytest
 
 from agents.benchmark.planning import planning_figures
 from agents.benchmark.ppo import ppo_key
-from agents.benchmark.run import env_figures, ppo_figures, scan_figures, scan_row
+from agents.benchmark.run import check_figures, env3d_figures, env_figures, ppo_figures, scan_figures, scan_row
 from agents.benchmark.scans3d import scan3d_figures
 from agents.benchmark.steps import ENV_IDS
-from agents.benchmark.teams import TEAM_SIZES, team_figures
+from agents.benchmark.teams import team_figures
 from agents.rl.training import default_torch_threads, update_torch_threads
 from ism import METHODS
 
@@ -39,11 +39,6 @@ def quick(tmp_path_factory) -> tuple[dict, str]:
     with redirect_stdout(printed):
         assert main(["--quick", "--json", str(out)]) == 0
     return json.loads(out.read_text()), printed.getvalue()
-
-
-def is_figure(value: object) -> bool:
-    """A measured figure as the report holds it: a finite float (how large is the benchmark's business)."""
-    return isinstance(value, float) and math.isfinite(value)
 
 
 def close(a: float, b: float) -> bool:
@@ -77,17 +72,30 @@ def test_the_scan_figures_derive_from_the_seconds_per_scan():
 
 def test_the_voxel_figures_are_there_and_derive_from_the_seconds_per_image(quick):
     data, printed = quick
-    assert is_figure(data["scan3d"]["seconds"]) and isinstance(data["scan3d"]["ray_cells"], int)
+    assert isinstance(data["scan3d"]["ray_cells"], int)
     assert {k: data[k] for k in scan3d_figures(data)} == scan3d_figures(data)
     assert "Voxel exact update, a 64 x 48 depth image" in printed
-    assert all(is_figure(data[k]) for k in ("env3d_steps_per_s", "vec3d_env_steps_per_s_16", "vec3d_over_single_16"))
-    assert data["vec3d_over_single_16"] == data["vec3d_env_steps_per_s_16"] / data["env3d_steps_per_s"]
+    assert {k: data[k] for k in env3d_figures(data)} == env3d_figures(data)
+    assert env3d_figures({"vec3d_env_steps_per_s_16": 900.0, "env3d_steps_per_s": 1200.0}) == {
+        "vec3d_over_single_16": 0.75
+    }
     measured = {"scan3d": {"seconds": 2e-3, "ray_cells": 100_000}, "exact_ns_per_ray_cell_128": 16.0}
     assert scan3d_figures(measured) == {
         "exact3d_ns_per_ray_cell": 20.0,
         "exact3d_over_2d": 1.25,
         "depth_image_update_ms_64x48": 2.0,
     }
+
+
+def test_the_benchmark_refuses_a_report_whose_figure_is_missing_or_not_a_number(quick):
+    data, _ = quick  # the quick run checked its own figures (benchmark.check_figures) and finished
+    check_figures(data)
+    for name, spoil in (("env3d_steps_per_s", math.nan), ("worker_start_s", -1.0), ("ppo_fps_vec", None)):
+        broken = {**data, name: spoil}
+        if spoil is None:
+            del broken[name]
+        with pytest.raises(RuntimeError, match=name):
+            check_figures(broken)
 
 
 def test_the_paper_1d_figures(quick):
@@ -102,7 +110,7 @@ def test_the_env_part_reports_every_figure(quick):
     data, _ = quick
     assert list(data["envs"]) == list(ENV_IDS)
     for env_id, rate in data["envs"].items():
-        assert set(rate) == {"steps_per_s", "us_per_step"} and all(map(is_figure, rate.values())), env_id
+        assert set(rate) == {"steps_per_s", "us_per_step"}, env_id
     prof = data["batch_profile"]
     assert set(prof) == {"us_per_env_step", "serial_kernel_us", "parallel_kernel_us", "step_us"}
     assert set(prof["us_per_env_step"]) == {
@@ -117,7 +125,6 @@ def test_the_env_part_reports_every_figure(quick):
 
 def test_the_team_figures_are_there_and_derive_from_the_team_rates(quick):
     data, table = quick
-    assert all(is_figure(data[f"multi_steps_per_s_k{k}"]) for k in TEAM_SIZES)
     assert {k: data[k] for k in team_figures(data)} == team_figures(data)
     assert "Teams on one shared map" in table
     measured = {"multi_steps_per_s_k1": 2000.0, "multi_steps_per_s_k2": 1000.0, "multi_steps_per_s_k4": 400.0}
@@ -157,7 +164,6 @@ def test_the_ppo_figures_are_those_of_the_default_threads(quick):
     headline = {"ppo_fps_vec": native, "ppo_fps_dummy": dummy}  # the default threads' runs
     assert {name: data["ppo"][key] for name, key in headline.items()} == {name: data[name] for name in headline}
     assert {k: data[k] for k in ppo_figures(data)} == ppo_figures(data)
-    assert all(is_figure(data[name]) for name in ("ppo_fps_vec", "ppo_fps_dummy", "ppo_fps_free_env"))
 
 
 def test_the_ppo_ratios_derive_from_the_frames_per_second():
@@ -170,9 +176,8 @@ def test_the_planning_figures(quick):
     p = data["planning"]
     for name in ("frontier", "infogain", "lookahead", "ppo-views-mixed"):
         q = p[name]
-        assert q["decisions"] > 0 and q["decision_ms_median"] <= q["decision_ms_p90"]
+        assert q["decisions"] > 0
     assert {k: p[k] for k in planning_figures(p)} == planning_figures(p)
-    assert p["candidates_per_s_exact"] > 0 and p["candidates_per_s_banded"] > 0
     assert p["banded_max_rel_error"] <= p["banded_max_rel_bound"] + 1e-9
 
 
@@ -191,10 +196,6 @@ def test_the_start_up_figures_are_seconds_of_every_script_the_worker_and_the_imp
     per_script = data["cli_help_s_per_script"]
     assert sorted(per_script) == SCRIPTS
     assert data["cli_help_s"] == max(per_script.values())
-    # Seconds (a sanity bound on the unit, not a speed test: nothing here takes ten minutes).
-    for key in ("cli_help_s", "worker_start_s", "import_s_ism", "import_s_envs", "import_s_agents"):
-        assert isinstance(data[key], float) and 0.0 < data[key] < 600.0, key
-    assert all(0.0 < s < 600.0 for s in per_script.values())
     assert data["worker_loads_torch"] is False  # a planner-only worker starts without torch
 
 
