@@ -31,7 +31,7 @@ voxels, mapped by the exact ISM (:func:`ism.update_scan3d`).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
@@ -176,6 +176,45 @@ def _scores(p: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     return h, (p - truth) ** 2, -np.log2(np.where(truth, p, q))
 
 
+@njit(cache=True)
+def track_scan(
+    prob: np.ndarray,
+    truth: np.ndarray,
+    region: np.ndarray,
+    observed: np.ndarray,
+    cells: np.ndarray,
+    h: np.ndarray,
+    sq: np.ndarray,
+    ll: np.ndarray,
+) -> tuple:
+    """After a scan that touched ``cells`` (each once): each touched region voxel's entropy, squared
+    error and log-loss (:func:`_scores`) into ``h``, ``sq``, ``ll``, the voxels now observed into
+    ``observed``; returns the changes of the region's three sums (the log-loss's over its observed
+    voxels) and how many region voxels were observed for the first time. One pass, nothing allocated."""
+    d_h = d_sq = d_ll = 0.0
+    covered = 0
+    for c in cells:
+        observed_before = observed[c]
+        observed[c] = True
+        if not region[c]:  # outside the region no sum counts the voxel: its scores are never read
+            continue
+        p = prob[c]
+        q = 1.0 - p
+        lp, lq = math.log2(p), math.log2(q)  # the log-loss is one of the entropy's two logs
+        hn = -(p * lp + q * lq)
+        sqn = (p - truth[c]) ** 2
+        lln = -(lp if truth[c] else lq)
+        d_h += hn - h[c]
+        d_sq += sqn - sq[c]
+        if observed_before:
+            d_ll += lln - ll[c]
+        else:
+            d_ll += lln
+            covered += 1
+        h[c], sq[c], ll[c] = hn, sqn, lln
+    return d_h, d_sq, d_ll, covered
+
+
 def _prior(config: Explore3DConfig, resolution_m: float) -> float:
     return config.prior if config.prior is not None else 1.0 - 0.9 ** (resolution_m / 0.075)
 
@@ -207,6 +246,8 @@ class Explore3DEnv(gym.Env):
         )
         self.world: VoxelWorld | None = None
         self.grid: OccupancyGrid3D | None = None
+        #: The height of the floor the robot started on (the ground robot stands on it).
+        self.floor_z = 0.0
 
     def _world_geometry(self) -> tuple[tuple[int, int, int], tuple[float, ...]]:
         """The observation's shape and the world's extent: the file's, or the generator's for its settings."""
@@ -273,15 +314,31 @@ class Explore3DEnv(gym.Env):
 
         # The projection takes the furniture's heights, from the floor to 1.8 m above it: the
         # ceilings (2.2 m and up in the generated worlds) would hide the rooms under them.
-        top = min(self._floor_z + 1.8, self.grid.extent_m[5] - 0.5 * self.grid.resolution_m)
-        return voxel_views_rgb(self.grid, self._prior_value(), heights_m=(float(self.pose[2]),),
-                               band_m=(self._floor_z + 0.5 * self.grid.resolution_m, top),
+        top = min(self.floor_z + 1.8, self.grid.extent_m[5] - 0.5 * self.grid.resolution_m)
+        return voxel_views_rgb(self.grid, self.prior, heights_m=(float(self.pose[2]),),
+                               band_m=(self.floor_z + 0.5 * self.grid.resolution_m, top),
                                path_xyz=np.asarray(self.trail))  # fmt: skip
 
     # -------------------------------------------------------------- internals
-    def _prior_value(self) -> float:
+    @property
+    def prior(self) -> float:
+        """Every voxel's prior (the setting, or the first author's obstacle density at the voxel side)."""
         assert self.world is not None
         return _prior(self.config, self.world.resolution_m)
+
+    def body_layers(self, pose: np.ndarray) -> slice:
+        """The layers of the map the body spans at ``pose`` (the observation's, or the env's):
+        the ground robot's from its floor to its height, the drone's its altitude +- its radius.
+        The planners and the 2.5-D crop navigate on them."""
+        cfg, grid = self.config, self.grid
+        assert grid is not None
+        if cfg.platform == "ground":
+            lo, hi = self.floor_z, self.floor_z + cfg.robot_height_m
+        else:
+            lo, hi = float(pose[2]) - cfg.robot_radius_m, float(pose[2]) + cfg.robot_radius_m
+        oz, res = grid.origin_m[2], grid.resolution_m
+        # 1e-9: a body reaching a voxel's boundary exactly does not enter the voxel.
+        return slice(max(0, math.floor((lo - oz) / res + 1e-9)), max(1, math.ceil((hi - oz) / res - 1e-9)))
 
     def _body(self, x: float, y: float, z: float) -> bool:
         """Whether the body with its camera at ``(x, y, z)`` overlaps the truth (the ground robot's
@@ -290,8 +347,8 @@ class Explore3DEnv(gym.Env):
         cfg = self.config
         if cfg.platform == "drone":
             return bool(body_hits(self._occ, self._origin, self._res, x, y, z, z, cfg.robot_radius_m, True))
-        return bool(body_hits(self._occ, self._origin, self._res, x, y, self._floor_z,
-                              self._floor_z + cfg.robot_height_m, cfg.robot_radius_m, False))  # fmt: skip
+        return bool(body_hits(self._occ, self._origin, self._res, x, y, self.floor_z,
+                              self.floor_z + cfg.robot_height_m, cfg.robot_radius_m, False))  # fmt: skip
 
     def _draw_start(self, world: VoxelWorld) -> tuple[float, float, float]:
         """A seeded start where the body fits: on the floor (the first free layer over a solid one)
@@ -312,8 +369,8 @@ class Explore3DEnv(gym.Env):
         self._occ, self._origin, self._res = occ, np.asarray(world.origin_m, dtype=np.float64), res
         for i in order[:2000]:
             x, y = ox + (cols[i] + 0.5) * res, oy + (rows[i] + 0.5) * res
-            self._floor_z = oz + (layers[i] + 1) * res
-            z = self._floor_z + (cfg.drone_start_height_m if cfg.platform == "drone" else cfg.camera_height_m)
+            self.floor_z = oz + (layers[i] + 1) * res
+            z = self.floor_z + (cfg.drone_start_height_m if cfg.platform == "drone" else cfg.camera_height_m)
             if not self._body(x, y, z):
                 return float(x), float(y), float(z)
         raise ValueError(f"the robot (radius {cfg.robot_radius_m} m) fits nowhere in world {world.name!r}")
@@ -321,8 +378,8 @@ class Explore3DEnv(gym.Env):
     def _region(self, world: VoxelWorld, start: tuple[float, float, float]) -> np.ndarray:
         free = ~world.occupied
         labels, _ = ndimage.label(free)  # faces touching
-        layer, row, col = (int(v[()]) for v in OccupancyGrid3D(world.shape, world.resolution_m,
-                                                               world.origin_m).world_to_voxel(*start))  # fmt: skip
+        assert self.grid is not None  # the world's own geometry
+        layer, row, col = (int(v) for v in self.grid.world_to_voxel(*start))
         reach = labels == labels[layer, row, col]
         border = ndimage.binary_dilation(reach) & world.occupied
         return reach | border
@@ -374,11 +431,14 @@ class Explore3DEnv(gym.Env):
         first = cast_ranges3d(self._occ, self.grid, cam, directions, self.camera.beam.z_max_m)
         readings = self.camera.beam.sample(first, self.np_random)
         update = update_scan3d_cells(self.grid, cam, directions, readings, self.camera.beam, self.config.method)
-        cells = update.flat_cells
-        self._track(cells)
-        new = cells[~self.observed[cells]]
-        self.observed[new] = True
-        self._covered += int(self._region_flat[new].sum())
+        d_h, d_sq, d_ll, covered = track_scan(
+            self.grid.prob.reshape(-1), self._truth_flat, self._region_flat, self.observed, update.flat_cells,
+            self._h, self._sq, self._ll,
+        )  # fmt: skip
+        self._region_h += d_h
+        self._region_sq += d_sq
+        self._region_ll += d_ll
+        self._covered += covered
         self._readings = readings
         return -update.entropy_change_bits
 
@@ -393,18 +453,7 @@ class Explore3DEnv(gym.Env):
         self._region_h = float(self._h[region].sum())
         self.prior_region_entropy_bits = self._region_h
         self._region_sq = float(self._sq[region].sum())
-        self._region_ll, self._region_seen = 0.0, 0
-
-    def _track(self, cells: np.ndarray) -> None:
-        assert self.grid is not None
-        h, sq, ll = _scores(self.grid.prob.reshape(-1)[cells], self._truth_flat[cells])
-        inside = self._region_flat[cells]
-        was = self.observed[cells]
-        self._region_h += float((h - self._h[cells])[inside].sum())
-        self._region_sq += float((sq - self._sq[cells])[inside].sum())
-        self._region_ll += float(ll[inside & ~was].sum() + (ll - self._ll[cells])[inside & was].sum())
-        self._region_seen += int((inside & ~was).sum())
-        self._h[cells], self._sq[cells], self._ll[cells] = h, sq, ll
+        self._region_ll = 0.0  # over the region's observed voxels: none yet
 
     def _obs(self) -> dict[str, np.ndarray]:
         assert self.grid is not None
@@ -418,7 +467,7 @@ class Explore3DEnv(gym.Env):
             "coverage": self._covered / max(1, self._region_size),
             "region_entropy_bits": max(0.0, self._region_h),
             "brier": self._region_sq / max(1, self._region_size),
-            "log_loss_bits": self._region_ll / max(1, self._region_seen),
+            "log_loss_bits": self._region_ll / max(1, self._covered),
             "entropy_removed_bits": float(removed),
             "collided": bool(collided),
             "collisions": self.collisions,
@@ -426,7 +475,3 @@ class Explore3DEnv(gym.Env):
             "path_length_m": float(self.path_length_m),
             "region_voxels": self._region_size,
         }
-
-    def settings(self) -> dict[str, Any]:
-        """The env's settings, as given (for run records)."""
-        return asdict(self.config)

@@ -25,6 +25,7 @@ from envs.render import FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB, belief_rgb, default
 from ism import OccupancyGrid3D
 from ism._checks import check_finite_scalar, check_fraction
 from ism.files import write_atomic, write_text_atomic
+from ism.grid3d import check_voxel_grid
 
 __all__ = ["top_down", "voxel_views_rgb", "write_voxel_html", "write_voxel_ply"]
 
@@ -32,12 +33,6 @@ _TEXT_RGB = (20, 20, 20)
 _PATH_RGB = (225, 0, 170)
 _GAP_PX = 6
 _HEADER_PX = 16
-
-
-def _check_grid(grid: object) -> OccupancyGrid3D:
-    if not isinstance(grid, OccupancyGrid3D):
-        raise TypeError(f"grid must be an ism.OccupancyGrid3D, got {type(grid).__name__}")
-    return grid
 
 
 def _layer(grid: OccupancyGrid3D, z_m: float, name: str) -> int:
@@ -74,7 +69,7 @@ def voxel_views_rgb(
         ends (the robot), or None.
     :param cell_px: pixels per voxel side (None: about 320 pixels across a panel).
     """
-    grid = _check_grid(grid)
+    grid = check_voxel_grid(grid)
     prior = check_fraction(prior, "prior", open_low=True, open_high=True)
     layers, rows, cols = grid.shape
     if band_m is None:
@@ -149,7 +144,7 @@ def write_voxel_html(
     except ImportError as err:  # pragma: no cover - the test extra installs it
         raise ImportError("write_voxel_html needs plotly: pip install -e '.[html]'") from err
 
-    grid = _check_grid(grid)
+    grid = check_voxel_grid(grid)
     threshold = check_fraction(threshold, "threshold", open_low=True, open_high=True)
     points, probs = _occupied_points(grid, threshold)
     if len(probs) > max_voxels:
@@ -182,7 +177,7 @@ def write_voxel_html(
 def write_voxel_ply(path: str | os.PathLike, grid: OccupancyGrid3D, threshold: float = 0.5) -> Path:
     """Write the voxel centres above ``threshold`` as an ASCII PLY point cloud with a float
     ``probability`` per point, atomically."""
-    grid = _check_grid(grid)
+    grid = check_voxel_grid(grid)
     threshold = check_fraction(threshold, "threshold", open_low=True, open_high=True)
     points, probs = _occupied_points(grid, threshold)
     header = [

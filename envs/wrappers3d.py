@@ -59,18 +59,13 @@ class Projection25D(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
         """The four channels of one observation."""
         base = self._base
         grid = base.grid
-        prior = float(np.float32(base._prior_value()))
+        prior = float(np.float32(base.prior))
         prob = observation["map"]
         pose6 = observation["pose"]
         pose = np.array([pose6[0], pose6[1], pose6[3], pose6[4]], dtype=np.float32)
-        ox, oy, oz = grid.origin_m
+        ox, oy, _ = grid.origin_m
         res = grid.resolution_m
-        cfg = base.config
-        if cfg.platform == "ground":
-            lo, hi = base._floor_z, base._floor_z + cfg.robot_height_m
-        else:
-            lo, hi = float(pose6[2]) - cfg.robot_radius_m, float(pose6[2]) + cfg.robot_radius_m
-        band = prob[max(0, int(math.floor((lo - oz) / res + 1e-9))) : max(1, int(math.ceil((hi - oz) / res - 1e-9)))]
+        band = prob[base.body_layers(pose6)]
         out = np.empty((4, self.size, self.size), dtype=np.uint8)
         band_view = np.ascontiguousarray(top_down(band, prior), dtype=np.float32)
         whole_view = np.ascontiguousarray(top_down(prob, prior), dtype=np.float32)

@@ -13,8 +13,8 @@ import numpy.typing as npt
 from numba import njit
 
 from ism.gain import BAND_TOLERANCE, _band_m, _check_method, gain_work, traversed_ray_gain
-from ism.grid3d import OccupancyGrid3D
-from ism.raycast3d import NO_STOP, traverse3d, voxel_buffers
+from ism.grid3d import OccupancyGrid3D, check_voxel_grid
+from ism.raycast3d import NO_STOP, check_directions, traverse3d, voxel_buffers
 from ism.sensor import BeamModel, SensorParams
 
 __all__ = ["scan_gains3d"]
@@ -69,8 +69,7 @@ def scan_gains3d(
     :param method: ``"exact"`` or ``"banded"`` (:mod:`ism.gain`).
     :return: ``(gains_bits, bounds_bits)``, each ``(N,)``.
     """
-    if not isinstance(grid, OccupancyGrid3D):
-        raise TypeError(f"grid must be an ism.OccupancyGrid3D, got {type(grid).__name__}")
+    check_voxel_grid(grid)
     if not isinstance(sensor, BeamModel):
         raise TypeError(f"sensor must be an ism.BeamModel, got {type(sensor).__name__}")
     banded = _check_method(method, sensor)
@@ -78,10 +77,9 @@ def scan_gains3d(
     if starts.ndim != 2 or starts.shape[1] != 3 or not np.all(np.isfinite(starts)):
         raise ValueError(f"starts_m must be a finite (N, 3) array of positions, got shape {starts.shape}")
     dirs = np.ascontiguousarray(directions, dtype=np.float64)
-    if dirs.ndim != 3 or dirs.shape[0] != starts.shape[0] or dirs.shape[2] != 3 or not np.all(np.isfinite(dirs)):
+    if dirs.ndim != 3 or dirs.shape[0] != starts.shape[0] or dirs.shape[2] != 3:
         raise ValueError(f"directions must be a finite (N, R, 3) array, N = {starts.shape[0]}, got shape {dirs.shape}")
-    if np.any(np.abs(np.sqrt((dirs * dirs).sum(axis=2)) - 1.0) > 1e-9):
-        raise ValueError("directions must be unit vectors (norm 1 within 1e-09)")
+    check_directions(dirs.reshape(-1, 3))  # every view's rays: finite unit vectors
     gains = np.empty(starts.shape[0])
     bounds = np.empty(starts.shape[0])
     scan_gain3d_kernel(grid.prob.reshape(-1), grid.geometry(), starts, dirs, sensor.kernel_params(),

@@ -21,7 +21,7 @@ from ism._checks import check_clamps, check_finite_scalar, check_fraction, check
 from ism.grid import _entropy_cells, _entropy_sum
 from ism.scratch import scratch_array
 
-__all__ = ["MAX_VOXELS", "OccupancyGrid3D"]
+__all__ = ["MAX_VOXELS", "OccupancyGrid3D", "check_voxel_grid"]
 
 #: The most voxels a grid may hold (2^30, 8 GiB of float64 probabilities): a larger shape is a
 #: mistake in its units far more often than a map.
@@ -184,3 +184,10 @@ def _check_shape(shape: object) -> tuple[int, int, int]:
     if layers * rows * cols > MAX_VOXELS:
         raise ValueError(f"shape must hold at most {MAX_VOXELS:,} voxels, got {shape!r} ({layers * rows * cols:,})")
     return layers, rows, cols
+
+
+def check_voxel_grid(grid: object, name: str = "grid") -> OccupancyGrid3D:
+    """``grid`` if it is an :class:`OccupancyGrid3D`, else a TypeError naming ``name``."""
+    if not isinstance(grid, OccupancyGrid3D):
+        raise TypeError(f"{name} must be an ism.OccupancyGrid3D, got {type(grid).__name__}")
+    return grid

@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 
 from ism._checks import check_finite_scalar
-from ism.grid3d import OccupancyGrid3D
+from ism.grid3d import OccupancyGrid3D, check_voxel_grid
 from ism.raycast import _SLIVER, _slab
 
 __all__ = ["VoxelCells", "cast_ranges3d", "check_directions", "traverse_ray3d"]
@@ -204,12 +204,6 @@ class VoxelCells:
         return f"VoxelCells(n={len(self)})"
 
 
-def _check_grid(grid: object) -> OccupancyGrid3D:
-    if not isinstance(grid, OccupancyGrid3D):
-        raise TypeError(f"grid must be an ism.OccupancyGrid3D, got {type(grid).__name__}")
-    return grid
-
-
 def check_point(point: object, name: str) -> tuple[float, float, float]:
     """``point`` as three finite floats ``(x, y, z)``, or a ValueError naming ``name``."""
     try:
@@ -217,6 +211,21 @@ def check_point(point: object, name: str) -> tuple[float, float, float]:
     except (TypeError, ValueError) as err:
         raise ValueError(f"{name} must be (x, y, z), three finite numbers in metres, got {point!r}") from err
     return x, y, z
+
+
+@njit(cache=True)
+def first_not_unit(d: np.ndarray, tolerance: float) -> tuple:
+    """The first row of ``d`` ``(n, 3)`` that is not finite (kind 1) or not of norm 1 within
+    ``tolerance`` (kind 2), as ``(row, kind, norm)``; ``(-1, 0, 1.0)`` when every row is a unit
+    vector. One pass, nothing allocated: it runs before every scan."""
+    for r in range(d.shape[0]):
+        x, y, z = d[r, 0], d[r, 1], d[r, 2]
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            return r, 1, math.nan
+        norm = math.sqrt(x * x + y * y + z * z)
+        if abs(norm - 1.0) > tolerance:
+            return r, 2, norm
+    return -1, 0, 1.0
 
 
 def check_directions(directions: object, name: str = "directions") -> np.ndarray:
@@ -231,21 +240,18 @@ def check_directions(directions: object, name: str = "directions") -> np.ndarray
         d = d.reshape(1, 3)
     if d.ndim != 2 or d.shape[1] != 3:
         raise ValueError(f"{name} must be an (n, 3) array of unit vectors, got shape {d.shape}")
-    if not np.all(np.isfinite(d)):
-        raise ValueError(f"{name} must be finite, found {d[~np.isfinite(d).all(axis=1)][0]}")
-    norm = np.sqrt((d * d).sum(axis=1))
-    off = np.flatnonzero(np.abs(norm - 1.0) > UNIT_TOLERANCE)
-    if off.size:
-        raise ValueError(
-            f"{name} must be unit vectors (norm 1 within {UNIT_TOLERANCE}), row {off[0]} has norm {norm[off[0]]}"
-        )
+    row, kind, norm = first_not_unit(d, UNIT_TOLERANCE)
+    if kind == 1:
+        raise ValueError(f"{name} must be finite, found {d[row]} at row {row}")
+    if kind == 2:
+        raise ValueError(f"{name} must be unit vectors (norm 1 within {UNIT_TOLERANCE}), row {row} has norm {norm}")
     return d
 
 
 def traverse_ray3d(grid: OccupancyGrid3D, start_m: object, direction: object, max_range_m: float) -> VoxelCells:
     """Voxels of ``grid`` crossed by the ray from ``start_m`` along the unit vector ``direction``,
     up to ``max_range_m``."""
-    _check_grid(grid)
+    check_voxel_grid(grid)
     x, y, z = check_point(start_m, "start_m")
     d = check_directions(direction, "direction")
     if d.shape[0] != 1:
@@ -267,7 +273,7 @@ def cast_ranges3d(
     """The true first-hit range of every ray through the voxel truth ``occupied`` (bool, the
     grid's shape): the entry distance of its first occupied voxel, ``inf`` where none lies within
     ``max_range_m`` (outside the grid counts as free)."""
-    _check_grid(grid)
+    check_voxel_grid(grid)
     truth = np.asarray(occupied)
     if truth.dtype != np.bool_ or truth.shape != grid.shape:
         raise ValueError(

@@ -22,7 +22,7 @@ from numba import njit
 from ism.approx import _INV_SQRT_2PI, approx_params, approx_ray_fuse, logodds_params, logodds_ray
 from ism.exact import exact_ray, exact_work
 from ism.grid import cell_centre_world
-from ism.grid3d import OccupancyGrid3D
+from ism.grid3d import OccupancyGrid3D, check_voxel_grid
 from ism.raycast3d import NO_STOP, check_directions, check_point, traverse3d, voxel_buffers
 from ism.scan import ScanUpdate, ScratchGuard, check_scan_map, finish_in_place, finish_odds, finish_weighted_logodds
 from ism.sensor import BeamModel, SensorParams, return_terms
@@ -141,9 +141,7 @@ def _prepare(
 ) -> tuple:
     """Check one scan's input once, at the boundary (:func:`ism.scan.prepare_scan`'s rules); nothing
     is modified on failure. Returns ``(prob_flat, geometry, x, y, z, directions, ranges)``."""
-    if not isinstance(grid, OccupancyGrid3D):
-        raise TypeError(f"grid must be an ism.OccupancyGrid3D, got {type(grid).__name__}")
-    prob_flat = check_scan_map(grid, sensor)
+    prob_flat = check_scan_map(check_voxel_grid(grid), sensor)
     x, y, z = check_point(start_m, "start_m")
     dirs = check_directions(directions)
     ranges = sensor.normalize_readings(ranges_m, dirs.shape[0])
@@ -178,16 +176,14 @@ def _baseline(
     args = _prepare(grid, start_m, directions, ranges_m, sensor)
     a, b, c = (*params, 0.0)[:3]
     touched = grid._scratch("touched")
-    if approx:  # each method makes only the scratch arrays it uses
-        ratio = expo = np.empty(0)
-        delta, weight = grid._scratch("delta"), grid._scratch("weight")
-    else:
-        ratio, expo = grid._scratch("ratio"), grid._scratch("expo")
-        delta = weight = np.empty(0)
+    # Each method makes only the scratch arrays it uses; the other's are empty stand-ins of their types.
+    none_f, none_i = np.empty(0), np.empty(0, dtype=np.int64)
+    ratio, expo = (none_f, none_i) if approx else (grid._scratch("ratio"), grid._scratch("expo"))
+    delta, weight = (grid._scratch("delta"), grid._scratch("weight")) if approx else (none_f, none_f)
     with ScratchGuard(grid):  # type: ignore[arg-type]
         nt, dh = baseline_scan3d(
             *args, float(sensor.z_min_m), float(sensor.z_max_m), approx, a, b, c, grid.p_min, grid.p_max,
-            ratio, expo.astype(np.int64, copy=False), delta, weight, grid._scratch("mark"), touched,
+            ratio, expo, delta, weight, grid._scratch("mark"), touched,
         )  # fmt: skip
     return ScanUpdate(float(dh), touched[:nt].copy())
 

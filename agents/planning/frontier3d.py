@@ -80,15 +80,6 @@ class Frontier3DAgent:
         return False
 
     # ------------------------------------------------------------ the geometry
-    def _band(self, pose: np.ndarray) -> slice:
-        env, cfg = self.env, self.env.config
-        oz, res = env.grid.origin_m[2], env.grid.resolution_m
-        if cfg.platform == "ground":
-            lo, hi = env._floor_z, env._floor_z + cfg.robot_height_m
-        else:
-            lo, hi = pose[2] - cfg.robot_radius_m, pose[2] + cfg.robot_radius_m
-        return slice(max(0, int(math.floor((lo - oz) / res + 1e-9))), int(math.ceil((hi - oz) / res - 1e-9)))
-
     def _cell(self, x: float, y: float) -> tuple[int, int]:
         ox, oy, _ = self.env.grid.origin_m
         res = self.env.grid.resolution_m
@@ -113,8 +104,8 @@ class Frontier3DAgent:
             self._looking = []
         if self._looking:
             return self._looking.pop(0)
-        band = obs["map"][self._band(obs["pose"])]
-        free_t = 0.5 * env._prior_value()
+        band = obs["map"][env.body_layers(obs["pose"])]
+        free_t = 0.5 * env.prior
         here = self._cell(x, y)
         blocked = (band > 0.5).any(axis=0) | self.bumped
         # Free: nothing believed occupied in the band, and most of it believed free (a camera above

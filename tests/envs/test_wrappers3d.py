@@ -26,7 +26,7 @@ def test_the_centre_pixel_is_the_robots_column_and_the_channels_say_what_they_sa
         obs, *_ = env.step(action)
     base = env.unwrapped
     raw = base._obs()
-    prior = float(np.float32(base._prior_value()))
+    prior = float(np.float32(base.prior))
     x, y, z = base.pose[:3]
     row, col = (int(math.floor((v - o) / base.grid.resolution_m)) for v, o in zip((y, x), base.grid.origin_m[1::-1]))
     centre = env.size // 2

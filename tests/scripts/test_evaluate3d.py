@@ -13,8 +13,12 @@ from agents.rollout import COLUMNS
 SHORT = {"world_kwargs": {"shape": (32, 32)}, "max_steps": 40}
 
 
-def test_the_registry_names_the_3d_agents():
+def test_the_registry_names_the_3d_agents_and_the_command_line_the_3d_ids():
+    import envs
+    from agents.commands.evaluate import ENV3D_IDS
+
     assert tuple(AGENTS3D) == AGENTS3D_NAMES
+    assert ENV3D_IDS == tuple(envs.ENV3D_IDS)  # spelt in the command for a --help that loads no env
 
 
 def test_the_3d_evaluation_writes_the_harness_rows_and_a_rerun_skips_them(command_of, tmp_path, capsys):
