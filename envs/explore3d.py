@@ -30,6 +30,7 @@ voxels, mapped by the exact ISM (:func:`ism.update_scan3d`).
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,9 +42,12 @@ from numba import njit
 from scipy import ndimage
 
 from envs.loaders3d import load_world
+from envs.step3d import image_scratch, image_slot
 from envs.worlds3d import VoxelWorld, generate_world3d
-from ism import DepthCamera, OccupancyGrid3D, cast_ranges3d, kinect_depth, update_scan3d_cells
+from ism import DepthCamera, OccupancyGrid3D, kinect_depth
 from ism._checks import check_finite_scalar, check_fraction, check_positive_int
+from ism.batch import method_kernel_args
+from ism.sampling import pcg64_state, set_pcg64_state
 from ism.scan3d import METHODS3D
 
 __all__ = ["PLATFORMS", "Explore3DConfig", "Explore3DEnv", "body_hits"]
@@ -176,45 +180,6 @@ def _scores(p: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     return h, (p - truth) ** 2, -np.log2(np.where(truth, p, q))
 
 
-@njit(cache=True)
-def track_scan(
-    prob: np.ndarray,
-    truth: np.ndarray,
-    region: np.ndarray,
-    observed: np.ndarray,
-    cells: np.ndarray,
-    h: np.ndarray,
-    sq: np.ndarray,
-    ll: np.ndarray,
-) -> tuple:
-    """After a scan that touched ``cells`` (each once): each touched region voxel's entropy, squared
-    error and log-loss (:func:`_scores`) into ``h``, ``sq``, ``ll``, the voxels now observed into
-    ``observed``; returns the changes of the region's three sums (the log-loss's over its observed
-    voxels) and how many region voxels were observed for the first time. One pass, nothing allocated."""
-    d_h = d_sq = d_ll = 0.0
-    covered = 0
-    for c in cells:
-        observed_before = observed[c]
-        observed[c] = True
-        if not region[c]:  # outside the region no sum counts the voxel: its scores are never read
-            continue
-        p = prob[c]
-        q = 1.0 - p
-        lp, lq = math.log2(p), math.log2(q)  # the log-loss is one of the entropy's two logs
-        hn = -(p * lp + q * lq)
-        sqn = (p - truth[c]) ** 2
-        lln = -(lp if truth[c] else lq)
-        d_h += hn - h[c]
-        d_sq += sqn - sq[c]
-        if observed_before:
-            d_ll += lln - ll[c]
-        else:
-            d_ll += lln
-            covered += 1
-        h[c], sq[c], ll[c] = hn, sqn, lln
-    return d_h, d_sq, d_ll, covered
-
-
 def _prior(config: Explore3DConfig, resolution_m: float) -> float:
     return config.prior if config.prior is not None else 1.0 - 0.9 ** (resolution_m / 0.075)
 
@@ -248,6 +213,18 @@ class Explore3DEnv(gym.Env):
         self.grid: OccupancyGrid3D | None = None
         #: The height of the floor the robot started on (the ground robot stands on it).
         self.floor_z = 0.0
+        self._scratch: tuple[np.ndarray, ...] | None = None
+
+    @classmethod
+    def like(cls, other: Explore3DEnv) -> Explore3DEnv:
+        """A new env of ``other``'s settings, sharing its file world (read, never written) and
+        camera, with its own spaces and random stream, not yet reset (the batch's slots)."""
+        env = cls.__new__(cls)
+        env.config, env.render_mode, env._file_world, env.camera = other.config, None, other._file_world, other.camera
+        env.action_space = copy.deepcopy(other.action_space)
+        env.observation_space = copy.deepcopy(other.observation_space)
+        env.world, env.grid, env.floor_z, env._scratch = None, None, 0.0, None
+        return env
 
     def _world_geometry(self) -> tuple[tuple[int, int, int], tuple[float, ...]]:
         """The observation's shape and the world's extent: the file's, or the generator's for its settings."""
@@ -278,6 +255,7 @@ class Explore3DEnv(gym.Env):
         self.observed = np.zeros(world.occupied.size, dtype=bool)
         self._covered = 0
         self._start_metrics(world)
+        self._start_image()
         self.steps = self.collisions = 0
         self.path_length_m = 0.0
         self.trail = [self.pose[:3].copy()]
@@ -289,9 +267,13 @@ class Explore3DEnv(gym.Env):
         reward, whether the coverage goal is met, whether the budget is spent, and the info."""
         if self.grid is None:
             raise RuntimeError("call reset() before step()")
-        cfg = self.config
         moved, collided = self._move(action)
         removed = self._scan()
+        return self._obs(), *self._finish_step(moved, collided, removed)
+
+    def _finish_step(self, moved: float, collided: bool, removed: float) -> tuple[float, bool, bool, dict]:
+        """A step's counters, after its move and its image: the reward, terminated, truncated and the info."""
+        cfg = self.config
         self.steps += 1
         self.collisions += int(collided)
         self.path_length_m += moved
@@ -300,7 +282,7 @@ class Explore3DEnv(gym.Env):
         info = self._info(removed, collided)
         terminated = info["coverage"] >= cfg.coverage_goal
         truncated = not terminated and self.steps >= cfg.max_steps
-        return self._obs(), float(reward), bool(terminated), bool(truncated), info
+        return float(reward), bool(terminated), bool(truncated), info
 
     def render(self) -> np.ndarray | None:
         """The belief's top-down projection (from the floor to 1.8 m above it) and a slice at the
@@ -423,43 +405,77 @@ class Explore3DEnv(gym.Env):
         return distance, False
 
     def _scan(self) -> float:
-        """One depth image from the pose into the map; the entropy it removed, in bits."""
-        assert self.grid is not None
+        """One depth image from the pose into the map (:func:`envs.step3d.image_slot`); the
+        entropy it removed, in bits."""
+        self._aim(self._camera_xyz, self._directions)
+        state = pcg64_state(self.np_random)
+        image_slot(self._truth_flat, self.grid_flat, *self._image_args(), state, *self._image_tail(),
+                   self._region_flat, self.observed, self._view, self._image_out)  # fmt: skip
+        set_pcg64_state(self.np_random, state)
+        return self._account(self._image_out)
+
+    def _aim(self, camera_xyz: np.ndarray, directions: np.ndarray) -> None:
+        """The camera's position and its pixels' rays in the world at the pose, into the arrays."""
         x, y, z, yaw, pitch = self.pose
-        cam = (x, y, z)  # the pose's position is the camera's
-        directions = self.camera.directions((x, y, z, 0.0, pitch, yaw))
-        first = cast_ranges3d(self._occ, self.grid, cam, directions, self.camera.beam.z_max_m)
-        readings = self.camera.beam.sample(first, self.np_random)
-        update = update_scan3d_cells(self.grid, cam, directions, readings, self.camera.beam, self.config.method)
-        d_h, d_sq, d_ll, covered = track_scan(
-            self.grid.prob.reshape(-1), self._truth_flat, self._region_flat, self.observed, update.flat_cells,
-            self._h, self._sq, self._ll,
-        )  # fmt: skip
-        self._region_h += d_h
-        self._region_sq += d_sq
-        self._region_ll += d_ll
-        self._covered += covered
-        self._readings = readings
-        return -update.entropy_change_bits
+        camera_xyz[:] = (x, y, z)  # the pose's position is the camera's
+        self.camera.directions((x, y, z, 0.0, pitch, yaw), out=directions)
+
+    def _image_args(self) -> tuple:
+        """The image kernel's arguments from the geometry to the no-return code."""
+        return (self._geometry, self._camera_xyz, self._directions, self._sensor_params, self._sample_params,
+                self._no_return)  # fmt: skip
+
+    def _image_tail(self) -> tuple:
+        """The image kernel's arguments after the random state, to the rays' scratch."""
+        return self._code, self._mparams, self._clamps, self._scratch, self._rays
+
+    def _account(self, out: np.ndarray) -> float:
+        """Add an image's region changes (:data:`envs.step3d.IMAGE_OUTPUTS`); the entropy it removed."""
+        self._region_h += out[1]
+        self._region_sq += out[2]
+        self._region_ll += out[3]
+        self._covered += int(out[4])
+        return -float(out[0])
+
+    def _start_image(self) -> None:
+        """The image kernel's fixed inputs for this episode's grid."""
+        grid, beam = self.grid, self.camera.beam
+        assert grid is not None
+        self.grid_flat = grid.prob.reshape(-1)
+        self._view = self.grid_flat.astype(np.float32)  # the observation's belief, kept by each image
+        self._geometry = grid.geometry()
+        self._sensor_params, self._sample_params = beam.kernel_params(), beam.sample_params()
+        self._no_return = math.nan if beam.no_return is None else float(beam.no_return)
+        self._code, self._mparams = method_kernel_args(self.config.method, grid.resolution_m)
+        self._clamps = np.array([grid.p_min, grid.p_max, grid.outside_prior])
+        if self._scratch is None or self._scratch[-1].size != grid.prob.size:
+            self._scratch = image_scratch(self.config.method, grid.prob.size)  # back at its fills after each image
+        n = self.camera.n_rays
+        self._rays = tuple(np.empty(n) for _ in range(4))  # first hits, two uniforms each, readings
+        self._camera_xyz = np.empty(3)
+        self._directions = np.empty((n, 3))
+        self._image_out = np.empty(5)
 
     def _start_metrics(self, world: VoxelWorld) -> None:
-        """The region's entropy, Brier score and log-loss, each voxel's share kept, so that a scan
-        updates their sums over the voxels it touched alone."""
+        """The region's entropy, Brier score and log-loss at the prior; each image adds its changes
+        over the voxels it touched (:func:`envs.step3d.track_scan`)."""
         assert self.grid is not None
         self._truth_flat = world.occupied.reshape(-1)
         p = self.grid.prob.reshape(-1)
-        self._h, self._sq, self._ll = _scores(p, self._truth_flat)
         region = self._region_flat
-        self._region_h = float(self._h[region].sum())
+        h, sq, _ = _scores(p[region], self._truth_flat[region])
+        self._region_h = float(h.sum())
         self.prior_region_entropy_bits = self._region_h
-        self._region_sq = float(self._sq[region].sum())
+        self._region_sq = float(sq.sum())
         self._region_ll = 0.0  # over the region's observed voxels: none yet
 
     def _obs(self) -> dict[str, np.ndarray]:
         assert self.grid is not None
+        return {"map": self._view.reshape(self.grid.prob.shape).copy(), "pose": self._obs_pose()}
+
+    def _obs_pose(self) -> np.ndarray:
         x, y, z, yaw, pitch = self.pose
-        pose = np.array([x, y, z, math.cos(yaw), math.sin(yaw), pitch], dtype=np.float32)
-        return {"map": self.grid.prob.astype(np.float32), "pose": pose}
+        return np.array([x, y, z, math.cos(yaw), math.sin(yaw), pitch], dtype=np.float32)
 
     def _info(self, removed: float, collided: bool) -> dict[str, Any]:
         assert self.grid is not None

@@ -102,13 +102,18 @@ VARIANTS3D: dict[str, tuple[str, dict[str, Any]]] = {
 
 def register_3d_envs() -> list[str]:
     """Register every id of :data:`VARIANTS3D` that is not registered yet; return the full ids.
-    ``gymnasium.make_vec`` batches them with Gymnasium's own vector envs (no native batch)."""
+    ``gymnasium.make_vec`` batches them natively (:class:`envs.vector3d.Explore3DVectorEnv`)."""
     ids = []
     for name, (_, kwargs) in VARIANTS3D.items():
         env_id = f"{NAMESPACE}/{name}"
         ids.append(env_id)
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point="envs.explore3d:Explore3DEnv", kwargs=dict(kwargs))
+            gym.register(
+                id=env_id,
+                entry_point="envs.explore3d:Explore3DEnv",
+                vector_entry_point="envs.vector3d:Explore3DVectorEnv",
+                kwargs=dict(kwargs),
+            )
     return ids
 
 

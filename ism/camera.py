@@ -134,10 +134,11 @@ class DepthCamera:
         """Each pixel's unit ray in the camera's frame, ``(n_rays, 3)``, row-major (a copy)."""
         return self._rays.copy()  # type: ignore[attr-defined]
 
-    def directions(self, pose: npt.ArrayLike) -> np.ndarray:
-        """Each pixel's unit ray in the world at ``pose`` ``(x, y, z, roll, pitch, yaw)``, ``(n_rays, 3)``."""
+    def directions(self, pose: npt.ArrayLike, out: np.ndarray | None = None) -> np.ndarray:
+        """Each pixel's unit ray in the world at ``pose`` ``(x, y, z, roll, pitch, yaw)``, ``(n_rays, 3)``
+        (into ``out``, float64 ``(n_rays, 3)``, where given)."""
         p = _check_pose6(pose)
-        return self._rays @ camera_rotation(p[3], p[4], p[5]).T  # type: ignore[attr-defined]
+        return np.matmul(self._rays, camera_rotation(p[3], p[4], p[5]).T, out=out)  # type: ignore[attr-defined]
 
     def depth_to_ranges(self, depth_m: npt.ArrayLike) -> np.ndarray:
         """A depth image (``(height, width)``, depth along the optical axis) as ranges along each

@@ -27,10 +27,10 @@ from ism.raycast3d import NO_STOP, check_directions, check_point, traverse3d, vo
 from ism.scan import ScanUpdate, ScratchGuard, check_scan_map, finish_in_place, finish_odds, finish_weighted_logodds
 from ism.sensor import BeamModel, SensorParams, return_terms
 
-__all__ = ["METHODS3D", "update_scan3d", "update_scan3d_cells"]
+__all__ = ["METHODS3D", "scan_slot3d", "update_scan3d", "update_scan3d_cells"]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def exact_scan3d(
     prob_flat: np.ndarray,
     geometry: tuple,
@@ -49,8 +49,11 @@ def exact_scan3d(
     mark: np.ndarray,
     touched: np.ndarray,
     before: np.ndarray,
+    keep_before: bool,
 ) -> tuple:
-    """:func:`ism.exact.exact_scan` on a voxel grid; returns ``(voxels touched, entropy change in bits)``."""
+    """:func:`ism.exact.exact_scan` on a voxel grid; returns ``(voxels touched, entropy change in bits)``.
+    With ``keep_before`` (or ``sequential``), ``before[j]`` is left holding voxel ``touched[j]``'s
+    probability before the scan."""
     z_min = sensor_params.z_min_m
     z_max = sensor_params.z_max_m
     outside = outside_prior > 0.0
@@ -72,7 +75,16 @@ def exact_scan3d(
         )  # fmt: skip
     if sequential:
         return nt, finish_in_place(prob_flat, mark, touched, before, nt)
+    if keep_before:
+        _keep(prob_flat, touched, nt, before)
     return nt, finish_odds(prob_flat, ratio, expo, mark, touched, nt, p_min, p_max)
+
+
+@njit(cache=True, inline="always")
+def _keep(prob_flat: np.ndarray, touched: np.ndarray, nt: int, before: np.ndarray) -> None:
+    """The touched voxels' probabilities, still as before the scan, into ``before`` in touched order."""
+    for j in range(nt):
+        before[j] = prob_flat[touched[j]]
 
 
 @njit(cache=True, inline="always")
@@ -89,7 +101,7 @@ def _centre_ranges3d(
         out[k] = math.hypot(math.hypot(cx - x_m, cy - y_m), cz - z_m)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def baseline_scan3d(
     prob_flat: np.ndarray,
     geometry: tuple,
@@ -112,9 +124,12 @@ def baseline_scan3d(
     weight: np.ndarray,
     mark: np.ndarray,
     touched: np.ndarray,
+    before: np.ndarray,
+    keep_before: bool,
 ) -> tuple:
     """The baselines on a voxel grid: :func:`ism.approx.approx_scan` with ``approx`` (``a, b`` =
-    ``k_m, s_m``), else :func:`ism.approx.logodds_scan` (``a, b, c`` = ``odds_hit, odds_miss, alpha_m``)."""
+    ``k_m, s_m``), else :func:`ism.approx.logodds_scan` (``a, b, c`` = ``odds_hit, odds_miss, alpha_m``).
+    ``keep_before`` as :func:`exact_scan3d`'s."""
     cells, entry, exit_ = voxel_buffers(geometry, z_max, False)
     centre = np.empty(cells.size, dtype=np.float64)
     peak = a * _INV_SQRT_2PI / b if approx else 0.0
@@ -131,9 +146,52 @@ def baseline_scan3d(
                                  touched, nt)  # fmt: skip
         else:
             nt = logodds_ray(cells, entry, centre, n, z, z_min, z_max, c, a, b, ratio, mark, touched, nt)
+    if keep_before:
+        _keep(prob_flat, touched, nt, before)
     if approx:
         return nt, finish_weighted_logodds(prob_flat, delta, weight, mark, touched, nt, p_min, p_max)
     return nt, finish_odds(prob_flat, ratio, expo, mark, touched, nt, p_min, p_max)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def scan_slot3d(
+    code: int,
+    mparams: np.ndarray,
+    prob_flat: np.ndarray,
+    geometry: tuple,
+    x_m: float,
+    y_m: float,
+    z_m: float,
+    directions: np.ndarray,
+    ranges_m: np.ndarray,
+    sensor_params: SensorParams,
+    p_min: float,
+    p_max: float,
+    outside_prior: float,
+    ratio: np.ndarray,
+    expo: np.ndarray,
+    delta: np.ndarray,
+    weight: np.ndarray,
+    mark: np.ndarray,
+    touched: np.ndarray,
+    before: np.ndarray,
+) -> tuple:
+    """One voxel grid's scan by the method ``code`` (:data:`ism.batch.METHOD_CODES`, its parameters
+    ``mparams`` from :func:`ism.batch.method_kernel_args`), through the very kernels of
+    :func:`update_scan3d`; the readings already normalised (max readings ``inf``), nothing checked.
+    Returns ``(voxels touched, entropy change in bits)``; the touched voxels are ``touched[:n]`` and
+    ``before[:n]`` their probabilities before the scan, whatever the method. The 3-D envs' steps
+    call it (:mod:`envs.step3d`), one slot at a time or over threads."""
+    if code == 0 or code == 1:
+        return exact_scan3d(
+            prob_flat, geometry, x_m, y_m, z_m, directions, ranges_m, sensor_params, p_min, p_max, outside_prior,
+            code == 1, ratio, expo, mark, touched, before, True,
+        )  # fmt: skip
+    return baseline_scan3d(
+        prob_flat, geometry, x_m, y_m, z_m, directions, ranges_m, sensor_params.z_min_m, sensor_params.z_max_m,
+        code == 3, mparams[0], mparams[1], mparams[2], p_min, p_max, ratio, expo, delta, weight, mark, touched,
+        before, True,
+    )  # fmt: skip
 
 
 def _prepare(
@@ -157,7 +215,8 @@ def _exact(sequential: bool) -> Callable[..., ScanUpdate]:
         with ScratchGuard(grid):  # type: ignore[arg-type]  # any grid with _work
             nt, dh = exact_scan3d(
                 *args, sensor.kernel_params(), grid.p_min, grid.p_max, grid.outside_prior, sequential,
-                grid._scratch("ratio"), grid._scratch("expo"), grid._scratch("mark"), touched, grid._scratch("before"),
+                grid._scratch("ratio"), grid._scratch("expo"), grid._scratch("mark"), touched,
+                grid._scratch("before") if sequential else np.empty(0), False,
             )  # fmt: skip
         return ScanUpdate(float(dh), touched[:nt].copy())
 
@@ -183,7 +242,7 @@ def _baseline(
     with ScratchGuard(grid):  # type: ignore[arg-type]
         nt, dh = baseline_scan3d(
             *args, float(sensor.z_min_m), float(sensor.z_max_m), approx, a, b, c, grid.p_min, grid.p_max,
-            ratio, expo, delta, weight, grid._scratch("mark"), touched,
+            ratio, expo, delta, weight, grid._scratch("mark"), touched, none_f, False,
         )  # fmt: skip
     return ScanUpdate(float(dh), touched[:nt].copy())
 

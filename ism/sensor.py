@@ -464,6 +464,21 @@ class BeamModel:
             raise ValueError(f"first_hit_m must be >= 0 or inf, got {first_hit_m}")
         return float(return_mass(lo, hi, d, self.kernel_params()))
 
+    def sample_params(self) -> tuple[float, ...]:
+        """The fields :func:`ism.sampling.sample_into` takes after the first hits, in its order."""
+        return (
+            float(self.z_min_m),
+            float(self.z_max_m),
+            float(self.w_hit),
+            float(self.sigma_a_m),
+            float(self.sigma_b_per_m),
+            float(self.sigma_linear),
+            float(self.w_max),
+            float(self.q_max),
+            float(self.w_short),
+            float(self.lambda_short_per_m),
+        )
+
     def sample(self, first_hit_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Draw one reading per ray given its true first-hit distance (inverse-transform sampling).
 
@@ -476,18 +491,7 @@ class BeamModel:
         d = np.asarray(first_hit_m, dtype=np.float64).ravel()
         if np.any(d < 0.0) or np.any(np.isneginf(d)):
             raise ValueError("first_hit_m must be >= 0, inf or NaN")
-        params = (
-            self.z_min_m,
-            self.z_max_m,
-            self.w_hit,
-            self.sigma_a_m,
-            self.sigma_b_per_m,
-            self.sigma_linear,
-            self.w_max,
-            self.q_max,
-            self.w_short,
-            self.lambda_short_per_m,
-        )
+        params = self.sample_params()
         z = np.empty(d.size, dtype=np.float64)
         if isinstance(rng.bit_generator, np.random.PCG64):
             # The kernel draws from the Generator's own stream and hands the advanced state back.

@@ -11,6 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import envs
+import ism
 from envs.explore3d import body_hits
 
 SMALL = {"world_kwargs": {"shape": (32, 32)}, "max_steps": 30}
@@ -141,6 +142,27 @@ def test_coverage_grows_over_the_region_and_ends_the_episode_at_its_goal():
             coverage = 0.0
     covered = env.observed.reshape(region.shape) & region
     assert coverage == pytest.approx(covered.sum() / region.sum())
+
+
+@pytest.mark.parametrize("method", sorted(ism.METHODS3D))
+def test_each_image_is_the_public_cast_sample_and_update_bit_for_bit(method):
+    """The env's one-call image kernel (envs.step3d) against the public functions, step by step:
+    the same readings from the same stream and the same belief, to the last bit."""
+    env = gym.make("exactmap/Explore3D-v0", method=method, **SMALL).unwrapped
+    env.reset(seed=7)
+    twin, rng = env.grid.copy(), np.random.default_rng(0)
+    stream = np.random.Generator(np.random.PCG64())
+    for _ in range(12):
+        stream.bit_generator.state = env.np_random.bit_generator.state
+        info = env.step(int(rng.integers(5)))[-1]
+        x, y, z, yaw, pitch = env.pose
+        directions = env.camera.directions((x, y, z, 0.0, pitch, yaw))
+        first = ism.cast_ranges3d(env.world.occupied, twin, (x, y, z), directions, env.camera.beam.z_max_m)
+        readings = env.camera.beam.sample(first, stream)
+        change = ism.update_scan3d(twin, (x, y, z), directions, readings, env.camera.beam, method)
+        assert np.array_equal(twin.prob, env.grid.prob)
+        assert env.np_random.bit_generator.state == stream.bit_generator.state
+        assert info["entropy_removed_bits"] == -change
 
 
 def test_make_vec_batches_the_3d_envs():
