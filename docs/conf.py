@@ -27,7 +27,7 @@ source_suffix = {".md": "markdown"}
 root_doc = "index"
 # docs/results, docs/logs and docs/paper hold the generated reports (included or linked, not pages).
 # _generated/fragments holds the generated tables that pages include.
-exclude_patterns = ["_build", "results", "logs", "paper", "examples", "_generated/fragments"]
+exclude_patterns = ["_build", "results", "logs", "paper", "examples", "sweeps", "_generated/fragments"]
 
 myst_enable_extensions = ["colon_fence", "deflist"]
 myst_heading_anchors = 3

@@ -93,11 +93,13 @@ def run(quick: bool, parallel: bool = True) -> dict:
         print(f"  {env_id:<28} {rate['steps_per_s']:>8.0f} steps/s", file=sys.stderr)
     env3d = time_env(ENV3D_ID, 50 if quick else 500, passes if quick else 3)
     results["env3d_steps_per_s"] = env3d["steps_per_s"]
-    results["vec3d_env_steps_per_s_16"] = time_batch(ENV3D_ID, 16, 5 if quick else 50, passes if quick else 3)
+    for n in (4, 16):
+        steps = (20 if quick else 200) // (n // 4)
+        results[f"vec3d_env_steps_per_s_{n}"] = time_batch(ENV3D_ID, n, steps, passes if quick else 3)
     results.update(env3d_figures(results))
     print(
-        f"  {ENV3D_ID:<28} {env3d['steps_per_s']:>8.0f} steps/s, 16 in a batch "
-        f"{results['vec3d_env_steps_per_s_16']:>8.0f} env-steps/s",
+        f"  {ENV3D_ID:<28} {env3d['steps_per_s']:>8.0f} steps/s, native batch of 4 "
+        f"{results['vec3d_env_steps_per_s_4']:>8.0f}, of 16 {results['vec3d_env_steps_per_s_16']:>8.0f} env-steps/s",
         file=sys.stderr,
     )
     vec = time_vector(ENV_IDS[0], 32, 20 if quick else 200, passes if quick else 3)
@@ -166,7 +168,7 @@ def measured_figures(results: dict) -> dict[str, Any]:
             out[f"methods.{key}.{method}.ns_per_ray_cell"] = row[method]["ns_per_ray_cell"]
     for env_id, rate in results["envs"].items():
         out.update({f"envs.{env_id}.{k}": v for k, v in rate.items()})
-    names = ["env3d_steps_per_s", "vec3d_env_steps_per_s_16", "vec_env_steps_per_s_32", "ppo_fps_vec",
+    names = ["env3d_steps_per_s", "vec3d_env_steps_per_s_4", "vec3d_env_steps_per_s_16", "vec_env_steps_per_s_32", "ppo_fps_vec",
              "ppo_fps_dummy", "ppo_fps_free_env", *(f"multi_steps_per_s_k{k}" for k in TEAM_SIZES),
              *STARTUP_KEYS]  # fmt: skip
     out.update({name: results[name] for name in names})
@@ -196,8 +198,9 @@ def check_figures(results: dict) -> None:
 
 
 def env3d_figures(results: dict) -> dict:
-    """The 3-D env's derived figure: the batch of 16's env-steps per second over one env's."""
-    return {"vec3d_over_single_16": results["vec3d_env_steps_per_s_16"] / results["env3d_steps_per_s"]}
+    """The 3-D env's derived figures: the native batches' env-steps per second over one env's."""
+    single = results["env3d_steps_per_s"]
+    return {f"vec3d_over_single_{n}": results[f"vec3d_env_steps_per_s_{n}"] / single for n in (4, 16)}
 
 
 def scan_row(seconds: float, ray_cells: int) -> dict:
@@ -263,8 +266,9 @@ def table(results: dict) -> str:
         f"Voxel exact update, a 64 x 48 depth image ({results['scan3d']['ray_cells']} ray-voxels): "
         f"{results['depth_image_update_ms_64x48']:.2f} ms, {results['exact3d_ns_per_ray_cell']:.1f} ns per ray-voxel, "
         f"{results['exact3d_over_2d']:.2f}x the 2-D ns per ray-cell (goal: at most 1.5x)",
-        f"{ENV3D_ID}: {results['env3d_steps_per_s']:.0f} steps/s (goal: 1000), 16 in Gymnasium's sync batch "
-        f"{results['vec3d_env_steps_per_s_16']:.0f} env-steps/s ({results['vec3d_over_single_16']:.2f}x; goal 2x)",
+        f"{ENV3D_ID}: {results['env3d_steps_per_s']:.0f} steps/s (goal: 1000); the native batch of 4 "
+        f"{results['vec3d_env_steps_per_s_4']:.0f} env-steps/s ({results['vec3d_over_single_4']:.2f}x), of 16 "
+        f"{results['vec3d_env_steps_per_s_16']:.0f} ({results['vec3d_over_single_16']:.2f}x; goal 2x)",
         f"Paper 1-D case, {PAPER_1D['cells']} visible cells: brute force {d['brute_s'] * 1e6:.2f} us, "
         f"Proposition 1 {d['prop1_s'] * 1e9:.1f} ns: {d['ratio']:.0f}x "
         f"(paper {PAPER_1D['ratio']}x, theory n 2^n/(n+1) = {d['theory']:.0f}); "

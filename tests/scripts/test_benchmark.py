@@ -76,9 +76,8 @@ def test_the_voxel_figures_are_there_and_derive_from_the_seconds_per_image(quick
     assert {k: data[k] for k in scan3d_figures(data)} == scan3d_figures(data)
     assert "Voxel exact update, a 64 x 48 depth image" in printed
     assert {k: data[k] for k in env3d_figures(data)} == env3d_figures(data)
-    assert env3d_figures({"vec3d_env_steps_per_s_16": 900.0, "env3d_steps_per_s": 1200.0}) == {
-        "vec3d_over_single_16": 0.75
-    }
+    made_up = {"vec3d_env_steps_per_s_4": 3000.0, "vec3d_env_steps_per_s_16": 900.0, "env3d_steps_per_s": 1200.0}
+    assert env3d_figures(made_up) == {"vec3d_over_single_4": 2.5, "vec3d_over_single_16": 0.75}
     measured = {"scan3d": {"seconds": 2e-3, "ray_cells": 100_000}, "exact_ns_per_ray_cell_128": 16.0}
     assert scan3d_figures(measured) == {
         "exact3d_ns_per_ray_cell": 20.0,
