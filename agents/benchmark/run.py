@@ -168,8 +168,8 @@ def measured_figures(results: dict) -> dict[str, Any]:
             out[f"methods.{key}.{method}.ns_per_ray_cell"] = row[method]["ns_per_ray_cell"]
     for env_id, rate in results["envs"].items():
         out.update({f"envs.{env_id}.{k}": v for k, v in rate.items()})
-    names = ["env3d_steps_per_s", "vec3d_env_steps_per_s_4", "vec3d_env_steps_per_s_16", "vec_env_steps_per_s_32", "ppo_fps_vec",
-             "ppo_fps_dummy", "ppo_fps_free_env", *(f"multi_steps_per_s_k{k}" for k in TEAM_SIZES),
+    names = ["env3d_steps_per_s", "vec3d_env_steps_per_s_4", "vec3d_env_steps_per_s_16", "vec_env_steps_per_s_32",
+             "ppo_fps_vec", "ppo_fps_dummy", "ppo_fps_free_env", *(f"multi_steps_per_s_k{k}" for k in TEAM_SIZES),
              *STARTUP_KEYS]  # fmt: skip
     out.update({name: results[name] for name in names})
     out.update({f"cli_help_s_per_script.{k}": v for k, v in results["cli_help_s_per_script"].items()})

@@ -10,11 +10,10 @@ capacity for a kernel that only computes (no memory traffic), on the same thread
 import math
 import time
 
+import envs  # noqa: F401  (registers the ids)
 import gymnasium as gym
 import numba
 import numpy as np
-
-import envs  # noqa: F401  (registers the ids)
 from agents.benchmark.steps import _best_batch_seconds
 
 ENV_ID, SIZES, THREADS = "exactmap/Explore3D-v0", (1, 2, 4, 8, 16), (1, 2)
@@ -27,10 +26,14 @@ for _ in range(6):
             steps = 320 // n
             best[n, t] = min(best[n, t], _best_batch_seconds(venv, steps, 1) / (steps * n))
 one = best[1, 1]
-print("| slots | env-steps/s, 1 thread | env-steps/s, 2 threads | 2 threads over 1 slot on 1 thread | 2 threads over 1 |")
+header = (
+    "| slots | env-steps/s, 1 thread | env-steps/s, 2 threads | 2 threads over 1 slot on 1 thread | 2 threads over 1 |"
+)
+print(header)
 print("|---:|---:|---:|---:|---:|")
 for n in SIZES:
-    print(f"| {n} | {1 / best[n, 1]:.0f} | {1 / best[n, 2]:.0f} | {one / best[n, 2]:.2f}x | {best[n, 1] / best[n, 2]:.2f}x |")
+    rates = f"{1 / best[n, 1]:.0f} | {1 / best[n, 2]:.0f}"
+    print(f"| {n} | {rates} | {one / best[n, 2]:.2f}x | {best[n, 1] / best[n, 2]:.2f}x |")
 
 
 @numba.njit(parallel=True)
