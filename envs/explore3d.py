@@ -226,6 +226,28 @@ class Explore3DEnv(gym.Env):
         env.world, env.grid, env.floor_z, env._scratch = None, None, 0.0, None
         return env
 
+    def world_geometry(self) -> dict[str, Any]:
+        """Where the worlds come from and their geometry, as a run records them (``source``
+        ``"generator"`` with its options, or ``"world_path"`` with the file; ``shape`` (layers,
+        rows, cols), ``resolution_m``, ``origin_m``)."""
+        cfg = self.config
+        if self._file_world is not None:
+            world = self._file_world
+            entry: dict[str, Any] = {"source": "world_path", "path": str(cfg.world_path)}
+        else:
+            world = generate_world3d(np.random.default_rng(0), resolution_m=cfg.resolution_m, **cfg.world_kwargs)
+            entry = {"source": "generator", "generator": "envs.worlds3d.generate_world3d",
+                     "world_kwargs": dict(cfg.world_kwargs)}  # fmt: skip
+        return {**entry, "shape": list(world.shape), "resolution_m": float(world.resolution_m),
+                "origin_m": [float(v) for v in world.origin_m]}  # fmt: skip
+
+    def describe_worlds(self) -> str:
+        """One line: the worlds' source and geometry (:meth:`world_geometry`)."""
+        g = self.world_geometry()
+        source = g["path"] if g["source"] == "world_path" else f"a generated world per reset {g['world_kwargs'] or ''}"
+        layers, rows, cols = g["shape"]
+        return f"{source}, {layers} x {rows} x {cols} voxels of {g['resolution_m']} m".replace("  ", " ")
+
     def _world_geometry(self) -> tuple[tuple[int, int, int], tuple[float, ...]]:
         """The observation's shape and the world's extent: the file's, or the generator's for its settings."""
         if self._file_world is not None:

@@ -95,8 +95,11 @@ def map_geometry(env: Any) -> list[dict[str, Any]]:
     geometry, as fields a run records beside :func:`describe_map_source`'s line: one dict per base
     env, with ``source`` (``"generator"``, ``"fixed"``, ``"map_path"``, ``"map_dir"`` or
     ``"map_sources"``), its name, path or files, and ``shape`` (rows, cols), ``resolution_m`` and
-    ``origin_m`` of the maps the observation holds (a folder's or a mix's common canvas)."""
+    ``origin_m`` of the maps the observation holds (a folder's or a mix's common canvas). A 3-D
+    env gives its worlds' (:meth:`envs.explore3d.Explore3DEnv.world_geometry`)."""
     base = getattr(env, "unwrapped", env)
+    if hasattr(base, "world_geometry"):  # a 3-D env (envs.explore3d): its worlds, in voxels
+        return [base.world_geometry()]
     bases = list(getattr(base, "bases", [base]))
     out = []
     for b in bases:

@@ -26,7 +26,7 @@ from envs.render3d import top_down
 from envs.wrappers import egocentric_crop
 from ism._checks import check_positive_int
 
-__all__ = ["Projection25D"]
+__all__ = ["Projection25D", "check_projection_size"]
 
 
 class Projection25D(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
@@ -42,9 +42,7 @@ class Projection25D(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
         base: Any = env.unwrapped
         if not hasattr(base, "config") or not hasattr(base.config, "platform"):
             raise TypeError(f"env must be an envs.explore3d.Explore3DEnv (or a wrapper), got {type(base).__name__}")
-        self.size = check_positive_int(size, "size")
-        if self.size < 36:
-            raise ValueError(f"size must be at least 36 (SB3's NatureCNN), got {size}")
+        self.size = check_projection_size(size)
         self._base = base
         self.observation_space = spaces.Box(0, 255, (4, self.size, self.size), np.uint8)
         shape = cast_shape(env.observation_space)
@@ -76,6 +74,14 @@ class Projection25D(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
         egocentric_crop(whole_view, pose, ox, oy, res, True, 255, self._no_trail, out[1:2])
         out[3] = round(255.0 * (float(pose6[5]) + math.pi / 2) / math.pi)
         return out
+
+
+def check_projection_size(size: object) -> int:
+    """The crop's side in cells: an integer of at least 36 (SB3's NatureCNN's least)."""
+    side = check_positive_int(size, "size")
+    if side < 36:
+        raise ValueError(f"size must be at least 36 (SB3's NatureCNN), got {size}")
+    return side
 
 
 def cast_shape(space: gym.Space) -> tuple[int, ...]:

@@ -27,16 +27,17 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 from torch import nn
 
-import envs  # noqa: F401  (registers the ids)
+import envs
 from agents.base import Agent
 from agents.rl.config import ALGORITHM_NAMES, VEC_KINDS  # VEC_KINDS: how make_training_vec_env batches the envs
-from agents.rl.crop import CROP_KEYS, CROP_KWARGS, crop_settings
+from agents.rl.crop import CROP3D_KWARGS, CROP_KEYS, CROP_KWARGS, crop_settings
 from agents.rl.modelfiles import moved_modules, verify_model_dir
 from agents.rl.vec_env import SB3VecEnvAdapter
 from envs import EgocentricCrop, EgocentricCropVector, GridMap
 from envs.robot import Action, move
 from envs.unwrapped import RobotSeat, planning_env
 from envs.wrappers import ObservationCrop
+from envs.wrappers3d import Projection25D
 from ism._checks import check_positive_int
 
 __all__ = [
@@ -126,8 +127,11 @@ class TinyCNN(BaseFeaturesExtractor):
 def make_env(
     env_id: str, env_kwargs: dict[str, Any] | None = None, crop_kwargs: dict[str, Any] | None = None
 ) -> gym.Env:
-    """``gymnasium.make(env_id, **env_kwargs)`` wrapped in :class:`envs.EgocentricCrop` and SB3's Monitor."""
+    """``gymnasium.make(env_id, **env_kwargs)`` wrapped in :class:`envs.EgocentricCrop` (a 3-D id:
+    :class:`envs.wrappers3d.Projection25D`) and SB3's Monitor."""
     env = gym.make(env_id, **(env_kwargs or {}))
+    if env_id in envs.ENV3D_IDS:
+        return Monitor(Projection25D(env, **(CROP3D_KWARGS if crop_kwargs is None else crop_kwargs)))
     return Monitor(EgocentricCrop(env, **(CROP_KWARGS if crop_kwargs is None else crop_kwargs)))
 
 
@@ -166,6 +170,9 @@ def make_training_vec_env(
         for comparison); ``"subproc"``: single envs in SB3's ``SubprocVecEnv``, one process each
         (one thread each); ``"ray"``: the native batch split over ``env_workers`` Ray actors
         (:class:`agents.rl.ray_vec_env.RayVecEnv`, behind ``VecMonitor``). All give the same episodes.
+        The 3-D ids (:data:`envs.ENV3D_IDS`) train on single envs in their 2.5-D crop: ``"native"``
+        is ``"dummy"`` for them (their native batch gives no crop, and 1.3x at most here:
+        docs/voxels.md), and ``"ray"`` is refused.
     :param env_workers: ``vec="ray"``: the actors (None: one per CPU, at most ``n_envs``), each with
         ``n_envs / env_workers`` envs (it must divide ``n_envs``).
     :param ray_address: ``vec="ray"``: None uses this process's Ray connection or starts a local
@@ -176,6 +183,10 @@ def make_training_vec_env(
         raise ValueError(f"vec must be one of {list(VEC_KINDS)}, got {vec!r}")
     crop = CROP_KWARGS if crop_kwargs is None else crop_kwargs
     venv: VecEnv
+    if env_id in envs.ENV3D_IDS:
+        if vec == "ray":
+            raise ValueError(f"vec='ray' steps the 2-D ids' native batches; {env_id} takes 'native', 'dummy' or 'subproc'")
+        vec = "dummy" if vec == "native" else vec
     if vec == "ray":
         from agents.rl.ray_vec_env import RayVecEnv  # Ray is an optional extra
 

@@ -73,6 +73,7 @@ from agents.rl.views_teacher import (
     fit_to_teacher,
     teacher_seeds,
 )
+from envs import ENV3D_IDS
 from envs.mapfiles import describe_map_source, map_geometry
 from envs.navigation.lookahead import SequenceSearch
 from envs.views import ExploreViewsEnv
@@ -469,7 +470,11 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
         vec = "subproc" if vec == "subproc" else "dummy"
         if crop_kwargs is not None:
             raise ValueError(f"crop_kwargs is for the crop of ppo and dqn; {algo} sees the view-level observation")
-    crop = crop_settings(crop_kwargs)
+    if env_id in ENV3D_IDS and vec == "native":  # as make_training_vec_env steps them, so recorded
+        vec = "dummy"
+        if log is not None:
+            log(f"{env_id} trains on single envs in SB3's DummyVecEnv, each in its 2.5-D crop (vec 'dummy')")
+    crop = crop_settings(crop_kwargs, env_id)
     if vec == "ray":
         env_workers = ray_env_workers(n_envs, env_workers)  # refused here, before any file
     teacher = _teacher_settings(
@@ -484,12 +489,13 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
     probe = gym.make(env_id, **(env_kwargs or {}))
     geometry = map_geometry(probe)  # the maps' source, shape, resolution and origin, for config.json
     if log is not None:
-        base: Any = probe.unwrapped  # an ActiveMappingEnv, or the view-level env over one or two
-        maps = (
-            base.describe_maps()
-            if isinstance(base, ExploreViewsEnv)
-            else describe_map_source(base.config, base.folder, base.episodes.sources)
-        )
+        base: Any = probe.unwrapped  # an ActiveMappingEnv, a 3-D env, or the view-level env over one or two
+        if isinstance(base, ExploreViewsEnv):
+            maps = base.describe_maps()
+        elif env_id in ENV3D_IDS:
+            maps = base.describe_worlds()
+        else:
+            maps = describe_map_source(base.config, base.folder, base.episodes.sources)
         log(f"maps: {maps}")
     probe.close()
     run = cfg.out
