@@ -35,6 +35,7 @@ __all__ = [
     "MODEL_KEYS",
     "PPO_AGENTS",
     "SHIPPED_PPO",
+    "SHIPPED_PPO3D",
     "SHIPPED_VIEWS",
     "TEAM_AGENTS",
     "AGENTS3D_NAMES",
@@ -59,6 +60,8 @@ _OWN = re.compile(r"^(?P<where>[^:]+):(?P<attr>[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-
 SHIPPED_PPO = SHIPPED_MODEL_DIR
 #: The view agent's model shipped with the package.
 SHIPPED_VIEWS = SHIPPED_VIEWS_DIR
+#: The 3-D envs' PPO (``exactmap/Explore3D-v0``, the 2.5-D crop; agents.evaluation.explore3d).
+SHIPPED_PPO3D = MODELS_DIR / "ppo-explore3d-v0"
 #: The agents of the models trained on mixed map sources (Explore-v0's generated rooms and the
 #: DungeonMaps' training plans; docs: training.md, view-agent.md): name -> shipped folder. Their
 #: model is always that one (``--ppo-model`` and ``--views-model`` are for ``ppo`` and ``ppo-views``).
@@ -259,7 +262,7 @@ def own_agent_source(name: str, root: str | Path | None = None) -> dict[str, str
 TEAM_AGENTS: tuple[str, ...] = ("frontier", "infogain", "frontier-coord", "infogain-coord")
 #: The agents of the 3-D envs (``exactmap/Explore3D-v0``, ``exactmap/ExploreDrone-v0``;
 #: :data:`agents.evaluation.explore3d.AGENTS3D`).
-AGENTS3D_NAMES: tuple[str, ...] = ("random", "frontier3d", "infogain3d")
+AGENTS3D_NAMES: tuple[str, ...] = ("random", "frontier3d", "infogain3d", "ppo")
 
 
 def check_team_agent_names(names: Sequence[object]) -> list[str]:

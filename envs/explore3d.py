@@ -244,9 +244,10 @@ class Explore3DEnv(gym.Env):
     def describe_worlds(self) -> str:
         """One line: the worlds' source and geometry (:meth:`world_geometry`)."""
         g = self.world_geometry()
-        source = g["path"] if g["source"] == "world_path" else f"a generated world per reset {g['world_kwargs'] or ''}"
+        options = f" ({g['world_kwargs']})" if g.get("world_kwargs") else ""
+        source = g["path"] if g["source"] == "world_path" else f"a generated world per reset{options}"
         layers, rows, cols = g["shape"]
-        return f"{source}, {layers} x {rows} x {cols} voxels of {g['resolution_m']} m".replace("  ", " ")
+        return f"{source}, {layers} x {rows} x {cols} voxels of {g['resolution_m']} m"
 
     def _world_geometry(self) -> tuple[tuple[int, int, int], tuple[float, ...]]:
         """The observation's shape and the world's extent: the file's, or the generator's for its settings."""

@@ -50,8 +50,12 @@ class Projection25D(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
         self._no_trail = np.zeros((1, 1), dtype=bool)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[Any, dict]:
-        self._visited[:] = False
+        self.clear_trail()
         return super().reset(seed=seed, options=options)
+
+    def clear_trail(self) -> None:
+        """Forget the cells visited (a new episode's; :meth:`reset` calls it)."""
+        self._visited[:] = False
 
     def observation(self, observation: dict) -> np.ndarray:
         """The four channels of one observation."""

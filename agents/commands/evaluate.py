@@ -52,7 +52,15 @@ from agents.cli.arguments import (
 from agents.common.interrupt import interruptible
 from agents.evaluation.config import BACKENDS, DEFAULT_AGENTS, EvalConfig
 from agents.evaluation.protocol import PROTOCOLS, SPLITS
-from agents.registry import AGENTS, AGENTS3D_NAMES, OWN_AGENT_FORM, TEAM_AGENTS, check_agent_names, is_agent_name
+from agents.registry import (
+    AGENTS,
+    AGENTS3D_NAMES,
+    OWN_AGENT_FORM,
+    SHIPPED_PPO,
+    TEAM_AGENTS,
+    check_agent_names,
+    is_agent_name,
+)
 
 __all__ = ["agent_list", "build_parser", "main", "run", "run_protocol"]
 
@@ -99,7 +107,7 @@ def build_parser() -> ArgumentParser:
         "--ppo-model",
         type=input_folder,
         default=default("ppo_model"),
-        help="a run folder of scripts/train.py, for the ppo agents",
+        help="a run folder of scripts/train.py, for the ppo agents (with a 3-D --env: a run on a 3-D id)",
     )
     parser.add_argument(
         "--views-model",
@@ -350,8 +358,10 @@ def run_3d(args: argparse.Namespace, parser: ArgumentParser, command: str) -> in
     if bad:
         parser.error(f"--agents for the 3-D envs are {', '.join(AGENTS3D)}, got {', '.join(bad)}")
     try:
+        # The 2-D default model is not a 3-D one: the 3-D ppo takes its own shipped model unless given one.
+        ppo_model = None if Path(args.ppo_model).resolve() == Path(SHIPPED_PPO).resolve() else args.ppo_model
         rows = evaluate3d(args.out, args.env, agents, args.episodes, args.seed, args.env_kwargs,
-                          progress=not args.no_progress)  # fmt: skip
+                          progress=not args.no_progress, ppo_model=ppo_model)  # fmt: skip
     except (ValueError, TypeError) as err:
         parser.error(str(err))
     import gymnasium as gym

@@ -25,7 +25,7 @@ from agents.common.progress import progress_bar
 from agents.evaluation.runner import read_episodes, save_result, write_episodes
 from agents.planning.frontier3d import Frontier3DAgent
 from agents.planning.infogain3d import InfoGain3DAgent
-from agents.registry import agent_file_name
+from agents.registry import SHIPPED_PPO3D, agent_file_name
 from agents.rollout import Curves, EpisodeResult, measure_episode
 from envs.render3d import write_voxel_html, write_voxel_ply
 
@@ -57,15 +57,23 @@ class Random3DAgent:
         return self.rng.uniform(box.low, box.high).astype(np.float32)  # type: ignore[attr-defined]
 
 
-#: The agents of the 3-D envs: name -> factory ``env -> agent``.
-AGENTS3D = {"random": Random3DAgent, "frontier3d": Frontier3DAgent, "infogain3d": InfoGain3DAgent}
+def _ppo3d(env: gym.Env, ppo_model: str | Path | None = None) -> Any:
+    from agents.rl.sb3 import SB3Agent3D  # deferred: the learning stack loads only for this agent
+
+    return SB3Agent3D.load(SHIPPED_PPO3D if ppo_model is None else ppo_model, env)
 
 
-def make_agent3d(name: str, env: gym.Env) -> Any:
-    """The 3-D agent ``name`` (:data:`AGENTS3D`) for ``env``."""
+#: The agents of the 3-D envs: name -> factory ``env -> agent`` (``ppo``: the shipped 3-D model,
+#: or the run folder of ``ppo_model``).
+AGENTS3D = {"random": Random3DAgent, "frontier3d": Frontier3DAgent, "infogain3d": InfoGain3DAgent, "ppo": _ppo3d}
+
+
+def make_agent3d(name: str, env: gym.Env, ppo_model: str | Path | None = None) -> Any:
+    """The 3-D agent ``name`` (:data:`AGENTS3D`) for ``env``; ``ppo`` loads ``ppo_model`` (a run
+    folder of ``scripts/train.py`` on a 3-D id; None: the shipped model of ``Explore3D-v0``)."""
     if name not in AGENTS3D:
         raise ValueError(f"agents for the 3-D envs are {sorted(AGENTS3D)}, got {name!r}")
-    return AGENTS3D[name](env)
+    return _ppo3d(env, ppo_model) if name == "ppo" else AGENTS3D[name](env)
 
 
 def run_episode3d(env: gym.Env, agent: Any, seed: int, env_id: str = "", episode: int = 0) -> EpisodeResult:
@@ -113,15 +121,17 @@ def evaluate3d(
     seed: int = 0,
     env_kwargs: dict[str, Any] | None = None,
     progress: bool = True,
+    ppo_model: str | Path | None = None,
 ) -> list[dict[str, Any]]:
     """Evaluate ``agents`` on ``episodes`` seeded episodes of the 3-D env ``env_id`` into ``out``;
-    return the rows (the module's docstring). Bad settings are refused before any file is written."""
+    return the rows (the module's docstring); ``ppo_model`` as :func:`make_agent3d` takes it. Bad
+    settings are refused before any file is written."""
     if env_id not in envs.ENV3D_IDS:
         raise ValueError(f"env_id must be one of the 3-D ids {envs.ENV3D_IDS}, got {env_id!r}")
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     env = gym.make(env_id, render_mode="rgb_array", **(env_kwargs or {}))
-    made = {name: make_agent3d(name, env) for name in agents}
+    made = {name: make_agent3d(name, env, ppo_model) for name in agents}
     for name, agent in made.items():
         agent.name = name
     run = Path(out)

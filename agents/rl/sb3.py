@@ -47,12 +47,14 @@ __all__ = [
     "DEFAULT_HYPERPARAMS",
     "POLICIES",
     "SB3Agent",
+    "SB3Agent3D",
     "TinyCNN",
     "believed_blocked",
     "crop_settings",
     "make_env",
     "make_model",
     "make_training_vec_env",
+    "policy_action",
 ]
 
 #: The algorithms a run folder may name. ``maskable-ppo`` (sb3-contrib) trains the view-level env
@@ -185,7 +187,7 @@ def make_training_vec_env(
     venv: VecEnv
     if env_id in envs.ENV3D_IDS:
         if vec == "ray":
-            raise ValueError(f"vec='ray' steps the 2-D ids' native batches; {env_id} takes 'native', 'dummy' or 'subproc'")
+            raise ValueError(f"vec='ray' steps the 2-D ids' batches; {env_id} takes 'native', 'dummy' or 'subproc'")
         vec = "dummy" if vec == "native" else vec
     if vec == "ray":
         from agents.rl.ray_vec_env import RayVecEnv  # Ray is an optional extra
@@ -321,24 +323,10 @@ class SB3Agent(Agent):
         if self.guard and believed_blocked(self.env, obs):
             self.guarded += 1
             return self._act_without_forward(image)
-        if self.deterministic or not isinstance(self.model, PPO):
-            action, _ = self.model.predict(image, deterministic=True)  # DQN: the greedy action
-            return int(action) if isinstance(self.action_space, spaces.Discrete) else action
-        dist = self._distribution(image)
-        if isinstance(self.action_space, spaces.Discrete):
-            probs = dist.probs[0].numpy().astype(np.float64)
-            return int(self.rng.choice(probs.size, p=probs / probs.sum()))
-        mean, std = dist.mean[0].numpy(), dist.stddev[0].numpy()
-        action = mean + std * self.rng.standard_normal(mean.shape)
-        box = cast(spaces.Box, self.action_space)  # not Discrete: the continuous envs' Box
-        return np.clip(action, box.low, box.high).astype(np.float32)
+        return policy_action(self.model, image, self.action_space, self.rng, self.deterministic)
 
     def _distribution(self, image: np.ndarray) -> Any:
-        """A PPO policy's action distribution at ``image``: Categorical (Discrete) or Normal (Box)."""
-        policy: Any = self.model.policy  # an ActorCriticCnnPolicy
-        with torch.no_grad():
-            tensor, _ = policy.obs_to_tensor(image)
-            return policy.get_distribution(tensor).distribution
+        return _distribution(self.model, image)
 
     def _act_without_forward(self, image: np.ndarray) -> int:
         """A turn: the policy's most likely one, or one drawn by the policy's odds of the two."""
@@ -355,6 +343,85 @@ class SB3Agent(Agent):
         odds = scores[turns]
         total = odds.sum()
         return int(self.rng.choice(turns, p=odds / total if total > 0.0 else None))
+
+
+def _distribution(model: BaseAlgorithm, image: np.ndarray) -> Any:
+    """A PPO policy's action distribution at ``image``: Categorical (Discrete) or Normal (Box)."""
+    policy: Any = model.policy  # an ActorCriticCnnPolicy
+    with torch.no_grad():
+        tensor, _ = policy.obs_to_tensor(image)
+        return policy.get_distribution(tensor).distribution
+
+
+def policy_action(
+    model: BaseAlgorithm, image: np.ndarray, action_space: spaces.Space, rng: np.random.Generator, deterministic: bool
+) -> Any:
+    """The model's action at ``image``: drawn from a PPO policy's distribution with ``rng`` (a
+    continuous action clipped into the box), or its mode (``deterministic``, and DQN's greedy one)."""
+    if deterministic or not isinstance(model, PPO):
+        action, _ = model.predict(image, deterministic=True)  # DQN: the greedy action
+        return int(action) if isinstance(action_space, spaces.Discrete) else action
+    dist = _distribution(model, image)
+    if isinstance(action_space, spaces.Discrete):
+        probs = dist.probs[0].numpy().astype(np.float64)
+        return int(rng.choice(probs.size, p=probs / probs.sum()))
+    mean, std = dist.mean[0].numpy(), dist.stddev[0].numpy()
+    action = mean + std * rng.standard_normal(mean.shape)
+    box = cast(spaces.Box, action_space)  # not Discrete: the continuous envs' Box
+    return np.clip(action, box.low, box.high).astype(np.float32)
+
+
+class SB3Agent3D:
+    """A trained SB3 model acting in a 3-D env (:mod:`envs.explore3d`) through the 2.5-D crop it
+    was trained on (its own :class:`envs.wrappers3d.Projection25D` over the env, used for its
+    pixels only, its trail cleared at :meth:`reset`). Actions as :class:`SB3Agent` draws them.
+
+    :param env: the 3-D env the agent acts in.
+    :param model: a trained PPO or DQN model on the crop (``scripts/train.py --env`` a 3-D id).
+    :param crop_kwargs: the crop the model was trained on.
+    :param deterministic: take the most likely action instead of sampling.
+    :param name: label for tables.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        model: BaseAlgorithm,
+        crop_kwargs: dict[str, Any] | None = None,
+        deterministic: bool = False,
+        name: str = "ppo",
+    ) -> None:
+        self.model, self.name, self.deterministic = model, name, bool(deterministic)
+        self.action_space = env.action_space
+        self.crop = Projection25D(env, **(CROP3D_KWARGS if crop_kwargs is None else crop_kwargs))
+        if self.crop.observation_space.shape != model.observation_space.shape:
+            raise ValueError(
+                f"the model expects observations of shape {model.observation_space.shape}, the 2.5-D crop gives "
+                f"{self.crop.observation_space.shape}; pass the crop_kwargs it was trained with"
+            )
+        if model.action_space != self.action_space:
+            raise ValueError(f"the model acts in {model.action_space}, the env in {self.action_space}")
+        self.rng = np.random.default_rng()
+
+    @classmethod
+    def load(cls, run_dir: str | Path, env: gym.Env, model_file: str = "model.zip", **kwargs: Any) -> SB3Agent3D:
+        """The model of a run folder of ``scripts/train.py`` on a 3-D id, checked as :meth:`SB3Agent.load` checks it."""
+        config, path = verify_model_dir(run_dir, model_file, ALGORITHMS)
+        if config.get("env_id") not in envs.ENV3D_IDS:
+            raise ValueError(f"{run_dir} holds a model of {config.get('env_id')!r}, not of a 3-D id {envs.ENV3D_IDS}")
+        with moved_modules():
+            model = ALGORITHMS[config["algo"]].load(path, device="cpu")
+        kwargs.setdefault("name", config["algo"])
+        return cls(env, model, config.get("crop_kwargs", CROP3D_KWARGS), **kwargs)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Reseed the agent's generator and clear the crop's trail, for a new episode."""
+        self.rng = np.random.default_rng(seed)
+        self.crop.clear_trail()
+
+    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> Any:
+        """The policy's action at the 2.5-D crop of ``obs``."""
+        return policy_action(self.model, self.crop.observation(obs), self.action_space, self.rng, self.deterministic)
 
 
 def believed_blocked(env: gym.Env | RobotSeat, obs: dict[str, np.ndarray], threshold: float = 0.5) -> bool:
