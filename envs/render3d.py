@@ -170,6 +170,7 @@ def write_voxel_html(
         scene={"xaxis": {"title": "x (m)", "range": [x0, x1]}, "yaxis": {"title": "y (m)", "range": [y0, y1]},
                "zaxis": {"title": "z (m)", "range": [z0, z1]}, "aspectmode": "data"},
         margin={"l": 0, "r": 0, "t": 40, "b": 0},
+        legend={"x": 0.01, "y": 0.98, "xanchor": "left", "yanchor": "top"},  # clear of the colour bar
     )  # fmt: skip
     return write_atomic(Path(path), lambda tmp: fig.write_html(tmp, include_plotlyjs=True, full_html=True))
 

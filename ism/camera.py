@@ -33,7 +33,7 @@ import numpy.typing as npt
 from ism._checks import check_finite_scalar, check_positive_int
 from ism.sensor import BeamModel, kinect
 
-__all__ = ["DepthCamera", "MAX_PIXELS", "camera_rotation", "kinect_depth"]
+__all__ = ["MAX_PIXELS", "OPTICAL_FROM_BODY", "DepthCamera", "body_rotation", "camera_rotation", "kinect_depth"]
 
 #: Pixels per image at most (a 4K image): more is a mistake in the units.
 MAX_PIXELS = 3840 * 2160
@@ -138,7 +138,12 @@ class DepthCamera:
         """Each pixel's unit ray in the world at ``pose`` ``(x, y, z, roll, pitch, yaw)``, ``(n_rays, 3)``
         (into ``out``, float64 ``(n_rays, 3)``, where given)."""
         p = _check_pose6(pose)
-        return np.matmul(self._rays, camera_rotation(p[3], p[4], p[5]).T, out=out)  # type: ignore[attr-defined]
+        return self.world_rays(camera_rotation(p[3], p[4], p[5]), out)
+
+    def world_rays(self, rotation: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Each pixel's unit ray in the world under the body-to-world ``rotation`` (3 x 3; a
+        camera's optical frame: :func:`body_rotation`), ``(n_rays, 3)``, into ``out`` where given."""
+        return np.matmul(self._rays, np.asarray(rotation, dtype=np.float64).T, out=out)  # type: ignore[attr-defined]
 
     def depth_to_ranges(self, depth_m: npt.ArrayLike) -> np.ndarray:
         """A depth image (``(height, width)``, depth along the optical axis) as ranges along each
@@ -158,6 +163,20 @@ class DepthCamera:
         z = self.beam.normalize_readings(ranges_m, self.n_rays)
         depth = np.where(np.isinf(z), np.nan, z * self._cos_axis)  # type: ignore[attr-defined]
         return depth.reshape(self.height, self.width)
+
+
+#: The optical frame's axes in the body's (x right, y down, z forward, as a depth image and the
+#: TUM RGB-D poses are given) to REP 103's (x forward, y left, z up): ``R_body = R_optical @ OPTICAL_FROM_BODY``.
+OPTICAL_FROM_BODY = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
+
+
+def body_rotation(optical_rotation: npt.ArrayLike) -> np.ndarray:
+    """The body-to-world rotation of a camera whose optical frame's rotation to the world is
+    ``optical_rotation`` (3 x 3), for :meth:`DepthCamera.world_rays`."""
+    r = np.asarray(optical_rotation, dtype=np.float64)
+    if r.shape != (3, 3) or not np.all(np.isfinite(r)):
+        raise ValueError(f"optical_rotation must be a finite 3 x 3 rotation, got shape {r.shape}")
+    return r @ OPTICAL_FROM_BODY
 
 
 def _check_pose6(pose: npt.ArrayLike) -> np.ndarray:

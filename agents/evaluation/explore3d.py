@@ -14,6 +14,7 @@ interactive view, with the ``html`` extra). The agents are :data:`AGENTS3D`.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
 
@@ -65,7 +66,12 @@ def _ppo3d(env: gym.Env, ppo_model: str | Path | None = None) -> Any:
 
 #: The agents of the 3-D envs: name -> factory ``env -> agent`` (``ppo``: the shipped 3-D model,
 #: or the run folder of ``ppo_model``).
-AGENTS3D = {"random": Random3DAgent, "frontier3d": Frontier3DAgent, "infogain3d": InfoGain3DAgent, "ppo": _ppo3d}
+AGENTS3D: dict[str, Callable[..., Any]] = {
+    "random": Random3DAgent,
+    "frontier3d": Frontier3DAgent,
+    "infogain3d": InfoGain3DAgent,
+    "ppo": _ppo3d,
+}
 
 
 def make_agent3d(name: str, env: gym.Env, ppo_model: str | Path | None = None) -> Any:

@@ -70,6 +70,10 @@ CASES = {
         ("--out", ["LOG", "--out", "{}"], ["file", "under_file", "unwritable"]),
         ("--json", ["LOG", "--json", "{}"], ["folder", "under_file", "unwritable_file"]),
     ],
+    "map_depth": [
+        ("sequence", ["{}"], ["missing"]),  # a folder is a TUM sequence
+        ("--out", ["LOG", "--out", "{}"], ["file", "under_file", "unwritable"]),
+    ],
     "soak": [
         ("--map-dir", ["--map-dir", "{}"], ["file", "missing"]),
         ("--json", ["--json", "{}"], ["folder", "under_file", "unwritable_file"]),

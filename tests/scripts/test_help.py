@@ -74,8 +74,14 @@ def entry_points() -> dict[str, str]:
 
 
 @pytest.mark.skipif(tomllib is None, reason="reads pyproject.toml with tomllib (Python 3.11+)")
-def test_the_entry_points_are_the_four_commands():
-    assert set(entry_points()) == {"exactmap-evaluate", "exactmap-train", "exactmap-map-log", "exactmap-benchmark"}
+def test_the_entry_points_are_the_five_commands():
+    assert set(entry_points()) == {
+        "exactmap-evaluate",
+        "exactmap-train",
+        "exactmap-map-log",
+        "exactmap-map-depth",
+        "exactmap-benchmark",
+    }
 
 
 @pytest.mark.parametrize("name", sorted(entry_points()))
