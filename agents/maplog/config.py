@@ -26,7 +26,8 @@ class MapLogConfig(RunConfig):
     :param heldout_every: keep every K-th scan out of the maps (None: map every scan).
     :param json_path: also write the figures to this JSON file.
     :param no_return: a CARMEN log's no-return code in metres, or ``"auto"``: the commonest top reading.
-    :param max_range_m: the beam model's ``z_max``; None: a bag's ``range_max``, else 30.
+    :param max_range_m: the beam model's ``z_max``; None: :func:`ism.logs.logmap.z_max_for_log` (a
+        log's 30 m, a bag's ``range_max`` unless it lies far beyond every return).
     :param prior: prior occupancy of every cell.
     :param calibrate: also fit the beam model and the prior to the mapping scans, and map with both models.
     :param scan_topic: a bag's ``sensor_msgs/LaserScan`` topic; None: ``/scan``.

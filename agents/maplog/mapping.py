@@ -32,7 +32,15 @@ from ism.logs.calibrate import (
     describe_calibration,
     find_no_return_code,
 )
-from ism.logs.logmap import grid_for_log, heldout_log_likelihood, map_log, read_log, sensor_for_log, split_scans
+from ism.logs.logmap import (
+    grid_for_log,
+    heldout_log_likelihood,
+    map_log,
+    read_log,
+    sensor_for_log,
+    split_scans,
+    z_max_for_log,
+)
 
 __all__ = ["map_and_score", "map_log_files", "save_png", "save_side_by_side"]
 
@@ -130,6 +138,7 @@ def map_log_files(config: MapLogConfig) -> dict[str, Any]:
         code, code_note = find_no_return_code(log.ranges_m), ", found"
     log = apply_no_return(log, code)
     sensor = sensor_for_log(log, max_range_m=config.max_range_m)
+    _, z_max_note = z_max_for_log(log, config.max_range_m)
     mapped, held = split_scans(len(log), config.heldout_every)
     blank = grid_for_log(log, config.resolution_m, sensor, prior=config.prior)
     out = config.out
@@ -138,13 +147,17 @@ def map_log_files(config: MapLogConfig) -> dict[str, Any]:
     print(
         f"{log.name}: {len(log)} scans of {log.ranges_m.shape[1]} beams, "
         f"{100 * log.no_return_fraction:.1f}% no return (code {'none' if code is None else f'{code:g} m'}"
-        f"{code_note}); grid {blank.shape} at {config.resolution_m} m; "
-        f"mapping {mapped.size} scans, holding out {held.size}"
+        f"{code_note}); mapping {mapped.size} scans, holding out {held.size}"
+    )
+    print(
+        f"sensor: z_min {sensor.z_min_m:g} m, z_max {sensor.z_max_m:g} m ({z_max_note}), {sensor.n_rays} beams; "
+        f"grid {blank.shape[0]} x {blank.shape[1]} cells of {config.resolution_m} m"
     )
     results: dict = {
         "log": log.name,
         "resolution_m": config.resolution_m,
         "sensor": {k: getattr(sensor, k) for k in ("z_min_m", "z_max_m", "w_hit", "sigma_a_m", "w_short", "w_max")},
+        "z_max_from": z_max_note,
         "heldout_every": config.heldout_every,
         "no_return_m": code,
         "no_return_found": code_note == ", found",

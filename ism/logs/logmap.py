@@ -26,6 +26,7 @@ __all__ = [
     "map_log",
     "read_log",
     "sensor_for_log",
+    "z_max_for_log",
     "split_scans",
 ]
 
@@ -64,10 +65,40 @@ def log_sensor(bearings_rad: np.ndarray, max_range_m: float = 30.0, **overrides)
     return lidar(len(bearings_rad), max(span, 1e-6), max_range_m, **{**params, "name": "sick-lms", **overrides})
 
 
+#: The z_max of a log that states no maximum range (a CARMEN log), as :func:`log_sensor` takes it.
+LOG_Z_MAX_M = 30.0
+#: A stated ``range_max`` beyond this many times a log's largest return is a no-return code, not the reach.
+FAR_BEYOND_RETURNS = 1.5
+
+
+def z_max_for_log(log: LaserLog, max_range_m: float | None = None) -> tuple[float, str]:
+    """The ``z_max`` that :func:`sensor_for_log` maps ``log`` with, and where it comes from.
+
+    ``max_range_m`` where given; else a log's default, :data:`LOG_Z_MAX_M`, where it states no
+    maximum (a CARMEN log); else the bag's ``range_max``, unless that lies beyond
+    :data:`FAR_BEYOND_RETURNS` times every return the bag holds. Such a ``range_max`` is a driver's
+    no-return code, not the sensor's reach (a bag made from the Intel log states 81.83 m, where no
+    return lies beyond 26 m); mapping with it would clear every no-return ray 80 m long. The bag
+    is then mapped as a log is, with :data:`LOG_Z_MAX_M` (at most its ``range_max``), so a bag and
+    the log it was made from give the same maps."""
+    if max_range_m is not None:
+        return float(max_range_m), "--max-range-m"
+    if log.range_max_m is None:
+        return LOG_Z_MAX_M, "a log's default"
+    returns = log.ranges_m[np.isfinite(log.ranges_m)]
+    largest = float(returns.max()) if returns.size else 0.0
+    if log.range_max_m > FAR_BEYOND_RETURNS * largest:
+        return min(LOG_Z_MAX_M, float(log.range_max_m)), (
+            f"a log's default: the bag's range_max {log.range_max_m:g} m lies beyond {FAR_BEYOND_RETURNS:g} times "
+            f"its largest return, {largest:.2f} m, so it is a no-return code (--max-range-m sets z_max)"
+        )
+    return float(log.range_max_m), "the bag's range_max"
+
+
 def sensor_for_log(log: LaserLog, max_range_m: float | None = None, **overrides) -> BeamModel:
-    """:func:`log_sensor` for ``log``: ``z_max`` is ``max_range_m``, else the log's own ``range_max_m``
-    (a ROS bag states it), else 30 m; ``z_min`` the log's ``range_min_m`` where it states one."""
-    z_max = max_range_m if max_range_m is not None else (log.range_max_m or 30.0)
+    """:func:`log_sensor` for ``log``: ``z_max`` from :func:`z_max_for_log`; ``z_min`` the log's
+    ``range_min_m`` where it states one."""
+    z_max, _ = z_max_for_log(log, max_range_m)
     if log.range_min_m is not None:
         overrides = {"z_min_m": log.range_min_m, **overrides}
     return log_sensor(log.bearings_rad, max_range_m=z_max, **overrides)
