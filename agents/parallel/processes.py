@@ -41,6 +41,10 @@ def _context() -> Any:
 def _worker_main(conn: Connection, spec: EvalSpec) -> None:
     """A worker's loop: a task in, its outcome out, until the parent sends None or goes away."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group; the parent decides
+    # The worker starts no process of its own. Under the forkserver's start method, numba's thread
+    # pool takes a named semaphore for its start-up lock, and a worker killed while holding it left
+    # the resource tracker's "leaked semaphore" warning; under "fork" the lock has no name.
+    mp.set_start_method("fork", force=True)
     where = f"pid {mp.current_process().pid}"
     while True:
         try:

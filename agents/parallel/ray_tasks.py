@@ -7,9 +7,10 @@ Connections are :mod:`agents.common.raycluster`'s.
 **Tasks** (:func:`run_on_ray`): each ``(agent, episode)`` is one task of one CPU, spread over the
 nodes, with the run's :class:`agents.parallel.spec.EvalSpec` put into the object store once. A worker
 process keeps the env and agents it made between tasks (the PPO model is loaded once per worker).
-Ray retries a task whose worker process or node dies (up to
-:data:`agents.parallel.processes.MAX_ATTEMPTS` attempts in all); the results come back to this process,
-which alone writes files, so a lost worker costs the episode it ran and nothing else.
+A task whose worker process or node dies is submitted again (up to
+:data:`agents.parallel.processes.MAX_ATTEMPTS` attempts in all), with a line that names the
+failure; the results come back to this process, which alone writes files, so a lost worker costs
+the episode it ran and nothing else.
 """
 
 from __future__ import annotations
@@ -35,6 +36,13 @@ def _episode_task(spec: EvalSpec, name: str, episode: int) -> Outcome:
     return run_task(spec, name, episode, where=_node())
 
 
+def _cause(err: BaseException) -> str:
+    """A Ray failure in one line: its kind and the first sentence of its message."""
+    text = " ".join(str(err).split())
+    first = text.split(". ")[0].rstrip(".")
+    return f"{type(err).__name__}: {first[:200]}" if first else type(err).__name__
+
+
 def run_on_ray(
     spec: EvalSpec,
     tasks: list[tuple[str, int]],
@@ -56,8 +64,11 @@ def run_on_ray(
     :param log: where the nodes that ran the episodes are said at the end (None: nowhere).
     """
     with ray_session(address, workers) as ray:
-        remote = ray.remote(num_cpus=1, max_retries=MAX_ATTEMPTS - 1, retry_exceptions=False)(_episode_task)
+        # Retried here, not by Ray (max_retries=0), so that the retry line names the cause (Ray's own
+        # ends in an empty "Error:").
+        remote = ray.remote(num_cpus=1, max_retries=0, retry_exceptions=False)(_episode_task)
         remote = remote.options(scheduling_strategy="SPREAD")
+        attempts: dict[tuple[str, int], int] = {}
         cpus = int(ray.cluster_resources().get("CPU", 1))
         window = workers if workers is not None and address is not None else 2 * max(cpus, 1)
         spec_ref = ray.put(spec)
@@ -74,8 +85,16 @@ def run_on_ray(
                     task = in_flight.pop(ref)
                     try:
                         outcome = ray.get(ref)
-                    except ray.exceptions.RayError as err:  # its worker or node died MAX_ATTEMPTS times
-                        outcome = Outcome(*task, error=f"Ray gave up after {MAX_ATTEMPTS} attempts: {err}")
+                    except ray.exceptions.RayError as err:  # its worker or node died
+                        attempts[task] = attempts.get(task, 0) + 1
+                        cause = _cause(err)
+                        if attempts[task] < MAX_ATTEMPTS:
+                            if log is not None:
+                                log(f"ray: {task[0]} episode {task[1]} failed ({cause}); retrying, attempt "
+                                    f"{attempts[task] + 1} of {MAX_ATTEMPTS}")  # fmt: skip
+                            pending.append(task)  # the next one submitted
+                            continue
+                        outcome = Outcome(*task, error=f"Ray gave up after {MAX_ATTEMPTS} attempts: {cause}")
                     node = outcome.where.split(",")[0]
                     nodes[node] = nodes.get(node, 0) + 1
                     yield outcome

@@ -41,7 +41,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from agents.common.raycluster import connect_ray, import_ray
+from agents.common.raycluster import connect_ray, disconnect_ray, import_ray
 from agents.common.threads import limit_threads
 from agents.rl.crop import CROP_KWARGS
 from agents.rl.vec_env import SB3VecEnvAdapter, _copy_obs
@@ -386,7 +386,7 @@ class RayVecEnv(VecEnv):
                 self._ray.kill(actor)
             self.actors = []
         if getattr(self, "_owns_ray", False):
-            self._ray.shutdown()
+            disconnect_ray()
             self._owns_ray = False
 
     # ------------------------------------------------------------- per-env calls

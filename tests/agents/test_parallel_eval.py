@@ -53,6 +53,32 @@ def test_a_killed_worker_costs_a_retry_of_its_episode_only(serial, tmp_path):
     assert_same_results(serial, tmp_path / "killed")
 
 
+KILLED_RUN = """
+import multiprocessing as mp, sys
+from agents.evaluation.runner import evaluate
+from tests.agents.parallel_cases import killing_the_first
+if __name__ == "__main__":
+    with killing_the_first(lambda: [p.pid for p in mp.active_children() if p.pid is not None]) as killed:
+        evaluate(sys.argv[1], agents=["frontier"], episodes=4, env_kwargs={"max_steps": 40}, progress=False,
+                 workers=2)
+    print("killed", killed)
+"""
+
+
+@pytest.mark.slow
+def test_a_killed_worker_leaves_no_leaked_semaphore_behind(tmp_path):
+    # Python's resource tracker reports at exit what a killed worker held: numba's start-up lock
+    # was a named semaphore under the forkserver (agents.parallel.processes._worker_main).
+    script = tmp_path / "run.py"
+    script.write_text(KILLED_RUN)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run([sys.executable, str(script), str(tmp_path / "out")], capture_output=True, text=True,
+                          env=env, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "killed [" in done.stdout and "died (exit code -9)" in done.stderr, done.stderr[-2000:]
+    assert "leaked semaphore" not in done.stderr, done.stderr[-2000:]
+
+
 @pytest.mark.parametrize("workers", [1, 2])
 def test_a_bad_map_is_reported_by_name_and_the_others_go_on(tmp_path, workers):
     folder = map_folder_with_a_broken_map(tmp_path / "maps")  # natural order: broken.png is map 0 (episodes 0 and 3)

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -74,10 +76,40 @@ def test_a_teams_ray_tasks_give_its_local_rows(tmp_path):
 
 
 def test_a_killed_ray_worker_costs_a_retry(serial_case, tmp_path):
+    messages: list[str] = []
     with killing_the_first(lambda: _task_pids("_episode_task")) as killed:
-        run_case(tmp_path / "killed", backend="ray")
+        run_case(tmp_path / "killed", backend="ray", log=messages.append)
     assert killed, "no Ray worker ran an episode"
     assert_same_results(serial_case, tmp_path / "killed")
+    retries = [m for m in messages if " failed (" in m and "; retrying, attempt 2 of 3" in m]
+    assert len(retries) == 1 and "Error" in retries[0].split(" failed (")[1], messages  # the cause, named
+
+
+RAY_RUN = """
+import glob, sys
+from agents.evaluation.runner import evaluate
+from tests.agents.parallel_cases import killing_the_first
+from tests.agents.test_ray import _task_pids
+before = set(glob.glob("/tmp/ray/session_*"))
+with killing_the_first(lambda: _task_pids("_episode_task")) as killed:
+    evaluate(sys.argv[1], agents=["frontier"], episodes=3, env_kwargs={"max_steps": 40}, progress=False,
+             backend="ray", workers=2)
+print("killed", killed, "left", sorted(set(glob.glob("/tmp/ray/session_*")) - before))
+"""
+
+
+def test_a_private_instance_prints_no_colour_codes_and_leaves_no_session_folder(tmp_path):
+    script = tmp_path / "run.py"
+    script.write_text(RAY_RUN)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    env.pop("RAY_ADDRESS", None)
+    done = subprocess.run([sys.executable, str(script), str(tmp_path / "out")], capture_output=True, text=True,
+                          env=env, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = done.stdout + done.stderr
+    assert "killed [" in done.stdout and "left []" in done.stdout, out[-2000:]
+    assert "\x1b[" not in out, out[-2000:]  # a log file gets text
+    assert "; retrying, attempt 2 of 3" in done.stderr, out[-2000:]
 
 
 def test_a_bad_map_in_a_ray_task_is_reported_by_name_and_the_others_go_on(tmp_path):
