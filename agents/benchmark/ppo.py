@@ -14,9 +14,9 @@ import torch
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from agents.rl.sb3 import DEFAULT_HYPERPARAMS, make_model, make_training_vec_env
-from agents.rl.training import TorchThreadsByPhase
+from agents.rl.torch_threads import TorchThreadsByPhase
 
-__all__ = ["FrozenVecEnv", "ppo_key", "time_ppo", "time_ppo_fresh"]
+__all__ = ["FrozenVecEnv", "ppo_key", "time_ppo", "time_ppo_fresh", "time_recipe", "time_recipe_fresh"]
 
 
 class FrozenVecEnv(VecEnvWrapper):
@@ -67,8 +67,40 @@ def time_ppo(
     return fps
 
 
+def time_recipe(steps: int, n_steps: int | None = None) -> float:
+    """Frames per second of the docs' recipe built by hand (docs/examples/sb3_vector.py, with the
+    shipped configuration's 8 envs): ``VecMonitor(SB3VecEnvAdapter(EgocentricCropVector(
+    gym.make_vec(...))))`` and ``make_model("ppo", venv)`` with no thread setting and no callback,
+    after one rollout of warm-up; torch starts at its own default thread count."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from agents.rl.vec_env import SB3VecEnvAdapter
+    from envs import EgocentricCropVector
+
+    venv = VecMonitor(SB3VecEnvAdapter(EgocentricCropVector(gym.make_vec("exactmap/Explore-v0", num_envs=8))))
+    venv.seed(0)
+    hyper: dict[str, Any] = {} if n_steps is None else {"n_steps": n_steps, "batch_size": n_steps * 2}
+    model = make_model("ppo", venv, 0, **hyper)
+    model.learn((n_steps or DEFAULT_HYPERPARAMS["ppo"]["n_steps"]) * 8)
+    t0 = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    fps = steps / (time.perf_counter() - t0)
+    venv.close()
+    return fps
+
+
 def _ppo_in_process(args: tuple, out: Any) -> None:
     out.put(time_ppo(*args))
+
+
+def _recipe_in_process(args: tuple, out: Any) -> None:
+    out.put(time_recipe(*args))
+
+
+def time_recipe_fresh(steps: int) -> float:
+    """:func:`time_recipe` in a fresh process (:func:`time_ppo_fresh` says why)."""
+    return _fresh(_recipe_in_process, (steps,), "the recipe")
 
 
 def time_ppo_fresh(
@@ -86,9 +118,14 @@ def time_ppo_fresh(
     here: 1.95 s of CPU in 2 s of convolutions): a path timed after the native batch in the same
     process would share the cores with that thread.
     """
+    return _fresh(_ppo_in_process, (vec, torch_threads, steps, n_steps, frozen, update_threads), f"vec={vec!r}")
+
+
+def _fresh(target: Any, args: tuple, what: str) -> float:
+    """``target(args, queue)`` in a new spawned process; the figure it puts on the queue."""
     ctx = mp.get_context("spawn")
     out = ctx.Queue()
-    proc = ctx.Process(target=_ppo_in_process, args=((vec, torch_threads, steps, n_steps, frozen, update_threads), out))
+    proc = ctx.Process(target=target, args=(args, out))
     proc.start()
     try:
         while True:
@@ -97,7 +134,7 @@ def time_ppo_fresh(
             except queue.Empty:
                 if not proc.is_alive():
                     code = proc.exitcode
-                    raise RuntimeError(f"the PPO timing process (vec={vec!r}) died, exit code {code}") from None
+                    raise RuntimeError(f"the PPO timing process ({what}) died, exit code {code}") from None
     finally:
         proc.join()
 

@@ -15,13 +15,13 @@ import ism
 from agents.benchmark.config import BenchmarkConfig
 from agents.benchmark.parallel import PARALLEL_KEYS, parallel_table, run_parallel
 from agents.benchmark.planning import time_planning
-from agents.benchmark.ppo import ppo_key, time_ppo, time_ppo_fresh
+from agents.benchmark.ppo import ppo_key, time_ppo, time_ppo_fresh, time_recipe, time_recipe_fresh
 from agents.benchmark.scans import scan_case, time_scan
 from agents.benchmark.scans3d import scan3d_figures, scan_case3d, time_scan3d
 from agents.benchmark.startup import STARTUP_KEYS, startup_table, time_startup
 from agents.benchmark.steps import ENV_IDS, profile_batch, time_batch, time_canvas, time_env, time_vector
 from agents.benchmark.teams import TEAM_SIZES, team_figures, time_team
-from agents.rl.training import default_torch_threads, update_torch_threads
+from agents.rl.torch_threads import default_torch_threads, update_torch_threads
 from ism.files import write_text_atomic
 from ism.paper1d import PAPER_1D, time_1d
 
@@ -145,7 +145,12 @@ def run(quick: bool, parallel: bool = True) -> dict:
                 key = ppo_key(vec_kind, rollout, upd)
                 results["ppo"][key] = max(results["ppo"].get(key, 0.0), fps)
                 print(f"  PPO {vec_kind:<6} torch threads {rollout}/{upd}  {fps:>8.0f} fps", file=sys.stderr)
+        # The docs' recipe built by hand, make_model's own thread setting (issue 28: at least 80 % of train.py's).
+        fps = time_recipe(ppo_steps, 32) if quick else time_recipe_fresh(ppo_steps)
+        results["ppo_fps_recipe"] = max(results.get("ppo_fps_recipe", 0.0), fps)
+        print(f"  PPO recipe by hand, make_model's threads  {fps:>8.0f} fps", file=sys.stderr)
     results["ppo_fps_vec"] = results["ppo"][ppo_key("native", *defaults["native"])]
+    results["ppo_fps_train_py"] = results["ppo_fps_vec"]  # train.py's path: make_training_vec_env, its threads
     results["ppo_fps_dummy"] = results["ppo"][ppo_key("dummy", *defaults["dummy"])]
     # PPO alone (an env that costs nothing) bounds what any env path can reach: with a learner
     # time L per frame, vec over dummy is at most (L + dummy's env time) / L = free / dummy.
@@ -169,8 +174,8 @@ def measured_figures(results: dict) -> dict[str, Any]:
     for env_id, rate in results["envs"].items():
         out.update({f"envs.{env_id}.{k}": v for k, v in rate.items()})
     names = ["env3d_steps_per_s", "vec3d_env_steps_per_s_4", "vec3d_env_steps_per_s_16", "vec_env_steps_per_s_32",
-             "ppo_fps_vec", "ppo_fps_dummy", "ppo_fps_free_env", *(f"multi_steps_per_s_k{k}" for k in TEAM_SIZES),
-             *STARTUP_KEYS]  # fmt: skip
+             "ppo_fps_vec", "ppo_fps_recipe", "ppo_fps_dummy", "ppo_fps_free_env",
+             *(f"multi_steps_per_s_k{k}" for k in TEAM_SIZES), *STARTUP_KEYS]  # fmt: skip
     out.update({name: results[name] for name in names})
     out.update({f"cli_help_s_per_script.{k}": v for k, v in results["cli_help_s_per_script"].items()})
     planning = results["planning"]
@@ -225,6 +230,7 @@ def ppo_figures(results: dict) -> dict:
     """The training part's ratios, from ``ppo_fps_vec``, ``ppo_fps_dummy`` and ``ppo_fps_free_env``."""
     return {
         "ppo_vec_over_dummy": results["ppo_fps_vec"] / results["ppo_fps_dummy"],
+        "ppo_recipe_over_train_py": results["ppo_fps_recipe"] / results["ppo_fps_train_py"],
         "ppo_free_over_dummy": results["ppo_fps_free_env"] / results["ppo_fps_dummy"],
     }
 
@@ -321,7 +327,9 @@ def table(results: dict) -> str:
         f"\nPPO through the adapter over the batch / through DummyVecEnv (default torch threads): "
         f"{results['ppo_vec_over_dummy']:.2f}x. PPO alone, on a frozen env that costs nothing: "
         f"{results['ppo_fps_free_env']:.0f} fps, so no env path can be more than "
-        f"{results['ppo_free_over_dummy']:.2f}x DummyVecEnv"
+        f"{results['ppo_free_over_dummy']:.2f}x DummyVecEnv. The docs' recipe built by hand "
+        f"(make_model's own threads): {results['ppo_fps_recipe']:.0f} fps, "
+        f"{results['ppo_recipe_over_train_py']:.2f}x train.py's path (goal: at least 0.8)"
     )
     p = results["planning"]
     lines += [

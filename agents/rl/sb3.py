@@ -22,6 +22,7 @@ from gymnasium import spaces
 from sb3_contrib import MaskablePPO
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
@@ -32,6 +33,7 @@ from agents.base import Agent
 from agents.rl.config import ALGORITHM_NAMES, VEC_KINDS  # VEC_KINDS: how make_training_vec_env batches the envs
 from agents.rl.crop import CROP3D_KWARGS, CROP_KEYS, CROP_KWARGS, crop_settings
 from agents.rl.modelfiles import moved_modules, verify_model_dir
+from agents.rl.torch_threads import TorchThreadsByPhase, phase_threads
 from agents.rl.vec_env import SB3VecEnvAdapter
 from envs import EgocentricCrop, EgocentricCropVector, GridMap
 from envs.robot import Action, move
@@ -54,6 +56,8 @@ __all__ = [
     "make_env",
     "make_model",
     "make_training_vec_env",
+    "PhasedDQN",
+    "PhasedPPO",
     "policy_action",
 ]
 
@@ -214,14 +218,23 @@ def one_thread(make: Callable[..., gym.Env], *args: Any) -> gym.Env:
 
 
 def make_model(
-    algo: str, venv: VecEnv, seed: int = 0, tensorboard_log: str | None = None, **hyperparams: Any
+    algo: str,
+    venv: VecEnv,
+    seed: int = 0,
+    tensorboard_log: str | None = None,
+    torch_threads: str | int | None = "auto",
+    **hyperparams: Any,
 ) -> BaseAlgorithm:
     """A PPO or DQN model with ``CnnPolicy`` and :class:`TinyCNN` on a cropped vector env.
 
     :param algo: ``"ppo"`` or ``"dqn"`` (DQN needs the discrete action space).
-    :param venv: from :func:`make_training_vec_env`.
+    :param venv: from :func:`make_training_vec_env`, or built by hand the same way.
     :param seed: seeds the model (torch, the action noise, the replay sampling).
     :param tensorboard_log: a folder for TensorBoard logs (needs the ``tensorboard`` package).
+    :param torch_threads: ``"auto"``: every ``learn`` sets torch's threads by phase as
+        ``scripts/train.py`` does (:func:`agents.rl.torch_threads.phase_threads` of ``venv``: one
+        beside the native batch's numba threads while the envs step, every CPU while the model
+        learns); a number: that many in both phases; None: torch's threads are left as they are.
     :param hyperparams: override :data:`DEFAULT_HYPERPARAMS`.
     """
     if algo not in ALGORITHMS or algo == "maskable-ppo":
@@ -231,9 +244,16 @@ def make_model(
         )
     if algo == "dqn" and not isinstance(venv.action_space, spaces.Discrete):
         raise ValueError(f"algo 'dqn' needs a Discrete action space, the env has {venv.action_space}")
+    if torch_threads == "auto":
+        phases = phase_threads(venv)
+    elif torch_threads is None:
+        phases = None
+    else:
+        count = check_positive_int(torch_threads, "torch_threads")
+        phases = (count, count)
     params = {**DEFAULT_HYPERPARAMS[algo], **hyperparams}
     policy_kwargs = {"features_extractor_class": TinyCNN, "features_extractor_kwargs": {"features_dim": 128}}
-    return ALGORITHMS[algo](
+    model = {"ppo": PhasedPPO, "dqn": PhasedDQN}[algo](
         "CnnPolicy",
         venv,
         seed=seed,
@@ -243,6 +263,39 @@ def make_model(
         device="cpu",
         **params,
     )
+    model.thread_phases = phases  # type: ignore[attr-defined]
+    return model
+
+
+class _ThreadPhases:
+    """``learn`` with torch's threads by phase (:class:`agents.rl.torch_threads.TorchThreadsByPhase`
+    beside the callbacks given) where ``thread_phases`` is ``(rollout, update)``; torch's thread
+    count is left as it was found."""
+
+    thread_phases: tuple[int, int] | None = None
+
+    def learn(self, total_timesteps: int, callback: Any = None, **kwargs: Any) -> Any:
+        learn = super().learn  # type: ignore[misc]
+        if self.thread_phases is None:
+            return learn(total_timesteps, callback=callback, **kwargs)
+        given = [] if callback is None else list(callback) if isinstance(callback, list) else [callback]
+        given = [c if isinstance(c, BaseCallback) else ConvertCallback(c) for c in given]
+        rollout, update = self.thread_phases
+        saved = torch.get_num_threads()
+        torch.set_num_threads(rollout)
+        try:
+            phases = CallbackList([TorchThreadsByPhase(rollout, update), *given])
+            return learn(total_timesteps, callback=phases, **kwargs)
+        finally:
+            torch.set_num_threads(saved)
+
+
+class PhasedPPO(_ThreadPhases, PPO):
+    """SB3's PPO whose ``learn`` sets torch's threads by phase (:func:`make_model`)."""
+
+
+class PhasedDQN(_ThreadPhases, DQN):
+    """SB3's DQN whose ``learn`` sets torch's threads by phase (:func:`make_model`)."""
 
 
 class SB3Agent(Agent):

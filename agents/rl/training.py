@@ -38,7 +38,6 @@ from pathlib import Path
 from typing import Any, cast
 
 import gymnasium as gym
-import numba
 import numpy as np
 import stable_baselines3
 import torch
@@ -63,6 +62,7 @@ from agents.rl.sb3 import (
     ray_env_workers,
 )
 from agents.rl.team_vec_env import make_team_vec_env
+from agents.rl.torch_threads import TorchThreadsByPhase, default_torch_threads, update_torch_threads
 from agents.rl.views_agent import VIEW_ALGORITHMS, make_views_model, make_views_vec_env
 from agents.rl.views_teacher import (
     LOOKAHEAD_TEACHER_DEFAULTS,
@@ -172,50 +172,6 @@ class _Guarded(CallbackList):
     def _on_step(self) -> bool:
         with deferred():
             return super()._on_step()
-
-
-def default_torch_threads(vec: str) -> int:
-    """Torch threads that leave the cores of the batch's numba threads alone.
-
-    A small convolution takes 100x longer when one of torch's OpenMP threads shares a core with
-    another busy thread (its barrier waits for the descheduled thread; the performance page of the docs).
-    The native batch (``vec="native"``) steps on ``numba.get_num_threads()`` threads: the main
-    thread, which torch shares, and the pool's workers, which spin for a while after each step.
-    Torch gets the main thread's core and the cores beyond the workers', at least one (one on two
-    cores); with ``vec="dummy"`` numba starts no pool and torch gets every core. With ``vec="ray"``
-    torch gets one thread: a local Ray instance's actors take a CPU each (two torch threads beside
-    two busy actors ran PPO 5x slower here); on a cluster whose actors run elsewhere, set
-    ``torch_threads`` (``--torch-threads``).
-    """
-    if vec == "ray":
-        return 1
-    workers = numba.get_num_threads() - 1 if vec == "native" else 0
-    return max(1, (os.cpu_count() or 1) - workers)
-
-
-def update_torch_threads() -> int:
-    """Torch threads for SB3's gradient updates: every CPU. While the model trains on a rollout the
-    envs wait (numba's pool, Ray's local actors and the single envs all idle), so nothing shares a
-    core with torch then."""
-    return os.cpu_count() or 1
-
-
-class TorchThreadsByPhase(BaseCallback):
-    """Torch's thread count by phase: ``rollout`` while the envs step, ``update`` while SB3 trains
-    on what they collected (on-policy after each rollout, off-policy after each collection)."""
-
-    def __init__(self, rollout: int, update: int) -> None:
-        super().__init__()
-        self.rollout, self.update = rollout, update
-
-    def _on_rollout_start(self) -> None:
-        torch.set_num_threads(self.rollout)
-
-    def _on_rollout_end(self) -> None:
-        torch.set_num_threads(self.update)
-
-    def _on_step(self) -> bool:
-        return True
 
 
 def _checkpoints(run_dir: str | Path) -> list[tuple[int, Path]]:
@@ -550,7 +506,8 @@ def _train(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | None) 
         eval_vec = "native" if vec == "ray" else vec
         eval_env = make_training_vec_env(env_id, 1, seed + 10_000, env_kwargs, crop, vec=eval_vec)
     if checkpoint is None:
-        build = make_views_model if views else lambda *args, **kw: make_model(algo, *args, **kw)
+        # train.py sets torch's threads itself (its own counts, and a resumed model too).
+        build = make_views_model if views else lambda *args, **kw: make_model(algo, *args, torch_threads=None, **kw)
         model = build(venv, seed, tensorboard_log, **config["hyperparams"])
         done = 0
         if teacher:

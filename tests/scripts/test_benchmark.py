@@ -160,14 +160,19 @@ def test_the_ppo_figures_are_those_of_the_default_threads(quick):
     native = ppo_key("native", default_torch_threads("native"), update)
     dummy = ppo_key("dummy", default_torch_threads("dummy"), update)
     assert set(data["ppo"]) == {native, dummy}  # quick: the default threads only
-    headline = {"ppo_fps_vec": native, "ppo_fps_dummy": dummy}  # the default threads' runs
+    headline = {"ppo_fps_vec": native, "ppo_fps_train_py": native, "ppo_fps_dummy": dummy}  # the default threads' runs
     assert {name: data["ppo"][key] for name, key in headline.items()} == {name: data[name] for name in headline}
     assert {k: data[k] for k in ppo_figures(data)} == ppo_figures(data)
 
 
 def test_the_ppo_ratios_derive_from_the_frames_per_second():
-    measured = {"ppo_fps_vec": 900.0, "ppo_fps_dummy": 300.0, "ppo_fps_free_env": 1500.0}
-    assert ppo_figures(measured) == {"ppo_vec_over_dummy": 3.0, "ppo_free_over_dummy": 5.0}
+    measured = {"ppo_fps_vec": 900.0, "ppo_fps_dummy": 300.0, "ppo_fps_free_env": 1500.0, "ppo_fps_recipe": 720.0,
+                "ppo_fps_train_py": 900.0}  # fmt: skip
+    assert ppo_figures(measured) == {
+        "ppo_vec_over_dummy": 3.0,
+        "ppo_recipe_over_train_py": 0.8,
+        "ppo_free_over_dummy": 5.0,
+    }
 
 
 def test_the_planning_figures(quick):
