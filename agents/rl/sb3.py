@@ -222,6 +222,7 @@ def make_model(
     venv: VecEnv,
     seed: int = 0,
     tensorboard_log: str | None = None,
+    *,
     torch_threads: str | int | None = "auto",
     **hyperparams: Any,
 ) -> BaseAlgorithm:
@@ -263,7 +264,7 @@ def make_model(
         device="cpu",
         **params,
     )
-    model.thread_phases = phases  # type: ignore[attr-defined]
+    model.thread_phases = phases
     return model
 
 
@@ -290,11 +291,11 @@ class _ThreadPhases:
             torch.set_num_threads(saved)
 
 
-class PhasedPPO(_ThreadPhases, PPO):
+class PhasedPPO(_ThreadPhases, PPO):  # type: ignore[misc]  # learn's signature, loosened
     """SB3's PPO whose ``learn`` sets torch's threads by phase (:func:`make_model`)."""
 
 
-class PhasedDQN(_ThreadPhases, DQN):
+class PhasedDQN(_ThreadPhases, DQN):  # type: ignore[misc]  # learn's signature, loosened
     """SB3's DQN whose ``learn`` sets torch's threads by phase (:func:`make_model`)."""
 
 
