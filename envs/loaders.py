@@ -20,7 +20,7 @@ from envs.maps import GridMap, check_cells
 from ism._checks import check_finite_scalar, check_fraction
 from ism.files import write_atomic, write_text_atomic
 
-__all__ = ["MapFolder", "load_image_map", "load_ros_map", "save_image_map", "save_ros_map"]
+__all__ = ["yaml_problem", "MapFolder", "load_image_map", "load_ros_map", "save_image_map", "save_ros_map"]
 
 #: The start marker of the DungeonMaps floor plans (a yellow square).
 DUNGEON_MARKER_RGB = (255, 216, 0)
@@ -55,6 +55,17 @@ def check_image_header(path: Path, im: Image.Image) -> None:
     expected = _SUFFIX_FORMATS.get(path.suffix.lower())
     if expected is not None and im.format != expected:
         raise ValueError(f"map image {str(path)!r} is named {path.suffix} but holds {im.format or 'unknown'} data")
+
+
+def yaml_problem(err: BaseException) -> str:
+    """A YAML reader's error in one line: its problem and where (``line 2, column 12``), without
+    the quoted snippet and the caret under it that PyYAML prints on lines of their own."""
+    if isinstance(err, yaml.MarkedYAMLError) and err.problem:
+        mark = err.problem_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        context = f"{err.context}: " if err.context else ""
+        return f"{context}{err.problem}{where}"
+    return " ".join(str(err).split())
 
 
 def open_image(path: Path) -> Image.Image:
@@ -190,7 +201,7 @@ def load_ros_map(path: str | os.PathLike, unknown_is_obstacle: bool = True) -> G
         # safe_load builds plain data only: a tag that would build a Python object is a YAMLError.
         meta = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError, UnicodeDecodeError) as err:
-        raise ValueError(f"cannot read ROS map file {str(path)!r}: {err}") from err
+        raise ValueError(f"cannot read ROS map file {str(path)!r}: {yaml_problem(err)}") from err
     if not isinstance(meta, dict):
         raise ValueError(f"ROS map file {str(path)!r} must hold a mapping, got {type(meta).__name__}")
     for key in ("image", "resolution", "origin"):

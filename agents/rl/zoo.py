@@ -24,6 +24,8 @@ from typing import Any, NamedTuple
 
 import yaml
 
+from envs.loaders import yaml_problem
+
 __all__ = ["ZooEntry", "load_zoo_hyperparams", "packaged_file"]
 
 #: The folder of the packaged hyperparameter files.
@@ -72,7 +74,7 @@ def load_zoo_hyperparams(path: str | Path, env_id: str, algo_class: type, policy
     try:
         data = yaml.safe_load(file.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, yaml.YAMLError) as err:
-        raise ValueError(f"{file} is not a YAML file: {err}") from None
+        raise ValueError(f"{file} is not a YAML file: {yaml_problem(err)}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{file} must map env ids to their settings, got {type(data).__name__}")
     if env_id not in data:

@@ -101,9 +101,11 @@ def ros_yaml(tmp_path: Path, extra: str) -> Path:
 def test_ros_yaml_tags_that_build_python_objects_are_refused(tmp_path, tag):
     marker = tmp_path / "pwned"
     path = ros_yaml(tmp_path, f"negate: {tag.format(marker=marker)}\n")
-    with pytest.raises(ValueError, match="cannot read ROS map file"):
+    with pytest.raises(ValueError, match="cannot read ROS map file") as refused:
         load_ros_map(path)
     assert not marker.exists()  # nothing ran
+    message = str(refused.value)  # one line, where it is, and no snippet with a caret under it
+    assert "\n" not in message and "at line " in message and "^" not in message, message
     assert load_ros_map(ros_yaml(tmp_path, "negate: 0\n")).shape == (20, 30)
 
 
