@@ -344,7 +344,7 @@ ENV3D_IDS = ("exactmap/Explore3D-v0", "exactmap/ExploreDrone-v0")
 def run_3d(args: argparse.Namespace, parser: ArgumentParser, command: str) -> int:
     """``--env`` a 3-D id: :func:`agents.evaluation.explore3d.evaluate3d` on its agents (all of
     them by default), the report as for 2-D; the options of 2-D runs are refused."""
-    from agents.evaluation.explore3d import AGENTS3D, evaluate3d  # deferred: it loads the envs
+    from agents.evaluation.explore3d import AGENTS3D, default_agents3d, evaluate3d  # deferred: it loads the envs
     from agents.evaluation.report import write_report
 
     given = [flag for flag, on in (("--robots", args.robots is not None), ("--gif", args.gif),
@@ -353,7 +353,7 @@ def run_3d(args: argparse.Namespace, parser: ArgumentParser, command: str) -> in
              ("--workers", args.workers not in (None, 1))) if on]  # fmt: skip
     if given:
         parser.error(f"{', '.join(given)} do(es) not go with the 3-D env {args.env} (docs: voxels.md)")
-    agents = tuple(AGENTS3D) if tuple(args.agents) == DEFAULT_AGENTS else tuple(args.agents)
+    agents = default_agents3d(args.env) if tuple(args.agents) == DEFAULT_AGENTS else tuple(args.agents)
     bad = [a for a in agents if a not in AGENTS3D]
     if bad:
         parser.error(f"--agents for the 3-D envs are {', '.join(AGENTS3D)}, got {', '.join(bad)}")

@@ -30,7 +30,15 @@ from agents.registry import SHIPPED_PPO3D, agent_file_name
 from agents.rollout import Curves, EpisodeResult, measure_episode
 from envs.render3d import write_voxel_html, write_voxel_ply
 
-__all__ = ["AGENTS3D", "Random3DAgent", "evaluate3d", "make_agent3d", "run_episode3d"]
+__all__ = [
+    "AGENTS3D",
+    "PPO3D_ENV_ID",
+    "Random3DAgent",
+    "default_agents3d",
+    "evaluate3d",
+    "make_agent3d",
+    "run_episode3d",
+]
 
 
 class Random3DAgent:
@@ -64,6 +72,9 @@ def _ppo3d(env: gym.Env, ppo_model: str | Path | None = None) -> Any:
     return SB3Agent3D.load(SHIPPED_PPO3D if ppo_model is None else ppo_model, env)
 
 
+#: The id the shipped 3-D PPO model was trained on.
+PPO3D_ENV_ID = "exactmap/Explore3D-v0"
+
 #: The agents of the 3-D envs: name -> factory ``env -> agent`` (``ppo``: the shipped 3-D model,
 #: or the run folder of ``ppo_model``).
 AGENTS3D: dict[str, Callable[..., Any]] = {
@@ -72,6 +83,13 @@ AGENTS3D: dict[str, Callable[..., Any]] = {
     "infogain3d": InfoGain3DAgent,
     "ppo": _ppo3d,
 }
+
+
+def default_agents3d(env_id: str) -> tuple[str, ...]:
+    """The agents a 3-D evaluation runs by default: all of :data:`AGENTS3D`, ``ppo`` only on the id
+    its shipped model was trained on (``exactmap/Explore3D-v0``; give another id a model with
+    ``ppo_model``, ``--ppo-model``)."""
+    return tuple(a for a in AGENTS3D if a != "ppo" or env_id == PPO3D_ENV_ID)
 
 
 def make_agent3d(name: str, env: gym.Env, ppo_model: str | Path | None = None) -> Any:
@@ -122,7 +140,7 @@ def _save_views(run: Path, name: str, env: gym.Env) -> None:
 def evaluate3d(
     out: str | Path,
     env_id: str = "exactmap/Explore3D-v0",
-    agents: tuple[str, ...] = tuple(AGENTS3D),
+    agents: tuple[str, ...] | None = None,
     episodes: int = 20,
     seed: int = 0,
     env_kwargs: dict[str, Any] | None = None,
@@ -134,6 +152,7 @@ def evaluate3d(
     settings are refused before any file is written."""
     if env_id not in envs.ENV3D_IDS:
         raise ValueError(f"env_id must be one of the 3-D ids {envs.ENV3D_IDS}, got {env_id!r}")
+    agents = default_agents3d(env_id) if agents is None else tuple(agents)
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     env = gym.make(env_id, render_mode="rgb_array", **(env_kwargs or {}))
@@ -161,4 +180,5 @@ def evaluate3d(
     finally:
         bar.close()
         env.close()
-    return sorted(rows, key=lambda r: (list(agents).index(r["agent"]) if r["agent"] in agents else 99, r["episode"]))
+    order = list(agents)
+    return sorted(rows, key=lambda r: (order.index(r["agent"]) if r["agent"] in order else 99, r["episode"]))

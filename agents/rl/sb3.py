@@ -461,8 +461,11 @@ class SB3Agent3D:
     def load(cls, run_dir: str | Path, env: gym.Env, model_file: str = "model.zip", **kwargs: Any) -> SB3Agent3D:
         """The model of a run folder of ``scripts/train.py`` on a 3-D id, checked as :meth:`SB3Agent.load` checks it."""
         config, path = verify_model_dir(run_dir, model_file, ALGORITHMS)
-        if config.get("env_id") not in envs.ENV3D_IDS:
-            raise ValueError(f"{run_dir} holds a model of {config.get('env_id')!r}, not of a 3-D id {envs.ENV3D_IDS}")
+        trained_on, here = config.get("env_id"), getattr(env.spec, "id", None)
+        if trained_on not in envs.ENV3D_IDS:
+            raise ValueError(f"{run_dir} holds a model of {trained_on!r}, not of a 3-D id {envs.ENV3D_IDS}")
+        if here is not None and here != trained_on:  # the same actions mean other moves (tilt or climb)
+            raise ValueError(f"{run_dir} holds a model of {trained_on}, not of {here}: train one on {here}")
         with moved_modules():
             model = ALGORITHMS[config["algo"]].load(path, device="cpu")
         kwargs.setdefault("name", config["algo"])

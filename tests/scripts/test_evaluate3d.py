@@ -28,7 +28,8 @@ def test_the_3d_evaluation_writes_the_harness_rows_and_a_rerun_skips_them(comman
     assert command_of("evaluate").main(argv) == 0
     rows = read_episodes(out / "episodes.csv")
     assert (out / "episodes.csv").read_text().splitlines()[0] == ",".join(COLUMNS)
-    assert [(r["agent"], r["episode"], r["seed"]) for r in rows] == [(a, e, e) for a in AGENTS3D_NAMES for e in (0, 1)]
+    drone_agents = [a for a in AGENTS3D_NAMES if a != "ppo"]  # the shipped 3-D model is the ground robot's
+    assert [(r["agent"], r["episode"], r["seed"]) for r in rows] == [(a, e, e) for a in drone_agents for e in (0, 1)]
     assert all(0.0 < r["coverage"] <= 1.0 and r["steps"] <= 40 for r in rows)
     for name in ("summary.md", "entropy.png", "coverage.png", "final_maps.png", "final_map_frontier3d.html",
                  "final_map_random.ply"):  # fmt: skip

@@ -58,11 +58,13 @@ def test_the_model_acts_in_the_3d_env_and_in_its_harness(run3d, tmp_path):
     assert [r["entropy_auc"] for r in again] == [r["entropy_auc"] for r in rows]  # seeded: the same episodes
 
 
-def test_a_2d_model_is_refused_by_the_3d_agent():
+def test_a_2d_model_or_another_3d_ids_is_refused_by_the_3d_agent(run3d):
     from agents.registry import SHIPPED_PPO
 
     with pytest.raises(ValueError, match="not of a 3-D id"):
         SB3Agent3D.load(SHIPPED_PPO, gym.make("exactmap/Explore3D-v0", **SMALL))
+    with pytest.raises(ValueError, match="not of exactmap/Explore3D-v0"):  # the drone's model, on the ground
+        SB3Agent3D.load(run3d, gym.make("exactmap/Explore3D-v0", **SMALL))
 
 
 def test_what_the_3d_ids_do_not_take_is_refused_by_name():
