@@ -24,7 +24,7 @@ from envs.core.simulator import SLOT_ATTRS, ShellAttributes, Simulator, SlotView
 from envs.core.state import EpisodeState
 from ism._checks import check_positive_int
 
-__all__ = ["ActiveMappingVectorEnv"]
+__all__ = ["ActiveMappingVectorEnv", "slot_seeds"]
 
 
 class ActiveMappingVectorEnv(ShellAttributes, VectorEnv):
@@ -79,14 +79,7 @@ class ActiveMappingVectorEnv(ShellAttributes, VectorEnv):
 
     # ----------------------------------------------------------------- resets
     def _seeds(self, seed: int | list | None) -> list:
-        n = self.num_envs
-        if seed is None:
-            return [None] * n
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
-            return [int(seed) + i for i in range(n)]
-        if isinstance(seed, (list, tuple)) and len(seed) == n:
-            return list(seed)
-        raise ValueError(f"seed must be None, an int or a list of {n} ints or None, got {seed!r}")
+        return slot_seeds(seed, self.num_envs)
 
     def reset(self, *, seed: int | list | None = None, options: dict | None = None) -> tuple[dict, dict]:
         """Start a new episode in every slot (or in the slots of ``options["reset_mask"]``).
@@ -194,6 +187,18 @@ class ActiveMappingVectorEnv(ShellAttributes, VectorEnv):
                 raise ValueError(f"set_attr({name!r}) takes one value for every slot; the slots share their settings")
             values = values[0]
         setattr(self, name, values)
+
+
+def slot_seeds(seed: int | list | None, n: int) -> list:
+    """Each of ``n`` slots' seed for ``reset(seed=...)``: None for all, ``seed + i`` for an int, or
+    the list's (``n`` ints or None); anything else is refused by name."""
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+        return [int(seed) + i for i in range(n)]
+    if isinstance(seed, (list, tuple)) and len(seed) == n:
+        return list(seed)
+    raise ValueError(f"seed must be None, an int or a list of {n} ints or None, got {seed!r}")
 
 
 def _copied(value: Any) -> Any:

@@ -21,6 +21,7 @@ from gymnasium.vector.utils import batch_space
 
 from envs.explore3d import Explore3DEnv
 from envs.step3d import image_scratch, image_slot, image_slots, thread_rows
+from envs.vector import slot_seeds
 from ism._checks import check_positive_int
 from ism.sampling import pcg64_state, set_pcg64_state
 
@@ -84,16 +85,6 @@ class Explore3DVectorEnv(VectorEnv):
         self._started = False
 
     # ----------------------------------------------------------------- resets
-    def _seeds(self, seed: int | list | None) -> list:
-        n = self.num_envs
-        if seed is None:
-            return [None] * n
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
-            return [int(seed) + i for i in range(n)]
-        if isinstance(seed, (list, tuple)) and len(seed) == n:
-            return list(seed)
-        raise ValueError(f"seed must be None, an int or a list of {n} ints or None, got {seed!r}")
-
     def reset(self, *, seed: int | list | None = None, options: dict | None = None) -> tuple[dict, dict]:
         """Start a new episode in every slot (no reset options are taken, as the single env takes none).
 
@@ -101,7 +92,7 @@ class Explore3DVectorEnv(VectorEnv):
         """
         if options:
             raise ValueError(f"options are not taken by {type(self).__name__}, got {sorted(options)}")
-        infos = [self._reset_slot(i, s) for i, s in enumerate(self._seeds(seed))]
+        infos = [self._reset_slot(i, s) for i, s in enumerate(slot_seeds(seed, self.num_envs))]
         self._started = True
         return self._observations(), self._batch_infos(infos)
 

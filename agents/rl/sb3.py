@@ -337,13 +337,7 @@ class SB3Agent(Agent):
         self.name = name
         self.deterministic = bool(deterministic)
         self.crop = ObservationCrop(self.env, **(CROP_KWARGS if crop_kwargs is None else crop_kwargs))
-        if self.crop.observation_space.shape != model.observation_space.shape:
-            raise ValueError(
-                f"the model expects observations of shape {model.observation_space.shape}, the crop gives "
-                f"{self.crop.observation_space.shape}; pass the crop_kwargs it was trained with"
-            )
-        if model.action_space != self.action_space:
-            raise ValueError(f"the model acts in {model.action_space}, the env in {self.action_space}")
+        check_model_fits(model, self.crop.observation_space, self.action_space, "crop")
         if not isinstance(guard, bool):
             raise TypeError(f"guard must be a bool, got {guard!r}")
         if guard and not isinstance(self.action_space, spaces.Discrete):
@@ -399,6 +393,17 @@ class SB3Agent(Agent):
         return int(self.rng.choice(turns, p=odds / total if total > 0.0 else None))
 
 
+def check_model_fits(model: BaseAlgorithm, observations: spaces.Space, actions: spaces.Space, crop: str) -> None:
+    """Refuse a model whose input is not the ``crop``'s observations or whose actions are not the env's."""
+    if observations.shape != model.observation_space.shape:
+        raise ValueError(
+            f"the model expects observations of shape {model.observation_space.shape}, the {crop} gives "
+            f"{observations.shape}; pass the crop_kwargs it was trained with"
+        )
+    if model.action_space != actions:
+        raise ValueError(f"the model acts in {model.action_space}, the env in {actions}")
+
+
 def _distribution(model: BaseAlgorithm, image: np.ndarray) -> Any:
     """A PPO policy's action distribution at ``image``: Categorical (Discrete) or Normal (Box)."""
     policy: Any = model.policy  # an ActorCriticCnnPolicy
@@ -448,13 +453,7 @@ class SB3Agent3D:
         self.model, self.name, self.deterministic = model, name, bool(deterministic)
         self.action_space = env.action_space
         self.crop = Projection25D(env, **(CROP3D_KWARGS if crop_kwargs is None else crop_kwargs))
-        if self.crop.observation_space.shape != model.observation_space.shape:
-            raise ValueError(
-                f"the model expects observations of shape {model.observation_space.shape}, the 2.5-D crop gives "
-                f"{self.crop.observation_space.shape}; pass the crop_kwargs it was trained with"
-            )
-        if model.action_space != self.action_space:
-            raise ValueError(f"the model acts in {model.action_space}, the env in {self.action_space}")
+        check_model_fits(model, self.crop.observation_space, self.action_space, "2.5-D crop")
         self.rng = np.random.default_rng()
 
     @classmethod
