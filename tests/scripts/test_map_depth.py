@@ -78,9 +78,8 @@ def test_the_map_is_the_voxel_update_of_the_recorded_images_bit_for_bit(recordin
     assert np.array_equal(grid.prob, saved["prob"])
     for name in ("drive_exact.png", "drive_exact.ply", "drive_logodds.npz", "summary.json"):
         assert (tmp_path / "out" / name).is_file(), name
-    assert json.loads((tmp_path / "out" / "summary.json").read_text())["maps"]["exact"] == pytest.approx(
-        summary["maps"]["exact"]
-    )
+    written = json.loads((tmp_path / "out" / "summary.json").read_text())["maps"]["exact"]
+    assert written == {**summary["maps"]["exact"], "origin_m": list(summary["maps"]["exact"]["origin_m"])}
     # What the map believes occupied is occupied: the conventions (optical frame, rays, poses) hold.
     origin = np.round(np.asarray(saved["origin_m"]) / 0.1).astype(int)
     believed = np.argwhere(saved["prob"] > 0.5) + origin[::-1]
