@@ -185,3 +185,16 @@ def test_readme_team_table_is_the_measured_rows():
     assert two[header.index("T90 / one robot's")] in text
     assert measured[("infogain-coord", "4")][header.index("speed-up")] in text
     assert two[header.index("lower T90 than uncoordinated")].split("/")[0] + " of" in " ".join(text.split())
+
+
+def test_readme_3d_table_is_the_measured_rows():
+    rows, _ = summary_rows("explore3d-v0")
+    source = (RESULTS / "explore3d-v0" / "summary.md").read_text().splitlines()
+    source_header = cells(next(ln for ln in source if ln.startswith("| agent")))
+    text = section("Three dimensions")
+    header = cells(next(ln for ln in text.splitlines() if ln.startswith("| agent")))
+    table = [cells(line) for line in text.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert [row[0] for row in table] == list(rows)
+    for row in table:
+        for column, value in zip(header[1:], row[1:], strict=True):
+            assert rows[row[0]][source_header.index(column)] == value, (row[0], column)
