@@ -28,7 +28,15 @@ import numpy as np
 from agents.base import Agent
 from envs.unwrapped import base_env
 
-__all__ = ["COLUMNS", "Curves", "EpisodeResult", "measure_episode", "run_episode"]
+__all__ = [
+    "CALIBRATION_BINS",
+    "COLUMNS",
+    "Curves",
+    "EpisodeResult",
+    "calibration_counts",
+    "measure_episode",
+    "run_episode",
+]
 
 COLUMNS = [
     "agent",
@@ -50,6 +58,29 @@ COLUMNS = [
     "wall_time_s",
     "decision_ms",
 ]
+
+
+#: Bins of the predicted probability in an episode's calibration counts.
+CALIBRATION_BINS = 10
+#: A cell has moved off the prior when its belief differs from it by more than this.
+OFF_PRIOR = 1e-9
+
+
+def calibration_counts(prob: np.ndarray, truth: np.ndarray, region: np.ndarray, prior: float) -> np.ndarray:
+    """An episode's final belief against the truth (:mod:`agents.evaluation.calibration`): float64
+    ``(2, 3, CALIBRATION_BINS)``, for the region (0) and outside it (1), per bin of the predicted
+    probability, the cells moved off ``prior``, how many are truly occupied, and their predictions' sum."""
+    p = np.asarray(prob, dtype=np.float64).ravel()
+    t = np.asarray(truth, dtype=bool).ravel()
+    inside = np.asarray(region, dtype=bool).ravel()
+    moved = np.abs(p - prior) > OFF_PRIOR
+    b = np.minimum((p * CALIBRATION_BINS).astype(np.int64), CALIBRATION_BINS - 1)
+    out = np.zeros((2, 3, CALIBRATION_BINS))
+    for k, where in enumerate((moved & inside, moved & ~inside)):
+        out[k, 0] = np.bincount(b[where], minlength=CALIBRATION_BINS)
+        out[k, 1] = np.bincount(b[where], weights=t[where].astype(np.float64), minlength=CALIBRATION_BINS)
+        out[k, 2] = np.bincount(b[where], weights=p[where], minlength=CALIBRATION_BINS)
+    return out
 
 
 @dataclass
@@ -101,6 +132,7 @@ def run_episode(
     row, trace = measure_episode(Curves(entropy, coverage, path, prior_h), info, budget, bool(terminated), wall, think)
     row = {"agent": agent.name, "env_id": env_id, "map_name": info["map_name"], "episode": episode, "seed": seed, **row}
     trace["xy_m"] = np.asarray(xy, dtype=np.float32)
+    trace["calibration"] = calibration_counts(base.grid.prob, base.map.occupied, base.region.region, base.config.prior)
     return EpisodeResult(row, trace, frame)
 
 

@@ -30,6 +30,7 @@ from scipy import stats
 
 from agents.common.figures import save_figure, subplots
 from agents.common.files import write_atomic, write_csv_atomic, write_text_atomic
+from agents.evaluation.calibration import calibration_markdown, plot_reliability
 from agents.registry import agent_file_name
 from agents.rl.curves import read_learning_curve
 
@@ -409,6 +410,17 @@ def plot_learning_curve(run_dir: str | Path) -> Path | None:
     return path
 
 
+def _calibration(out: Path, rows: list[dict[str, Any]], agents: list[str]) -> dict[str, np.ndarray]:
+    """Each agent's calibration counts summed over its episodes' traces (agents whose traces hold
+    none, such as the 3-D envs' and teams', are left out)."""
+    counts = {}
+    for agent in agents:
+        held = [t["calibration"] for t in _traces(out, rows, agent) if "calibration" in t]
+        if held:
+            counts[agent] = np.sum(held, axis=0)
+    return counts
+
+
 def write_report(
     out: str | Path, rows: list[dict[str, Any]], budget: int, title: str = "", note: str = ""
 ) -> dict[str, Path]:
@@ -430,7 +442,12 @@ def write_report(
         "\n**Paired, entropy AUC** (the same episodes): in how many the row agent's AUC was lower than the "
         "column agent's, and the one-sided Wilcoxon signed-rank p-value.\n\n" + paired_table(rows)
     )
-    write_text_atomic(paths["summary_md"], heading + note + markdown_table(summary) + paired)
+    counts = _calibration(run, rows, agents)
+    calibration = ""
+    if counts:  # episodes of the 2-D envs keep their final belief's calibration counts (agents.rollout)
+        calibration = "\n" + calibration_markdown(counts)
+        paths["reliability_png"] = plot_reliability(counts, run / "reliability.png", title)
+    write_text_atomic(paths["summary_md"], heading + note + markdown_table(summary) + calibration + paired)
 
     paths.update(plot_curves(run, rows, agents, budget, title))
     maps = [(f"{a}, episode 0", run / f"final_map_{agent_file_name(a)}.png") for a in agents]
