@@ -132,6 +132,7 @@ def run_episode(
     row, trace = measure_episode(Curves(entropy, coverage, path, prior_h), info, budget, bool(terminated), wall, think)
     row = {"agent": agent.name, "env_id": env_id, "map_name": info["map_name"], "episode": episode, "seed": seed, **row}
     trace["xy_m"] = np.asarray(xy, dtype=np.float32)
+    assert base.grid is not None  # the episode ran
     trace["calibration"] = calibration_counts(base.grid.prob, base.map.occupied, base.region.region, base.config.prior)
     return EpisodeResult(row, trace, frame)
 
