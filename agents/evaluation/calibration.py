@@ -41,7 +41,7 @@ def calibration_markdown(counts_by_agent: dict[str, np.ndarray]) -> str:
         "expected calibration error over ten bins of the predicted probability, in the region and outside "
         "it (0 is calibrated; reliability.png draws the bins).",
         "",
-        "| agent | ECE, region | cells, region | ECE, outside | cells, outside |",
+        "| belief of | ECE, region | cells, region | ECE, outside | cells, outside |",
         "|---|---|---|---|---|",
     ]
     for agent, c in counts_by_agent.items():

@@ -7,7 +7,8 @@ them again: the published tables' planners (``docs/results/protocol-v1``, whose 
 reproduced by the current code) beside your agent. :func:`compared_rows` checks the settings and
 that every episode is there, and returns the rows of ``DIR``'s agents the run did not run itself
 (those it ran, it keeps its own of). The curves of the report need the per-step traces, which a
-published folder does not keep: the plots show the agents run here; the tables show all.
+published folder does not keep: the plots and the calibration table show the agents run here;
+the other tables show all.
 """
 
 from __future__ import annotations

@@ -58,7 +58,7 @@ def test_a_node_removed_mid_run_loses_nothing(cluster, serial_case, tmp_path):
     total = len(CASE["agents"]) * CASE["episodes"]
     assert removed and removed[0] < total, "the node was removed after the run"
     assert_same_results(serial_case, out)
-    spread = [m for m in messages if m.startswith("ray: ")]
+    spread = [m for m in messages if m.startswith("ray: ") and " episodes on node " in m]
     assert len(spread) == 1 and spread[0].count(" on node ") >= 2, messages  # more than one node ran episodes
 
 

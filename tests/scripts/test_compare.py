@@ -18,9 +18,15 @@ def run(evaluate, out, *extra, agents, episodes=3, kwargs='{"max_steps": 40}'):
 
 
 def table(path):
-    """The summary's tables, without the note that names the compared folder and without the
-    timing column (the one figure that two runs of the same episodes do not share)."""
-    lines = [line for line in path.read_text().splitlines() if line.startswith("|")]
+    """The summary's tables, without the note that names the compared folder, without the timing
+    column (the one figure that two runs of the same episodes do not share) and without the
+    calibration table (made from the per-step traces, which stay with the agents run here, as
+    the plots do)."""
+    text = path.read_text()
+    start = text.find("**Calibration**")
+    if start >= 0:
+        text = text[:start] + text[text.index("**Paired", start) :]
+    lines = [line for line in text.splitlines() if line.startswith("|")]
     timing = lines[0].split("|").index(" ms per step ")
     return [
         "|".join(cells[:timing] + cells[timing + 1 :]) if len(cells := line.split("|")) > timing + 1 else line
@@ -41,6 +47,8 @@ def test_the_tables_equal_those_of_one_run_of_every_agent(published, tmp_path, c
     alone = tmp_path / "alone"
     assert run(evaluate, alone, "--compare-with", str(both), agents="random") == 0
     assert table(alone / "summary.md") == table(both / "summary.md")  # frontier's rows first, as in both
+    calibrated = (alone / "summary.md").read_text().split("**Calibration**")[1].split("**Paired")[0]
+    assert "| random |" in calibrated and "| frontier |" not in calibrated  # from the traces run here
     note = (alone / "summary.md").read_text()
     assert f"The rows of frontier are those of `{both}`" in note
     assert [r["agent"] for r in read_episodes(alone / "episodes.csv")] == ["random"] * 3  # its own rows alone
