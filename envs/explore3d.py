@@ -44,7 +44,7 @@ from scipy import ndimage
 from envs.loaders3d import load_world
 from envs.step3d import image_scratch, image_slot
 from envs.worlds3d import VoxelWorld, generate_world3d
-from ism import DepthCamera, OccupancyGrid3D, kinect_depth
+from ism import DepthCamera, OccupancyGrid3D, density_prior, kinect_depth
 from ism._checks import check_finite_scalar, check_fraction, check_positive_int
 from ism.batch import method_kernel_args
 from ism.sampling import pcg64_state, set_pcg64_state
@@ -181,7 +181,7 @@ def _scores(p: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
 
 
 def _prior(config: Explore3DConfig, resolution_m: float) -> float:
-    return config.prior if config.prior is not None else 1.0 - 0.9 ** (resolution_m / 0.075)
+    return config.prior if config.prior is not None else density_prior(resolution_m)
 
 
 class Explore3DEnv(gym.Env):

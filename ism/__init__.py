@@ -10,7 +10,7 @@ from ism.batch import BatchScanUpdate, GridBatch, update_scan_batch
 from ism.camera import DepthCamera, kinect_depth
 from ism.evidence import scan_log_evidence
 from ism.exact import ray_posterior, sequential_update, synergistic_update
-from ism.grid import OccupancyGrid, cell_entropy_bits, entropy_bits
+from ism.grid import OccupancyGrid, cell_entropy_bits, density_prior, entropy_bits
 from ism.grid3d import OccupancyGrid3D
 from ism.oracles.bruteforce import ray_posterior_bruteforce
 from ism.raycast import RayCells, cast_ranges, traverse_ray
@@ -36,6 +36,7 @@ __all__ = [
     "cast_ranges",
     "cast_ranges3d",
     "cell_entropy_bits",
+    "density_prior",
     "entropy_bits",
     "hokuyo",
     "kinect",

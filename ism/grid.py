@@ -30,7 +30,15 @@ from ism._checks import (
 from ism.files import write_atomic
 from ism.scratch import scratch_array
 
-__all__ = ["OccupancyGrid", "cell_entropy_bits", "entropy_bits"]
+__all__ = ["OccupancyGrid", "cell_entropy_bits", "density_prior", "entropy_bits"]
+
+
+def density_prior(resolution_m: float) -> float:
+    """The prior per cell (or voxel) with the first author's obstacle density: 0.1 per 7.5 cm cell
+    (ogm_ae). A ray survives a metre with the same probability whatever the cell size, so the
+    exact model reads a return the same way on 5 cm and on 2.5 cm cells."""
+    return 1.0 - 0.9 ** (resolution_m / 0.075)
+
 
 _FORMAT_VERSION = 2  # 2 added outside_prior; version 1 files load with outside_prior = 0
 

@@ -38,15 +38,6 @@ LABELS = {
 COLOURS = {"exact": "tab:blue", "sequential": "tab:cyan", "approx": "tab:orange", "logodds": "tab:red"}
 
 
-def density_prior(resolution_m: float) -> float:
-    """The prior per cell with the first author's obstacle density: 0.1 per 7.5 cm cell (ogm_ae).
-
-    A ray survives a metre with the same probability whatever the cell size, so the exact model
-    reads a return the same way on 5 cm and on 2.5 cm cells.
-    """
-    return 1.0 - 0.9 ** (resolution_m / 0.075)
-
-
 #: What ``--quick`` changes, said in its report: its numbers are not the full run's.
 QUICK_NOTE = (
     "**Quick run (`--quick`): not comparable to the full run.** The drive is 15 scans per lap instead of 60 "
@@ -330,6 +321,7 @@ def run(config: PaperConfig) -> dict:
     from agents.common.progress import progress_bar
     from envs.paper import MODELS, kinect_640, run_figure_eight, single_scan
     from envs.paper3d import DESK_RESOLUTION_M, DESK_SHAPE, desk_scan
+    from ism import density_prior
     from ism.paper1d import PAPER_1D, speedup_table, time_1d
 
     out, quick, seed = config.out, config.quick, config.seed

@@ -126,4 +126,6 @@ class DepthMapConfig:
     @property
     def map_prior(self) -> float:
         """The prior the maps start at."""
-        return self.prior if self.prior is not None else 1.0 - 0.9 ** (self.resolution_m / 0.075)
+        from ism import density_prior  # deferred: ism loads numba, and --help reads this class
+
+        return self.prior if self.prior is not None else density_prior(self.resolution_m)

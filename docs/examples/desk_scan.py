@@ -12,7 +12,7 @@ directions = camera.directions(DESK_POSE)  # one unit ray per pixel, in the worl
 grid = ism.OccupancyGrid3D(truth.shape, DESK_RESOLUTION_M)
 readings = camera.beam.sample(ism.cast_ranges3d(truth, grid, start, directions, 4.5), np.random.default_rng(0))
 
-prior = 1.0 - 0.9 ** (DESK_RESOLUTION_M / 0.075)  # the first author's obstacle density, 0.1 per 7.5 cm
+prior = ism.density_prior(DESK_RESOLUTION_M)  # the first author's obstacle density, 0.1 per 7.5 cm
 print(f"{camera.n_rays} rays, prior {prior:.3f}; P(occupied) of the desk's top, mean over its voxels:")
 for method in ("exact", "sequential", "approx", "logodds"):
     grid = ism.OccupancyGrid3D(truth.shape, DESK_RESOLUTION_M, prior=prior)
